@@ -1,0 +1,1 @@
+//! poredem-dem: under construction.

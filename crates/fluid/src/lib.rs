@@ -1,0 +1,1 @@
+//! poredem-fluid: under construction.

@@ -1,0 +1,1 @@
+//! poredem-geometry: under construction.

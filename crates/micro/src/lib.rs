@@ -1,0 +1,1 @@
+//! poredem-micro: under construction.

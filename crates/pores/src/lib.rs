@@ -1,0 +1,1 @@
+//! poredem-pores: under construction.

@@ -1,0 +1,141 @@
+//! Workspace automation for poredem, run as `cargo xtask <command>`.
+//!
+//! - `cargo xtask ci` — the checks every commit must pass: `cargo fmt --check`,
+//!   `cargo clippy --workspace --all-targets -- -D warnings`, then the README's test command.
+//! - `cargo xtask bench [CRATE...]` — the benchmarks of every crate (or of the named ones),
+//!   printed with the machine line; each benchmark reports its own medians and ratios.
+//! - `cargo xtask doc` — `cargo doc --workspace --no-deps` with warnings as errors.
+//!
+//! It shells out to `cargo` only, so it needs nothing beyond the toolchain.
+
+use std::process::{Command, ExitCode};
+
+/// The test command the README gives; `.ci/run` runs exactly this line too.
+const TEST_COMMAND: &[&str] = &["test", "--workspace", "--release"];
+
+/// Crates with a criterion benchmark target named after the crate.
+const BENCH_CRATES: &[&str] = &["geometry", "dem", "pores", "fluid", "micro", "driver"];
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let result = match args.first().map(String::as_str) {
+        Some("ci") => ci(),
+        Some("bench") => bench(&args[1..]),
+        Some("doc") => doc(),
+        _ => {
+            eprintln!(
+                "usage: cargo xtask <ci | bench [CRATE...] | doc>\n\
+                 \n  ci     fmt check, clippy -D warnings, and the test command\
+                 \n  bench  every crate's benchmarks (or the named crates': {})\
+                 \n  doc    rustdoc of the workspace with warnings as errors",
+                BENCH_CRATES.join(", ")
+            );
+            Err("no command given".to_string())
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("xtask: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn cargo(args: &[&str]) -> Result<(), String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string());
+    eprintln!("xtask: cargo {}", args.join(" "));
+    let status = Command::new(&cargo)
+        .args(args)
+        .status()
+        .map_err(|e| format!("could not start `{cargo}`: {e}"))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(format!("`cargo {}` failed ({status})", args.join(" ")))
+    }
+}
+
+fn ci() -> Result<(), String> {
+    cargo(&["fmt", "--all", "--", "--check"])?;
+    cargo(&[
+        "clippy",
+        "--workspace",
+        "--all-targets",
+        "--",
+        "-D",
+        "warnings",
+    ])?;
+    cargo(TEST_COMMAND)
+}
+
+fn doc() -> Result<(), String> {
+    let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+        .args(["doc", "--workspace", "--no-deps"])
+        .env("RUSTDOCFLAGS", "-D warnings")
+        .status()
+        .map_err(|e| format!("could not start cargo doc: {e}"))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err("cargo doc reported warnings or errors".into())
+    }
+}
+
+fn bench(selected: &[String]) -> Result<(), String> {
+    for name in selected {
+        if !BENCH_CRATES.contains(&name.as_str()) {
+            return Err(format!(
+                "unknown benchmark `{name}`; choose from: {}",
+                BENCH_CRATES.join(", ")
+            ));
+        }
+    }
+    print_machine_line();
+    let crates: Vec<&str> = if selected.is_empty() {
+        BENCH_CRATES.to_vec()
+    } else {
+        selected.iter().map(String::as_str).collect()
+    };
+    for name in crates {
+        let bench_file = format!("crates/{name}/benches/{name}.rs");
+        if !std::path::Path::new(&bench_file).exists() {
+            println!("{name}: no benchmark yet ({bench_file} is missing)");
+            continue;
+        }
+        let package = if name == "driver" {
+            "poredem".to_string()
+        } else {
+            format!("poredem-{name}")
+        };
+        cargo(&["bench", "--package", &package, "--bench", name])?;
+    }
+    Ok(())
+}
+
+/// One line naming the machine the figures come from: CPU model, cores, memory.
+fn print_machine_line() {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|text| {
+            text.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".to_string());
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let memory = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|text| {
+            text.lines()
+                .find(|l| l.starts_with("MemTotal"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|kib| kib.parse::<f64>().ok())
+        })
+        .map(|kib| format!("{:.1} GiB", kib / 1024.0 / 1024.0))
+        .unwrap_or_else(|| "unknown memory".to_string());
+    println!("machine: {cpu}, {cores} cores, {memory}");
+}
