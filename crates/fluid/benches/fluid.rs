@@ -1,0 +1,2 @@
+//! Benchmarks of poredem-fluid (being written).
+fn main() {}

@@ -1,0 +1,440 @@
+//! The symmetric positive definite system on the free (non-fixed) pores,
+//! A = diag(s) + c·L_ff, where L is the conduit Laplacian (L_ii = Σ_j k_ij, L_ij = −k_ij)
+//! restricted to free pores, s a per-pore storage term and c a scale.
+//!
+//! The implicit step uses s_i = V_i/B_f and c = Δt; the steady solve s = 0 and c = 1.
+//! Owns the sparsity pattern (upper triangle, compressed sparse columns), the map from
+//! conduits to value slots, the cached sparse Cholesky factorisation and the workspace, and
+//! a Jacobi-preconditioned conjugate-gradient alternative.
+//!
+//! Invariants: the pattern depends only on the number of pores, the conduit pore pairs and
+//! the fixed mask; the symbolic factorisation (fill-reducing AMD ordering, elimination
+//! tree, supernodes) is computed once per pattern and reused for every numeric
+//! factorisation while the pattern is unchanged. Values are refilled in place through the
+//! precomputed slot map, so a step allocates nothing.
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::solvers::LltError;
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use faer::{Conj, MatMut, Par, Side};
+
+use crate::error::{FluidError, Result};
+use crate::network::Conduit;
+
+/// Marker for "no slot / not a free pore".
+pub(crate) const NONE: usize = usize::MAX;
+
+/// Sparsity pattern of the free-pore system and the slot map of every conduit.
+#[derive(Clone, Debug)]
+pub(crate) struct Pattern {
+    /// Pore → free row, or [`NONE`] for a fixed (drained / prescribed) pore.
+    pub free_index: Vec<usize>,
+    /// Free row → pore.
+    pub free_pores: Vec<usize>,
+    /// Upper triangle including the diagonal; rows sorted within each column.
+    pub symbolic: SymbolicSparseColMat<usize>,
+    /// Value slot of each free row's diagonal entry.
+    pub diag_pos: Vec<usize>,
+    /// Value slot of each conduit's off-diagonal entry, [`NONE`] unless both ends are free.
+    pub conduit_pos: Vec<usize>,
+}
+
+impl Pattern {
+    /// Builds the pattern for `n_pores` pores, the given conduits (already validated) and
+    /// the fixed mask.
+    pub fn new(n_pores: usize, conduits: &[Conduit], fixed: &[bool]) -> Self {
+        debug_assert_eq!(fixed.len(), n_pores);
+        let mut free_index = vec![NONE; n_pores];
+        let mut free_pores = Vec::with_capacity(n_pores);
+        for (pore, &is_fixed) in fixed.iter().enumerate() {
+            if !is_fixed {
+                free_index[pore] = free_pores.len();
+                free_pores.push(pore);
+            }
+        }
+        let n = free_pores.len();
+        // Upper-triangle entry (lo, hi) lives in column hi. Count, fill, then sort and
+        // deduplicate each column (several conduits may join the same two pores).
+        let mut count = vec![0usize; n + 1];
+        for c in conduits {
+            let (a, b) = (free_index[c.pores[0]], free_index[c.pores[1]]);
+            if a != NONE && b != NONE {
+                count[a.max(b) + 1] += 1;
+            }
+        }
+        for j in 0..n {
+            count[j + 1] += count[j];
+        }
+        let mut raw_rows = vec![0usize; count[n]];
+        let mut next = count.clone();
+        for c in conduits {
+            let (a, b) = (free_index[c.pores[0]], free_index[c.pores[1]]);
+            if a != NONE && b != NONE {
+                let col = a.max(b);
+                raw_rows[next[col]] = a.min(b);
+                next[col] += 1;
+            }
+        }
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::with_capacity(raw_rows.len() + n);
+        let mut diag_pos = Vec::with_capacity(n);
+        col_ptr.push(0);
+        for j in 0..n {
+            let rows = &mut raw_rows[count[j]..count[j + 1]];
+            rows.sort_unstable();
+            let mut last = NONE;
+            for &r in rows.iter() {
+                if r != last {
+                    row_idx.push(r);
+                    last = r;
+                }
+            }
+            diag_pos.push(row_idx.len());
+            row_idx.push(j);
+            col_ptr.push(row_idx.len());
+        }
+        let conduit_pos = conduits
+            .iter()
+            .map(|c| {
+                let (a, b) = (free_index[c.pores[0]], free_index[c.pores[1]]);
+                if a == NONE || b == NONE {
+                    return NONE;
+                }
+                let (lo, hi) = (a.min(b), a.max(b));
+                let start = col_ptr[hi];
+                let rows = &row_idx[start..col_ptr[hi + 1]];
+                start
+                    + rows
+                        .binary_search(&lo)
+                        .expect("every free-free conduit has a slot in its column")
+            })
+            .collect();
+        let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+        Self {
+            free_index,
+            free_pores,
+            symbolic,
+            diag_pos,
+            conduit_pos,
+        }
+    }
+
+    /// Number of free rows.
+    #[inline]
+    pub fn n(&self) -> usize {
+        self.free_pores.len()
+    }
+
+    /// Number of stored entries (upper triangle with diagonal).
+    #[inline]
+    pub fn nnz(&self) -> usize {
+        self.symbolic.row_idx().len()
+    }
+
+    /// Whether `other` has the same free rows and the same stored entries.
+    pub fn same_structure(&self, other: &Pattern) -> bool {
+        self.free_pores == other.free_pores
+            && self.symbolic.col_ptr() == other.symbolic.col_ptr()
+            && self.symbolic.row_idx() == other.symbolic.row_idx()
+    }
+}
+
+/// Numeric Cholesky factor with its symbolic analysis and workspace.
+struct Factor {
+    symbolic: SymbolicCholesky<usize>,
+    l_values: Vec<f64>,
+    workspace: MemBuffer,
+    numeric_ready: bool,
+}
+
+/// The assembled free-pore system with its cached factorisation.
+pub(crate) struct SpdSystem {
+    pattern: Pattern,
+    values: Vec<f64>,
+    factor: Option<Factor>,
+    par: Par,
+    /// How many symbolic factorisations have been computed (for tests and reports).
+    pub symbolic_count: usize,
+}
+
+impl SpdSystem {
+    /// A system on `pattern`, factorised with parallelism `par`.
+    pub fn new(pattern: Pattern, par: Par) -> Self {
+        let nnz = pattern.nnz();
+        Self {
+            pattern,
+            values: vec![0.0; nnz],
+            factor: None,
+            par,
+            symbolic_count: 0,
+        }
+    }
+
+    /// The current pattern.
+    #[inline]
+    pub fn pattern(&self) -> &Pattern {
+        &self.pattern
+    }
+
+    /// Installs a new pattern; keeps the symbolic factorisation if the structure is
+    /// unchanged. Returns whether it was kept.
+    pub fn set_pattern(&mut self, pattern: Pattern) -> bool {
+        let same = self.pattern.same_structure(&pattern);
+        if !same {
+            self.factor = None;
+            self.values = vec![0.0; pattern.nnz()];
+        } else if let Some(f) = &mut self.factor {
+            f.numeric_ready = false;
+        }
+        self.pattern = pattern;
+        same
+    }
+
+    /// Fills A = diag(storage) + scale·L_ff from per-free-row storage terms and per-conduit
+    /// conductances. A conduit with one fixed end adds to the free end's diagonal only.
+    pub fn assemble(
+        &mut self,
+        storage: impl Fn(usize) -> f64,
+        conduits: &[Conduit],
+        conductances: &[f64],
+        scale: f64,
+    ) {
+        let p = &self.pattern;
+        let v = &mut self.values;
+        v.iter_mut().for_each(|x| *x = 0.0);
+        for (row, &slot) in p.diag_pos.iter().enumerate() {
+            v[slot] = storage(row);
+        }
+        for ((c, &k), &slot) in conduits.iter().zip(conductances).zip(&p.conduit_pos) {
+            let ck = scale * k;
+            let (a, b) = (p.free_index[c.pores[0]], p.free_index[c.pores[1]]);
+            if a != NONE {
+                v[p.diag_pos[a]] += ck;
+            }
+            if b != NONE {
+                v[p.diag_pos[b]] += ck;
+            }
+            if slot != NONE {
+                v[slot] -= ck;
+            }
+        }
+        if let Some(f) = &mut self.factor {
+            f.numeric_ready = false;
+        }
+    }
+
+    fn matrix(&self) -> SparseColMatRef<'_, usize, f64> {
+        SparseColMatRef::new(self.pattern.symbolic.as_ref(), &self.values)
+    }
+
+    /// Numeric Cholesky factorisation of the assembled values; computes the symbolic
+    /// factorisation first if this pattern has none yet.
+    pub fn factorize(&mut self) -> Result<()> {
+        if self.pattern.n() == 0 {
+            return Ok(());
+        }
+        if self.factor.is_none() {
+            let symbolic = factorize_symbolic_cholesky(
+                self.pattern.symbolic.as_ref(),
+                Side::Upper,
+                SymmetricOrdering::Amd,
+                CholeskySymbolicParams::default(),
+            )
+            .map_err(|e| FluidError::LinearAlgebra {
+                message: format!("{e:?}"),
+            })?;
+            let req = StackReq::or(
+                symbolic.factorize_numeric_llt_scratch::<f64>(self.par, Default::default()),
+                symbolic.solve_in_place_scratch::<f64>(1, self.par),
+            );
+            let l_values = vec![0.0; symbolic.len_val()];
+            self.symbolic_count += 1;
+            self.factor = Some(Factor {
+                symbolic,
+                l_values,
+                workspace: MemBuffer::new(req),
+                numeric_ready: false,
+            });
+        }
+        let par = self.par;
+        let matrix = SparseColMatRef::new(self.pattern.symbolic.as_ref(), &self.values);
+        let f = self.factor.as_mut().expect("factor was just created");
+        f.symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut f.l_values,
+                matrix,
+                Side::Upper,
+                Default::default(),
+                par,
+                MemStack::new(&mut f.workspace),
+                Default::default(),
+            )
+            .map_err(|e| match e {
+                LltError::NonPositivePivot { index } => {
+                    FluidError::NotPositiveDefinite { row: index }
+                }
+            })?;
+        f.numeric_ready = true;
+        Ok(())
+    }
+
+    /// Solves A x = rhs in place with the current factorisation ([`SpdSystem::factorize`]
+    /// must have succeeded since the last assembly).
+    pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
+        let n = self.pattern.n();
+        debug_assert_eq!(rhs.len(), n);
+        if n == 0 {
+            return;
+        }
+        let par = self.par;
+        let f = self
+            .factor
+            .as_mut()
+            .expect("solve_in_place called before factorize");
+        debug_assert!(f.numeric_ready, "solve_in_place called on stale factor");
+        LltRef::new(&f.symbolic, &f.l_values).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            par,
+            MemStack::new(&mut f.workspace),
+        );
+    }
+
+    /// y = A x, from the stored upper triangle.
+    pub fn multiply(&self, x: &[f64], y: &mut [f64]) {
+        let a = self.matrix();
+        let col_ptr = a.symbolic().col_ptr();
+        let row_idx = a.symbolic().row_idx();
+        let val = a.val();
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for j in 0..self.pattern.n() {
+            let xj = x[j];
+            let mut acc = 0.0;
+            for p in col_ptr[j]..col_ptr[j + 1] {
+                let i = row_idx[p];
+                let v = val[p];
+                if i == j {
+                    acc += v * xj;
+                } else {
+                    y[i] += v * xj;
+                    acc += v * x[i];
+                }
+            }
+            y[j] += acc;
+        }
+    }
+
+    /// Jacobi-preconditioned conjugate gradients on A x = b, starting from the given `x`
+    /// (warm start), until ‖b − A x‖ ≤ `tolerance`·‖b‖. Returns the iteration count.
+    pub fn solve_cg(
+        &self,
+        b: &[f64],
+        x: &mut [f64],
+        tolerance: f64,
+        max_iterations: usize,
+        work: &mut CgWork,
+    ) -> Result<usize> {
+        let n = self.pattern.n();
+        work.resize(n);
+        let b_norm = norm(b);
+        if b_norm == 0.0 {
+            x.iter_mut().for_each(|v| *v = 0.0);
+            return Ok(0);
+        }
+        let CgWork {
+            r,
+            z,
+            p,
+            q,
+            inv_diag,
+        } = work;
+        for (d, &slot) in inv_diag.iter_mut().zip(&self.pattern.diag_pos) {
+            *d = 1.0 / self.values[slot];
+        }
+        self.multiply(x, q);
+        for i in 0..n {
+            r[i] = b[i] - q[i];
+        }
+        let mut residual = norm(r) / b_norm;
+        if residual <= tolerance {
+            return Ok(0);
+        }
+        for i in 0..n {
+            z[i] = inv_diag[i] * r[i];
+            p[i] = z[i];
+        }
+        let mut rz = dot(r, z);
+        for iteration in 1..=max_iterations {
+            self.multiply(p, q);
+            let alpha = rz / dot(p, q);
+            for i in 0..n {
+                x[i] += alpha * p[i];
+                r[i] -= alpha * q[i];
+            }
+            residual = norm(r) / b_norm;
+            if residual <= tolerance {
+                return Ok(iteration);
+            }
+            for i in 0..n {
+                z[i] = inv_diag[i] * r[i];
+            }
+            let rz_new = dot(r, z);
+            let beta = rz_new / rz;
+            rz = rz_new;
+            for i in 0..n {
+                p[i] = z[i] + beta * p[i];
+            }
+        }
+        Err(FluidError::CgNotConverged {
+            iterations: max_iterations,
+            residual,
+            tolerance,
+        })
+    }
+}
+
+/// Work vectors of [`SpdSystem::solve_cg`], kept between steps.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct CgWork {
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
+    inv_diag: Vec<f64>,
+}
+
+impl CgWork {
+    fn resize(&mut self, n: usize) {
+        for v in [
+            &mut self.r,
+            &mut self.z,
+            &mut self.p,
+            &mut self.q,
+            &mut self.inv_diag,
+        ] {
+            v.resize(n, 0.0);
+        }
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[inline]
+fn norm(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// faer parallelism for a thread count: 1 → sequential, 0 → all rayon threads.
+pub(crate) fn parallelism(threads: usize) -> Par {
+    match threads {
+        1 => Par::Seq,
+        n => Par::rayon(n),
+    }
+}

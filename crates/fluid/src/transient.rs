@@ -1,0 +1,739 @@
+//! The transient pore fluid: per-pore fluid content w, excess pressure u, and the
+//! integrators that advance them (thesis 3.3.2, SPEC §5 with the physical sign).
+//!
+//! Owns the state [`Fluid`]: the network, the conductances, w, the cumulative boundary
+//! outflow and the time. The equations, for pore i with volume V_i = A_i·t:
+//!
+//! - u_i = B_f (w_i − V_i)/V_i (excess pressure, compression positive);
+//! - dw_i/dt = −Σ_j k_ij (u_i − u_j) (flow from high u to low u);
+//! - drained pores hold u = 0; fluid entering them leaves the sample and is added to
+//!   [`Fluid::boundary_outflow`].
+//!
+//! Invariants: w is changed only by antisymmetric conduit fluxes (what leaves pore i enters
+//! pore j or the boundary), so Σ_{undrained} w + outflow is conserved to rounding whatever
+//! the linear solver's residual; a drained pore always has w = V (u = 0); every stored
+//! number is finite.
+
+use serde::{Deserialize, Serialize};
+
+use crate::conduit::ConduitLaw;
+use crate::error::{FluidError, Result, require_len, require_positive};
+use crate::network::Network;
+use crate::system::{CgWork, NONE, Pattern, SpdSystem, parallelism};
+
+/// Physical parameters of the pore fluid and the slice.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FluidParams {
+    /// Fluid bulk modulus B_f, Pa (water: 2.2e9).
+    pub bulk_modulus: f64,
+    /// Dynamic viscosity μ, Pa·s (water at 20 °C: 1.0e-3).
+    pub viscosity: f64,
+    /// Out-of-plane thickness t of the 2D slice, m; pore volume V = A·t.
+    pub thickness: f64,
+    /// Conduit law and sizes.
+    pub conduit_law: ConduitLaw,
+}
+
+impl Default for FluidParams {
+    /// Water (B_f = 2.2 GPa, μ = 1 mPa·s), a slice one D50 = 0.44 mm thick (SPEC §9) and
+    /// the thesis' 80 µm Hagen–Poiseuille conduits.
+    fn default() -> Self {
+        Self {
+            bulk_modulus: 2.2e9,
+            viscosity: 1.0e-3,
+            thickness: 0.44e-3,
+            conduit_law: ConduitLaw::default(),
+        }
+    }
+}
+
+impl FluidParams {
+    /// Checks B_f, μ and t (finite, > 0).
+    ///
+    /// # Errors
+    /// [`FluidError::InvalidParameter`] naming the first offending field.
+    pub fn validate(&self) -> Result<()> {
+        require_positive("bulk_modulus", self.bulk_modulus)?;
+        require_positive("viscosity", self.viscosity)?;
+        require_positive("thickness", self.thickness)?;
+        Ok(())
+    }
+}
+
+/// Linear solver of the implicit step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum LinearSolver {
+    /// Sparse Cholesky (faer), symbolic factorisation reused while the pattern is
+    /// unchanged. Exact to rounding; the default (fastest in `benches/fluid.rs`).
+    Cholesky,
+    /// Jacobi-preconditioned conjugate gradients, warm-started from the previous step's
+    /// pressures, stopped at ‖b − A u‖ ≤ `tolerance`·‖b‖.
+    ConjugateGradient {
+        /// Relative residual tolerance, in (0, 1).
+        tolerance: f64,
+        /// Iteration cap; exceeding it is [`FluidError::CgNotConverged`].
+        max_iterations: usize,
+    },
+}
+
+/// Time integrator.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum TimeScheme {
+    /// Implicit (backward) Euler: (diag(V/B_f) + Δt·L) u^{n+1} = w^n − V^{n+1}.
+    /// Unconditionally stable, first order in Δt. The default.
+    Implicit(LinearSolver),
+    /// Explicit (forward) Euler, sub-cycled automatically: the step is split into n equal
+    /// sub-steps h ≤ `safety`·h_max with h_max = min_i V_i/(B_f Σ_j k_ij), the limit below
+    /// which every update is a convex combination (stable and free of over-shoot).
+    Explicit {
+        /// Fraction of h_max to use, in (0, 1].
+        safety: f64,
+    },
+}
+
+impl Default for TimeScheme {
+    fn default() -> Self {
+        TimeScheme::Implicit(LinearSolver::Cholesky)
+    }
+}
+
+/// Numerical options of a [`Fluid`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolverOptions {
+    /// Time integrator.
+    pub scheme: TimeScheme,
+    /// Threads for the sparse factorisation: 1 = sequential (the default; best below
+    /// ~10⁵ pores), 0 = all rayon threads, n = n threads.
+    pub threads: usize,
+}
+
+impl Default for SolverOptions {
+    fn default() -> Self {
+        Self {
+            scheme: TimeScheme::default(),
+            threads: 1,
+        }
+    }
+}
+
+impl SolverOptions {
+    fn validate(&self) -> Result<()> {
+        match self.scheme {
+            TimeScheme::Implicit(LinearSolver::ConjugateGradient {
+                tolerance,
+                max_iterations,
+            }) => {
+                if !(tolerance.is_finite() && tolerance > 0.0 && tolerance < 1.0) {
+                    return Err(FluidError::InvalidParameter {
+                        name: "cg tolerance",
+                        value: tolerance,
+                        allowed: "in (0, 1)",
+                    });
+                }
+                if max_iterations == 0 {
+                    return Err(FluidError::InvalidParameter {
+                        name: "cg max_iterations",
+                        value: 0.0,
+                        allowed: ">= 1",
+                    });
+                }
+            }
+            TimeScheme::Explicit { safety } => {
+                if !(safety.is_finite() && safety > 0.0 && safety <= 1.0) {
+                    return Err(FluidError::InvalidParameter {
+                        name: "explicit safety",
+                        value: safety,
+                        allowed: "in (0, 1]",
+                    });
+                }
+            }
+            TimeScheme::Implicit(LinearSolver::Cholesky) => {}
+        }
+        Ok(())
+    }
+}
+
+/// What one [`Fluid::step`] did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepReport {
+    /// Sub-steps taken (1 for the implicit scheme).
+    pub substeps: usize,
+    /// Conjugate-gradient iterations (0 unless that solver is selected).
+    pub cg_iterations: usize,
+    /// Fluid volume that left the sample through drained pores during the step, m³
+    /// (negative if it entered).
+    pub boundary_flux: f64,
+}
+
+/// How [`Fluid::replace_network`] treated the implicit solver.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PatternChange {
+    /// The sparsity pattern is unchanged: the symbolic factorisation was kept.
+    Unchanged,
+    /// The pattern changed: a new symbolic factorisation is computed at the next step.
+    Rebuilt,
+}
+
+/// The pore fluid of one network: state, parameters and integrator.
+///
+/// ```
+/// use glam::DVec2;
+/// use poredem_fluid::{Conduit, Fluid, FluidParams, Network, SolverOptions};
+///
+/// // Three pores in a row, the last one drained, one pressurised pore in the middle.
+/// let network = Network::from_centroids(
+///     vec![1e-8; 3],
+///     vec![DVec2::new(0.0, 0.0), DVec2::new(1e-4, 0.0), DVec2::new(2e-4, 0.0)],
+///     &[[0, 1], [1, 2]],
+/// )?
+/// .with_drained(&[2])?;
+/// let mut fluid = Fluid::new(network, FluidParams::default(), SolverOptions::default())?;
+/// fluid.set_pressures(&[0.0, 5e4, 0.0])?;
+/// let before = fluid.total_fluid();
+/// for _ in 0..100 {
+///     fluid.step(1e-6)?;
+/// }
+/// let u = fluid.pressures();
+/// assert!(u[1] < 5e4 && u[1] > 0.0); // drains towards pore 2
+/// // Fluid is conserved: what left is in the boundary outflow.
+/// let after = fluid.total_fluid() + fluid.boundary_outflow();
+/// assert!(((after - before) / before).abs() < 1e-12);
+/// # Ok::<(), poredem_fluid::FluidError>(())
+/// ```
+pub struct Fluid {
+    params: FluidParams,
+    options: SolverOptions,
+    network: Network,
+    conductances: Vec<f64>,
+    /// Fluid content w per pore (volume at zero excess pressure), m³.
+    fluid_content: Vec<f64>,
+    /// Pore volumes V = A·t, m³.
+    volumes: Vec<f64>,
+    /// Cumulative boundary outflow (Neumaier-compensated sum), m³.
+    outflow: f64,
+    outflow_compensation: f64,
+    time: f64,
+    system: Option<SpdSystem>,
+    /// Last solved pressures per free row (CG warm start); per pore for the explicit scheme.
+    work_u: Vec<f64>,
+    work_rhs: Vec<f64>,
+    work_storage: Vec<f64>,
+    cg: CgWork,
+}
+
+impl Fluid {
+    /// A fluid at zero excess pressure everywhere (w = V) on `network`.
+    ///
+    /// # Errors
+    /// [`FluidError::InvalidParameter`] for B_f, μ, t or solver options out of range;
+    /// conduit-law errors from [`ConduitLaw::conductances`].
+    pub fn new(network: Network, params: FluidParams, options: SolverOptions) -> Result<Self> {
+        params.validate()?;
+        options.validate()?;
+        let conductances = params.conduit_law.conductances(
+            network.conduits().iter().map(|c| c.length),
+            params.viscosity,
+        )?;
+        let volumes: Vec<f64> = network
+            .areas()
+            .iter()
+            .map(|a| a * params.thickness)
+            .collect();
+        let mut fluid = Self {
+            fluid_content: volumes.clone(),
+            volumes,
+            conductances,
+            network,
+            params,
+            options,
+            outflow: 0.0,
+            outflow_compensation: 0.0,
+            time: 0.0,
+            system: None,
+            work_u: Vec::new(),
+            work_rhs: Vec::new(),
+            work_storage: Vec::new(),
+            cg: CgWork::default(),
+        };
+        fluid.rebuild_pattern();
+        Ok(fluid)
+    }
+
+    fn rebuild_pattern(&mut self) -> PatternChange {
+        let n = self.network.n_pores();
+        if !matches!(self.options.scheme, TimeScheme::Implicit(_)) {
+            self.system = None;
+            self.work_u.resize(n, 0.0);
+            return PatternChange::Rebuilt;
+        }
+        let pattern = Pattern::new(n, self.network.conduits(), self.network.drained());
+        let n_free = pattern.n();
+        let change = match &mut self.system {
+            Some(system) => {
+                if system.set_pattern(pattern) {
+                    PatternChange::Unchanged
+                } else {
+                    PatternChange::Rebuilt
+                }
+            }
+            None => {
+                self.system = Some(SpdSystem::new(pattern, parallelism(self.options.threads)));
+                PatternChange::Rebuilt
+            }
+        };
+        // Warm start from the current pressures.
+        self.refresh_warm_start();
+        self.work_rhs.resize(n_free, 0.0);
+        self.work_storage.resize(n_free, 0.0);
+        change
+    }
+
+    #[inline]
+    fn pore_pressure(&self, pore: usize) -> f64 {
+        if self.network.is_drained(pore) {
+            0.0
+        } else {
+            let v = self.volumes[pore];
+            self.params.bulk_modulus * (self.fluid_content[pore] - v) / v
+        }
+    }
+
+    /// Sets the excess pressures u_i (Pa) by setting w_i = V_i (1 + u_i/B_f). Entries of
+    /// drained pores are ignored (they stay at u = 0).
+    ///
+    /// # Errors
+    /// [`FluidError::LengthMismatch`]; [`FluidError::InvalidPoreValue`] for a u that is not
+    /// finite or ≤ −B_f (which would make w ≤ 0).
+    pub fn set_pressures(&mut self, pressures: &[f64]) -> Result<()> {
+        require_len("pressures", self.network.n_pores(), pressures.len())?;
+        let bf = self.params.bulk_modulus;
+        if let Some((pore, &value)) = pressures
+            .iter()
+            .enumerate()
+            .find(|(_, u)| !(u.is_finite() && **u > -bf))
+        {
+            return Err(FluidError::InvalidPoreValue {
+                pore,
+                name: "pressure",
+                value,
+                allowed: "finite and > -bulk_modulus",
+            });
+        }
+        for (i, &u) in pressures.iter().enumerate() {
+            self.fluid_content[i] = if self.network.is_drained(i) {
+                self.volumes[i]
+            } else {
+                self.volumes[i] * (1.0 + u / bf)
+            };
+        }
+        self.refresh_warm_start();
+        Ok(())
+    }
+
+    /// Sets every undrained pore to excess pressure `pressure` (Pa).
+    ///
+    /// # Errors
+    /// As [`Fluid::set_pressures`].
+    pub fn set_uniform_pressure(&mut self, pressure: f64) -> Result<()> {
+        let u = vec![pressure; self.network.n_pores()];
+        self.set_pressures(&u)
+    }
+
+    /// Sets the fluid contents w_i (m³). Entries of drained pores are ignored (w = V).
+    ///
+    /// # Errors
+    /// [`FluidError::LengthMismatch`]; [`FluidError::InvalidPoreValue`] for a w that is not
+    /// finite and ≥ 0.
+    pub fn set_fluid_content(&mut self, fluid_content: &[f64]) -> Result<()> {
+        require_len("fluid_content", self.network.n_pores(), fluid_content.len())?;
+        validate_fluid_content(fluid_content)?;
+        for (i, &w) in fluid_content.iter().enumerate() {
+            self.fluid_content[i] = if self.network.is_drained(i) {
+                self.volumes[i]
+            } else {
+                w
+            };
+        }
+        self.refresh_warm_start();
+        Ok(())
+    }
+
+    fn refresh_warm_start(&mut self) {
+        if let Some(system) = &self.system {
+            let free = &system.pattern().free_pores;
+            let values: Vec<f64> = free.iter().map(|&p| self.pore_pressure(p)).collect();
+            self.work_u = values;
+        }
+    }
+
+    /// Replaces pore areas (m²) and optionally conduit lengths (m) of an unchanged topology:
+    /// the per-step update of a moving skeleton. Volumes V = A·t change, w does not (so u
+    /// responds: squeezing a pore raises its pressure); new lengths recompute the
+    /// conductances. The symbolic factorisation is kept.
+    ///
+    /// # Errors
+    /// As [`Network::set_areas`] and [`Network::set_lengths`].
+    pub fn update_geometry(&mut self, areas: &[f64], lengths: Option<&[f64]>) -> Result<()> {
+        self.network.set_areas(areas)?;
+        if let Some(lengths) = lengths {
+            self.network.set_lengths(lengths)?;
+            self.params.conduit_law.conductances_into(
+                self.network.conduits().iter().map(|c| c.length),
+                self.params.viscosity,
+                &mut self.conductances,
+            )?;
+        }
+        let t = self.params.thickness;
+        for (i, (v, &a)) in self.volumes.iter_mut().zip(areas).enumerate() {
+            *v = a * t;
+            if self.network.is_drained(i) {
+                self.fluid_content[i] = *v;
+            }
+        }
+        Ok(())
+    }
+
+    /// Installs a new network after a topology change, with the fluid contents w (m³) the
+    /// pore-group transfer computed for its pores (entries of drained pores are ignored),
+    /// and optionally a new conduit law (needed when the law has per-conduit sizes).
+    /// The symbolic factorisation is reused when the sparsity pattern is unchanged.
+    /// Time and cumulative outflow carry over.
+    ///
+    /// # Errors
+    /// Length and value checks of w; conduit-law errors. On error `self` is unchanged.
+    pub fn replace_network(
+        &mut self,
+        network: Network,
+        fluid_content: Vec<f64>,
+        conduit_law: Option<ConduitLaw>,
+    ) -> Result<PatternChange> {
+        require_len("fluid_content", network.n_pores(), fluid_content.len())?;
+        validate_fluid_content(&fluid_content)?;
+        let law = conduit_law.as_ref().unwrap_or(&self.params.conduit_law);
+        let conductances = law.conductances(
+            network.conduits().iter().map(|c| c.length),
+            self.params.viscosity,
+        )?;
+        if let Some(law) = conduit_law {
+            self.params.conduit_law = law;
+        }
+        let t = self.params.thickness;
+        self.volumes = network.areas().iter().map(|a| a * t).collect();
+        self.fluid_content = fluid_content;
+        for (i, w) in self.fluid_content.iter_mut().enumerate() {
+            if network.is_drained(i) {
+                *w = self.volumes[i];
+            }
+        }
+        self.network = network;
+        self.conductances = conductances;
+        Ok(self.rebuild_pattern())
+    }
+
+    /// Replaces the conduit law (e.g. a new diameter) and recomputes the conductances.
+    ///
+    /// # Errors
+    /// Conduit-law errors; on error `self` is unchanged.
+    pub fn set_conduit_law(&mut self, law: ConduitLaw) -> Result<()> {
+        self.conductances = law.conductances(
+            self.network.conduits().iter().map(|c| c.length),
+            self.params.viscosity,
+        )?;
+        self.params.conduit_law = law;
+        Ok(())
+    }
+
+    /// Advances the fluid by `dt` (s) with the selected scheme, the skeleton held at the
+    /// current geometry (call [`Fluid::update_geometry`] first for a moving one).
+    ///
+    /// Implicit: solves (diag(V/B_f) + Δt·L) u^{n+1} = w^n − V on the undrained pores
+    /// (drained ones at u = 0), then w_i ← w_i − Δt Σ_j k_ij (u_i − u_j) conduit by conduit.
+    /// Explicit: the same flux update with u^n, repeated over sub-steps.
+    ///
+    /// # Errors
+    /// [`FluidError::InvalidParameter`] for `dt` not finite and > 0;
+    /// [`FluidError::NotPositiveDefinite`] / [`FluidError::CgNotConverged`] from the solver.
+    /// On error the state is unchanged.
+    pub fn step(&mut self, dt: f64) -> Result<StepReport> {
+        require_positive("dt", dt)?;
+        let report = match self.options.scheme {
+            TimeScheme::Implicit(solver) => self.step_implicit(dt, solver)?,
+            TimeScheme::Explicit { safety } => self.step_explicit(dt, safety),
+        };
+        self.time += dt;
+        Ok(report)
+    }
+
+    fn step_implicit(&mut self, dt: f64, solver: LinearSolver) -> Result<StepReport> {
+        let bf = self.params.bulk_modulus;
+        let system = self.system.as_mut().expect("implicit scheme has a system");
+        let free = &system.pattern().free_pores;
+        let volumes = &self.volumes;
+        for (r, &p) in self.work_rhs.iter_mut().zip(free) {
+            *r = self.fluid_content[p] - volumes[p];
+        }
+        for (s, &p) in self.work_storage.iter_mut().zip(free) {
+            *s = volumes[p] / bf;
+        }
+        let storage = &self.work_storage;
+        system.assemble(
+            |row| storage[row],
+            self.network.conduits(),
+            &self.conductances,
+            dt,
+        );
+        let mut cg_iterations = 0;
+        match solver {
+            LinearSolver::Cholesky => {
+                system.factorize()?;
+                system.solve_in_place(&mut self.work_rhs);
+                std::mem::swap(&mut self.work_u, &mut self.work_rhs);
+            }
+            LinearSolver::ConjugateGradient {
+                tolerance,
+                max_iterations,
+            } => {
+                let mut u = self.work_u.clone();
+                cg_iterations = system.solve_cg(
+                    &self.work_rhs,
+                    &mut u,
+                    tolerance,
+                    max_iterations,
+                    &mut self.cg,
+                )?;
+                self.work_u = u;
+            }
+        }
+        let free_index = &system.pattern().free_index;
+        let u_of = |pore: usize| {
+            let row = free_index[pore];
+            if row == NONE { 0.0 } else { self.work_u[row] }
+        };
+        let boundary = apply_fluxes(
+            &self.network,
+            &self.conductances,
+            dt,
+            u_of,
+            &mut self.fluid_content,
+        );
+        self.add_outflow(boundary);
+        Ok(StepReport {
+            substeps: 1,
+            cg_iterations,
+            boundary_flux: boundary,
+        })
+    }
+
+    fn step_explicit(&mut self, dt: f64, safety: f64) -> StepReport {
+        let h_max = self.explicit_step_limit();
+        let substeps = if h_max.is_finite() {
+            ((dt / (safety * h_max)).ceil() as usize).max(1)
+        } else {
+            1
+        };
+        let h = dt / substeps as f64;
+        let bf = self.params.bulk_modulus;
+        let n = self.network.n_pores();
+        self.work_u.resize(n, 0.0);
+        let mut total_boundary = 0.0;
+        for _ in 0..substeps {
+            for i in 0..n {
+                self.work_u[i] = if self.network.is_drained(i) {
+                    0.0
+                } else {
+                    bf * (self.fluid_content[i] - self.volumes[i]) / self.volumes[i]
+                };
+            }
+            let u = &self.work_u;
+            let boundary = apply_fluxes(
+                &self.network,
+                &self.conductances,
+                h,
+                |p| u[p],
+                &mut self.fluid_content,
+            );
+            total_boundary += boundary;
+            self.add_outflow(boundary);
+        }
+        StepReport {
+            substeps,
+            cg_iterations: 0,
+            boundary_flux: total_boundary,
+        }
+    }
+
+    /// The explicit scheme's sub-step limit h_max = min_i V_i/(B_f Σ_j k_ij) over undrained
+    /// pores with conduits (s); infinite if there are none. Below it, forward Euler is a
+    /// convex update (no over-shoot); the L² stability limit is at most 2·h_max.
+    pub fn explicit_step_limit(&self) -> f64 {
+        let mut sum_k = vec![0.0; self.network.n_pores()];
+        for (c, &k) in self.network.conduits().iter().zip(&self.conductances) {
+            sum_k[c.pores[0]] += k;
+            sum_k[c.pores[1]] += k;
+        }
+        let bf = self.params.bulk_modulus;
+        (0..self.network.n_pores())
+            .filter(|&i| !self.network.is_drained(i) && sum_k[i] > 0.0)
+            .map(|i| self.volumes[i] / (bf * sum_k[i]))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    fn add_outflow(&mut self, q: f64) {
+        // Neumaier summation: the cumulative outflow stays exact to rounding over millions
+        // of small steps.
+        let t = self.outflow + q;
+        if self.outflow.abs() >= q.abs() {
+            self.outflow_compensation += (self.outflow - t) + q;
+        } else {
+            self.outflow_compensation += (q - t) + self.outflow;
+        }
+        self.outflow = t;
+    }
+
+    /// Excess pore pressures u_i = B_f (w_i − V_i)/V_i, Pa (0 for drained pores).
+    pub fn pressures(&self) -> Vec<f64> {
+        (0..self.network.n_pores())
+            .map(|i| self.pore_pressure(i))
+            .collect()
+    }
+
+    /// Excess pressure of pore `pore`, Pa.
+    ///
+    /// # Panics
+    /// If `pore` is out of range.
+    pub fn pressure(&self, pore: usize) -> f64 {
+        self.pore_pressure(pore)
+    }
+
+    /// Area-weighted mean excess pressure ū = Σ u_i A_i / Σ A_i over all pores, drained
+    /// ones included at u = 0 (thesis eq 3.52), Pa.
+    pub fn mean_pressure(&self) -> f64 {
+        let areas = self.network.areas();
+        let (num, den) = (0..self.network.n_pores()).fold((0.0, 0.0), |(n, d), i| {
+            (n + self.pore_pressure(i) * areas[i], d + areas[i])
+        });
+        if den > 0.0 { num / den } else { 0.0 }
+    }
+
+    /// Fluid contents w_i (fluid volume at zero excess pressure), m³.
+    pub fn fluid_content(&self) -> &[f64] {
+        &self.fluid_content
+    }
+
+    /// Pore volumes V_i = A_i·t, m³.
+    pub fn volumes(&self) -> &[f64] {
+        &self.volumes
+    }
+
+    /// Σ w over undrained pores (compensated sum), m³.
+    pub fn total_fluid(&self) -> f64 {
+        compensated_sum(
+            self.fluid_content
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| !self.network.is_drained(*i))
+                .map(|(_, &w)| w),
+        )
+    }
+
+    /// Cumulative fluid volume that left the sample through drained pores, m³.
+    pub fn boundary_outflow(&self) -> f64 {
+        self.outflow + self.outflow_compensation
+    }
+
+    /// Elapsed time, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// The network.
+    pub fn network(&self) -> &Network {
+        &self.network
+    }
+
+    /// Conduit conductances k, m³/(Pa·s), in conduit order.
+    pub fn conductances(&self) -> &[f64] {
+        &self.conductances
+    }
+
+    /// Physical parameters.
+    pub fn params(&self) -> &FluidParams {
+        &self.params
+    }
+
+    /// Numerical options.
+    pub fn options(&self) -> &SolverOptions {
+        &self.options
+    }
+
+    /// Symbolic Cholesky factorisations computed so far (one per distinct sparsity pattern
+    /// met; stays constant while the pattern is unchanged).
+    pub fn symbolic_factorisations(&self) -> usize {
+        self.system.as_ref().map_or(0, |s| s.symbolic_count)
+    }
+}
+
+/// Moves Δt·k·(u_a − u_b) from pore a to pore b for every conduit. Drained pores do not
+/// store it: what reaches them is returned as boundary outflow. Each flux is added to one
+/// pore and subtracted from the other, so Σ w + outflow is conserved to rounding.
+fn apply_fluxes(
+    network: &Network,
+    conductances: &[f64],
+    dt: f64,
+    u: impl Fn(usize) -> f64,
+    fluid_content: &mut [f64],
+) -> f64 {
+    let drained = network.drained();
+    let mut boundary = 0.0;
+    for (c, &k) in network.conduits().iter().zip(conductances) {
+        let [a, b] = c.pores;
+        let q = dt * k * (u(a) - u(b));
+        match (drained[a], drained[b]) {
+            (false, false) => {
+                fluid_content[a] -= q;
+                fluid_content[b] += q;
+            }
+            (false, true) => {
+                fluid_content[a] -= q;
+                boundary += q;
+            }
+            (true, false) => {
+                fluid_content[b] += q;
+                boundary -= q;
+            }
+            (true, true) => {}
+        }
+    }
+    boundary
+}
+
+fn validate_fluid_content(w: &[f64]) -> Result<()> {
+    match w
+        .iter()
+        .enumerate()
+        .find(|(_, w)| !(w.is_finite() && **w >= 0.0))
+    {
+        Some((pore, &value)) => Err(FluidError::InvalidPoreValue {
+            pore,
+            name: "fluid_content",
+            value,
+            allowed: "finite and >= 0",
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Neumaier-compensated sum.
+pub(crate) fn compensated_sum(values: impl Iterator<Item = f64>) -> f64 {
+    let (mut sum, mut comp) = (0.0f64, 0.0f64);
+    for v in values {
+        let t = sum + v;
+        if sum.abs() >= v.abs() {
+            comp += (sum - t) + v;
+        } else {
+            comp += (v - t) + sum;
+        }
+        sum = t;
+    }
+    sum + comp
+}
