@@ -1,1 +1,3 @@
+//! Geometry benchmarks (written with criterion).
+
 fn main() {}

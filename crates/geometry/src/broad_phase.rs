@@ -1,0 +1,208 @@
+//! Broad phase: a uniform cell grid over bounding circles with a Verlet skin, so the narrow
+//! phase runs only on candidate pairs and the grid is rebuilt only when some body has moved
+//! (or grown) by more than half the skin since the last build.
+//!
+//! Invariant (the contract the DEM relies on): between rebuilds, every pair of bodies whose
+//! bounding circles overlap is in [`BroadPhase::candidate_pairs`]. Candidates are the pairs
+//! with `|c_i − c_j| < r_i + r_j + skin` at the last build; a pair not listed then was at
+//! least `skin` apart, and closing that gap needs one of the two to move or grow by more
+//! than `skin/2`, which triggers a rebuild. Pairs are `[i, j]` with `i < j`, sorted, so
+//! the output does not depend on the order bodies sit in cells.
+//!
+//! Why a grid and not parry2d's BVH: the benchmark `cargo xtask bench geometry` builds both
+//! on the same 10⁴ bodies; see `docs/geometry.md` for the measured figures.
+
+use glam::DVec2;
+
+use crate::GeometryError;
+
+/// Cell-grid broad phase with a Verlet skin. See the module docs for the contract.
+#[derive(Clone, Debug, Default)]
+pub struct BroadPhase {
+    skin: f64,
+    reference_centres: Vec<DVec2>,
+    reference_radii: Vec<f64>,
+    pairs: Vec<[u32; 2]>,
+    rebuilds: u64,
+    // Scratch reused across rebuilds.
+    cell_of_body: Vec<u32>,
+    cell_start: Vec<u32>,
+    bodies_by_cell: Vec<u32>,
+}
+
+impl BroadPhase {
+    /// A broad phase with Verlet skin `skin > 0` (m).
+    ///
+    /// # Errors
+    /// [`GeometryError::InvalidBroadPhase`] for a non-positive or non-finite skin.
+    pub fn new(skin: f64) -> Result<Self, GeometryError> {
+        if !(skin.is_finite() && skin > 0.0) {
+            return Err(GeometryError::InvalidBroadPhase {
+                parameter: "skin",
+                allowed: "finite and > 0",
+                value: skin,
+            });
+        }
+        Ok(Self {
+            skin,
+            ..Self::default()
+        })
+    }
+
+    /// The Verlet skin (m).
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+
+    /// Number of grid rebuilds so far.
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+
+    /// Candidate pairs from the last build, `[i, j]` with `i < j`, sorted.
+    pub fn candidate_pairs(&self) -> &[[u32; 2]] {
+        &self.pairs
+    }
+
+    /// Whether the candidates are stale for bodies at `centres` with bounding radii `radii`
+    /// (a different body count, or a body moved plus grew by more than half the skin).
+    pub fn needs_rebuild(&self, centres: &[DVec2], radii: &[f64]) -> bool {
+        if centres.len() != self.reference_centres.len() || radii.len() != centres.len() {
+            return true;
+        }
+        let limit = 0.5 * self.skin;
+        centres
+            .iter()
+            .zip(radii)
+            .zip(self.reference_centres.iter().zip(&self.reference_radii))
+            .any(|((c, r), (c0, r0))| c.distance(*c0) + (r - r0).max(0.0) > limit)
+    }
+
+    /// Rebuild if [`BroadPhase::needs_rebuild`]; returns whether it rebuilt.
+    pub fn update(&mut self, centres: &[DVec2], radii: &[f64]) -> bool {
+        if self.needs_rebuild(centres, radii) {
+            self.rebuild(centres, radii);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Rebuild the candidate list now.
+    pub fn rebuild(&mut self, centres: &[DVec2], radii: &[f64]) {
+        assert_eq!(centres.len(), radii.len(), "one bounding radius per body");
+        self.rebuilds += 1;
+        self.reference_centres.clear();
+        self.reference_centres.extend_from_slice(centres);
+        self.reference_radii.clear();
+        self.reference_radii.extend_from_slice(radii);
+        self.pairs.clear();
+        let n = centres.len();
+        if n < 2 {
+            return;
+        }
+        let max_radius = radii.iter().copied().fold(0.0_f64, f64::max);
+        let (mut lo, mut hi) = (centres[0], centres[0]);
+        for c in centres {
+            lo = lo.min(*c);
+            hi = hi.max(*c);
+        }
+        // Cells at least one interaction range wide, so only neighbouring cells can pair;
+        // widened if needed so the grid holds at most ~4 cells per body.
+        let range = 2.0 * max_radius + self.skin;
+        let extent = hi - lo;
+        let mut cell = range;
+        let cells_for = |cell: f64| {
+            (
+                (extent.x / cell).floor() as usize + 1,
+                (extent.y / cell).floor() as usize + 1,
+            )
+        };
+        while {
+            let (nx, ny) = cells_for(cell);
+            nx.saturating_mul(ny) > 4 * n + 16
+        } {
+            cell *= 1.5;
+        }
+        let (nx, ny) = cells_for(cell);
+        let inverse = 1.0 / cell;
+        let cell_xy = |c: DVec2| {
+            let x = (((c.x - lo.x) * inverse) as usize).min(nx - 1);
+            let y = (((c.y - lo.y) * inverse) as usize).min(ny - 1);
+            (x, y)
+        };
+
+        // Counting sort of bodies by cell (row-major), stable in body index.
+        self.cell_of_body.clear();
+        self.cell_start.clear();
+        self.cell_start.resize(nx * ny + 1, 0);
+        for c in centres {
+            let (x, y) = cell_xy(*c);
+            let id = (y * nx + x) as u32;
+            self.cell_of_body.push(id);
+            self.cell_start[id as usize + 1] += 1;
+        }
+        for k in 0..nx * ny {
+            self.cell_start[k + 1] += self.cell_start[k];
+        }
+        self.bodies_by_cell.clear();
+        self.bodies_by_cell.resize(n, 0);
+        let mut fill = self.cell_start.clone();
+        for (body, &id) in self.cell_of_body.iter().enumerate() {
+            self.bodies_by_cell[fill[id as usize] as usize] = body as u32;
+            fill[id as usize] += 1;
+        }
+
+        // Each body against later bodies in its own cell and all bodies in the four
+        // "forward" neighbour cells: every unordered pair of neighbouring cells once.
+        let skin = self.skin;
+        for y in 0..ny {
+            for x in 0..nx {
+                let home = y * nx + x;
+                let home_bodies = &self.bodies_by_cell
+                    [self.cell_start[home] as usize..self.cell_start[home + 1] as usize];
+                for (k, &i) in home_bodies.iter().enumerate() {
+                    let (ci, ri) = (centres[i as usize], radii[i as usize]);
+                    let mut test = |j: u32| {
+                        let reach = ri + radii[j as usize] + skin;
+                        if ci.distance_squared(centres[j as usize]) < reach * reach {
+                            self.pairs.push(if i < j { [i, j] } else { [j, i] });
+                        }
+                    };
+                    for &j in &home_bodies[k + 1..] {
+                        test(j);
+                    }
+                    let forward: [(isize, isize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
+                    for (dx, dy) in forward {
+                        let (xx, yy) = (x as isize + dx, y as isize + dy);
+                        if xx < 0 || xx >= nx as isize || yy >= ny as isize {
+                            continue;
+                        }
+                        let other = yy as usize * nx + xx as usize;
+                        for &j in &self.bodies_by_cell
+                            [self.cell_start[other] as usize..self.cell_start[other + 1] as usize]
+                        {
+                            test(j);
+                        }
+                    }
+                }
+            }
+        }
+        self.pairs.sort_unstable();
+    }
+}
+
+/// All pairs with `|c_i − c_j| < r_i + r_j + skin` by brute force, `O(N²)`: the reference
+/// the grid is tested against.
+pub fn brute_force_pairs(centres: &[DVec2], radii: &[f64], skin: f64) -> Vec<[u32; 2]> {
+    let mut pairs = Vec::new();
+    for i in 0..centres.len() {
+        for j in i + 1..centres.len() {
+            let reach = radii[i] + radii[j] + skin;
+            if centres[i].distance_squared(centres[j]) < reach * reach {
+                pairs.push([i as u32, j as u32]);
+            }
+        }
+    }
+    pairs
+}

@@ -1,0 +1,337 @@
+//! Ellipse–ellipse (and disc–ellipse) pairs: the common normal by safeguarded Newton on
+//! the 1-D function `g(φ)` of SPEC §2, and the outline crossings by bracketed root finding
+//! on a degree-2 trigonometric polynomial.
+//!
+//! Why this form: `g` is smooth for solid bodies, so Newton converges quadratically and a
+//! warm start from the previous step's angle needs 1–2 iterations. The crossings are found
+//! from the deepest point of A's outline inside B outwards, so the two roots, which are only
+//! ~√δ apart for tiny overlaps, stay simple and well separated — unlike the textbook quartic.
+
+use glam::DVec2;
+
+use crate::{Contact, Crossings, Ellipse};
+
+/// The quadratic form `M = a² e1 e1ᵀ + b² e2 e2ᵀ` of a body, as `(m_xx, m_xy, m_yy)`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ShapeForm {
+    xx: f64,
+    xy: f64,
+    yy: f64,
+}
+
+impl ShapeForm {
+    #[inline]
+    pub(crate) fn of(e: &Ellipse) -> Self {
+        let (s, c) = e.angle().sin_cos();
+        let (a2, b2) = (e.a() * e.a(), e.b() * e.b());
+        Self {
+            xx: a2 * c * c + b2 * s * s,
+            xy: (a2 - b2) * c * s,
+            yy: a2 * s * s + b2 * c * c,
+        }
+    }
+
+    #[inline]
+    fn apply(&self, v: DVec2) -> DVec2 {
+        DVec2::new(self.xx * v.x + self.xy * v.y, self.xy * v.x + self.yy * v.y)
+    }
+
+    /// `(s, s', s'')` of `s(φ) = sqrt(uᵀ M u)` with respect to φ.
+    #[inline]
+    fn extent_derivatives(&self, u: DVec2, du: DVec2) -> (f64, f64, f64) {
+        let mu = self.apply(u);
+        let q = mu.dot(u);
+        let q1 = mu.dot(du);
+        let q2 = self.apply(du).dot(du);
+        let s = q.sqrt();
+        let inv = 1.0 / s;
+        let s1 = q1 * inv;
+        let s2 = (q2 - q) * inv - s1 * s1 * inv;
+        (s, s1, s2)
+    }
+
+    /// Support point offset from the centre along `u`: `M u / sqrt(uᵀ M u)`.
+    #[inline]
+    pub(crate) fn support_offset(&self, u: DVec2) -> DVec2 {
+        let mu = self.apply(u);
+        mu / mu.dot(u).sqrt()
+    }
+}
+
+/// `g(φ)` and its first two derivatives for a pair; `a_form = None` is a point at A's centre.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct CommonNormal {
+    a_form: Option<ShapeForm>,
+    b_form: ShapeForm,
+    separation: DVec2,
+}
+
+impl CommonNormal {
+    pub(crate) fn new(a_form: Option<ShapeForm>, b_form: ShapeForm, separation: DVec2) -> Self {
+        Self {
+            a_form,
+            b_form,
+            separation,
+        }
+    }
+
+    /// `(g, g', g'')` at angle φ.
+    #[inline]
+    pub(crate) fn eval(&self, phi: f64) -> (f64, f64, f64) {
+        let (s, c) = phi.sin_cos();
+        let u = DVec2::new(c, s);
+        let du = DVec2::new(-s, c);
+        let (sb, sb1, sb2) = self.b_form.extent_derivatives(u, du);
+        let (sa, sa1, sa2) = match &self.a_form {
+            Some(form) => form.extent_derivatives(u, du),
+            None => (0.0, 0.0, 0.0),
+        };
+        (
+            sa + sb - self.separation.dot(u),
+            sa1 + sb1 - self.separation.dot(du),
+            sa2 + sb2 + self.separation.dot(u),
+        )
+    }
+
+    #[inline]
+    fn value(&self, phi: f64) -> f64 {
+        let u = DVec2::from_angle(phi);
+        let sa = self.a_form.map_or(0.0, |f| f.apply(u).dot(u).sqrt());
+        sa + self.b_form.apply(u).dot(u).sqrt() - self.separation.dot(u)
+    }
+
+    /// Angle minimising `g`, from `hint` (Newton only) or, without one, from the best of a
+    /// 16-direction scan that includes the centre-to-centre direction.
+    pub(crate) fn minimise(&self, hint: Option<f64>) -> (f64, f64) {
+        let start = match hint {
+            Some(phi) if phi.is_finite() => phi,
+            _ => self.scan(),
+        };
+        self.newton(start)
+    }
+
+    fn scan(&self) -> f64 {
+        const SAMPLES: usize = 16;
+        let base = self.separation.y.atan2(self.separation.x);
+        let mut best = (base, self.value(base));
+        for k in 1..SAMPLES {
+            let phi = base + std::f64::consts::TAU * k as f64 / SAMPLES as f64;
+            let g = self.value(phi);
+            if g < best.1 {
+                best = (phi, g);
+            }
+        }
+        best.0
+    }
+
+    /// Safeguarded Newton: Newton steps where `g'' > 0`, a fixed descent step otherwise,
+    /// each step at most 0.5 rad and halved until `g` does not increase.
+    fn newton(&self, start: f64) -> (f64, f64) {
+        const MAX_ITERATIONS: usize = 60;
+        const CONVERGED_STEP: f64 = 1e-9;
+        const LARGE_STEP: f64 = 1e-3;
+        let mut phi = start;
+        let (mut g, mut g1, mut g2) = self.eval(phi);
+        for _ in 0..MAX_ITERATIONS {
+            let mut step = if g2 > 0.0 {
+                (-g1 / g2).clamp(-0.5, 0.5)
+            } else {
+                -0.25 * g1.signum()
+            };
+            if g1 == 0.0 && g2 > 0.0 {
+                break;
+            }
+            if step.abs() > LARGE_STEP || g2 <= 0.0 {
+                // Backtrack so a step far from the quadratic regime cannot climb.
+                let mut halvings = 0;
+                while self.value(phi + step) > g && halvings < 40 {
+                    step *= 0.5;
+                    halvings += 1;
+                }
+            }
+            phi += step;
+            (g, g1, g2) = self.eval(phi);
+            if step.abs() < CONVERGED_STEP && g2 > 0.0 {
+                // One more Newton step from here changes φ by ~step²: converged to rounding.
+                let last = -g1 / g2;
+                if last.abs() < CONVERGED_STEP {
+                    phi += last;
+                    g = self.value(phi);
+                }
+                break;
+            }
+        }
+        (wrap_angle(phi), g)
+    }
+}
+
+/// Wrap an angle to (−π, π].
+#[inline]
+pub(crate) fn wrap_angle(phi: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let mut x = phi.rem_euclid(TAU);
+    if x > PI {
+        x -= TAU;
+    }
+    x
+}
+
+/// Contact of two solid bodies (neither a segment).
+pub(crate) fn contact(a: &Ellipse, b: &Ellipse, hint: Option<f64>) -> Contact {
+    let form_a = ShapeForm::of(a);
+    let form_b = ShapeForm::of(b);
+    let problem = CommonNormal::new(Some(form_a), form_b, b.centre() - a.centre());
+    let (phi, overlap) = problem.minimise(hint);
+    let normal = DVec2::from_angle(phi);
+    Contact::from_support_points(
+        a,
+        b,
+        phi,
+        normal,
+        overlap,
+        a.centre() + form_a.support_offset(normal),
+        b.centre() - form_b.support_offset(normal),
+    )
+}
+
+/// `f(t) = level_B(p_A(t))`: B's level function along A's outline, written in B's
+/// unit-circle frame as `|W + cos t·P + sin t·Q|² − 1`.
+struct OutlineLevel {
+    w: DVec2,
+    p: DVec2,
+    q: DVec2,
+}
+
+impl OutlineLevel {
+    fn new(a: &Ellipse, b: &Ellipse) -> Self {
+        let (e1, e2) = a.axes();
+        let to_b_unit = |v: DVec2| {
+            let local = b.to_body_frame(v);
+            DVec2::new(local.x / b.a(), local.y / b.b())
+        };
+        Self {
+            w: to_b_unit(a.centre() - b.centre()),
+            p: to_b_unit(a.a() * e1),
+            q: to_b_unit(a.b() * e2),
+        }
+    }
+
+    /// `(f, f', f'')` at anomaly t.
+    #[inline]
+    fn eval(&self, t: f64) -> (f64, f64, f64) {
+        let (s, c) = t.sin_cos();
+        let r = self.w + c * self.p + s * self.q;
+        let dr = -s * self.p + c * self.q;
+        let ddr = -c * self.p - s * self.q;
+        (
+            r.length_squared() - 1.0,
+            2.0 * r.dot(dr),
+            2.0 * (dr.length_squared() + r.dot(ddr)),
+        )
+    }
+
+    #[inline]
+    fn value(&self, t: f64) -> f64 {
+        let (s, c) = t.sin_cos();
+        (self.w + c * self.p + s * self.q).length_squared() - 1.0
+    }
+
+    /// Anomaly of the deepest point of A's outline inside B (minimum of `f`).
+    fn deepest(&self) -> (f64, f64) {
+        const SAMPLES: usize = 16;
+        let mut best = (0.0, self.value(0.0));
+        for k in 1..SAMPLES {
+            let t = std::f64::consts::TAU * k as f64 / SAMPLES as f64;
+            let f = self.value(t);
+            if f < best.1 {
+                best = (t, f);
+            }
+        }
+        let (mut t, mut f) = best;
+        for _ in 0..50 {
+            let (_, f1, f2) = self.eval(t);
+            let mut step = if f2 > 0.0 {
+                (-f1 / f2).clamp(-0.3, 0.3)
+            } else {
+                -0.1 * f1.signum()
+            };
+            let mut halvings = 0;
+            while self.value(t + step) > f && halvings < 40 {
+                step *= 0.5;
+                halvings += 1;
+            }
+            if halvings == 40 {
+                break;
+            }
+            t += step;
+            f = self.value(t);
+            if step.abs() < 1e-12 {
+                break;
+            }
+        }
+        (t, f)
+    }
+
+    /// The root of `f` between `inside` (f < 0) and `outside` (f > 0), by Newton steps kept
+    /// inside a shrinking bracket (bisection when Newton leaves it).
+    fn root(&self, inside: f64, outside: f64) -> f64 {
+        let (mut lo, mut hi) = (inside, outside); // f(lo) < 0 < f(hi); lo may exceed hi.
+        let mut t = 0.5 * (lo + hi);
+        for _ in 0..100 {
+            let (f, f1, _) = self.eval(t);
+            if f == 0.0 {
+                return t;
+            }
+            if f < 0.0 {
+                lo = t;
+            } else {
+                hi = t;
+            }
+            let newton = t - f / f1;
+            let within = (newton - lo) * (newton - hi) < 0.0;
+            let next = if within && f1 != 0.0 {
+                newton
+            } else {
+                0.5 * (lo + hi)
+            };
+            if (next - t).abs() <= 1e-15 * (1.0 + t.abs()) || (hi - lo).abs() < 1e-15 {
+                return next;
+            }
+            t = next;
+        }
+        t
+    }
+
+    /// First sign change of `f` walking from `start` (f < 0) in direction `sign` by up to π.
+    fn crossing_from(&self, start: f64, sign: f64) -> Option<f64> {
+        const STEPS: usize = 32;
+        let h = std::f64::consts::PI / STEPS as f64;
+        let mut prev = start;
+        for k in 1..=STEPS {
+            let t = start + sign * h * k as f64;
+            if self.value(t) > 0.0 {
+                return Some(self.root(prev, t));
+            }
+            prev = t;
+        }
+        None
+    }
+}
+
+/// Outline crossings of two solid bodies; `None` if the outlines do not cross (apart, or
+/// one inside the other). When more than two crossings exist (deeply crossed ellipses),
+/// those bounding the arc of A around its deepest point inside B are returned.
+pub(crate) fn crossings(a: &Ellipse, b: &Ellipse) -> Option<Crossings> {
+    let level = OutlineLevel::new(a, b);
+    let (t0, f0) = level.deepest();
+    if f0.partial_cmp(&0.0) != Some(std::cmp::Ordering::Less) {
+        return None;
+    }
+    // Counter-clockwise end of A's arc inside B is X(A→B); the clockwise end is X(B→A).
+    let end = level.crossing_from(t0, 1.0)?;
+    let start = level.crossing_from(t0, -1.0)?;
+    Some(Crossings {
+        a_to_b: a.outline_point(end),
+        b_to_a: a.outline_point(start),
+    })
+}
