@@ -1,0 +1,372 @@
+//! Pressure forces and torques on bodies from their exposed arcs, and the fluid stiffness
+//! estimate (SPEC §5, §9).
+
+mod common;
+
+use common::{Rng, rel};
+use glam::DVec2;
+use poredem_fluid::{
+    ExposedArc, Fluid, FluidError, FluidParams, Network, SolverOptions, fluid_stiffness,
+    pressure_loads, pressure_loads_closed,
+};
+use poredem_geometry::{Ellipse, crossings};
+
+const T: f64 = 4.4e-4;
+
+/// Splits the outline of `shape` into `pieces` arcs at random eccentric anomalies, each
+/// facing a pore numbered from `first_pore`.
+fn closed_arcs(
+    shape: &Ellipse,
+    body: usize,
+    pieces: usize,
+    first_pore: usize,
+    rng: &mut Rng,
+) -> Vec<ExposedArc> {
+    let mut cuts: Vec<f64> = (0..pieces)
+        .map(|_| rng.range(0.0, std::f64::consts::TAU))
+        .collect();
+    cuts.sort_by(f64::total_cmp);
+    (0..pieces)
+        .map(|k| ExposedArc {
+            body,
+            pore: first_pore + k,
+            start: shape.outline_point(cuts[k]),
+            end: shape.outline_point(cuts[(k + 1) % pieces]),
+        })
+        .collect()
+}
+
+#[test]
+fn uniform_pressure_gives_zero_net_force_and_torque_on_every_closed_outline() {
+    let mut rng = Rng::new(1);
+    let mut shapes = Vec::new();
+    let mut arcs = Vec::new();
+    for body in 0..50 {
+        let centre = DVec2::new(rng.range(-1e-3, 1e-3), rng.range(-1e-3, 1e-3));
+        let a = rng.range(1e-4, 3e-4);
+        let b = if body % 2 == 0 {
+            a
+        } else {
+            a * rng.range(0.4, 1.0)
+        };
+        let shape = Ellipse::new(centre, rng.range(0.0, 3.0), a, b).unwrap();
+        let pieces = 2 + body % 6;
+        arcs.extend(closed_arcs(&shape, body, pieces, 0, &mut rng));
+        shapes.push(shape);
+    }
+    let centres: Vec<DVec2> = shapes.iter().map(|s| s.centre()).collect();
+    let u = 5e4;
+    let loads = pressure_loads(&arcs, &centres, &[u; 8], T).unwrap();
+    for (body, load) in loads.iter().enumerate() {
+        let scale = u * T * shapes[body].a();
+        assert!(
+            load.force.length() < 1e-13 * scale,
+            "body {body}: {}",
+            load.force
+        );
+        assert!(
+            load.torque.abs() < 1e-13 * scale * shapes[body].a(),
+            "body {body}: {}",
+            load.torque
+        );
+    }
+    // Different pressures on the same arcs do load the bodies.
+    let varied: Vec<f64> = (0..8).map(|p| 1e4 * p as f64).collect();
+    let loads = pressure_loads(&arcs, &centres, &varied, T).unwrap();
+    assert!(loads.iter().all(|l| l.force.length() > 0.0));
+}
+
+#[test]
+fn a_pressure_difference_across_a_disc_pushes_it_from_high_to_low() {
+    // Upper half faces pore 0 (u = 3e4), lower half pore 1 (u = 1e4): net force
+    // (u1 − u0)·2r·t along +y, i.e. downwards, and no torque about the centre.
+    let r = 2e-4;
+    let c = DVec2::new(1e-3, -2e-3);
+    let arcs = [
+        ExposedArc {
+            body: 0,
+            pore: 0,
+            start: c + DVec2::X * r,
+            end: c - DVec2::X * r,
+        },
+        ExposedArc {
+            body: 0,
+            pore: 1,
+            start: c - DVec2::X * r,
+            end: c + DVec2::X * r,
+        },
+    ];
+    let load = pressure_loads(&arcs, &[c], &[3e4, 1e4], T).unwrap()[0];
+    assert!(rel(load.force.y, -(3e4 - 1e4) * 2.0 * r * T) < 1e-12);
+    assert!(load.force.x.abs() < 1e-18 && load.torque.abs() < 1e-20);
+}
+
+#[test]
+fn the_arc_load_equals_the_integrated_pressure_traction_on_an_ellipse() {
+    // Midpoint-rule integral of F = −u t ∫ n ds and τ = −u t ∫ (x − c) × n ds along an
+    // off-axis arc of an ellipse, about an off-centre reference point.
+    let shape = Ellipse::new(DVec2::new(3e-4, 1e-4), 0.7, 3e-4, 1.2e-4).unwrap();
+    let reference = DVec2::new(2.5e-4, 1.6e-4);
+    let (t0, t1) = (0.4, 2.9);
+    let u = 2e4;
+    let arc = ExposedArc {
+        body: 0,
+        pore: 0,
+        start: shape.outline_point(t0),
+        end: shape.outline_point(t1),
+    };
+    let load = pressure_loads(&[arc], &[reference], &[u], T).unwrap()[0];
+    let n = 200_000;
+    let (mut force, mut torque) = (DVec2::ZERO, 0.0);
+    for k in 0..n {
+        let (ta, tb) = (
+            t0 + (t1 - t0) * k as f64 / n as f64,
+            t0 + (t1 - t0) * (k + 1) as f64 / n as f64,
+        );
+        let (pa, pb) = (shape.outline_point(ta), shape.outline_point(tb));
+        let ds = pb - pa; // counter-clockwise tangent × length
+        let outward = DVec2::new(ds.y, -ds.x);
+        let mid = 0.5 * (pa + pb) - reference;
+        force -= u * T * outward;
+        torque -= u * T * mid.perp_dot(outward);
+    }
+    assert!(
+        (load.force - force).length() < 1e-9 * force.length(),
+        "{} vs {force}",
+        load.force
+    );
+    assert!(
+        rel(load.torque, torque) < 1e-8,
+        "{} vs {torque}",
+        load.torque
+    );
+}
+
+/// A jittered hexagonal patch of overlapping discs: exposed arcs run between crossing
+/// points, so each interior outline has a gap inside every contact lens, and the jitter
+/// breaks the symmetry that would otherwise cancel the gaps' effect.
+fn hexagonal_patch(overlap: f64) -> (Vec<Ellipse>, Vec<ExposedArc>, Vec<usize>) {
+    let r = 2e-4;
+    let spacing = 2.0 * r - overlap * r;
+    let mut rng = Rng::new(17);
+    let mut discs = Vec::new();
+    for row in -3i32..=3 {
+        for col in -3i32..=3 {
+            let x = (col as f64 + 0.5 * (row.rem_euclid(2)) as f64) * spacing;
+            let y = row as f64 * spacing * 3f64.sqrt() / 2.0;
+            let jitter = DVec2::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * 0.003 * r;
+            discs.push(Ellipse::disc(DVec2::new(x, y) + jitter, r).unwrap());
+        }
+    }
+    let mut arcs = Vec::new();
+    let mut interior = Vec::new();
+    for (i, a) in discs.iter().enumerate() {
+        let mut neighbours: Vec<(f64, DVec2, DVec2)> = discs
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .filter_map(|(_, b)| {
+                crossings(a, b).map(|x| {
+                    let d = b.centre() - a.centre();
+                    (d.y.atan2(d.x), x.a_to_b, x.b_to_a)
+                })
+            })
+            .collect();
+        if neighbours.len() == 6 {
+            interior.push(i);
+        }
+        neighbours.sort_by(|p, q| p.0.total_cmp(&q.0));
+        let m = neighbours.len();
+        for k in 0..m {
+            // Counter-clockwise about A: leave lens k at X(A→B_k), enter lens k+1 at X(B_{k+1}→A).
+            arcs.push(ExposedArc {
+                body: i,
+                pore: (i * 7 + k) % 5,
+                start: neighbours[k].1,
+                end: neighbours[(k + 1) % m].2,
+            });
+        }
+    }
+    (discs, arcs, interior)
+}
+
+#[test]
+fn closing_contact_gaps_makes_uniform_pressure_exactly_self_balanced_on_overlapping_discs() {
+    let (discs, arcs, interior) = hexagonal_patch(0.02);
+    assert_eq!(interior.len(), 25);
+    let centres: Vec<DVec2> = discs.iter().map(|d| d.centre()).collect();
+    let closed = vec![true; discs.len()];
+    let u = 5e4;
+    let scale = u * T * 2e-4;
+    let open = pressure_loads(&arcs, &centres, &[u; 5], T).unwrap();
+    let shut = pressure_loads_closed(&arcs, &centres, &closed, &[u; 5], T).unwrap();
+    let chord = 2.0 * (2e-4f64 * 2e-4 - (2e-4 - 0.01 * 2e-4f64).powi(2)).sqrt();
+    for &i in &interior {
+        assert!(
+            shut[i].force.length() < 1e-12 * scale,
+            "disc {i}: {}",
+            shut[i].force
+        );
+        assert!(shut[i].torque.abs() < 1e-12 * scale * 2e-4);
+        // The open arcs alone leave a spurious force on the disordered interior discs.
+        assert!(open[i].force.length() > 1e-3 * u * T * chord, "disc {i}");
+    }
+    // Without closing, a disc with its neighbours removed on one side shows the lens
+    // chords' spurious pull: on a corner disc the open force is of order u·t·chord.
+    let corner = 0;
+    let spurious = open[corner].force.length();
+    assert!(
+        spurious > 0.3 * u * T * chord && spurious < 3.0 * u * T * chord,
+        "{spurious}"
+    );
+    // Non-uniform pressures: the gap loads are a small correction of the arc loads.
+    let varied = [1e4, 2e4, 3e4, 4e4, 5e4];
+    let open = pressure_loads(&arcs, &centres, &varied, T).unwrap();
+    let shut = pressure_loads_closed(&arcs, &centres, &closed, &varied, T).unwrap();
+    for &i in &interior {
+        let diff = (open[i].force - shut[i].force).length();
+        assert!(diff < 6.0 * 5e4 * T * chord, "disc {i}");
+    }
+}
+
+#[test]
+fn a_floater_whose_whole_outline_faces_one_pore_gets_no_load() {
+    let p = DVec2::new(2e-4, 0.0);
+    let arc = ExposedArc {
+        body: 0,
+        pore: 0,
+        start: p,
+        end: p,
+    };
+    let loads = pressure_loads_closed(&[arc], &[DVec2::ZERO], &[true], &[7e4], T).unwrap();
+    assert_eq!(loads[0].force, DVec2::ZERO);
+    assert_eq!(loads[0].torque, 0.0);
+}
+
+#[test]
+fn the_stiffness_estimate_matches_the_measured_undrained_force_per_displacement() {
+    // A sealed pore of area A bounded on one side by a flat face of length ℓ of body 0.
+    // Pushing the face into the pore by δ removes ℓδ of area; the force on the face grows
+    // by k_f δ with k_f = B_f ℓ² t / A (to first order in δ).
+    let params = FluidParams {
+        thickness: T,
+        ..FluidParams::default()
+    };
+    let (area, ell) = (4e-8, 2e-4);
+    let network = Network::new(vec![area], vec![DVec2::ZERO], vec![]).unwrap();
+    let mut fluid = Fluid::new(network, params.clone(), SolverOptions::default()).unwrap();
+    // The face runs counter-clockwise about the body (centre below it), facing +y.
+    let arc = ExposedArc {
+        body: 0,
+        pore: 0,
+        start: DVec2::new(ell / 2.0, 0.0),
+        end: DVec2::new(-ell / 2.0, 0.0),
+    };
+    let centre = DVec2::new(0.0, -1e-4);
+    let estimate = fluid.fluid_stiffness(&[arc], 1).unwrap();
+    let expected = params.bulk_modulus * ell * ell * T / area;
+    assert!(rel(estimate.per_body[0], expected) < 1e-14);
+    let delta = 1e-10;
+    fluid.update_geometry(&[area - ell * delta], None).unwrap();
+    fluid.step(1e-6).unwrap();
+    let moved = ExposedArc {
+        start: arc.start + DVec2::Y * delta,
+        end: arc.end + DVec2::Y * delta,
+        ..arc
+    };
+    let force = fluid.pressure_loads(&[moved], &[centre]).unwrap()[0].force;
+    // The pressure pushes the body back, away from the pore (−y).
+    assert!(force.y < 0.0);
+    assert!(
+        rel(-force.y / delta, expected) < 1e-4,
+        "{} vs {expected}",
+        -force.y / delta
+    );
+    let smallest = estimate.smallest_pore.unwrap();
+    assert_eq!((smallest.pore, smallest.area), (0, area));
+}
+
+#[test]
+fn drained_pores_add_no_stiffness_and_the_smallest_pore_is_reported() {
+    let seg = |body, pore, x: f64| ExposedArc {
+        body,
+        pore,
+        start: DVec2::new(x, 0.0),
+        end: DVec2::new(x - 1e-4, 0.0),
+    };
+    let arcs = [
+        seg(0, 0, 0.0),
+        seg(0, 1, 1e-3),
+        seg(1, 1, 2e-3),
+        seg(1, 2, 3e-3),
+    ];
+    let areas = [1e-8, 2e-9, 5e-10];
+    let drained = [false, false, true];
+    let s = fluid_stiffness(&arcs, 2, &areas, &drained, 2.2e9, T).unwrap();
+    let k = |a: f64| 2.2e9 * 1e-8 * T / a;
+    assert!(rel(s.per_body[0], k(1e-8) + k(2e-9)) < 1e-14);
+    assert!(
+        rel(s.per_body[1], k(2e-9)) < 1e-14,
+        "drained pore 2 ignored"
+    );
+    let smallest = s.smallest_pore.unwrap();
+    assert_eq!(smallest.pore, 1);
+    assert!(rel(smallest.stiffness, k(2e-9)) < 1e-14);
+    assert!(rel(s.max(), s.per_body[0]) < 1e-15);
+}
+
+#[test]
+fn arcs_naming_missing_bodies_or_pores_are_typed_errors() {
+    let arc = ExposedArc {
+        body: 3,
+        pore: 0,
+        start: DVec2::ZERO,
+        end: DVec2::X,
+    };
+    assert!(matches!(
+        pressure_loads(&[arc], &[DVec2::ZERO; 2], &[0.0], T),
+        Err(FluidError::ArcIndexOutOfRange {
+            arc: 0,
+            what: "body",
+            index: 3,
+            count: 2
+        })
+    ));
+    let arc = ExposedArc {
+        body: 0,
+        pore: 4,
+        ..arc
+    };
+    assert!(matches!(
+        pressure_loads(&[arc], &[DVec2::ZERO], &[0.0], T),
+        Err(FluidError::ArcIndexOutOfRange {
+            what: "pore",
+            index: 4,
+            ..
+        })
+    ));
+    let arc = ExposedArc {
+        body: 0,
+        pore: 0,
+        start: DVec2::NAN,
+        end: DVec2::X,
+    };
+    assert!(matches!(
+        pressure_loads(&[arc], &[DVec2::ZERO], &[0.0], T),
+        Err(FluidError::NonFinitePoint { .. })
+    ));
+    let arc = ExposedArc {
+        body: 0,
+        pore: 0,
+        start: DVec2::ZERO,
+        end: DVec2::X,
+    };
+    assert!(matches!(
+        pressure_loads(&[arc], &[DVec2::ZERO], &[f64::NAN], T),
+        Err(FluidError::InvalidPoreValue { pore: 0, .. })
+    ));
+    assert!(matches!(
+        fluid_stiffness(&[arc], 1, &[0.0], &[false], 2.2e9, T),
+        Err(FluidError::InvalidPoreArea { pore: 0, .. })
+    ));
+}
