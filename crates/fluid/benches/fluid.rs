@@ -1,2 +1,398 @@
-//! Benchmarks of poredem-fluid (being written).
-fn main() {}
+//! Benchmarks of poredem-fluid on the OpenPNM baseline network (5,002 pores, 7,501
+//! conduits; `tests/data/openpnm`, exported by `bench/openpnm`):
+//!
+//! - the steady Darcy solve, end to end (validation, cluster check, pattern, AMD ordering,
+//!   symbolic and numeric Cholesky, solve, conduit flows, Q and K), which is what
+//!   OpenPNM's `StokesFlow.run()` does (assembly + BCs + solve), and the same solve with
+//!   the symbolic factorisation reused;
+//! - one implicit step with the sparsity pattern unchanged (the per-step path of a coupled
+//!   run), after a topology change that keeps the pattern, and after one that changes it
+//!   (a new symbolic factorisation);
+//! - 20 steps of a consolidation run (uniform 50 kPa, drained top and bottom) by Cholesky
+//!   and by warm-started Jacobi-preconditioned CG, at a DEM-like and a time-scaled Δt;
+//! - one explicit sub-step.
+//!
+//! After the criterion groups a summary prints medians of repeated timings in this run and
+//! ratios: Cholesky vs CG, and the steady solve vs OpenPNM's figures — from a same-run
+//! `bench/openpnm/run.sh` if its summary.json is found (`$OPENPNM_SUMMARY`, default
+//! /tmp/poredem-bench/openpnm/out/summary.json), else the recorded one.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use criterion::{BatchSize, Criterion};
+use poredem_fluid::io::{NetworkFile, read_network_csv};
+use poredem_fluid::{
+    ConduitLaw, DarcyTest, Fluid, FluidParams, LinearSolver, Network, SolverOptions, TimeScheme,
+};
+
+const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/openpnm");
+/// Pore area given to the (area-less) OpenPNM pores for transient runs, m²: about the
+/// mean void area per pore of a 0.44 mm disc packing.
+const PORE_AREA: f64 = 2e-8;
+/// A DEM-like step, s (Δt/τ_pore ≈ 10² for these pores), and a 100× larger one (the
+/// time-scaled runs of SPEC §9).
+const DT_DEM: f64 = 1e-7;
+const DT_SCALED: f64 = 1e-5;
+
+struct Setup {
+    file: NetworkFile,
+    conductances: Vec<f64>,
+    test: DarcyTest,
+    network: Network,
+    params: FluidParams,
+}
+
+fn setup() -> Setup {
+    let file = read_network_csv(format!("{DATA}/pores.csv"), format!("{DATA}/throats.csv"))
+        .expect("OpenPNM network CSVs");
+    let law = ConduitLaw::pipe(80e-6);
+    let conductances = law
+        .conductances(file.conduits.iter().map(|c| c.length), 1e-3)
+        .unwrap();
+    let test = DarcyTest::new(
+        file.top_pores(),
+        file.bottom_pores(),
+        1000.0,
+        0.044,
+        0.044,
+        0.45e-3,
+        1e-3,
+    );
+    let mut drained = file.top_pores();
+    drained.extend(file.bottom_pores());
+    let network = Network::new(
+        vec![PORE_AREA; file.n_pores()],
+        file.centroids.clone(),
+        file.conduits.clone(),
+    )
+    .unwrap()
+    .with_drained(&drained)
+    .unwrap();
+    let params = FluidParams {
+        thickness: 0.45e-3,
+        conduit_law: law,
+        ..FluidParams::default()
+    };
+    Setup {
+        file,
+        conductances,
+        test,
+        network,
+        params,
+    }
+}
+
+fn fluid(s: &Setup, solver: LinearSolver) -> Fluid {
+    let options = SolverOptions {
+        scheme: TimeScheme::Implicit(solver),
+        ..SolverOptions::default()
+    };
+    let mut f = Fluid::new(s.network.clone(), s.params.clone(), options).unwrap();
+    f.set_uniform_pressure(5e4).unwrap();
+    f.step(DT_DEM).unwrap();
+    f
+}
+
+const CG: LinearSolver = LinearSolver::ConjugateGradient {
+    tolerance: 1e-10,
+    max_iterations: 100_000,
+};
+
+/// Steps of a consolidation run: from a uniform 50 kPa, drained top and bottom, each
+/// implicit step warm-started (for CG) from the previous one. Returns the total CG
+/// iterations.
+const CONSOLIDATION_STEPS: usize = 20;
+fn consolidation(f: &mut Fluid, dt: f64) -> usize {
+    f.set_uniform_pressure(5e4).unwrap();
+    (0..CONSOLIDATION_STEPS)
+        .map(|_| f.step(dt).unwrap().cg_iterations)
+        .sum()
+}
+
+/// The same network with one interior conduit removed: a different sparsity pattern.
+fn with_one_conduit_removed(s: &Setup) -> Network {
+    let drained = s.network.drained();
+    let victim = s
+        .network
+        .conduits()
+        .iter()
+        .position(|c| !drained[c.pores[0]] && !drained[c.pores[1]])
+        .unwrap();
+    let mut conduits = s.network.conduits().to_vec();
+    conduits.remove(victim);
+    let drained: Vec<usize> = (0..s.network.n_pores()).filter(|&i| drained[i]).collect();
+    Network::new(
+        s.network.areas().to_vec(),
+        s.network.centroids().to_vec(),
+        conduits,
+    )
+    .unwrap()
+    .with_drained(&drained)
+    .unwrap()
+}
+
+fn bench_steady(c: &mut Criterion, s: &Setup) {
+    let mut g = c.benchmark_group("steady_openpnm_5002");
+    g.bench_function("darcy_end_to_end", |b| {
+        b.iter(|| {
+            let r = s
+                .test
+                .run(s.file.n_pores(), &s.file.conduits, &s.conductances)
+                .unwrap();
+            black_box(r.hydraulic_conductivity)
+        })
+    });
+    let mut solver = s
+        .test
+        .solver(s.file.n_pores(), s.file.conduits.clone())
+        .unwrap();
+    g.bench_function("darcy_symbolic_reused", |b| {
+        b.iter(|| {
+            let r = s.test.run_with(&mut solver, &s.conductances).unwrap();
+            black_box(r.hydraulic_conductivity)
+        })
+    });
+    g.finish();
+}
+
+fn bench_implicit(c: &mut Criterion, s: &Setup) {
+    let mut g = c.benchmark_group("implicit_step_openpnm_5002");
+    let mut f = fluid(s, LinearSolver::Cholesky);
+    let areas: Vec<f64> = s.network.areas().iter().map(|a| a * 0.999).collect();
+    g.bench_function("cholesky_same_pattern", |b| {
+        b.iter(|| {
+            f.update_geometry(&areas, None).unwrap();
+            black_box(f.step(DT_DEM).unwrap())
+        })
+    });
+    let w = f.fluid_content().to_vec();
+    g.bench_function("cholesky_remap_same_pattern", |b| {
+        b.iter_batched(
+            || (s.network.clone(), w.clone()),
+            |(network, w)| {
+                f.replace_network(network, w, None).unwrap();
+                black_box(f.step(DT_DEM).unwrap())
+            },
+            BatchSize::SmallInput,
+        )
+    });
+    let other = with_one_conduit_removed(s);
+    let mut flip = false;
+    g.bench_function("cholesky_remap_new_pattern", |b| {
+        b.iter_batched(
+            || {
+                flip = !flip;
+                (
+                    if flip {
+                        other.clone()
+                    } else {
+                        s.network.clone()
+                    },
+                    w.clone(),
+                )
+            },
+            |(network, w)| {
+                f.replace_network(network, w, None).unwrap();
+                black_box(f.step(DT_DEM).unwrap())
+            },
+            BatchSize::SmallInput,
+        )
+    });
+    for (name, solver) in [
+        ("consolidation_20_steps_cholesky", LinearSolver::Cholesky),
+        ("consolidation_20_steps_cg", CG),
+    ] {
+        for (label, dt) in [("dt_dem", DT_DEM), ("dt_scaled", DT_SCALED)] {
+            let mut f = fluid(s, solver);
+            g.bench_function(format!("{name}_{label}"), |b| {
+                b.iter(|| black_box(consolidation(&mut f, dt)))
+            });
+        }
+    }
+    let mut f = Fluid::new(
+        s.network.clone(),
+        s.params.clone(),
+        SolverOptions {
+            scheme: TimeScheme::Explicit { safety: 1.0 },
+            ..SolverOptions::default()
+        },
+    )
+    .unwrap();
+    f.set_uniform_pressure(5e4).unwrap();
+    let h = f.explicit_step_limit();
+    g.bench_function("explicit_one_substep", |b| {
+        b.iter(|| black_box(f.step(h).unwrap()))
+    });
+    g.finish();
+}
+
+/// Median wall time of `reps` calls of `f`.
+fn median(reps: usize, mut f: impl FnMut()) -> Duration {
+    f(); // warm-up
+    let mut times: Vec<Duration> = (0..reps)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed()
+        })
+        .collect();
+    times.sort();
+    times[reps / 2]
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// OpenPNM's StokesFlow.run (pardiso, median of warm calls) and raw SuperLU solve, s, and
+/// where they come from.
+fn openpnm_figures() -> (f64, f64, String) {
+    let same_run = std::env::var("OPENPNM_SUMMARY")
+        .unwrap_or_else(|_| "/tmp/poredem-bench/openpnm/out/summary.json".into());
+    let (path, origin) = if std::path::Path::new(&same_run).exists() {
+        (
+            same_run.clone(),
+            format!("bench/openpnm/run.sh output {same_run}"),
+        )
+    } else {
+        (
+            format!("{DATA}/summary.json"),
+            "recorded summary.json (run bench/openpnm/run.sh for a same-session figure)".into(),
+        )
+    };
+    let text = std::fs::read_to_string(&path).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    (
+        v["solve_s"]["pardiso"]["median_warm"].as_f64().unwrap(),
+        v["raw_linear_solve_s"]["scipy.spsolve(SuperLU)"]["median"]
+            .as_f64()
+            .unwrap(),
+        origin,
+    )
+}
+
+fn summary(s: &Setup) {
+    let reps = 101;
+    let end_to_end = median(reps, || {
+        black_box(
+            s.test
+                .run(s.file.n_pores(), &s.file.conduits, &s.conductances)
+                .unwrap(),
+        );
+    });
+    let mut solver = s
+        .test
+        .solver(s.file.n_pores(), s.file.conduits.clone())
+        .unwrap();
+    let reused = median(reps, || {
+        black_box(s.test.run_with(&mut solver, &s.conductances).unwrap());
+    });
+    let mut chol = fluid(s, LinearSolver::Cholesky);
+    let step_chol = median(reps, || {
+        black_box(chol.step(DT_DEM).unwrap());
+    });
+    let other = with_one_conduit_removed(s);
+    let mut flip = false;
+    let step_new_pattern = median(reps, || {
+        flip = !flip;
+        let network = if flip {
+            other.clone()
+        } else {
+            s.network.clone()
+        };
+        let w = chol.fluid_content().to_vec();
+        chol.replace_network(network, w, None).unwrap();
+        black_box(chol.step(DT_DEM).unwrap());
+    });
+    let mut consolidation_rows = Vec::new();
+    for dt in [DT_DEM, DT_SCALED] {
+        let mut direct = fluid(s, LinearSolver::Cholesky);
+        let t_direct = median(21, || {
+            black_box(consolidation(&mut direct, dt));
+        });
+        let mut cg = fluid(s, CG);
+        let iterations = consolidation(&mut cg, dt);
+        let t_cg = median(21, || {
+            black_box(consolidation(&mut cg, dt));
+        });
+        consolidation_rows.push((dt, t_direct, t_cg, iterations));
+    }
+    let explicit_limit = {
+        let f = Fluid::new(
+            s.network.clone(),
+            s.params.clone(),
+            SolverOptions {
+                scheme: TimeScheme::Explicit { safety: 1.0 },
+                ..SolverOptions::default()
+            },
+        )
+        .unwrap();
+        f.explicit_step_limit()
+    };
+    let permeability = s
+        .test
+        .run(s.file.n_pores(), &s.file.conduits, &s.conductances)
+        .unwrap();
+    let (openpnm_run, superlu, origin) = openpnm_figures();
+
+    println!("\n== poredem-fluid summary (medians of {reps} calls, this run) ==");
+    println!(
+        "network: {} pores, {} conduits; K = {:.6e} m/s, kappa = {:.6e} m^2",
+        s.file.n_pores(),
+        s.file.conduits.len(),
+        permeability.hydraulic_conductivity,
+        permeability.intrinsic_permeability
+    );
+    println!(
+        "steady Darcy solve, end to end ........ {:8.3} ms",
+        ms(end_to_end)
+    );
+    println!(
+        "steady Darcy solve, symbolic reused ... {:8.3} ms",
+        ms(reused)
+    );
+    println!(
+        "OpenPNM StokesFlow.run (pardiso) ...... {:8.3} ms  -> ours is {:.1}x faster",
+        openpnm_run * 1e3,
+        openpnm_run / end_to_end.as_secs_f64()
+    );
+    println!(
+        "OpenPNM raw SuperLU solve ............. {:8.3} ms  -> ours is {:.1}x faster",
+        superlu * 1e3,
+        superlu / end_to_end.as_secs_f64()
+    );
+    println!("  (OpenPNM figures: {origin})");
+    println!(
+        "implicit step, Cholesky, same pattern . {:8.3} ms",
+        ms(step_chol)
+    );
+    println!(
+        "implicit step, Cholesky, new pattern .. {:8.3} ms  ({:.2}x the same-pattern step)",
+        ms(step_new_pattern),
+        step_new_pattern.as_secs_f64() / step_chol.as_secs_f64()
+    );
+    for (dt, t_direct, t_cg, iterations) in consolidation_rows {
+        let per_step = |t: Duration| ms(t) / CONSOLIDATION_STEPS as f64;
+        println!(
+            "consolidation step, dt = {dt:.0e} s: Cholesky {:7.3} ms, warm CG {:7.3} ms ({:.0} iterations/step) -> Cholesky {:.1}x faster",
+            per_step(t_direct),
+            per_step(t_cg),
+            iterations as f64 / CONSOLIDATION_STEPS as f64,
+            t_cg.as_secs_f64() / t_direct.as_secs_f64()
+        );
+    }
+    println!(
+        "explicit sub-step limit ............... {explicit_limit:.3e} s  ({:.0} sub-steps per dt = {DT_DEM:.0e} s)",
+        (DT_DEM / explicit_limit).ceil()
+    );
+}
+
+fn main() {
+    let s = setup();
+    let mut c = Criterion::default().configure_from_args();
+    bench_steady(&mut c, &s);
+    bench_implicit(&mut c, &s);
+    c.final_summary();
+    summary(&s);
+}

@@ -190,8 +190,8 @@ pub enum PatternChange {
 /// let mut fluid = Fluid::new(network, FluidParams::default(), SolverOptions::default())?;
 /// fluid.set_pressures(&[0.0, 5e4, 0.0])?;
 /// let before = fluid.total_fluid();
-/// for _ in 0..100 {
-///     fluid.step(1e-6)?;
+/// for _ in 0..10 {
+///     fluid.step(1e-11)?; // the pore time V/(B_f k) is ~2e-10 s here
 /// }
 /// let u = fluid.pressures();
 /// assert!(u[1] < 5e4 && u[1] > 0.0); // drains towards pore 2
