@@ -114,6 +114,11 @@
 
 mod conduit;
 mod error;
+
+/// The README's example, compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeExample;
 pub mod io;
 mod loads;
 mod network;

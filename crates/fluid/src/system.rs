@@ -12,6 +12,15 @@
 //! tree, supernodes) is computed once per pattern and reused for every numeric
 //! factorisation while the pattern is unchanged. Values are refilled in place through the
 //! precomputed slot map, so a step allocates nothing.
+//!
+//! faer 0.24 API used: `factorize_symbolic_cholesky` (AMD) once per pattern, then
+//! `SymbolicCholesky::factorize_numeric_llt` and `LltRef::solve_in_place_with_conj` per
+//! step, with the factor values and workspace kept between steps and the parallelism
+//! passed explicitly. The high-level `SymbolicLlt::try_new` / `Llt::try_new_with_symbolic`
+//! pair wraps exactly these calls but allocates the factor and workspace on every call and
+//! reads faer's process-wide parallelism setting, which a library should not change; and
+//! `SparseColMat::new_from_argsort` would allocate a fresh value array per step where the
+//! slot map refills the existing one.
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::solvers::LltError;

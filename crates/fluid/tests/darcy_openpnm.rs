@@ -118,6 +118,10 @@ fn steady_flow_reproduces_openpnm_permeability_to_1e_6() {
         .zip(theirs)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
+    eprintln!(
+        "max |p - p_openpnm| = {worst_p:e} Pa; max interior imbalance {:e} of Q",
+        worst_balance / result.inflow
+    );
     assert!(
         worst_p < 1e-6 * s.dp,
         "max |p - p_openpnm| = {worst_p:e} Pa"
