@@ -227,8 +227,10 @@ fn bench_implicit(c: &mut Criterion, s: &Setup) {
     g.finish();
 }
 
-/// Median wall time of `reps` calls of `f`.
-fn median(reps: usize, mut f: impl FnMut()) -> Duration {
+/// Median and minimum wall time of `reps` calls of `f`. On a loaded machine the minimum
+/// is the better estimate of the CPU cost (a call longer than a scheduler slice is often
+/// preempted), so both are printed.
+fn timing(reps: usize, mut f: impl FnMut()) -> (Duration, Duration) {
     f(); // warm-up
     let mut times: Vec<Duration> = (0..reps)
         .map(|_| {
@@ -238,7 +240,11 @@ fn median(reps: usize, mut f: impl FnMut()) -> Duration {
         })
         .collect();
     times.sort();
-    times[reps / 2]
+    (times[reps / 2], times[0])
+}
+
+fn median(reps: usize, f: impl FnMut()) -> Duration {
+    timing(reps, f).0
 }
 
 fn ms(d: Duration) -> f64 {
@@ -274,7 +280,7 @@ fn openpnm_figures() -> (f64, f64, String) {
 
 fn summary(s: &Setup) {
     let reps = 101;
-    let end_to_end = median(reps, || {
+    let (end_to_end, end_to_end_min) = timing(reps, || {
         black_box(
             s.test
                 .run(s.file.n_pores(), &s.file.conduits, &s.conductances)
@@ -285,16 +291,16 @@ fn summary(s: &Setup) {
         .test
         .solver(s.file.n_pores(), s.file.conduits.clone())
         .unwrap();
-    let reused = median(reps, || {
+    let (reused, reused_min) = timing(reps, || {
         black_box(s.test.run_with(&mut solver, &s.conductances).unwrap());
     });
     let mut chol = fluid(s, LinearSolver::Cholesky);
-    let step_chol = median(reps, || {
+    let (step_chol, step_chol_min) = timing(reps, || {
         black_box(chol.step(DT_DEM).unwrap());
     });
     let other = with_one_conduit_removed(s);
     let mut flip = false;
-    let step_new_pattern = median(reps, || {
+    let (step_new_pattern, step_new_pattern_min) = timing(reps, || {
         flip = !flip;
         let network = if flip {
             other.clone()
@@ -345,31 +351,38 @@ fn summary(s: &Setup) {
         permeability.intrinsic_permeability
     );
     println!(
-        "steady Darcy solve, end to end ........ {:8.3} ms",
-        ms(end_to_end)
+        "steady Darcy solve, end to end ........ {:8.3} ms  (min {:.3} ms)",
+        ms(end_to_end),
+        ms(end_to_end_min)
     );
     println!(
-        "steady Darcy solve, symbolic reused ... {:8.3} ms",
-        ms(reused)
+        "steady Darcy solve, symbolic reused ... {:8.3} ms  (min {:.3} ms)",
+        ms(reused),
+        ms(reused_min)
     );
     println!(
-        "OpenPNM StokesFlow.run (pardiso) ...... {:8.3} ms  -> ours is {:.1}x faster",
+        "OpenPNM StokesFlow.run (pardiso) ...... {:8.3} ms  -> ours end to end {:.1}x faster, symbolic reused {:.1}x",
         openpnm_run * 1e3,
-        openpnm_run / end_to_end.as_secs_f64()
+        openpnm_run / end_to_end.as_secs_f64(),
+        openpnm_run / reused.as_secs_f64()
     );
     println!(
-        "OpenPNM raw SuperLU solve ............. {:8.3} ms  -> ours is {:.1}x faster",
+        "OpenPNM raw SuperLU solve ............. {:8.3} ms  -> ours end to end {:.1}x faster, symbolic reused {:.1}x",
         superlu * 1e3,
-        superlu / end_to_end.as_secs_f64()
+        superlu / end_to_end.as_secs_f64(),
+        superlu / reused.as_secs_f64()
     );
+    println!("  (ratios of medians)");
     println!("  (OpenPNM figures: {origin})");
     println!(
-        "implicit step, Cholesky, same pattern . {:8.3} ms",
-        ms(step_chol)
+        "implicit step, Cholesky, same pattern . {:8.3} ms  (min {:.3} ms)",
+        ms(step_chol),
+        ms(step_chol_min)
     );
     println!(
-        "implicit step, Cholesky, new pattern .. {:8.3} ms  ({:.2}x the same-pattern step)",
+        "implicit step, Cholesky, new pattern .. {:8.3} ms  (min {:.3} ms; {:.2}x the same-pattern step)",
         ms(step_new_pattern),
+        ms(step_new_pattern_min),
         step_new_pattern.as_secs_f64() / step_chol.as_secs_f64()
     );
     for (dt, t_direct, t_cg, iterations) in consolidation_rows {

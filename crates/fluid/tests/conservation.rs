@@ -162,11 +162,12 @@ proptest! {
             let mut fluid = Fluid::new(network.clone(), FluidParams::default(), options(scheme)).unwrap();
             fluid.set_pressures(&u0).unwrap();
             let total0 = fluid.total_fluid();
-            // Explicit sub-cycling adds one rounding per sub-step, so its step is capped at
-            // 1000 sub-steps to stay within the 1e-12 bound; the implicit step is not.
+            // Explicit sub-cycling adds about one rounding per sub-step (see the next test),
+            // so its step is capped at 100 sub-steps (1,000 over the 10 steps) to stay
+            // within the 1e-12 bound; the implicit step is not capped.
             let mut dt = dt_scale * 1e-10;
             if let TimeScheme::Explicit { .. } = scheme {
-                dt = dt.min(1e3 * fluid.explicit_step_limit());
+                dt = dt.min(1e2 * fluid.explicit_step_limit());
             }
             let areas0 = network.areas().to_vec();
             for s in 0..10 {
@@ -179,4 +180,35 @@ proptest! {
             }
         }
     }
+}
+
+#[test]
+fn explicit_drift_grows_no_faster_than_one_rounding_per_substep() {
+    // Many sub-steps: the drift of Σw + outflow stays below a few ε per sub-step.
+    let mut rng = Rng::new(29);
+    let mut network = disordered_grid(8, 8, SPACING, AREA, &mut rng);
+    network.drain_where(|i, _| i < 8);
+    let n = network.n_pores();
+    let mut fluid = Fluid::new(
+        network,
+        FluidParams::default(),
+        options(TimeScheme::Explicit { safety: 1.0 }),
+    )
+    .unwrap();
+    let u0: Vec<f64> = (0..n).map(|_| rng.range(0.0, 50e3)).collect();
+    fluid.set_pressures(&u0).unwrap();
+    let total0 = fluid.total_fluid();
+    let mut substeps = 0;
+    for _ in 0..5 {
+        substeps += fluid
+            .step(2e4 * fluid.explicit_step_limit())
+            .unwrap()
+            .substeps;
+    }
+    let drift = rel(fluid.total_fluid() + fluid.boundary_outflow(), total0);
+    assert!(substeps >= 100_000);
+    assert!(
+        drift <= 4.0 * f64::EPSILON * substeps as f64,
+        "{drift:e} after {substeps} sub-steps"
+    );
 }
