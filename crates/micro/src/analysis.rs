@@ -1,0 +1,225 @@
+//! The one-pass analysis of a contact list: [`Analyzer`], its [`AnalysisConfig`] and the
+//! [`Descriptors`] it returns.
+//!
+//! Invariants: the input is validated in the same pass that accumulates the sums, so a
+//! returned [`Descriptors`] always comes from an input that satisfies every documented
+//! invariant; the pass allocates nothing per contact (scratch buffers live in the
+//! [`Analyzer`] and are reused across calls).
+
+use serde::{Deserialize, Serialize};
+
+use crate::contact::{Assembly, ContactRecord};
+use crate::fourier::{AnisotropyFit, HalfHistogram, Moments, RoseHistogram};
+use crate::sff::StressForceFabric;
+use crate::stress::ContactStress;
+use crate::MicroError;
+
+/// Settings of the analysis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnalysisConfig {
+    /// Number of histogram bins over [0, 2π) for the binned fits and the rose diagrams;
+    /// even and at least 10. Default 36 (10° bins, as in the thesis).
+    pub bins: usize,
+}
+
+impl Default for AnalysisConfig {
+    fn default() -> Self {
+        Self { bins: 36 }
+    }
+}
+
+/// Contact counts and the coordination numbers built from them.
+///
+/// A contact is a particle–particle contact when both ends are particles of the assembly;
+/// contacts with boundary bodies count towards a particle's own contact number (deciding
+/// floaters and rattlers) but not towards M.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Coordination {
+    /// N: particles of the assembly.
+    pub particle_count: usize,
+    /// M: particle–particle contacts.
+    pub particle_contacts: usize,
+    /// Contacts between a particle and a boundary body.
+    pub boundary_contacts: usize,
+    /// γ = 2M/N.
+    pub coordination_number: f64,
+    /// n_f: particles with no contact at all.
+    pub floaters: usize,
+    /// γ with floaters excluded, 2M/(N − n_f).
+    pub coordination_without_floaters: f64,
+    /// Particles with at most one contact (floaters included): they carry no load in
+    /// equilibrium.
+    pub rattlers: usize,
+    /// 2(M − M_r)/(N − n_r): γ after one removal of the rattlers and the M_r particle–particle
+    /// contacts they take part in (not iterated); `None` when every particle is a rattler.
+    pub coordination_without_rattlers: Option<f64>,
+    /// m_v = M/A, particle–particle contacts per unit area (1/m²).
+    pub contact_density: f64,
+}
+
+/// Everything the crate computes from one contact list.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Descriptors {
+    /// γ, floaters, rattlers, m_v.
+    pub coordination: Coordination,
+    /// Contact stress (eq 3.50) over every record, boundary contacts included, so that at
+    /// equilibrium it equals the stress from the boundary forces.
+    pub stress: ContactStress,
+    /// ℓ̄: mean branch length |**d**| of the particle–particle contacts (m).
+    pub mean_branch_length: f64,
+    /// S(θ), f_n(θ), f_t(θ) coefficients from per-contact moments.
+    pub moment_fit: AnisotropyFit,
+    /// The same coefficients by least squares on the binned histogram.
+    pub binned_fit: AnisotropyFit,
+    /// The binned histograms themselves, for rose diagrams.
+    pub histogram: RoseHistogram,
+    /// Stress–force–fabric predictions from the moment fit.
+    pub stress_force_fabric: StressForceFabric,
+    /// Stress–force–fabric predictions from the binned fit.
+    pub stress_force_fabric_binned: StressForceFabric,
+}
+
+/// Reusable analysis state: holds the configuration and scratch buffers (per-particle
+/// contact counts, histogram accumulators) so repeated calls allocate only their results.
+#[derive(Debug, Clone)]
+pub struct Analyzer {
+    config: AnalysisConfig,
+    contacts_per_particle: Vec<u32>,
+    histogram: HalfHistogram,
+}
+
+impl Analyzer {
+    /// An analyzer with `config`; fails if `config.bins` is odd or below 10.
+    pub fn new(config: AnalysisConfig) -> Result<Self, MicroError> {
+        if config.bins < 10 || config.bins % 2 != 0 {
+            return Err(MicroError::InvalidBinCount { bins: config.bins });
+        }
+        Ok(Self {
+            config,
+            contacts_per_particle: Vec::new(),
+            histogram: HalfHistogram::default(),
+        })
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &AnalysisConfig {
+        &self.config
+    }
+
+    /// All descriptors of `contacts` in `assembly`.
+    ///
+    /// Errors: [`MicroError::InvalidArea`], [`MicroError::InvalidThickness`], any per-contact
+    /// validation error (the first offending contact is named), and
+    /// [`MicroError::NoParticleContacts`] when no record joins two particles.
+    pub fn analyze(
+        &mut self,
+        contacts: &[ContactRecord],
+        assembly: &Assembly,
+    ) -> Result<Descriptors, MicroError> {
+        assembly.validate()?;
+        let n = assembly.particle_count;
+        self.contacts_per_particle.clear();
+        self.contacts_per_particle.resize(n, 0);
+        self.histogram.reset(self.config.bins / 2);
+
+        let mut moments = Moments::default();
+        let (mut sxx, mut sxy, mut syx, mut syy) = (0.0, 0.0, 0.0, 0.0);
+        let mut branch_length_sum = 0.0;
+        let mut boundary_contacts = 0usize;
+        for (index, contact) in contacts.iter().enumerate() {
+            contact.validate(index, n)?;
+            let force = contact.force();
+            let d = contact.branch;
+            sxx += force.x * d.x;
+            sxy += force.x * d.y;
+            syx += force.y * d.x;
+            syy += force.y * d.y;
+            // Saturating: a particle with 4e9 contacts is not a physical input, and the
+            // counts only decide the zero/one thresholds.
+            let count_a = &mut self.contacts_per_particle[contact.particle_a];
+            *count_a = count_a.saturating_add(1);
+            match contact.particle_b {
+                Some(b) => {
+                    let count_b = &mut self.contacts_per_particle[b];
+                    *count_b = count_b.saturating_add(1);
+                    let (nx, ny) = (contact.normal.x, contact.normal.y);
+                    moments.add(nx, ny, contact.normal_force, contact.tangential_force);
+                    self.histogram
+                        .add(nx, ny, contact.normal_force, contact.tangential_force);
+                    branch_length_sum += d.length();
+                }
+                None => boundary_contacts += 1,
+            }
+        }
+        let particle_contacts = contacts.len() - boundary_contacts;
+        if particle_contacts == 0 {
+            return Err(MicroError::NoParticleContacts { boundary_contacts });
+        }
+
+        let coordination = self.coordination(contacts, assembly, particle_contacts, boundary_contacts);
+        let volume = assembly.area * assembly.thickness;
+        let stress = ContactStress::from_components(sxx / volume, sxy / volume, syx / volume, syy / volume);
+        let m = particle_contacts as f64;
+        let mean_branch_length = branch_length_sum / m;
+        let moment_fit = moments.fit();
+        let binned_fit = self.histogram.fit(m);
+        let stress_scale = coordination.contact_density * mean_branch_length / assembly.thickness;
+        Ok(Descriptors {
+            coordination,
+            stress,
+            mean_branch_length,
+            moment_fit,
+            binned_fit,
+            histogram: self.histogram.rose(m),
+            stress_force_fabric: StressForceFabric::predict(&moment_fit, stress.sin_phi, stress_scale),
+            stress_force_fabric_binned: StressForceFabric::predict(
+                &binned_fit,
+                stress.sin_phi,
+                stress_scale,
+            ),
+        })
+    }
+
+    fn coordination(
+        &self,
+        contacts: &[ContactRecord],
+        assembly: &Assembly,
+        particle_contacts: usize,
+        boundary_contacts: usize,
+    ) -> Coordination {
+        let counts = &self.contacts_per_particle;
+        let floaters = counts.iter().filter(|&&c| c == 0).count();
+        let rattlers = counts.iter().filter(|&&c| c <= 1).count();
+        let rattler_contacts = contacts
+            .iter()
+            .filter(|c| {
+                c.particle_b
+                    .is_some_and(|b| counts[b] <= 1 || counts[c.particle_a] <= 1)
+            })
+            .count();
+        let n = assembly.particle_count;
+        let m = particle_contacts as f64;
+        // M ≥ 1 implies at least two particles with a contact, so N − n_f ≥ 2.
+        Coordination {
+            particle_count: n,
+            particle_contacts,
+            boundary_contacts,
+            coordination_number: 2.0 * m / n as f64,
+            floaters,
+            coordination_without_floaters: 2.0 * m / (n - floaters) as f64,
+            rattlers,
+            coordination_without_rattlers: (n > rattlers)
+                .then(|| 2.0 * (particle_contacts - rattler_contacts) as f64 / (n - rattlers) as f64),
+            contact_density: m / assembly.area,
+        }
+    }
+}
+
+/// All descriptors with the default configuration (36 bins).
+///
+/// For repeated calls (every output step of a run), keep an [`Analyzer`] instead: it reuses
+/// its scratch buffers.
+pub fn analyze(contacts: &[ContactRecord], assembly: &Assembly) -> Result<Descriptors, MicroError> {
+    Analyzer::new(AnalysisConfig::default())?.analyze(contacts, assembly)
+}
