@@ -8,11 +8,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::MicroError;
 use crate::contact::{Assembly, ContactRecord};
 use crate::fourier::{AnisotropyFit, HalfHistogram, Moments, RoseHistogram};
 use crate::sff::StressForceFabric;
 use crate::stress::ContactStress;
-use crate::MicroError;
 
 /// Settings of the analysis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -81,23 +81,33 @@ pub struct Descriptors {
 }
 
 /// Reusable analysis state: holds the configuration and scratch buffers (per-particle
-/// contact counts, histogram accumulators) so repeated calls allocate only their results.
+/// tallies, histogram accumulators) so repeated calls allocate only their results.
 #[derive(Debug, Clone)]
 pub struct Analyzer {
     config: AnalysisConfig,
-    contacts_per_particle: Vec<u32>,
+    particles: Vec<ParticleTally>,
     histogram: HalfHistogram,
+}
+
+/// Per-particle scratch: the contact count and the XOR of (partner index + 1) over the
+/// particle–particle contacts (boundary contacts add nothing). For a particle with exactly
+/// one contact the XOR *is* its partner (or 0 for a boundary body), which gives the
+/// rattler-free coordination without a second pass over the contacts.
+#[derive(Debug, Clone, Copy, Default)]
+struct ParticleTally {
+    contacts: u32,
+    partners: u32,
 }
 
 impl Analyzer {
     /// An analyzer with `config`; fails if `config.bins` is odd or below 10.
     pub fn new(config: AnalysisConfig) -> Result<Self, MicroError> {
-        if config.bins < 10 || config.bins % 2 != 0 {
+        if config.bins < 10 || !config.bins.is_multiple_of(2) {
             return Err(MicroError::InvalidBinCount { bins: config.bins });
         }
         Ok(Self {
             config,
-            contacts_per_particle: Vec::new(),
+            particles: Vec::new(),
             histogram: HalfHistogram::default(),
         })
     }
@@ -109,9 +119,10 @@ impl Analyzer {
 
     /// All descriptors of `contacts` in `assembly`.
     ///
-    /// Errors: [`MicroError::InvalidArea`], [`MicroError::InvalidThickness`], any per-contact
-    /// validation error (the first offending contact is named), and
-    /// [`MicroError::NoParticleContacts`] when no record joins two particles.
+    /// Errors: [`MicroError::InvalidArea`], [`MicroError::InvalidThickness`],
+    /// [`MicroError::TooManyParticles`], any per-contact validation error (the first
+    /// offending contact is named), and [`MicroError::NoParticleContacts`] when no record
+    /// joins two particles.
     pub fn analyze(
         &mut self,
         contacts: &[ContactRecord],
@@ -119,8 +130,8 @@ impl Analyzer {
     ) -> Result<Descriptors, MicroError> {
         assembly.validate()?;
         let n = assembly.particle_count;
-        self.contacts_per_particle.clear();
-        self.contacts_per_particle.resize(n, 0);
+        self.particles.clear();
+        self.particles.resize(n, ParticleTally::default());
         self.histogram.reset(self.config.bins / 2);
 
         let mut moments = Moments::default();
@@ -135,14 +146,17 @@ impl Analyzer {
             sxy += force.x * d.y;
             syx += force.y * d.x;
             syy += force.y * d.y;
-            // Saturating: a particle with 4e9 contacts is not a physical input, and the
-            // counts only decide the zero/one thresholds.
-            let count_a = &mut self.contacts_per_particle[contact.particle_a];
-            *count_a = count_a.saturating_add(1);
+            // Indices are < n ≤ MAX_PARTICLES < u32::MAX, so `as u32 + 1` is exact.
+            // Saturating counts: they only decide the zero/one thresholds.
+            let a = contact.particle_a;
+            let tally_a = &mut self.particles[a];
+            tally_a.contacts = tally_a.contacts.saturating_add(1);
             match contact.particle_b {
                 Some(b) => {
-                    let count_b = &mut self.contacts_per_particle[b];
-                    *count_b = count_b.saturating_add(1);
+                    tally_a.partners ^= b as u32 + 1;
+                    let tally_b = &mut self.particles[b];
+                    tally_b.contacts = tally_b.contacts.saturating_add(1);
+                    tally_b.partners ^= a as u32 + 1;
                     let (nx, ny) = (contact.normal.x, contact.normal.y);
                     moments.add(nx, ny, contact.normal_force, contact.tangential_force);
                     self.histogram
@@ -157,9 +171,10 @@ impl Analyzer {
             return Err(MicroError::NoParticleContacts { boundary_contacts });
         }
 
-        let coordination = self.coordination(contacts, assembly, particle_contacts, boundary_contacts);
+        let coordination = self.coordination(assembly, particle_contacts, boundary_contacts);
         let volume = assembly.area * assembly.thickness;
-        let stress = ContactStress::from_components(sxx / volume, sxy / volume, syx / volume, syy / volume);
+        let stress =
+            ContactStress::from_components(sxx / volume, sxy / volume, syx / volume, syy / volume);
         let m = particle_contacts as f64;
         let mean_branch_length = branch_length_sum / m;
         let moment_fit = moments.fit();
@@ -172,7 +187,11 @@ impl Analyzer {
             moment_fit,
             binned_fit,
             histogram: self.histogram.rose(m),
-            stress_force_fabric: StressForceFabric::predict(&moment_fit, stress.sin_phi, stress_scale),
+            stress_force_fabric: StressForceFabric::predict(
+                &moment_fit,
+                stress.sin_phi,
+                stress_scale,
+            ),
             stress_force_fabric_binned: StressForceFabric::predict(
                 &binned_fit,
                 stress.sin_phi,
@@ -183,21 +202,26 @@ impl Analyzer {
 
     fn coordination(
         &self,
-        contacts: &[ContactRecord],
         assembly: &Assembly,
         particle_contacts: usize,
         boundary_contacts: usize,
     ) -> Coordination {
-        let counts = &self.contacts_per_particle;
-        let floaters = counts.iter().filter(|&&c| c == 0).count();
-        let rattlers = counts.iter().filter(|&&c| c <= 1).count();
-        let rattler_contacts = contacts
+        let tallies = &self.particles;
+        let floaters = tallies.iter().filter(|t| t.contacts == 0).count();
+        let rattlers = tallies.iter().filter(|t| t.contacts <= 1).count();
+        // Particle–particle contacts of one-contact particles: each such particle names its
+        // partner; a pair of one-contact particles touching only each other is named twice.
+        let (mut named, mut named_twice) = (0usize, 0usize);
+        for tally in tallies
             .iter()
-            .filter(|c| {
-                c.particle_b
-                    .is_some_and(|b| counts[b] <= 1 || counts[c.particle_a] <= 1)
-            })
-            .count();
+            .filter(|t| t.contacts == 1 && t.partners != 0)
+        {
+            named += 1;
+            if tallies[(tally.partners - 1) as usize].contacts == 1 {
+                named_twice += 1;
+            }
+        }
+        let rattler_contacts = named - named_twice / 2;
         let n = assembly.particle_count;
         let m = particle_contacts as f64;
         // M ≥ 1 implies at least two particles with a contact, so N − n_f ≥ 2.
@@ -209,8 +233,9 @@ impl Analyzer {
             floaters,
             coordination_without_floaters: 2.0 * m / (n - floaters) as f64,
             rattlers,
-            coordination_without_rattlers: (n > rattlers)
-                .then(|| 2.0 * (particle_contacts - rattler_contacts) as f64 / (n - rattlers) as f64),
+            coordination_without_rattlers: (n > rattlers).then(|| {
+                2.0 * (particle_contacts - rattler_contacts) as f64 / (n - rattlers) as f64
+            }),
             contact_density: m / assembly.area,
         }
     }

@@ -145,25 +145,31 @@ impl ContactRecord {
     /// Checks the record's invariants; `index` is its position, reported in errors.
     #[inline]
     pub(crate) fn validate(&self, index: usize, particle_count: usize) -> Result<(), MicroError> {
-        let fields = [
-            ("normal.x", self.normal.x),
-            ("normal.y", self.normal.y),
-            ("branch.x", self.branch.x),
-            ("branch.y", self.branch.y),
-            ("normal_force", self.normal_force),
-            ("tangential_force", self.tangential_force),
-        ];
-        // One combined test keeps the common (valid) path branch-light.
-        if !fields.iter().all(|(_, v)| v.is_finite()) {
-            let (field, value) = fields
-                .into_iter()
-                .find(|(_, v)| !v.is_finite())
-                .unwrap_or(("normal.x", self.normal.x));
-            return Err(MicroError::NonFiniteContact {
-                contact: index,
-                field,
-                value,
-            });
+        // One sum is finite exactly when every term is (NaN and ±∞ propagate; an overflow of
+        // finite terms only sends us to the exact check below), so the valid path costs one
+        // comparison.
+        let sum = self.normal.x
+            + self.normal.y
+            + self.branch.x
+            + self.branch.y
+            + self.normal_force
+            + self.tangential_force;
+        if !sum.is_finite() {
+            let fields = [
+                ("normal.x", self.normal.x),
+                ("normal.y", self.normal.y),
+                ("branch.x", self.branch.x),
+                ("branch.y", self.branch.y),
+                ("normal_force", self.normal_force),
+                ("tangential_force", self.tangential_force),
+            ];
+            if let Some((field, value)) = fields.into_iter().find(|(_, v)| !v.is_finite()) {
+                return Err(MicroError::NonFiniteContact {
+                    contact: index,
+                    field,
+                    value,
+                });
+            }
         }
         let length_squared = self.normal.length_squared();
         if (length_squared - 1.0).abs() > 2e-6 {
@@ -205,12 +211,15 @@ impl ContactRecord {
     }
 }
 
+/// Largest supported `Assembly::particle_count` (particles are tallied with 32-bit numbers).
+pub const MAX_PARTICLES: usize = u32::MAX as usize - 1;
+
 /// The assembly the contacts belong to.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Assembly {
-    /// N: the number of particles inside the boundary (boundary bodies excluded). Contact
-    /// records index particles in `0..particle_count`; particles that appear in no record are
-    /// floaters.
+    /// N: the number of particles inside the boundary (boundary bodies excluded), at most
+    /// [`MAX_PARTICLES`]. Contact records index particles in `0..particle_count`; particles
+    /// that appear in no record are floaters.
     pub particle_count: usize,
     /// A: the averaging area (m²), normally the area inside the boundary.
     pub area: f64,
@@ -235,6 +244,12 @@ impl Assembly {
     }
 
     pub(crate) fn validate(&self) -> Result<(), MicroError> {
+        if self.particle_count > MAX_PARTICLES {
+            return Err(MicroError::TooManyParticles {
+                particle_count: self.particle_count,
+                max: MAX_PARTICLES,
+            });
+        }
         if !(self.area.is_finite() && self.area > 0.0) {
             return Err(MicroError::InvalidArea { area: self.area });
         }

@@ -25,6 +25,14 @@ pub enum MicroError {
         /// The value found.
         area: f64,
     },
+    /// `Assembly::particle_count` exceeds [`MAX_PARTICLES`](crate::MAX_PARTICLES).
+    #[error("particle_count = {particle_count} is too large; it must be <= {max}")]
+    TooManyParticles {
+        /// The value found.
+        particle_count: usize,
+        /// The largest supported value.
+        max: usize,
+    },
     /// `Assembly::thickness` is not a finite positive number.
     #[error("thickness = {thickness} m is invalid; it must be finite and > 0")]
     InvalidThickness {

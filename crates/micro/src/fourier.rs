@@ -194,9 +194,10 @@ impl Moments {
 const GRAM_SINGULAR: f64 = 1e-12;
 
 fn solve3(g: &[[f64; 3]; 3], b: &[f64; 3]) -> Option<[f64; 3]> {
-    let cof = |r0: usize, r1: usize, c0: usize, c1: usize| g[r0][c0] * g[r1][c1] - g[r0][c1] * g[r1][c0];
+    let cof =
+        |r0: usize, r1: usize, c0: usize, c1: usize| g[r0][c0] * g[r1][c1] - g[r0][c1] * g[r1][c0];
     let det = g[0][0] * cof(1, 2, 1, 2) - g[0][1] * cof(1, 2, 0, 2) + g[0][2] * cof(1, 2, 0, 1);
-    if !(det > GRAM_SINGULAR) {
+    if det.is_nan() || det <= GRAM_SINGULAR {
         return None;
     }
     // Cramer's rule: a Gram matrix this small and this well scaled needs nothing more.
@@ -205,15 +206,20 @@ fn solve3(g: &[[f64; 3]; 3], b: &[f64; 3]) -> Option<[f64; 3]> {
         for (row, value) in m.iter_mut().zip(b) {
             row[col] = *value;
         }
-        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
             + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
     };
-    Some([with_column(0) / det, with_column(1) / det, with_column(2) / det])
+    Some([
+        with_column(0) / det,
+        with_column(1) / det,
+        with_column(2) / det,
+    ])
 }
 
 fn solve2(h: &[[f64; 2]; 2], b: &[f64; 2]) -> Option<[f64; 2]> {
     let det = h[0][0] * h[1][1] - h[0][1] * h[1][0];
-    if !(det > GRAM_SINGULAR) {
+    if det.is_nan() || det <= GRAM_SINGULAR {
         return None;
     }
     Some([
@@ -245,13 +251,34 @@ pub struct RoseHistogram {
 }
 
 /// Accumulators for the half-circle [0, π), `bins/2` bins.
+///
+/// The bin of a contact is found without trigonometry: the folded normal's pseudo-angle
+/// p = 1 − n_x/(|n_x| + n_y) grows monotonically from 0 to 2 as θ goes from 0 to π, so the
+/// bin edges kΔθ map to thresholds p_k computed by the same formula. A table over uniform
+/// cells of p, finer than the narrowest bin, gives the bin at a cell's start; one comparison
+/// with the next threshold finishes the job. The assignment is the same as comparing θ with
+/// the edges, up to the rounding of the edge directions themselves.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct HalfHistogram {
     pub counts: Vec<u32>,
     pub normal_force: Vec<f64>,
     pub tangential_force: Vec<f64>,
-    /// bins/2 / π, to turn an angle into a bin index.
-    pub inverse_width: f64,
+    /// p_k for k = 0..=bins/2 (p_0 = 0, p_{bins/2} = +∞).
+    thresholds: Vec<f64>,
+    /// Bin holding the start of each uniform cell of p.
+    cell_bins: Vec<u32>,
+    /// Cells per unit of p.
+    cells_per_unit: f64,
+}
+
+/// Cells of p per bin; dp/dθ ≥ ½, so with more than 4/π cells per bin no cell holds two
+/// thresholds.
+const CELLS_PER_BIN: usize = 4;
+
+/// Pseudo-angle of a direction in the closed upper half-plane (not both components zero).
+#[inline(always)]
+fn pseudo_angle(x: f64, y: f64) -> f64 {
+    1.0 - x / (x.abs() + y)
 }
 
 impl HalfHistogram {
@@ -262,21 +289,49 @@ impl HalfHistogram {
         self.normal_force.resize(half_bins, 0.0);
         self.tangential_force.clear();
         self.tangential_force.resize(half_bins, 0.0);
-        self.inverse_width = half_bins as f64 / PI;
+        if self.thresholds.len() == half_bins + 1 {
+            return;
+        }
+        let width = PI / half_bins as f64;
+        self.thresholds = (0..=half_bins)
+            .map(|k| match k {
+                0 => 0.0,
+                k if k == half_bins => f64::INFINITY,
+                k => {
+                    let (s, c) = (k as f64 * width).sin_cos();
+                    pseudo_angle(c, s)
+                }
+            })
+            .collect();
+        let cells = CELLS_PER_BIN * half_bins;
+        self.cells_per_unit = cells as f64 / 2.0;
+        self.cell_bins = (0..cells)
+            .map(|j| {
+                let start = j as f64 / self.cells_per_unit;
+                // Thresholds 1..half_bins-1 at or below the cell start.
+                self.thresholds[1..half_bins].partition_point(|&t| t <= start) as u32
+            })
+            .collect();
     }
 
-    /// Adds one contact. The normal is folded into the upper half-plane, θ ∈ [0, π]; folding
+    /// Adds one contact. The normal is folded into the upper half-plane, θ ∈ [0, π); folding
     /// flips both **n** and **t** and the force is seen from the other particle, so f_n and
     /// f_t keep their values.
+    ///
+    /// Branch-free on purpose: the fold and the threshold test are data-dependent coin flips
+    /// that a branch predictor would miss half the time.
     #[inline(always)]
     pub fn add(&mut self, nx: f64, ny: f64, normal_force: f64, tangential_force: f64) {
-        let (x, y) = if ny < 0.0 || (ny == 0.0 && nx < 0.0) {
-            (-nx, -ny)
-        } else {
-            (nx, ny)
-        };
-        let last = self.counts.len() - 1;
-        let bin = ((y.atan2(x) * self.inverse_width) as usize).min(last);
+        // (x, y) = ±(n_x, n_y) with y = |n_y| ≥ 0: x keeps n_x's sign when n_y > 0 and flips it
+        // when n_y < 0, which is the sign of n_x·n_y.
+        let y = ny.abs();
+        let x = nx.copysign(nx * ny);
+        let p = pseudo_angle(x, y);
+        // θ = π (p = 2, a horizontal normal pointing left) is the same orientation as θ = 0.
+        let p = if p >= 2.0 { 0.0 } else { p };
+        let cell = ((p * self.cells_per_unit) as usize).min(self.cell_bins.len() - 1);
+        let mut bin = self.cell_bins[cell] as usize;
+        bin += usize::from(p >= self.thresholds[bin + 1]);
         self.counts[bin] += 1;
         self.normal_force[bin] += normal_force;
         self.tangential_force[bin] += tangential_force;
@@ -287,7 +342,9 @@ impl HalfHistogram {
         let half = self.counts.len();
         let bins = 2 * half;
         let bin_width = 2.0 * PI / bins as f64;
-        let mean = |sum: &[f64], k: usize| (self.counts[k] > 0).then(|| sum[k] / f64::from(self.counts[k]));
+        let mean = |sum: &[f64], k: usize| {
+            (self.counts[k] > 0).then(|| sum[k] / f64::from(self.counts[k]))
+        };
         RoseHistogram {
             bin_width,
             bin_centres: (0..bins).map(|k| (k as f64 + 0.5) * bin_width).collect(),
@@ -295,8 +352,12 @@ impl HalfHistogram {
             density: (0..bins)
                 .map(|k| f64::from(self.counts[k % half]) / (2.0 * contacts * bin_width))
                 .collect(),
-            mean_normal_force: (0..bins).map(|k| mean(&self.normal_force, k % half)).collect(),
-            mean_tangential_force: (0..bins).map(|k| mean(&self.tangential_force, k % half)).collect(),
+            mean_normal_force: (0..bins)
+                .map(|k| mean(&self.normal_force, k % half))
+                .collect(),
+            mean_tangential_force: (0..bins)
+                .map(|k| mean(&self.tangential_force, k % half))
+                .collect(),
         }
     }
 
@@ -424,6 +485,31 @@ mod tests {
         m.add(0.0, 1.0, 2.0, 0.0);
         m.add(-1.0, 0.0, 1.5, 0.1);
         assert!(m.fit().forces.is_none());
+    }
+
+    #[test]
+    fn pseudo_angle_binning_matches_binning_by_angle() {
+        for half in [5, 18, 36, 180, 1800] {
+            let mut hist = HalfHistogram::default();
+            hist.reset(half);
+            let width = PI / half as f64;
+            // Directions all around the circle, including ones a hair either side of edges.
+            let mut expected = vec![0u32; half];
+            let mut add = |theta: f64, hist: &mut HalfHistogram| {
+                let folded = theta.rem_euclid(PI);
+                let bin = ((folded / width) as usize).min(half - 1);
+                expected[bin] += 1;
+                hist.add(theta.cos(), theta.sin(), 0.0, 0.0);
+            };
+            for k in 0..4 * half {
+                let edge = k as f64 * width / 2.0;
+                for offset in [1e-9, 0.25 * width, 0.37 * width] {
+                    add(edge + offset, &mut hist);
+                    add(-edge - offset, &mut hist);
+                }
+            }
+            assert_eq!(hist.counts, expected, "{half} half-bins");
+        }
     }
 
     #[test]

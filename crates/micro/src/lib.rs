@@ -118,13 +118,13 @@ mod stress;
 
 pub use analysis::{AnalysisConfig, Analyzer, Coordination, Descriptors, analyze};
 pub use angles::direction_difference;
-pub use contact::{Assembly, ContactRecord};
+pub use contact::{Assembly, ContactRecord, MAX_PARTICLES};
 pub use error::MicroError;
 pub use fourier::{AnisotropyFit, FabricFit, ForceFit, RoseHistogram};
 pub use sff::StressForceFabric;
 pub use state::{
     Exclusion, LineFit, LineGap, MeanSpread, RunSeries, ShearCondition, StateLine,
-    StateLineComparison, StateLineConfig, StateLineReport, StatePoint, UltimateState, compare_state_lines,
-    fit_state_line, state_lines, ultimate_state,
+    StateLineComparison, StateLineConfig, StateLineReport, StatePoint, UltimateState,
+    compare_state_lines, fit_state_line, state_lines, ultimate_state,
 };
 pub use stress::{ContactStress, SymmetricTensor2};

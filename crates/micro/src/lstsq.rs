@@ -24,7 +24,10 @@ pub(crate) fn least_squares(design: &[f64], cols: usize, rhs: &[f64]) -> Option<
     if !(scale > 0.0 && scale.is_finite()) {
         return None;
     }
-    if (0..cols).any(|j| !(r[(j, j)].abs() > RANK_TOLERANCE * scale)) {
+    if (0..cols).any(|j| {
+        let diagonal = r[(j, j)].abs();
+        diagonal.is_nan() || diagonal <= RANK_TOLERANCE * scale
+    }) {
         return None;
     }
     let y = Mat::from_fn(rows, 1, |i, _| rhs[i]);

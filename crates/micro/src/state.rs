@@ -18,8 +18,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::lstsq::least_squares;
 use crate::MicroError;
+use crate::lstsq::least_squares;
 
 /// How a run was sheared.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -101,11 +101,19 @@ impl StateLineConfig {
             return bad("min_window_points", 0.0, ">= 1");
         }
         if !(self.reference_pressure.is_finite() && self.reference_pressure > 0.0) {
-            return bad("reference_pressure", self.reference_pressure, "finite and > 0");
+            return bad(
+                "reference_pressure",
+                self.reference_pressure,
+                "finite and > 0",
+            );
         }
         if let Some([lo, hi]) = self.pressure_range {
             if !(lo.is_finite() && lo >= 0.0) {
-                return bad("pressure_range[0]", lo, "finite, >= 0 and <= pressure_range[1]");
+                return bad(
+                    "pressure_range[0]",
+                    lo,
+                    "finite, >= 0 and <= pressure_range[1]",
+                );
             }
             if !(hi.is_finite() && hi >= lo) {
                 return bad("pressure_range[1]", hi, "finite and >= pressure_range[0]");
@@ -126,7 +134,9 @@ pub struct MeanSpread {
 
 impl MeanSpread {
     fn of(values: impl Iterator<Item = f64> + Clone) -> Self {
-        let (n, sum) = values.clone().fold((0usize, 0.0), |(n, s), v| (n + 1, s + v));
+        let (n, sum) = values
+            .clone()
+            .fold((0usize, 0.0), |(n, s), v| (n + 1, s + v));
         let mean = sum / n as f64;
         let squares: f64 = values.map(|v| (v - mean) * (v - mean)).sum();
         let std_dev = if n > 1 {
@@ -160,7 +170,10 @@ pub struct UltimateState {
 }
 
 /// The ultimate state of `run`: means and spreads over its final strain window.
-pub fn ultimate_state(run: &RunSeries, config: &StateLineConfig) -> Result<UltimateState, MicroError> {
+pub fn ultimate_state(
+    run: &RunSeries,
+    config: &StateLineConfig,
+) -> Result<UltimateState, MicroError> {
     config.validate()?;
     if run.points.is_empty() {
         return Err(MicroError::EmptyRun {
@@ -279,7 +292,10 @@ pub struct StateLine {
 ///
 /// Errors with [`MicroError::TooFewStatePoints`] unless at least two states have distinct
 /// p' > 0.
-pub fn fit_state_line(states: &[UltimateState], reference_pressure: f64) -> Result<StateLine, MicroError> {
+pub fn fit_state_line(
+    states: &[UltimateState],
+    reference_pressure: f64,
+) -> Result<StateLine, MicroError> {
     if !(reference_pressure.is_finite() && reference_pressure > 0.0) {
         return Err(MicroError::InvalidStateLineConfig {
             field: "reference_pressure",
@@ -335,11 +351,19 @@ pub struct LineGap {
 }
 
 impl LineGap {
-    fn between(critical: &LineFit, n_c: usize, steady: &LineFit, n_s: usize, range: [f64; 2]) -> Self {
+    fn between(
+        critical: &LineFit,
+        n_c: usize,
+        steady: &LineFit,
+        n_s: usize,
+        range: [f64; 2],
+    ) -> Self {
         let gap = |x: f64| steady.at(x) - critical.at(x);
         let mean = gap(0.5 * (range[0] + range[1]));
         let dof = (n_c + n_s).saturating_sub(4);
-        let pooled = ((critical.residual_sum_of_squares + steady.residual_sum_of_squares) / dof as f64).sqrt();
+        let pooled = ((critical.residual_sum_of_squares + steady.residual_sum_of_squares)
+            / dof as f64)
+            .sqrt();
         Self {
             at_low_pressure: gap(range[0]),
             at_high_pressure: gap(range[1]),
@@ -398,7 +422,10 @@ pub struct StateLineReport {
 }
 
 /// Ultimate states of all `runs`, the CSL and SSL through them, and their comparison.
-pub fn state_lines(runs: &[RunSeries], config: &StateLineConfig) -> Result<StateLineReport, MicroError> {
+pub fn state_lines(
+    runs: &[RunSeries],
+    config: &StateLineConfig,
+) -> Result<StateLineReport, MicroError> {
     config.validate()?;
     if runs.is_empty() {
         return Err(MicroError::NoRuns);
@@ -418,7 +445,10 @@ pub fn state_lines(runs: &[RunSeries], config: &StateLineConfig) -> Result<State
                     Some(Exclusion::NonPositivePressure {
                         mean_effective_stress: p,
                     })
-                } else if config.pressure_range.is_some_and(|[lo, hi]| p < lo || p > hi) {
+                } else if config
+                    .pressure_range
+                    .is_some_and(|[lo, hi]| p < lo || p > hi)
+                {
                     Some(Exclusion::OutsidePressureRange {
                         mean_effective_stress: p,
                     })

@@ -23,8 +23,18 @@ const K_FORCE_ANGLE: f64 = 1.5;
 fn check_fit(fit: &AnisotropyFit, truth: &Truth, contacts: usize) -> Result<(), TestCaseError> {
     let scale = 1.0 / (contacts as f64).sqrt();
     let (f, t) = (&fit.fabric, &truth.fabric);
-    prop_assert!((f.a_n - t.a_n).abs() < K_FABRIC * scale, "a_n {} vs {}", f.a_n, t.a_n);
-    prop_assert!((f.b_n - t.b_n).abs() < K_FABRIC * scale, "b_n {} vs {}", f.b_n, t.b_n);
+    prop_assert!(
+        (f.a_n - t.a_n).abs() < K_FABRIC * scale,
+        "a_n {} vs {}",
+        f.a_n,
+        t.a_n
+    );
+    prop_assert!(
+        (f.b_n - t.b_n).abs() < K_FABRIC * scale,
+        "b_n {} vs {}",
+        f.b_n,
+        t.b_n
+    );
     prop_assert!(
         angle_error(f.theta_a, t.theta_a, PI) * t.a_n < K_FABRIC_ANGLE * scale,
         "theta_a {} vs {}",
@@ -40,14 +50,22 @@ fn check_fit(fit: &AnisotropyFit, truth: &Truth, contacts: usize) -> Result<(), 
     let forces = fit.forces.expect("a drawn set determines the force fit");
     let truth_forces = &truth.forces;
     prop_assert!((forces.f_0 / truth_forces.f_0 - 1.0).abs() < K_FORCE * scale);
-    prop_assert!((forces.a_f - truth_forces.a_f).abs() < K_FORCE * scale, "a_f {forces:?}");
-    prop_assert!((forces.a_t - truth_forces.a_t).abs() < K_FORCE * scale, "a_t {forces:?}");
     prop_assert!(
-        angle_error(forces.theta_n, truth_forces.theta_n, PI) * truth_forces.a_f < K_FORCE_ANGLE * scale,
+        (forces.a_f - truth_forces.a_f).abs() < K_FORCE * scale,
+        "a_f {forces:?}"
+    );
+    prop_assert!(
+        (forces.a_t - truth_forces.a_t).abs() < K_FORCE * scale,
+        "a_t {forces:?}"
+    );
+    prop_assert!(
+        angle_error(forces.theta_n, truth_forces.theta_n, PI) * truth_forces.a_f
+            < K_FORCE_ANGLE * scale,
         "theta_n {forces:?}"
     );
     prop_assert!(
-        angle_error(forces.theta_t, truth_forces.theta_t, PI) * truth_forces.a_t < K_FORCE_ANGLE * scale,
+        angle_error(forces.theta_t, truth_forces.theta_t, PI) * truth_forces.a_t
+            < K_FORCE_ANGLE * scale,
         "theta_t {forces:?}"
     );
     Ok(())
@@ -58,21 +76,23 @@ fn truth_strategy() -> impl Strategy<Value = Truth> {
         (0.05..0.6f64, 0.0..PI, 0.0..0.3f64, 0.0..FRAC_PI_2),
         (0.5..50.0f64, 0.0..0.6f64, 0.0..PI, 0.0..0.4f64, 0.0..PI),
     )
-        .prop_map(|((a_n, theta_a, b_n, theta_b), (f_0, a_f, theta_n, a_t, theta_t))| Truth {
-            fabric: FabricFit {
-                a_n,
-                theta_a,
-                b_n,
-                theta_b,
+        .prop_map(
+            |((a_n, theta_a, b_n, theta_b), (f_0, a_f, theta_n, a_t, theta_t))| Truth {
+                fabric: FabricFit {
+                    a_n,
+                    theta_a,
+                    b_n,
+                    theta_b,
+                },
+                forces: ForceFit {
+                    f_0,
+                    a_f,
+                    theta_n,
+                    a_t,
+                    theta_t,
+                },
             },
-            forces: ForceFit {
-                f_0,
-                a_f,
-                theta_n,
-                a_t,
-                theta_t,
-            },
-        })
+        )
 }
 
 proptest! {
@@ -140,7 +160,12 @@ fn evenly_spaced_contacts_are_exactly_isotropic() {
     let forces = d.moment_fit.forces.unwrap();
     assert!((forces.f_0 - 3.0).abs() < 1e-12 && forces.a_f < 1e-13 && forces.a_t < 1e-13);
     // Five directions per 10° bin, so the histogram is flat and the binned fit isotropic.
-    assert!(d.histogram.density.iter().all(|&s| (s - 1.0 / (2.0 * PI)).abs() < 1e-12));
+    assert!(
+        d.histogram
+            .density
+            .iter()
+            .all(|&s| (s - 1.0 / (2.0 * PI)).abs() < 1e-12)
+    );
     assert!(d.binned_fit.fabric.a_n < 1e-12 && d.binned_fit.fabric.b_n < 1e-12);
     assert!(d.stress_force_fabric.sin_phi_measured.unwrap() < 1e-13);
 }
@@ -149,12 +174,25 @@ fn evenly_spaced_contacts_are_exactly_isotropic() {
 fn isotropic_draws_give_anisotropy_of_order_one_over_root_m() {
     let truth = Truth::coaxial(0.0, 0.0, 0.0, 0.0);
     for (contacts, seed) in [(2_000, 3), (20_000, 4), (200_000, 5)] {
-        let (records, assembly) =
-            synthetic_contacts(&truth, &Draw { contacts, seed, ..Draw::default() });
+        let (records, assembly) = synthetic_contacts(
+            &truth,
+            &Draw {
+                contacts,
+                seed,
+                ..Draw::default()
+            },
+        );
         let d = analyze(&records, &assembly).unwrap();
         let bound = K_FABRIC / (contacts as f64).sqrt();
-        assert!(d.moment_fit.fabric.a_n < bound, "M = {contacts}: a_n = {}", d.moment_fit.fabric.a_n);
-        assert!(d.binned_fit.fabric.a_n < bound, "M = {contacts}: binned a_n");
+        assert!(
+            d.moment_fit.fabric.a_n < bound,
+            "M = {contacts}: a_n = {}",
+            d.moment_fit.fabric.a_n
+        );
+        assert!(
+            d.binned_fit.fabric.a_n < bound,
+            "M = {contacts}: binned a_n"
+        );
     }
 }
 
@@ -176,7 +214,10 @@ fn histogram_is_a_normalised_pi_periodic_density_with_bin_means() {
     for (k, mean) in h.mean_normal_force.iter().enumerate() {
         let theta = h.bin_centres[k];
         let expected = truth.forces.normal_force(theta);
-        assert!((mean.unwrap() - expected).abs() < 0.1 * truth.forces.f_0, "bin {k}");
+        assert!(
+            (mean.unwrap() - expected).abs() < 0.1 * truth.forces.f_0,
+            "bin {k}"
+        );
     }
 }
 
@@ -197,17 +238,33 @@ fn coarse_and_fine_binnings_agree_with_the_moment_fit() {
             theta_t: 2.1,
         },
     };
-    let (records, assembly) =
-        synthetic_contacts(&truth, &Draw { contacts: 100_000, seed: 9, ..Draw::default() });
+    let (records, assembly) = synthetic_contacts(
+        &truth,
+        &Draw {
+            contacts: 100_000,
+            seed: 9,
+            ..Draw::default()
+        },
+    );
     let moments = analyze(&records, &assembly).unwrap().moment_fit;
     for bins in [12, 36, 72, 360] {
-        let mut analyzer = poredem_micro::Analyzer::new(poredem_micro::AnalysisConfig { bins }).unwrap();
+        let mut analyzer =
+            poredem_micro::Analyzer::new(poredem_micro::AnalysisConfig { bins }).unwrap();
         let binned = analyzer.analyze(&records, &assembly).unwrap().binned_fit;
         // The bin-averaged design removes the smoothing bias, so even 12 bins (30°) agree with
         // the moments to well within the sampling error (K_FABRIC/√M ≈ 0.025).
-        assert!((binned.fabric.a_n - moments.fabric.a_n).abs() < 0.01, "{bins}: {binned:?}");
-        assert!((binned.fabric.b_n - moments.fabric.b_n).abs() < 0.01, "{bins}: {binned:?}");
+        assert!(
+            (binned.fabric.a_n - moments.fabric.a_n).abs() < 0.01,
+            "{bins}: {binned:?}"
+        );
+        assert!(
+            (binned.fabric.b_n - moments.fabric.b_n).abs() < 0.01,
+            "{bins}: {binned:?}"
+        );
         let (bf, mf) = (binned.forces.unwrap(), moments.forces.unwrap());
-        assert!((bf.a_f - mf.a_f).abs() < 0.02 && (bf.a_t - mf.a_t).abs() < 0.02, "{bins}");
+        assert!(
+            (bf.a_f - mf.a_f).abs() < 0.02 && (bf.a_t - mf.a_t).abs() < 0.02,
+            "{bins}"
+        );
     }
 }

@@ -81,8 +81,8 @@ pub fn synthetic_contacts(truth: &Truth, draw: &Draw) -> (Vec<ContactRecord>, As
         let length = draw
             .branch_length
             .unwrap_or_else(|| 1e-3 * (0.5 + rng.random::<f64>()));
-        let normal_force =
-            truth.forces.normal_force(theta) * (1.0 + draw.noise * (2.0 * rng.random::<f64>() - 1.0));
+        let normal_force = truth.forces.normal_force(theta)
+            * (1.0 + draw.noise * (2.0 * rng.random::<f64>() - 1.0));
         let tangential_force = truth.forces.tangential_force(theta)
             + draw.noise * truth.forces.f_0 * (2.0 * rng.random::<f64>() - 1.0);
         let a = rng.random_range(0..particles);
