@@ -171,6 +171,25 @@ impl Analyzer {
             return Err(MicroError::NoParticleContacts { boundary_contacts });
         }
 
+        // Finite inputs of absurd size can still overflow a sum; refuse rather than report
+        // infinities or NaN derived from them.
+        let sums = [
+            sxx,
+            sxy,
+            syx,
+            syy,
+            branch_length_sum,
+            moments.fn_sum,
+            moments.fn_c2,
+            moments.fn_s2,
+            moments.ft_c2,
+            moments.ft_s2,
+        ];
+        if !sums.iter().all(|v| v.is_finite()) {
+            return Err(MicroError::Overflow {
+                quantity: "contact stress or force moment sums",
+            });
+        }
         let coordination = self.coordination(assembly, particle_contacts, boundary_contacts);
         let volume = assembly.area * assembly.thickness;
         let stress =

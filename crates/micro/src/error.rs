@@ -93,6 +93,15 @@ pub enum MicroError {
         /// The dot product found.
         dot: f64,
     },
+    /// Every value was finite but a sum over the contacts overflowed `f64`.
+    #[error(
+        "{quantity} overflowed f64 although every input was finite; rescale the input \
+         (forces and lengths of order 1e150 or more)"
+    )]
+    Overflow {
+        /// Which sums overflowed.
+        quantity: &'static str,
+    },
     /// `AnalysisConfig::bins` is odd or too small.
     #[error(
         "bins = {bins} is invalid; it must be even and >= 10 (the histogram covers [0, 2pi) and \
