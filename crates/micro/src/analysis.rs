@@ -121,8 +121,9 @@ impl Analyzer {
     ///
     /// Errors: [`MicroError::InvalidArea`], [`MicroError::InvalidThickness`],
     /// [`MicroError::TooManyParticles`], any per-contact validation error (the first
-    /// offending contact is named), and [`MicroError::NoParticleContacts`] when no record
-    /// joins two particles.
+    /// offending contact is named), [`MicroError::NoParticleContacts`] when no record joins
+    /// two particles, and [`MicroError::Overflow`] when finite but enormous values overflow a
+    /// sum.
     pub fn analyze(
         &mut self,
         contacts: &[ContactRecord],

@@ -242,7 +242,7 @@ pub struct RoseHistogram {
     pub bin_centres: Vec<f64>,
     /// Contact directions in each bin.
     pub counts: Vec<usize>,
-    /// S_k = counts[k]/(2 M Δθ) (1/rad), the histogram estimate of S(θ).
+    /// S_k = `counts[k]`/(2 M Δθ) (1/rad), the histogram estimate of S(θ).
     pub density: Vec<f64>,
     /// Mean normal force of the bin's contacts (N); `None` for an empty bin.
     pub mean_normal_force: Vec<Option<f64>>,

@@ -95,10 +95,12 @@
 //!
 //! ## Cost
 //!
-//! One pass over the contacts accumulates every sum (stress, trigonometric moments from the
-//! normal's components without trigonometric calls, the histogram), then a second light pass
-//! reads the particle indices for the rattler count; nothing is allocated per contact. See the
-//! crate README for the measured time on 20,000 contacts (`cargo xtask bench micro`).
+//! One pass over the contacts validates every record and accumulates every sum: the stress
+//! products, the trigonometric moments (from the normal's components, without trigonometric
+//! calls), the histogram (binned by a pseudo-angle, again without trigonometry) and per-particle
+//! tallies from which floaters and rattlers follow. Nothing is allocated per contact; an
+//! [`Analyzer`] keeps its scratch buffers between calls. The crate README quotes the measured
+//! time for 20,000 contacts (`cargo xtask bench micro`).
 //!
 //! ## Dependencies
 //!

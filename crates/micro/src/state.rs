@@ -422,6 +422,38 @@ pub struct StateLineReport {
 }
 
 /// Ultimate states of all `runs`, the CSL and SSL through them, and their comparison.
+///
+/// ```
+/// use poredem_micro::{RunSeries, ShearCondition, StateLineConfig, StatePoint, state_lines};
+///
+/// // A run that has settled at (p', e, γ) over its last 2 % of strain.
+/// let settled = |name: &str, condition, p: f64, e: f64, gamma: f64| RunSeries {
+///     name: name.into(),
+///     condition,
+///     points: (0..=20)
+///         .map(|k| StatePoint {
+///             axial_strain: 0.01 * k as f64,
+///             void_ratio: e,
+///             mean_effective_stress: p,
+///             deviatoric_stress: 0.4 * p,
+///             coordination_number: gamma,
+///         })
+///         .collect(),
+/// };
+/// let runs = [
+///     settled("DB", ShearCondition::Drained, 100e3, 0.245, 3.20),
+///     settled("DD", ShearCondition::Drained, 400e3, 0.235, 3.35),
+///     settled("U1", ShearCondition::Undrained, 150e3, 0.250, 3.25),
+///     settled("U4", ShearCondition::Undrained, 600e3, 0.237, 3.40),
+/// ];
+/// let report = state_lines(&runs, &StateLineConfig::default())?;
+/// let csl = report.critical_state_line.as_ref().unwrap();
+/// // λ = Δe / Δln p' = 0.010 / ln 4.
+/// assert!((csl.lambda - 0.010 / 4f64.ln()).abs() < 1e-12);
+/// let cmp = report.comparison.unwrap();
+/// assert!(cmp.void_ratio_gap.mean > 0.0); // steady states above critical states
+/// # Ok::<(), poredem_micro::MicroError>(())
+/// ```
 pub fn state_lines(
     runs: &[RunSeries],
     config: &StateLineConfig,
