@@ -108,6 +108,11 @@
 //! faer (least squares: column-pivoted QR with a rank test, for the binned fits and the state
 //! lines).
 
+/// The README's example, compiled and run as a doctest so it cannot go stale.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
+
 mod analysis;
 mod angles;
 mod contact;
