@@ -99,6 +99,17 @@ struct ParticleTally {
     partners: u32,
 }
 
+impl Default for Analyzer {
+    /// An analyzer with the default configuration (36 bins).
+    fn default() -> Self {
+        Self {
+            config: AnalysisConfig::default(),
+            particles: Vec::new(),
+            histogram: HalfHistogram::default(),
+        }
+    }
+}
+
 impl Analyzer {
     /// An analyzer with `config`; fails if `config.bins` is odd or below 10.
     pub fn new(config: AnalysisConfig) -> Result<Self, MicroError> {
@@ -266,5 +277,5 @@ impl Analyzer {
 /// For repeated calls (every output step of a run), keep an [`Analyzer`] instead: it reuses
 /// its scratch buffers.
 pub fn analyze(contacts: &[ContactRecord], assembly: &Assembly) -> Result<Descriptors, MicroError> {
-    Analyzer::new(AnalysisConfig::default())?.analyze(contacts, assembly)
+    Analyzer::default().analyze(contacts, assembly)
 }

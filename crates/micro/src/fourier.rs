@@ -260,7 +260,7 @@ pub struct RoseHistogram {
 /// the edges, up to the rounding of the edge directions themselves.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct HalfHistogram {
-    pub counts: Vec<u32>,
+    pub counts: Vec<usize>,
     pub normal_force: Vec<f64>,
     pub tangential_force: Vec<f64>,
     /// p_k for k = 0..=bins/2 (p_0 = 0, p_{bins/2} = +∞).
@@ -342,15 +342,14 @@ impl HalfHistogram {
         let half = self.counts.len();
         let bins = 2 * half;
         let bin_width = 2.0 * PI / bins as f64;
-        let mean = |sum: &[f64], k: usize| {
-            (self.counts[k] > 0).then(|| sum[k] / f64::from(self.counts[k]))
-        };
+        let mean =
+            |sum: &[f64], k: usize| (self.counts[k] > 0).then(|| sum[k] / self.counts[k] as f64);
         RoseHistogram {
             bin_width,
             bin_centres: (0..bins).map(|k| (k as f64 + 0.5) * bin_width).collect(),
-            counts: (0..bins).map(|k| self.counts[k % half] as usize).collect(),
+            counts: (0..bins).map(|k| self.counts[k % half]).collect(),
             density: (0..bins)
-                .map(|k| f64::from(self.counts[k % half]) / (2.0 * contacts * bin_width))
+                .map(|k| self.counts[k % half] as f64 / (2.0 * contacts * bin_width))
                 .collect(),
             mean_normal_force: (0..bins)
                 .map(|k| mean(&self.normal_force, k % half))
@@ -381,7 +380,7 @@ impl HalfHistogram {
             let (s2, c2) = (2.0 * centre(k)).sin_cos();
             let (s4, c4) = (4.0 * centre(k)).sin_cos();
             design.extend_from_slice(&[1.0, g2 * c2, g2 * s2, g4 * c4, g4 * s4]);
-            density.push(f64::from(self.counts[k]) / (2.0 * contacts * width));
+            density.push(self.counts[k] as f64 / (2.0 * contacts * width));
         }
         // `bins >= 10` makes the five columns independent, so the fit always exists; the
         // isotropic fallback is never reached for a validated configuration.
@@ -400,7 +399,7 @@ impl HalfHistogram {
             let (s2, c2) = (2.0 * centre(k)).sin_cos();
             normal_design.extend_from_slice(&[1.0, g2 * c2, g2 * s2]);
             tangential_design.extend_from_slice(&[g2 * c2, g2 * s2]);
-            let n = f64::from(self.counts[k]);
+            let n = self.counts[k] as f64;
             normal_mean.push(self.normal_force[k] / n);
             tangential_mean.push(self.tangential_force[k] / n);
         }
@@ -445,7 +444,7 @@ mod tests {
         // Integer counts of 2e9 directions: rounding stays below 1e-8 relative.
         for k in 0..half {
             let p = s_integral(&truth, k as f64 * width, (k + 1) as f64 * width);
-            hist.counts[k] = (2.0 * contacts * p).round() as u32;
+            hist.counts[k] = (2.0 * contacts * p).round() as usize;
         }
         let fit = hist.fit(contacts).fabric;
         assert!((fit.a_n - truth.a_n).abs() < 1e-7, "{fit:?}");
@@ -494,7 +493,7 @@ mod tests {
             hist.reset(half);
             let width = PI / half as f64;
             // Directions all around the circle, including ones a hair either side of edges.
-            let mut expected = vec![0u32; half];
+            let mut expected = vec![0usize; half];
             let mut add = |theta: f64, hist: &mut HalfHistogram| {
                 let folded = theta.rem_euclid(PI);
                 let bin = ((folded / width) as usize).min(half - 1);
