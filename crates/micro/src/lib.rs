@@ -48,6 +48,9 @@
 //! assert!((d.stress.major_direction - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
 //! // Every contact is vertical: a_n = 2|⟨e^{2iθ}⟩| = 2 and θ_a = π/2.
 //! assert!((d.moment_fit.fabric.a_n - 2.0).abs() < 1e-12);
+//! assert!((d.moment_fit.fabric.theta_a - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+//! // Two contacts share one orientation, which cannot separate f_0 from a_f: no force fit.
+//! assert!(d.moment_fit.forces.is_none());
 //! # Ok::<(), poredem_micro::MicroError>(())
 //! ```
 //!
@@ -83,15 +86,37 @@
 //! stress and each particle's own contact number (floaters, rattlers) but not M, the fabric or
 //! the force distributions.
 //!
+//! ## Fourier estimates
+//!
+//! S(θ) = (1/2π)[1 + a_n cos 2(θ − θ_a) + b_n cos 4(θ − θ_b)], f_n(θ) = f_0[1 + a_f cos 2(θ − θ_n)]
+//! and f_t(θ) = −f_0 a_t sin 2(θ − θ_t) (eqs 2.8, 2.10, 2.11), with ⟨·⟩ the mean over the M
+//! particle–particle contacts:
+//!
+//! * **Moments** ([`Descriptors::moment_fit`]). Since ∫ S(θ) cos 2θ dθ = ½ a_n cos 2θ_a,
+//!   a_n cos 2θ_a = 2⟨cos 2θ⟩, a_n sin 2θ_a = 2⟨sin 2θ⟩, b_n cos 4θ_b = 2⟨cos 4θ⟩,
+//!   b_n sin 4θ_b = 2⟨sin 4θ⟩. The force laws, linear in (f_0, f_0 a_f cos 2θ_n,
+//!   f_0 a_f sin 2θ_n) and in (f_0 a_t sin 2θ_t, −f_0 a_t cos 2θ_t), are fitted by least
+//!   squares over the contacts; the normal equations hold only the moments ⟨cos kθ⟩,
+//!   ⟨sin kθ⟩ (k = 2, 4) and ⟨f cos 2θ⟩, ⟨f sin 2θ⟩, so one pass of sums suffices. For an
+//!   isotropic fabric they reduce to f_0 = ⟨f_n⟩, f_0 a_f cos 2θ_n = 2⟨f_n cos 2θ⟩. f_0 is the
+//!   average over *directions* (Rothenburg and Bathurst 1989), so ⟨f_n⟩ =
+//!   f_0[1 + ½ a_n a_f cos 2(θ_a − θ_n)], which is what makes eq 2.23 carry its a_n a_f term.
+//! * **Binned** ([`Descriptors::binned_fit`]). Least squares (faer) on the histogram of
+//!   `bins` sectors of [0, 2π), each contact counted at θ and θ + π, with every basis function
+//!   averaged over its bin so that an exact histogram is fitted exactly.
+//!
+//! `docs/micro.md` (in the repository) writes out the normal equations and the derivation.
+//!
 //! ## Invariants
 //!
 //! * Bad input — no particle–particle contact, non-positive area or thickness, NaN or infinite
 //!   values, a non-unit normal, a branch vector against the normal, a particle index out of
-//!   range — gives a typed [`MicroError`] naming the field and value; no result holds NaN.
+//!   range, sums that overflow — gives a typed [`MicroError`] naming the field and value; no
+//!   result holds NaN.
 //! * Quantities that are undefined for valid input (sin φ when p' ≤ 0, a force fit when
 //!   f_0 ≤ 0 or all contacts share at most two directions modulo π) are `None`.
-//! * The moment estimates are exactly rotation-equivariant: rotating every normal and branch
-//!   by θ_0 shifts every direction by θ_0 and leaves every coefficient unchanged.
+//! * The moment estimates are rotation-equivariant (to rounding): rotating every normal and
+//!   branch by θ_0 shifts every direction by θ_0 and leaves every coefficient unchanged.
 //!
 //! ## Cost
 //!
