@@ -123,9 +123,10 @@ impl ConduitLaw {
     }
 
     /// Conductance k of conduit `conduit` of length `length` (m) for viscosity
-    /// `viscosity` (Pa·s); unchecked (see [`ConduitLaw::conductances`]).
+    /// `viscosity` (Pa·s); unchecked (the public, checked route is
+    /// [`ConduitLaw::conductances`]).
     #[inline]
-    pub fn conductance(&self, conduit: usize, length: f64, viscosity: f64) -> f64 {
+    pub(crate) fn conductance(&self, conduit: usize, length: f64, viscosity: f64) -> f64 {
         match self {
             ConduitLaw::Pipe { diameter } => {
                 pipe_conductance(diameter.get(conduit), viscosity, length)

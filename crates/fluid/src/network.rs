@@ -197,9 +197,9 @@ impl Network {
         &self.drained
     }
 
-    /// Whether pore `pore` is drained.
+    /// Whether pore `pore` (in range) is drained.
     #[inline]
-    pub fn is_drained(&self, pore: usize) -> bool {
+    pub(crate) fn is_drained(&self, pore: usize) -> bool {
         self.drained[pore]
     }
 

@@ -153,9 +153,9 @@ impl SteadySolver {
         })
     }
 
-    /// Whether pore `pore` has a prescribed pressure.
-    pub fn is_fixed(&self, pore: usize) -> bool {
-        self.is_fixed[pore]
+    /// Whether pore `pore` has a prescribed pressure (`None` if there is no such pore).
+    pub fn is_fixed(&self, pore: usize) -> Option<bool> {
+        self.is_fixed.get(pore).copied()
     }
 }
 

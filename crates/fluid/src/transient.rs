@@ -597,12 +597,9 @@ impl Fluid {
             .collect()
     }
 
-    /// Excess pressure of pore `pore`, Pa.
-    ///
-    /// # Panics
-    /// If `pore` is out of range.
-    pub fn pressure(&self, pore: usize) -> f64 {
-        self.pore_pressure(pore)
+    /// Excess pressure of pore `pore`, Pa, or `None` if there is no such pore.
+    pub fn pressure(&self, pore: usize) -> Option<f64> {
+        (pore < self.network.n_pores()).then(|| self.pore_pressure(pore))
     }
 
     /// Area-weighted mean excess pressure ū = Σ u_i A_i / Σ A_i over all pores, drained

@@ -28,7 +28,7 @@ fn exact_solution(fluid: &Fluid, u0: &[f64], time: f64) -> (Vec<f64>, f64) {
     let network = fluid.network();
     let bf = fluid.params().bulk_modulus;
     let free: Vec<usize> = (0..network.n_pores())
-        .filter(|&i| !network.is_drained(i))
+        .filter(|&i| !network.drained()[i])
         .collect();
     let mut row = vec![usize::MAX; network.n_pores()];
     for (r, &p) in free.iter().enumerate() {
@@ -204,17 +204,20 @@ fn a_sealed_squeezed_pore_follows_du_dt_equal_minus_bf_over_v_dv_dt() {
     let w = fluid.fluid_content()[0];
     for n in 1..=100 {
         let area = a0 + rate * dt * n as f64;
-        let u_before = fluid.pressure(0);
+        let u_before = fluid.pressure(0).unwrap();
         fluid.update_geometry(&[area], None).unwrap();
         fluid.step(dt).unwrap();
         let v = area * t;
         let exact = bf * (w / v - 1.0);
         // u is stored as w − V, so its absolute precision is a few B_f·ε ≈ 1e-6 Pa.
-        assert!((fluid.pressure(0) - exact).abs() < 1e-5, "step {n}");
+        assert!(
+            (fluid.pressure(0).unwrap() - exact).abs() < 1e-5,
+            "step {n}"
+        );
         // Rate over the step against the midpoint value of −(B_f w/V²) dV/dt.
         let v_mid = (area - 0.5 * rate * dt) * t;
         let predicted = -bf * w / (v_mid * v_mid) * rate * t;
-        let measured = (fluid.pressure(0) - u_before) / dt;
+        let measured = (fluid.pressure(0).unwrap() - u_before) / dt;
         assert!(
             rel(measured, predicted) < 1e-6,
             "step {n}: {measured} vs {predicted}"
@@ -223,7 +226,7 @@ fn a_sealed_squeezed_pore_follows_du_dt_equal_minus_bf_over_v_dv_dt() {
     // At u ≪ B_f this is the SPEC's du/dt = −(B_f/V) dV/dt.
     let v0 = a0 * t;
     let first_rate = -bf / v0 * rate * t;
-    assert!(rel(fluid.pressure(0) / (100.0 * dt), first_rate) < 1e-3);
+    assert!(rel(fluid.pressure(0).unwrap() / (100.0 * dt), first_rate) < 1e-3);
 }
 
 /// A squeezed pore inside a connected network: as Δt → 0 the first-step rate tends to the
@@ -250,7 +253,7 @@ fn a_squeezed_pore_in_a_network_starts_at_the_undrained_rate() {
             areas[target] += rate * dt;
             fluid.update_geometry(&areas, None).unwrap();
             fluid.step(dt).unwrap();
-            rel(fluid.pressure(target) / dt, predicted)
+            rel(fluid.pressure(target).unwrap() / dt, predicted)
         })
         .collect();
     for pair in errors.windows(2) {
