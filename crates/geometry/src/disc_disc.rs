@@ -5,7 +5,7 @@
 
 use glam::DVec2;
 
-use crate::{Contact, Crossings, Ellipse};
+use crate::{Contact, Crossings, Ellipse, angle};
 
 /// Contact of two discs (both `a = b`).
 #[inline]
@@ -22,7 +22,7 @@ pub(crate) fn contact(a: &Ellipse, b: &Ellipse) -> Contact {
     Contact::from_support_points(
         a,
         b,
-        normal.y.atan2(normal.x),
+        angle::atan2(normal.y, normal.x),
         normal,
         overlap,
         a.centre() + ra * normal,

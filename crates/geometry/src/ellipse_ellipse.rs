@@ -9,7 +9,7 @@
 
 use glam::DVec2;
 
-use crate::{Contact, Crossings, Ellipse};
+use crate::{Contact, Crossings, Ellipse, angle};
 
 /// The quadratic form `M = a² e1 e1ᵀ + b² e2 e2ᵀ` of a body, as `(m_xx, m_xy, m_yy)`.
 #[derive(Clone, Copy, Debug)]
@@ -22,8 +22,16 @@ pub(crate) struct ShapeForm {
 impl ShapeForm {
     #[inline]
     pub(crate) fn of(e: &Ellipse) -> Self {
-        let (s, c) = e.angle().sin_cos();
         let (a2, b2) = (e.a() * e.a(), e.b() * e.b());
+        if a2 == b2 {
+            // A disc: M = r² I in every orientation, no trigonometry needed.
+            return Self {
+                xx: a2,
+                xy: 0.0,
+                yy: a2,
+            };
+        }
+        let (s, c) = e.angle().sin_cos();
         Self {
             xx: a2 * c * c + b2 * s * s,
             xy: (a2 - b2) * c * s,
@@ -36,7 +44,14 @@ impl ShapeForm {
         DVec2::new(self.xx * v.x + self.xy * v.y, self.xy * v.x + self.yy * v.y)
     }
 
-    /// `(s, s', s'')` of `s(φ) = sqrt(uᵀ M u)` with respect to φ.
+    /// `sqrt(uᵀ M u)`: the support function minus `u·c`.
+    #[inline]
+    pub(crate) fn extent(&self, u: DVec2) -> f64 {
+        self.apply(u).dot(u).sqrt()
+    }
+
+    /// `(s, s', s'')` of `s(φ) = sqrt(uᵀ M u)` with respect to φ; `du = u'` is `u` turned
+    /// by +90°.
     #[inline]
     fn extent_derivatives(&self, u: DVec2, du: DVec2) -> (f64, f64, f64) {
         let mu = self.apply(u);
@@ -66,6 +81,17 @@ pub(crate) struct CommonNormal {
     separation: DVec2,
 }
 
+/// The minimiser of `g`: angle, unit normal `u(φ)` and the minimum `g(φ)`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Minimum {
+    /// Normal angle, wrapped to (−π, π].
+    pub(crate) phi: f64,
+    /// Unit normal `(cos φ, sin φ)`.
+    pub(crate) normal: DVec2,
+    /// `g(φ)`: the overlap (negative: minus the gap).
+    pub(crate) value: f64,
+}
+
 impl CommonNormal {
     pub(crate) fn new(a_form: Option<ShapeForm>, b_form: ShapeForm, separation: DVec2) -> Self {
         Self {
@@ -75,12 +101,10 @@ impl CommonNormal {
         }
     }
 
-    /// `(g, g', g'')` at angle φ.
+    /// `(g, g', g'')` at the direction `u = (cos φ, sin φ)`.
     #[inline]
-    pub(crate) fn eval(&self, phi: f64) -> (f64, f64, f64) {
-        let (s, c) = phi.sin_cos();
-        let u = DVec2::new(c, s);
-        let du = DVec2::new(-s, c);
+    pub(crate) fn eval(&self, u: DVec2) -> (f64, f64, f64) {
+        let du = u.perp();
         let (sb, sb1, sb2) = self.b_form.extent_derivatives(u, du);
         let (sa, sa1, sa2) = match &self.a_form {
             Some(form) => form.extent_derivatives(u, du),
@@ -94,101 +118,112 @@ impl CommonNormal {
     }
 
     #[inline]
-    fn value(&self, phi: f64) -> f64 {
-        let u = DVec2::from_angle(phi);
-        let sa = self.a_form.map_or(0.0, |f| f.apply(u).dot(u).sqrt());
-        sa + self.b_form.apply(u).dot(u).sqrt() - self.separation.dot(u)
+    fn value(&self, u: DVec2) -> f64 {
+        let sa = self.a_form.map_or(0.0, |f| f.extent(u));
+        sa + self.b_form.extent(u) - self.separation.dot(u)
     }
 
-    /// Angle minimising `g`, from `hint` (Newton only) or, without one, from the best of a
+    /// Minimiser of `g`, from `hint` (Newton only) or, without one, from the best of a
     /// 16-direction scan that includes the centre-to-centre direction.
-    pub(crate) fn minimise(&self, hint: Option<f64>) -> (f64, f64) {
-        let start = match hint {
-            Some(phi) if phi.is_finite() => phi,
+    #[inline]
+    pub(crate) fn minimise(&self, hint: Option<f64>) -> Minimum {
+        let (phi, u) = match hint {
+            Some(phi) if phi.is_finite() => (phi, DVec2::from_angle(phi)),
             _ => self.scan(),
         };
-        self.newton(start)
+        self.newton(phi, u)
     }
 
-    fn scan(&self) -> f64 {
-        const SAMPLES: usize = 16;
-        let base = self.separation.y.atan2(self.separation.x);
-        let mut best = (base, self.value(base));
-        for k in 1..SAMPLES {
-            let phi = base + std::f64::consts::TAU * k as f64 / SAMPLES as f64;
-            let g = self.value(phi);
-            if g < best.1 {
-                best = (phi, g);
+    /// Best of the sixteen directions `k·π/8` from the centre-to-centre direction.
+    fn scan(&self) -> (f64, DVec2) {
+        let distance = self.separation.length();
+        let (base_phi, base) = if distance > 0.0 {
+            (
+                angle::atan2(self.separation.y, self.separation.x),
+                self.separation / distance,
+            )
+        } else {
+            (0.0, DVec2::X)
+        };
+        let mut best = (0, base, self.value(base));
+        for (k, turn) in angle::SCAN_DIRECTIONS.iter().enumerate().skip(1) {
+            let u = turn.rotate(base);
+            let g = self.value(u);
+            if g < best.2 {
+                best = (k, u, g);
             }
         }
-        best.0
+        (
+            base_phi + std::f64::consts::FRAC_PI_8 * best.0 as f64,
+            best.1,
+        )
     }
 
-    /// Safeguarded Newton: Newton steps where `g'' > 0`, a fixed descent step otherwise,
-    /// each step at most 0.5 rad and halved until `g` does not increase.
-    fn newton(&self, start: f64) -> (f64, f64) {
+    /// Safeguarded Newton on φ, carrying the unit vector `u(φ)` along: each step turns `u`
+    /// by a polynomial rotation instead of re-evaluating `sin_cos`. Newton steps where
+    /// `g'' > 0`, a fixed descent step otherwise; each step at most 0.5 rad and halved
+    /// until `g` does not increase. Stops once a Newton step is below 1e-8 rad: after it
+    /// the angle is converged to ~1e-16 (quadratic convergence) and `g` follows from the
+    /// local quadratic model `g + g'·s/2`, exact to third order in the step.
+    #[inline]
+    fn newton(&self, mut phi: f64, mut u: DVec2) -> Minimum {
         const MAX_ITERATIONS: usize = 60;
-        const CONVERGED_STEP: f64 = 1e-9;
+        const CONVERGED_STEP: f64 = 1e-8;
         const LARGE_STEP: f64 = 1e-3;
-        let mut phi = start;
-        let (mut g, mut g1, mut g2) = self.eval(phi);
+        let mut value = f64::NAN;
         for _ in 0..MAX_ITERATIONS {
-            let mut step = if g2 > 0.0 {
+            let (g, g1, g2) = self.eval(u);
+            value = g;
+            let newton = g2 > 0.0;
+            let mut step = if newton {
                 (-g1 / g2).clamp(-0.5, 0.5)
             } else {
                 -0.25 * g1.signum()
             };
-            if g1 == 0.0 && g2 > 0.0 {
+            if newton && step.abs() < CONVERGED_STEP {
+                phi += step;
+                u = angle::small_rotation(step).rotate(u);
+                value = g + 0.5 * g1 * step;
                 break;
             }
-            if step.abs() > LARGE_STEP || g2 <= 0.0 {
+            let mut next = angle::small_rotation(step).rotate(u);
+            if step.abs() > LARGE_STEP || !newton {
                 // Backtrack so a step far from the quadratic regime cannot climb.
                 let mut halvings = 0;
-                while self.value(phi + step) > g && halvings < 40 {
+                while self.value(next) > g && halvings < 40 {
                     step *= 0.5;
+                    next = angle::small_rotation(step).rotate(u);
                     halvings += 1;
                 }
             }
             phi += step;
-            (g, g1, g2) = self.eval(phi);
-            if step.abs() < CONVERGED_STEP && g2 > 0.0 {
-                // One more Newton step from here changes φ by ~step²: converged to rounding.
-                let last = -g1 / g2;
-                if last.abs() < CONVERGED_STEP {
-                    phi += last;
-                    g = self.value(phi);
-                }
-                break;
-            }
+            u = next;
         }
-        (wrap_angle(phi), g)
+        // Each rotation keeps |u| = 1 to a few ulps; one Newton step of 1/sqrt removes
+        // the drift.
+        u *= 1.5 - 0.5 * u.length_squared();
+        Minimum {
+            phi: angle::wrap_angle(phi),
+            normal: u,
+            value,
+        }
     }
-}
-
-/// Wrap an angle to (−π, π].
-#[inline]
-pub(crate) fn wrap_angle(phi: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    let mut x = phi.rem_euclid(TAU);
-    if x > PI {
-        x -= TAU;
-    }
-    x
 }
 
 /// Contact of two solid bodies (neither a segment).
+#[inline]
 pub(crate) fn contact(a: &Ellipse, b: &Ellipse, hint: Option<f64>) -> Contact {
     let form_a = ShapeForm::of(a);
     let form_b = ShapeForm::of(b);
     let problem = CommonNormal::new(Some(form_a), form_b, b.centre() - a.centre());
-    let (phi, overlap) = problem.minimise(hint);
-    let normal = DVec2::from_angle(phi);
+    let minimum = problem.minimise(hint);
+    let normal = minimum.normal;
     Contact::from_support_points(
         a,
         b,
-        phi,
+        minimum.phi,
         normal,
-        overlap,
+        minimum.value,
         a.centre() + form_a.support_offset(normal),
         b.centre() - form_b.support_offset(normal),
     )

@@ -46,6 +46,7 @@
 
 #![warn(missing_docs)]
 
+mod angle;
 mod broad_phase;
 mod contact;
 mod crossings;

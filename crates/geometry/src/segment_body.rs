@@ -9,8 +9,8 @@
 
 use glam::DVec2;
 
-use crate::ellipse_ellipse::{CommonNormal, ShapeForm, wrap_angle};
-use crate::{Contact, Ellipse, ShapeKind};
+use crate::ellipse_ellipse::{CommonNormal, ShapeForm};
+use crate::{Contact, Ellipse, ShapeKind, angle};
 
 /// Contact of segment `segment` (body A) with solid body `body` (body B).
 pub(crate) fn contact(segment: &Ellipse, body: &Ellipse, hint: Option<f64>) -> Contact {
@@ -24,7 +24,7 @@ pub(crate) fn contact(segment: &Ellipse, body: &Ellipse, hint: Option<f64>) -> C
     let form = ShapeForm::of(body);
     let separation = body.centre() - segment.centre();
     // True g(φ) for the segment–body pair.
-    let true_g = |u: DVec2| half * u.dot(e1).abs() + body.support_extent(u) - separation.dot(u);
+    let true_g = |u: DVec2| half * u.dot(e1).abs() + form.extent(u) - separation.dot(u);
 
     // Candidates: the two face normals, then each end vertex's own minimum of g.
     let face = e1.perp();
@@ -37,8 +37,7 @@ pub(crate) fn contact(segment: &Ellipse, body: &Ellipse, hint: Option<f64>) -> C
     }
     for vertex in [p0, p1] {
         let problem = CommonNormal::new(None, form, body.centre() - vertex);
-        let (phi, _) = problem.minimise(hint);
-        let u = DVec2::from_angle(phi);
+        let u = problem.minimise(hint).normal;
         let g = true_g(u);
         if g < best_g {
             (best_u, best_g, best_vertex) = (u, g, Some(vertex));
@@ -51,7 +50,7 @@ pub(crate) fn contact(segment: &Ellipse, body: &Ellipse, hint: Option<f64>) -> C
     Contact::from_support_points(
         segment,
         body,
-        wrap_angle(best_u.y.atan2(best_u.x)),
+        angle::atan2(best_u.y, best_u.x),
         best_u,
         best_g,
         segment_support,
@@ -75,7 +74,7 @@ fn disc_contact(segment: &Ellipse, disc: &Ellipse) -> Contact {
     Contact::from_support_points(
         segment,
         disc,
-        normal.y.atan2(normal.x),
+        angle::atan2(normal.y, normal.x),
         normal,
         disc.a() - distance,
         closest,

@@ -139,8 +139,12 @@ fn tiny_overlaps_are_resolved_to_relative_precision() {
             let pushed = touching.with_pose(touching.centre() - delta * c0.normal, b0.angle());
             let c = contact(&a, &pushed, None).unwrap();
             let tolerance = if exponent >= 3 { 1e-6 } else { 0.2 };
+            // Placing B rounds its centre and g sums terms of size |d| + a_A + a_B, so no
+            // routine can resolve δ better than a few ε of that (2e-16 here, 1e-6·δ at
+            // δ = 1e-9·b).
+            let rounding = 4.0 * f64::EPSILON * (pushed.centre().length() + a.a() + pushed.a());
             assert!(
-                (c.overlap - delta).abs() <= tolerance * delta,
+                (c.overlap - delta).abs() <= tolerance * delta + rounding,
                 "aspect {aspect}, δ = {delta:e}: got {:e}",
                 c.overlap
             );
