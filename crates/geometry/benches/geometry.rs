@@ -13,12 +13,18 @@
 //! After criterion's own report, a summary prints every median with its throughput and its
 //! ratio to the group's baseline, and the issue-2 targets (disc–disc ≥ 5·10⁷ pairs/s,
 //! warm ellipse–ellipse ≥ 5·10⁶ pairs/s on one core).
+//!
+//! Times are the benchmark thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`, through the
+//! `cpu-time` crate), not wall time: the machines these run on are shared, and wall time
+//! would count the time the thread waits for a core. Everything runs on one thread.
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use criterion::{BenchmarkGroup, Criterion, Throughput, measurement::WallTime};
+use cpu_time::ThreadTime;
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
+use criterion::{BenchmarkGroup, Criterion, Throughput};
 use glam::DVec2;
 use parry2d_f64::bounding_volume::Aabb;
 use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhWorkspace};
@@ -125,7 +131,7 @@ fn sum_overlaps(pairs: &[Pair], warm: bool) -> f64 {
     total
 }
 
-fn narrow_phase(c: &mut Criterion) {
+fn narrow_phase(c: &mut Bench) {
     let discs = contact_pairs(1.0, 1);
     let aspect_15 = contact_pairs(1.5, 2);
     let aspect_3 = contact_pairs(3.0, 3);
@@ -160,7 +166,7 @@ fn narrow_phase(c: &mut Criterion) {
     group.finish();
 }
 
-fn crossing_benches(c: &mut Criterion) {
+fn crossing_benches(c: &mut Bench) {
     let discs = contact_pairs(1.0, 5);
     let ellipses = contact_pairs(1.5, 6);
     // Overlaps are U[0, 0.02]·b, so all but the rare zero-overlap pair cross.
@@ -252,7 +258,7 @@ fn bvh_pairs(
     pairs.sort_unstable();
 }
 
-fn broad_phase(c: &mut Criterion) {
+fn broad_phase(c: &mut Bench) {
     let (centres, radii) = assembly(7);
     let skin = 0.1 * D50;
     // A later step: every body moved by up to 0.2·skin (no rebuild due yet).
@@ -356,7 +362,39 @@ fn broad_phase(c: &mut Criterion) {
     group.finish();
 }
 
-fn configure(group: &mut BenchmarkGroup<'_, WallTime>) {
+/// Criterion measurement by the thread's CPU time, formatted like wall time.
+struct ThreadCpuTime;
+
+/// Source of the duration formatter ([`WallTime`]'s own).
+static WALL_TIME: WallTime = WallTime;
+
+impl Measurement for ThreadCpuTime {
+    type Intermediate = ThreadTime;
+    type Value = Duration;
+
+    fn start(&self) -> ThreadTime {
+        ThreadTime::now()
+    }
+    fn end(&self, start: ThreadTime) -> Duration {
+        start.elapsed()
+    }
+    fn add(&self, v1: &Duration, v2: &Duration) -> Duration {
+        *v1 + *v2
+    }
+    fn zero(&self) -> Duration {
+        Duration::ZERO
+    }
+    fn to_f64(&self, value: &Duration) -> f64 {
+        value.as_nanos() as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        WALL_TIME.formatter()
+    }
+}
+
+type Bench = Criterion<ThreadCpuTime>;
+
+fn configure(group: &mut BenchmarkGroup<'_, ThreadCpuTime>) {
     group
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(3))
@@ -421,7 +459,9 @@ fn summary() {
             ],
         ),
     ];
-    println!("\nsummary (medians; ratio = median / the group's baseline median)");
+    println!(
+        "\nsummary (medians of thread CPU time; ratio = median / the group's baseline median)"
+    );
     for (group, elements, names) in groups {
         let Some(baseline) = median_ns(group, names[0]) else {
             continue;
@@ -455,6 +495,7 @@ fn summary() {
 
 fn main() {
     let mut criterion = Criterion::default()
+        .with_measurement(ThreadCpuTime)
         .output_directory(&results_directory())
         .configure_from_args();
     narrow_phase(&mut criterion);

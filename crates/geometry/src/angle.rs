@@ -1,5 +1,6 @@
-//! Angle arithmetic for the hot paths: a branch-light `atan2`, the rotation by a small
-//! angle without calling `sin_cos`, the sixteen scan directions, and wrapping to (−π, π].
+//! Angle arithmetic for the hot paths: a branch-light `atan2`, `(cos, sin)` of an angle and
+//! of a small rotation without calling `sin_cos`, the sixteen scan directions, and
+//! wrapping to (−π, π].
 //!
 //! Why not `f64::atan2` / `f64::sin_cos`: the contact routines are benchmarked at tens of
 //! nanoseconds a pair, and glibc's `atan2` alone took ~80 % of a disc–disc contact. The
@@ -7,22 +8,26 @@
 //! standard functions), which is far below every tolerance the contacts promise.
 //!
 //! Invariants: [`atan2`] returns values in [−π, π] with the signs of `f64::atan2` for
-//! signed zeros; [`small_rotation`] is only called with |x| ≤ 0.5 (checked in debug
-//! builds); [`wrap_angle`] returns values in (−π, π].
+//! signed zeros; [`small_rotation`] is only called with |x| ≤ π/4 (checked in debug
+//! builds); [`unit_vector`] agrees with `sin_cos` to a few 1e-16 at any finite angle;
+//! [`wrap_angle`] returns values in (−π, π].
 
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
 
 use glam::DVec2;
 
-/// `atan(t)` for `t ∈ [0, 1]`: Cephes' range reduction (`t > 0.66` is mapped by
-/// `(t − 1)/(t + 1)` around π/4) and its degree-4/5 rational approximation, whose peak
-/// relative error on the reduced range is 2.6·10⁻¹⁸.
+/// `atan(small/large)` for `0 ≤ small ≤ large`, `large > 0`: Cephes' range reduction
+/// (above 0.66 the ratio is mapped by `(t − 1)/(t + 1)` around π/4, here written as
+/// `(small − large)/(small + large)` so the ratio and the reduction cost one division) and
+/// its degree-4/5 rational approximation, whose peak relative error on the reduced range
+/// is 2.6·10⁻¹⁸. Written with selects rather than branches: which way a pair goes is
+/// random, and mispredicted branches cost more than the arithmetic.
 #[inline]
 #[allow(
     clippy::excessive_precision,
     reason = "Cephes' published minimax coefficients, kept digit for digit"
 )]
-fn atan_unit(t: f64) -> f64 {
+fn atan_ratio(small: f64, large: f64) -> f64 {
     const P: [f64; 5] = [
         -8.750608600031904122785e-1,
         -1.615753718733365076637e1,
@@ -39,60 +44,97 @@ fn atan_unit(t: f64) -> f64 {
     ];
     /// π/4 − fl(π/4): restores the bits lost when π/4 is rounded to f64.
     const FRAC_PI_4_LOW: f64 = 3.061616997868382943065e-17;
-    let (x, offset, extra) = if t > 0.66 {
-        ((t - 1.0) / (t + 1.0), FRAC_PI_4, FRAC_PI_4_LOW)
-    } else {
-        (t, 0.0, 0.0)
-    };
+    let reduce = small > 0.66 * large;
+    let shift = if reduce { 1.0 } else { 0.0 };
+    let x = (small - shift * large) / (large + shift * small);
     let z = x * x;
     let numerator = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4];
     let denominator = ((((z + Q[0]) * z + Q[1]) * z + Q[2]) * z + Q[3]) * z + Q[4];
-    offset + (x + (x * z * numerator / denominator + extra))
+    shift * FRAC_PI_4 + (x + (x * z * numerator / denominator + shift * FRAC_PI_4_LOW))
 }
 
 /// Four-quadrant arctangent of `y/x`, as `f64::atan2` (falls back to it for zeros and
 /// non-finite input).
 #[inline]
 pub(crate) fn atan2(y: f64, x: f64) -> f64 {
-    let (ax, ay) = (x.abs(), y.abs());
-    let (small, large) = if ay > ax { (ax, ay) } else { (ay, ax) };
-    if !(large > 0.0 && large < f64::INFINITY) {
-        return y.atan2(x);
-    }
     /// π/2 − fl(π/2) and π − fl(π), so the reflections lose no more than rounding.
     const FRAC_PI_2_LOW: f64 = 6.123_233_995_736_766e-17;
     const PI_LOW: f64 = 1.224_646_799_147_353_2e-16;
-    let mut angle = atan_unit(small / large);
-    if ay > ax {
-        angle = (FRAC_PI_2 - angle) + FRAC_PI_2_LOW;
+    let (ax, ay) = (x.abs(), y.abs());
+    let steep = ay > ax;
+    let (small, large) = if steep { (ax, ay) } else { (ay, ax) };
+    if !(large > 0.0 && large < f64::INFINITY) {
+        return y.atan2(x);
     }
-    if x < 0.0 {
-        angle = (PI - angle) + PI_LOW;
-    }
-    angle.copysign(y)
+    let first = atan_ratio(small, large);
+    let octant = if steep {
+        (FRAC_PI_2 - first) + FRAC_PI_2_LOW
+    } else {
+        first
+    };
+    let half = if x < 0.0 {
+        (PI - octant) + PI_LOW
+    } else {
+        octant
+    };
+    half.copysign(y)
 }
 
-/// `(cos x, sin x)` for |x| ≤ 0.5 by Taylor polynomials to x¹⁴ and x¹³, whose truncation
-/// errors are below 10⁻¹⁸ and 3·10⁻¹⁷: for turning a unit vector by a Newton step.
+/// `(cos x, sin x)` for |x| ≤ π/4 by Taylor polynomials to x¹⁸ and x¹⁷, whose truncation
+/// errors are below 10⁻¹⁹: for turning a unit vector by a Newton step, and the kernel of
+/// [`unit_vector`].
 #[inline]
 pub(crate) fn small_rotation(x: f64) -> DVec2 {
-    debug_assert!(x.abs() <= 0.5 + 1e-12, "small_rotation({x})");
+    debug_assert!(x.abs() <= FRAC_PI_4 + 1e-12, "small_rotation({x})");
     let z = x * x;
+    // Coefficients ±1/n!, Horner in z = x².
     let sin = x
         * (1.0
             + z * (-1.0 / 6.0
                 + z * (1.0 / 120.0
                     + z * (-1.0 / 5_040.0
                         + z * (1.0 / 362_880.0
-                            + z * (-1.0 / 39_916_800.0 + z * (1.0 / 6_227_020_800.0)))))));
+                            + z * (-1.0 / 39_916_800.0
+                                + z * (1.0 / 6_227_020_800.0
+                                    + z * (-1.0 / 1_307_674_368_000.0
+                                        + z * (1.0 / 355_687_428_096_000.0)))))))));
     let cos = 1.0
         + z * (-0.5
             + z * (1.0 / 24.0
                 + z * (-1.0 / 720.0
                     + z * (1.0 / 40_320.0
                         + z * (-1.0 / 3_628_800.0
-                            + z * (1.0 / 479_001_600.0 + z * (-1.0 / 87_178_291_200.0)))))));
+                            + z * (1.0 / 479_001_600.0
+                                + z * (-1.0 / 87_178_291_200.0
+                                    + z * (1.0 / 20_922_789_888_000.0
+                                        + z * (-1.0 / 6_402_373_705_728_000.0)))))))));
     DVec2::new(cos, sin)
+}
+
+/// `(cos x, sin x)`, as `DVec2::from_angle`: Cody–Waite reduction by π/2 split in three
+/// parts with trailing zeros (fdlibm's), exact for |x| < 2²⁰·π/2, then [`small_rotation`]
+/// and the quadrant. Falls back to `sin_cos` beyond 10⁵ rad and for non-finite input.
+#[inline]
+pub(crate) fn unit_vector(x: f64) -> DVec2 {
+    /// π/2 as a sum of three doubles of 33 significant bits (products with n < 2²⁰ exact).
+    const PIO2_1: f64 = f64::from_bits(0x3FF9_21FB_5440_0000);
+    const PIO2_2: f64 = f64::from_bits(0x3DD0_B461_1A60_0000);
+    const PIO2_3: f64 = f64::from_bits(0x3BA3_198A_2E00_0000);
+    /// 1.5·2⁵²: adding and subtracting it rounds to the nearest integer.
+    const ROUNDER: f64 = 6_755_399_441_055_744.0;
+    if x.abs() >= 1e5 || x.is_nan() {
+        let (s, c) = x.sin_cos();
+        return DVec2::new(c, s);
+    }
+    let n = (x * std::f64::consts::FRAC_2_PI + ROUNDER) - ROUNDER;
+    let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
+    let v = small_rotation(r);
+    match (n as i64) & 3 {
+        0 => v,
+        1 => DVec2::new(-v.y, v.x),
+        2 => -v,
+        _ => DVec2::new(v.y, -v.x),
+    }
 }
 
 /// cos and sin of π/8, π/4 and 3π/8.
@@ -194,8 +236,8 @@ mod tests {
 
     #[test]
     fn small_rotation_matches_sin_cos_on_the_allowed_range() {
-        for k in -5000..=5000 {
-            let x = 0.5 * k as f64 / 5000.0;
+        for k in -10_000..=10_000 {
+            let x = FRAC_PI_4 * k as f64 / 10_000.0;
             let r = small_rotation(x);
             let (s, c) = x.sin_cos();
             assert!(
@@ -204,6 +246,36 @@ mod tests {
             );
         }
         assert_eq!(small_rotation(1e-12).y, 1e-12);
+    }
+
+    #[test]
+    fn unit_vector_matches_sin_cos_at_any_angle() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let mut worst = 0.0f64;
+        for k in 0..2_000_000 {
+            let x: f64 = match k % 3 {
+                0 => rng.random_range(-7.0..7.0),
+                1 => rng.random_range(-2e5..2e5),
+                // Near multiples of π/2, where the reduction cancels most.
+                _ => {
+                    (rng.random_range(-400i32..400) as f64) * FRAC_PI_2
+                        + rng.random_range(-1e-6..1e-6)
+                }
+            };
+            let (s, c) = x.sin_cos();
+            let u = unit_vector(x);
+            worst = worst.max((u.x - c).abs()).max((u.y - s).abs());
+        }
+        assert!(worst <= 4.5e-16, "worst absolute error {worst:e}");
+        for x in [0.0, -0.0, FRAC_PI_2, PI, -PI, 1e6, f64::NAN] {
+            let (s, c) = x.sin_cos();
+            let u = unit_vector(x);
+            assert!(
+                (u.x - c).abs() <= 4.5e-16 && (u.y - s).abs() <= 4.5e-16 || x.is_nan(),
+                "x = {x}"
+            );
+        }
+        assert!(unit_vector(f64::NAN).is_nan());
     }
 
     #[test]

@@ -13,16 +13,18 @@ pub(crate) fn contact(a: &Ellipse, b: &Ellipse) -> Contact {
     let (ra, rb) = (a.a(), b.a());
     let d = b.centre() - a.centre();
     let distance = d.length();
-    let normal = if distance > 0.0 {
-        d / distance
+    // One reciprocal instead of two divisions; the angle from `d` itself so it does not
+    // wait for the division.
+    let (normal, normal_angle) = if distance > 0.0 {
+        (d * distance.recip(), angle::atan2(d.y, d.x))
     } else {
-        DVec2::X
+        (DVec2::X, 0.0)
     };
     let overlap = ra + rb - distance;
     Contact::from_support_points(
         a,
         b,
-        angle::atan2(normal.y, normal.x),
+        normal_angle,
         normal,
         overlap,
         a.centre() + ra * normal,

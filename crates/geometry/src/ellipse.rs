@@ -157,7 +157,7 @@ impl Ellipse {
     /// Unit vector of the major axis, `e1 = (cos angle, sin angle)`.
     #[inline]
     pub fn major_axis(&self) -> DVec2 {
-        DVec2::from_angle(self.angle)
+        crate::angle::unit_vector(self.angle)
     }
 
     /// Both body axes `(e1, e2)`, `e2 = e1` rotated by +90°.

@@ -31,7 +31,7 @@ impl ShapeForm {
                 yy: a2,
             };
         }
-        let (s, c) = e.angle().sin_cos();
+        let DVec2 { x: c, y: s } = angle::unit_vector(e.angle());
         Self {
             xx: a2 * c * c + b2 * s * s,
             xy: (a2 - b2) * c * s,
@@ -128,7 +128,7 @@ impl CommonNormal {
     #[inline]
     pub(crate) fn minimise(&self, hint: Option<f64>) -> Minimum {
         let (phi, u) = match hint {
-            Some(phi) if phi.is_finite() => (phi, DVec2::from_angle(phi)),
+            Some(phi) if phi.is_finite() => (phi, angle::unit_vector(phi)),
             _ => self.scan(),
         };
         self.newton(phi, u)

@@ -66,15 +66,19 @@ fn disc_contact(segment: &Ellipse, disc: &Ellipse) -> Contact {
     let closest = segment.centre() + along * e1;
     let to_centre = disc.centre() - closest;
     let distance = to_centre.length();
-    let normal = if distance > 0.0 {
-        to_centre / distance
+    let (normal, normal_angle) = if distance > 0.0 {
+        (
+            to_centre * distance.recip(),
+            angle::atan2(to_centre.y, to_centre.x),
+        )
     } else {
-        e1.perp()
+        let face = e1.perp();
+        (face, angle::atan2(face.y, face.x))
     };
     Contact::from_support_points(
         segment,
         disc,
-        angle::atan2(normal.y, normal.x),
+        normal_angle,
         normal,
         disc.a() - distance,
         closest,
