@@ -88,7 +88,40 @@ impl BroadPhase {
         }
     }
 
-    /// Rebuild the candidate list now.
+    /// [`BroadPhase::rebuild`] after checking the input: one finite centre and one finite,
+    /// non-negative bounding radius per body.
+    ///
+    /// # Errors
+    /// [`GeometryError::InvalidBroadPhase`] for a radius count that differs from the centre
+    /// count or a bad radius, [`GeometryError::NonFinite`] for a non-finite centre; the
+    /// candidates are then left as they were.
+    pub fn try_rebuild(&mut self, centres: &[DVec2], radii: &[f64]) -> Result<(), GeometryError> {
+        if radii.len() != centres.len() {
+            return Err(GeometryError::InvalidBroadPhase {
+                parameter: "number of bounding radii",
+                allowed: "equal to the number of centres",
+                value: radii.len() as f64,
+            });
+        }
+        for c in centres {
+            crate::ellipse::check_point("broad-phase centre", *c)?;
+        }
+        if let Some(&r) = radii.iter().find(|r| !(r.is_finite() && **r >= 0.0)) {
+            return Err(GeometryError::InvalidBroadPhase {
+                parameter: "bounding radius",
+                allowed: "finite and >= 0",
+                value: r,
+            });
+        }
+        self.rebuild(centres, radii);
+        Ok(())
+    }
+
+    /// Rebuild the candidate list now. Bodies with a non-finite centre or radius get no
+    /// candidates (use [`BroadPhase::try_rebuild`] to have them reported instead).
+    ///
+    /// # Panics
+    /// If `radii` and `centres` differ in length.
     pub fn rebuild(&mut self, centres: &[DVec2], radii: &[f64]) {
         assert_eq!(centres.len(), radii.len(), "one bounding radius per body");
         self.rebuilds += 1;
@@ -102,10 +135,16 @@ impl BroadPhase {
             return;
         }
         let max_radius = radii.iter().copied().fold(0.0_f64, f64::max);
-        let (mut lo, mut hi) = (centres[0], centres[0]);
-        for c in centres {
+        // The grid spans the finite centres only: a non-finite body lands in a clamped
+        // cell and pairs with nothing (its distance test is false), instead of blowing up
+        // the cell count.
+        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+        for c in centres.iter().filter(|c| c.is_finite()) {
             lo = lo.min(*c);
             hi = hi.max(*c);
+        }
+        if lo.x > hi.x {
+            (lo, hi) = (DVec2::ZERO, DVec2::ZERO);
         }
         // Cells at least one interaction range wide, so only neighbouring cells can pair;
         // widened if needed so the grid holds at most ~4 cells per body.

@@ -50,26 +50,55 @@ impl ShapeForm {
         self.apply(u).dot(u).sqrt()
     }
 
-    /// `(s, s', s'')` of `s(φ) = sqrt(uᵀ M u)` with respect to φ; `du = u'` is `u` turned
-    /// by +90°.
+    /// `s(φ) = sqrt(uᵀ M u)`, its first two derivatives with respect to φ, and the pieces
+    /// the support point needs; `du = u'` is `u` turned by +90°.
     #[inline]
-    fn extent_derivatives(&self, u: DVec2, du: DVec2) -> (f64, f64, f64) {
+    fn extent_derivatives(&self, u: DVec2, du: DVec2) -> Extent {
         let mu = self.apply(u);
+        let mdu = self.apply(du);
         let q = mu.dot(u);
         let q1 = mu.dot(du);
-        let q2 = self.apply(du).dot(du);
+        let q2 = mdu.dot(du);
         let s = q.sqrt();
         let inv = 1.0 / s;
         let s1 = q1 * inv;
         let s2 = (q2 - q) * inv - s1 * s1 * inv;
-        (s, s1, s2)
+        Extent {
+            mu,
+            mdu,
+            inv,
+            s,
+            s1,
+            s2,
+        }
     }
 
     /// Support point offset from the centre along `u`: `M u / sqrt(uᵀ M u)`.
     #[inline]
     pub(crate) fn support_offset(&self, u: DVec2) -> DVec2 {
         let mu = self.apply(u);
-        mu / mu.dot(u).sqrt()
+        mu * mu.dot(u).sqrt().recip()
+    }
+}
+
+/// One body's extent `s = sqrt(uᵀ M u)` at a direction, with `s'`, `s''`, `M u`, `M u'`
+/// and `1/s`.
+#[derive(Clone, Copy, Debug, Default)]
+struct Extent {
+    mu: DVec2,
+    mdu: DVec2,
+    inv: f64,
+    s: f64,
+    s1: f64,
+    s2: f64,
+}
+
+impl Extent {
+    /// Support offset `M u(φ + step)/s(φ + step)` to first order in `step`, from
+    /// `d(Mu/s)/dφ = M u'/s − M u s'/s²`; the neglected term is `O(a·step²)`.
+    #[inline]
+    fn support_offset_after(&self, step: f64) -> DVec2 {
+        (self.mu + step * (self.mdu - self.mu * (self.s1 * self.inv))) * self.inv
     }
 }
 
@@ -81,7 +110,8 @@ pub(crate) struct CommonNormal {
     separation: DVec2,
 }
 
-/// The minimiser of `g`: angle, unit normal `u(φ)` and the minimum `g(φ)`.
+/// The minimiser of `g`: angle, unit normal `u(φ)`, the minimum `g(φ)` and both support
+/// points' offsets from their centres (A's along `u`, B's along `−u`, as `+M u/s`).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Minimum {
     /// Normal angle, wrapped to (−π, π].
@@ -90,6 +120,10 @@ pub(crate) struct Minimum {
     pub(crate) normal: DVec2,
     /// `g(φ)`: the overlap (negative: minus the gap).
     pub(crate) value: f64,
+    /// `M_A u / s_A` (zero when A is a point).
+    pub(crate) offset_a: DVec2,
+    /// `M_B u / s_B`: B's support point along `−u` is `c_B −` this.
+    pub(crate) offset_b: DVec2,
 }
 
 impl CommonNormal {
@@ -101,19 +135,21 @@ impl CommonNormal {
         }
     }
 
-    /// `(g, g', g'')` at the direction `u = (cos φ, sin φ)`.
+    /// `(g, g', g'')` at the direction `u = (cos φ, sin φ)`, with both bodies' extents.
     #[inline]
-    pub(crate) fn eval(&self, u: DVec2) -> (f64, f64, f64) {
+    fn eval(&self, u: DVec2) -> (f64, f64, f64, Extent, Extent) {
         let du = u.perp();
-        let (sb, sb1, sb2) = self.b_form.extent_derivatives(u, du);
-        let (sa, sa1, sa2) = match &self.a_form {
+        let b = self.b_form.extent_derivatives(u, du);
+        let a = match &self.a_form {
             Some(form) => form.extent_derivatives(u, du),
-            None => (0.0, 0.0, 0.0),
+            None => Extent::default(),
         };
         (
-            sa + sb - self.separation.dot(u),
-            sa1 + sb1 - self.separation.dot(du),
-            sa2 + sb2 + self.separation.dot(u),
+            a.s + b.s - self.separation.dot(u),
+            a.s1 + b.s1 - self.separation.dot(du),
+            a.s2 + b.s2 + self.separation.dot(u),
+            a,
+            b,
         )
     }
 
@@ -125,7 +161,6 @@ impl CommonNormal {
 
     /// Minimiser of `g`, from `hint` (Newton only) or, without one, from the best of a
     /// 16-direction scan that includes the centre-to-centre direction.
-    #[inline]
     pub(crate) fn minimise(&self, hint: Option<f64>) -> Minimum {
         let (phi, u) = match hint {
             Some(phi) if phi.is_finite() => (phi, angle::unit_vector(phi)),
@@ -165,15 +200,12 @@ impl CommonNormal {
     /// until `g` does not increase. Stops once a Newton step is below 1e-8 rad: after it
     /// the angle is converged to ~1e-16 (quadratic convergence) and `g` follows from the
     /// local quadratic model `g + g'·s/2`, exact to third order in the step.
-    #[inline]
     fn newton(&self, mut phi: f64, mut u: DVec2) -> Minimum {
         const MAX_ITERATIONS: usize = 60;
         const CONVERGED_STEP: f64 = 1e-8;
         const LARGE_STEP: f64 = 1e-3;
-        let mut value = f64::NAN;
         for _ in 0..MAX_ITERATIONS {
-            let (g, g1, g2) = self.eval(u);
-            value = g;
+            let (g, g1, g2, extent_a, extent_b) = self.eval(u);
             let newton = g2 > 0.0;
             let mut step = if newton {
                 (-g1 / g2).clamp(-0.5, 0.5)
@@ -181,10 +213,19 @@ impl CommonNormal {
                 -0.25 * g1.signum()
             };
             if newton && step.abs() < CONVERGED_STEP {
-                phi += step;
-                u = angle::small_rotation(step).rotate(u);
-                value = g + 0.5 * g1 * step;
-                break;
+                // Every output follows from this evaluation to O(step²): no further sqrt.
+                let normal = angle::small_rotation(step).rotate(u);
+                return Minimum {
+                    phi: angle::wrap_angle(phi + step),
+                    normal: normal * (1.5 - 0.5 * normal.length_squared()),
+                    value: g + 0.5 * g1 * step,
+                    offset_a: if self.a_form.is_some() {
+                        extent_a.support_offset_after(step)
+                    } else {
+                        DVec2::ZERO
+                    },
+                    offset_b: extent_b.support_offset_after(step),
+                };
             }
             let mut next = angle::small_rotation(step).rotate(u);
             if step.abs() > LARGE_STEP || !newton {
@@ -197,35 +238,40 @@ impl CommonNormal {
                 }
             }
             phi += step;
-            u = next;
+            // Each rotation keeps |u| = 1 to a few ulps; one Newton step of 1/sqrt removes
+            // the drift.
+            u = next * (1.5 - 0.5 * next.length_squared());
         }
-        // Each rotation keeps |u| = 1 to a few ulps; one Newton step of 1/sqrt removes
-        // the drift.
-        u *= 1.5 - 0.5 * u.length_squared();
         Minimum {
             phi: angle::wrap_angle(phi),
             normal: u,
-            value,
+            value: self.value(u),
+            offset_a: self.a_form.map_or(DVec2::ZERO, |f| f.support_offset(u)),
+            offset_b: self.b_form.support_offset(u),
         }
     }
 }
 
 /// Contact of two solid bodies (neither a segment).
-#[inline]
+///
+/// Kept out of line so that [`crate::contact`] stays small enough to inline into callers'
+/// loops, where the closed-form disc paths then cost no call.
+#[inline(never)]
 pub(crate) fn contact(a: &Ellipse, b: &Ellipse, hint: Option<f64>) -> Contact {
-    let form_a = ShapeForm::of(a);
-    let form_b = ShapeForm::of(b);
-    let problem = CommonNormal::new(Some(form_a), form_b, b.centre() - a.centre());
+    let problem = CommonNormal::new(
+        Some(ShapeForm::of(a)),
+        ShapeForm::of(b),
+        b.centre() - a.centre(),
+    );
     let minimum = problem.minimise(hint);
-    let normal = minimum.normal;
     Contact::from_support_points(
         a,
         b,
         minimum.phi,
-        normal,
+        minimum.normal,
         minimum.value,
-        a.centre() + form_a.support_offset(normal),
-        b.centre() - form_b.support_offset(normal),
+        a.centre() + minimum.offset_a,
+        b.centre() - minimum.offset_b,
     )
 }
 

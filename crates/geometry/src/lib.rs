@@ -69,3 +69,8 @@ pub use sector::{
     unit_disc_polygon_area,
 };
 pub use segment_body::{SegmentCrossings, segment_crossings};
+
+/// The README's example, compiled and run as a doctest so it cannot go stale.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctest;

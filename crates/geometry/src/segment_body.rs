@@ -13,11 +13,19 @@ use crate::ellipse_ellipse::{CommonNormal, ShapeForm};
 use crate::{Contact, Ellipse, ShapeKind, angle};
 
 /// Contact of segment `segment` (body A) with solid body `body` (body B).
+#[inline]
 pub(crate) fn contact(segment: &Ellipse, body: &Ellipse, hint: Option<f64>) -> Contact {
     debug_assert!(segment.is_segment() && !body.is_segment());
     if body.kind() == ShapeKind::Disc {
-        return disc_contact(segment, body);
+        disc_contact(segment, body)
+    } else {
+        ellipse_contact(segment, body, hint)
     }
+}
+
+/// Segment–ellipse contact (out of line, like the ellipse–ellipse one).
+#[inline(never)]
+fn ellipse_contact(segment: &Ellipse, body: &Ellipse, hint: Option<f64>) -> Contact {
     let (p0, p1) = segment.segment_end_points();
     let e1 = segment.major_axis();
     let half = segment.a();
@@ -59,6 +67,7 @@ pub(crate) fn contact(segment: &Ellipse, body: &Ellipse, hint: Option<f64>) -> C
 }
 
 /// Segment–disc contact: the closest point of the segment to the disc centre.
+#[inline]
 fn disc_contact(segment: &Ellipse, disc: &Ellipse) -> Contact {
     let e1 = segment.major_axis();
     let offset = disc.centre() - segment.centre();

@@ -56,3 +56,29 @@ fn invalid_skin_is_rejected() {
     let message = BroadPhase::new(-1.0).unwrap_err().to_string();
     assert!(message.contains("skin") && message.contains("-1"));
 }
+
+#[test]
+fn bad_broad_phase_input_is_a_typed_error_and_non_finite_bodies_get_no_pairs() {
+    let mut grid = BroadPhase::new(0.1).unwrap();
+    let centres = [DVec2::ZERO, DVec2::new(0.5, 0.0), DVec2::new(f64::NAN, 0.0)];
+    let err = grid.try_rebuild(&centres, &[0.3, 0.3]).unwrap_err();
+    assert!(
+        err.to_string().contains("number of bounding radii"),
+        "{err}"
+    );
+    let err = grid.try_rebuild(&centres, &[0.3, 0.3, 0.3]).unwrap_err();
+    assert!(err.to_string().contains("centre"), "{err}");
+    let err = grid.try_rebuild(&centres[..2], &[0.3, -1.0]).unwrap_err();
+    assert!(err.to_string().contains("bounding radius") && err.to_string().contains("-1"));
+    // The unchecked rebuild stays finite and pairs only the two good bodies, also with an
+    // infinite body that would otherwise stretch the grid without bound.
+    grid.rebuild(&centres, &[0.3, 0.3, 0.3]);
+    assert_eq!(grid.candidate_pairs(), &[[0, 1]]);
+    let far = [
+        DVec2::ZERO,
+        DVec2::new(0.5, 0.0),
+        DVec2::new(f64::INFINITY, 1.0),
+    ];
+    grid.rebuild(&far, &[0.3, 0.3, 0.3]);
+    assert_eq!(grid.candidate_pairs(), &[[0, 1]]);
+}
