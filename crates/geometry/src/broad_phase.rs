@@ -9,8 +9,13 @@
 //! than `skin/2`, which triggers a rebuild. Pairs are `[i, j]` with `i < j`, sorted, so
 //! the output does not depend on the order bodies sit in cells.
 //!
-//! Why a grid and not parry2d's BVH: the benchmark `cargo xtask bench geometry` builds both
-//! on the same 10⁴ bodies; see `docs/geometry.md` for the measured figures.
+//! Why a grid and not parry2d's BVH: `cargo xtask bench geometry` runs the same candidate
+//! search both ways on 10⁴ discs (D ~ U[0.3, 0.6] mm on a jittered lattice, skin 0.1·D50,
+//! 14 565 pairs; both give identical lists). Medians of thread CPU time, one core of a
+//! 2-core Intel Xeon: grid rebuild 0.80 ms; parry2d BVH build + self-traversal 4.0 ms
+//! (binned) or 10.1 ms (PLOC); refitting an existing BVH + traversal 1.4 ms; the per-step
+//! staleness check 18 µs. The grid is 5× faster to rebuild than a new BVH and 1.8× faster
+//! than a refit. See `docs/geometry.md`.
 
 use glam::DVec2;
 
