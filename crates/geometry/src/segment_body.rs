@@ -9,22 +9,30 @@
 
 use glam::DVec2;
 
-use crate::ellipse_ellipse::{CommonNormal, ShapeForm, wrap_angle};
-use crate::{Contact, Ellipse, ShapeKind};
+use crate::ellipse_ellipse::{CommonNormal, ShapeForm};
+use crate::{Contact, Ellipse, ShapeKind, angle};
 
 /// Contact of segment `segment` (body A) with solid body `body` (body B).
+#[inline]
 pub(crate) fn contact(segment: &Ellipse, body: &Ellipse, hint: Option<f64>) -> Contact {
     debug_assert!(segment.is_segment() && !body.is_segment());
     if body.kind() == ShapeKind::Disc {
-        return disc_contact(segment, body);
+        disc_contact(segment, body)
+    } else {
+        ellipse_contact(segment, body, hint)
     }
+}
+
+/// Segment–ellipse contact (out of line, like the ellipse–ellipse one).
+#[inline(never)]
+fn ellipse_contact(segment: &Ellipse, body: &Ellipse, hint: Option<f64>) -> Contact {
     let (p0, p1) = segment.segment_end_points();
     let e1 = segment.major_axis();
     let half = segment.a();
     let form = ShapeForm::of(body);
     let separation = body.centre() - segment.centre();
     // True g(φ) for the segment–body pair.
-    let true_g = |u: DVec2| half * u.dot(e1).abs() + body.support_extent(u) - separation.dot(u);
+    let true_g = |u: DVec2| half * u.dot(e1).abs() + form.extent(u) - separation.dot(u);
 
     // Candidates: the two face normals, then each end vertex's own minimum of g.
     let face = e1.perp();
@@ -37,8 +45,7 @@ pub(crate) fn contact(segment: &Ellipse, body: &Ellipse, hint: Option<f64>) -> C
     }
     for vertex in [p0, p1] {
         let problem = CommonNormal::new(None, form, body.centre() - vertex);
-        let (phi, _) = problem.minimise(hint);
-        let u = DVec2::from_angle(phi);
+        let u = problem.minimise(hint).normal;
         let g = true_g(u);
         if g < best_g {
             (best_u, best_g, best_vertex) = (u, g, Some(vertex));
@@ -51,7 +58,7 @@ pub(crate) fn contact(segment: &Ellipse, body: &Ellipse, hint: Option<f64>) -> C
     Contact::from_support_points(
         segment,
         body,
-        wrap_angle(best_u.y.atan2(best_u.x)),
+        angle::atan2(best_u.y, best_u.x),
         best_u,
         best_g,
         segment_support,
@@ -60,6 +67,7 @@ pub(crate) fn contact(segment: &Ellipse, body: &Ellipse, hint: Option<f64>) -> C
 }
 
 /// Segment–disc contact: the closest point of the segment to the disc centre.
+#[inline]
 fn disc_contact(segment: &Ellipse, disc: &Ellipse) -> Contact {
     let e1 = segment.major_axis();
     let offset = disc.centre() - segment.centre();
@@ -67,15 +75,19 @@ fn disc_contact(segment: &Ellipse, disc: &Ellipse) -> Contact {
     let closest = segment.centre() + along * e1;
     let to_centre = disc.centre() - closest;
     let distance = to_centre.length();
-    let normal = if distance > 0.0 {
-        to_centre / distance
+    let (normal, normal_angle) = if distance > 0.0 {
+        (
+            to_centre * distance.recip(),
+            angle::atan2(to_centre.y, to_centre.x),
+        )
     } else {
-        e1.perp()
+        let face = e1.perp();
+        (face, angle::atan2(face.y, face.x))
     };
     Contact::from_support_points(
         segment,
         disc,
-        normal.y.atan2(normal.x),
+        normal_angle,
         normal,
         disc.a() - distance,
         closest,
