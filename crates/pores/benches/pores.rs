@@ -1,0 +1,3 @@
+//! Pore-network benchmarks (criterion).
+
+fn main() {}

@@ -1,0 +1,282 @@
+//! Which pore holds each floater and each floating cluster (hole).
+//!
+//! A pore's walk polygon (centres and crossing points) winds once around every point of
+//! its void and not around any other point outside all particles, so "the pore holding
+//! point x" is exact for any x outside every particle of the candidate walks: the
+//! innermost (smallest polygon area) pore whose polygon winds around x. A floater is
+//! located by its centre; a cluster by the middle of the longest exposed arc of its outer
+//! walk, a point on its own outline that no other body covers.
+//!
+//! Incrementally, a floater or hole keeps its host unless the host was retired, a hole in
+//! the host was retired (a cluster changed and may now enclose it), or a new hole appeared
+//! in the host (a new cluster may enclose it); those are located again.
+
+use glam::DVec2;
+
+use crate::PoreError;
+use crate::body::NONE;
+use crate::measure::clockwise_sweep;
+use crate::network::{FaceClass, PoreNetwork};
+
+impl PoreNetwork {
+    /// Winding number of face `f`'s walk polygon about `point`.
+    pub(crate) fn winding_number(&self, f: u32, point: DVec2) -> i32 {
+        let walk = self.faces.walk(f);
+        let mut winding = 0;
+        let mut previous = self.cross[walk[walk.len() - 1] as usize];
+        let mut step = |p: DVec2, q: DVec2| {
+            let is_left = (q - p).perp_dot(point - p);
+            if p.y <= point.y {
+                if q.y > point.y && is_left > 0.0 {
+                    winding += 1;
+                }
+            } else if q.y <= point.y && is_left < 0.0 {
+                winding -= 1;
+            }
+        };
+        for &h in walk {
+            let node = self.tail_node(h);
+            let x = self.cross[h as usize];
+            if !self.space.is_segment(node) {
+                let c = self.particles[node as usize].centre();
+                step(previous, c);
+                step(c, x);
+            } else {
+                step(previous, x);
+            }
+            previous = x;
+        }
+        winding
+    }
+
+    /// The innermost pore whose walk winds around `point` (other than `skip`).
+    pub(crate) fn locate(&self, point: DVec2, skip: u32) -> Option<u32> {
+        let faces = &self.faces;
+        let mut best: Option<(u32, f64)> = None;
+        for f in 0..faces.n_slots() {
+            if !faces.live[f] || faces.class[f] != FaceClass::Pore || f as u32 == skip {
+                continue;
+            }
+            let [x0, y0, x1, y1] = faces.bbox[f];
+            if point.x < x0 || point.x > x1 || point.y < y0 || point.y > y1 {
+                continue;
+            }
+            let size = faces.polygon_area[f].abs();
+            if best.is_some_and(|(_, s)| s <= size) {
+                continue;
+            }
+            if self.winding_number(f as u32, point) != 0 {
+                best = Some((f as u32, size));
+            }
+        }
+        best.map(|(f, _)| f)
+    }
+
+    /// A point on the outline of a hole's cluster that lies in the void around it: the
+    /// middle of the longest exposed arc of the outer walk. Also returns that particle.
+    pub(crate) fn hole_query_point(&self, hole: u32) -> (DVec2, u32) {
+        let walk = self.faces.walk(hole);
+        let n = walk.len();
+        let mut best = (walk[0], DVec2::ZERO, DVec2::ZERO, -1.0);
+        for i in 0..n {
+            let h_in = walk[(i + n - 1) % n];
+            let h_out = walk[i];
+            let node = self.tail_node(h_out);
+            let body = &self.particles[node as usize];
+            let (entry, exit) = (self.cross[h_in as usize], self.cross[h_out as usize]);
+            let sweep = clockwise_sweep(body, entry, exit);
+            if sweep > best.3 {
+                best = (node, entry, exit, sweep);
+            }
+        }
+        let (node, _, exit, sweep) = best;
+        let body = &self.particles[node as usize];
+        // The exposed arc runs counter-clockwise from the exit point by `sweep`.
+        let start = body.to_unit_frame(exit).normalize();
+        let middle = DVec2::from_angle(0.5 * sweep).rotate(start);
+        (body.from_unit_frame(middle), node)
+    }
+
+    fn locate_floater(&self, p: u32) -> Result<u32, PoreError> {
+        self.locate(self.particles[p as usize].centre(), NONE)
+            .ok_or(PoreError::Unlocated {
+                body: self.space.body_of(p),
+            })
+    }
+
+    fn locate_hole(&self, hole: u32) -> Result<u32, PoreError> {
+        let (point, particle) = self.hole_query_point(hole);
+        self.locate(point, hole).ok_or(PoreError::Unlocated {
+            body: self.space.body_of(particle),
+        })
+    }
+
+    /// Find every floater and hole and its host (build).
+    pub(crate) fn locate_all(&mut self) -> Result<(), PoreError> {
+        self.floaters.clear();
+        for p in 0..self.space.n_particles {
+            if self.rotation[p as usize].is_empty() {
+                self.floater_position[p as usize] = self.floaters.len() as u32;
+                self.floaters.push(p);
+            } else {
+                self.floater_position[p as usize] = NONE;
+            }
+        }
+        for i in 0..self.floaters.len() {
+            let p = self.floaters[i];
+            self.floater_host[p as usize] = self.locate_floater(p)?;
+        }
+        self.holes.clear();
+        for f in 0..self.faces.n_slots() {
+            if self.faces.live[f] && self.faces.class[f] == FaceClass::Hole {
+                self.holes.push(f as u32);
+            }
+        }
+        for i in 0..self.holes.len() {
+            let h = self.holes[i];
+            self.faces.host[h as usize] = self.locate_hole(h)?;
+        }
+        Ok(())
+    }
+
+    fn add_floater(&mut self, p: u32) {
+        self.floater_position[p as usize] = self.floaters.len() as u32;
+        self.floaters.push(p);
+        self.floater_host[p as usize] = NONE;
+    }
+
+    fn remove_floater(&mut self, p: u32) {
+        let position = self.floater_position[p as usize] as usize;
+        self.floaters.swap_remove(position);
+        if position < self.floaters.len() {
+            let moved = self.floaters[position];
+            self.floater_position[moved as usize] = position as u32;
+        }
+        self.floater_position[p as usize] = NONE;
+    }
+
+    /// Bring floaters and holes up to date after re-tracing (update).
+    pub(crate) fn update_floaters_and_holes(&mut self, generation: u32) -> Result<(), PoreError> {
+        // Floaters that started or stopped floating.
+        for i in 0..self.scratch.touched.len() {
+            let p = self.scratch.touched[i];
+            if self.space.is_segment(p) {
+                continue;
+            }
+            let floating = self.rotation[p as usize].is_empty();
+            let listed = self.floater_position[p as usize] != NONE;
+            if floating && !listed {
+                self.add_floater(p);
+            } else if !floating && listed {
+                let old = self.floater_host[p as usize];
+                self.scratch.floater_changes.push((p, old, NONE));
+                self.floater_host[p as usize] = NONE;
+                self.remove_floater(p);
+            }
+        }
+        // Holes: drop retired ones, add created ones.
+        let faces = &self.faces;
+        self.holes.retain(|&h| faces.live[h as usize]);
+        for i in 0..self.scratch.created.len() {
+            let f = self.scratch.created[i];
+            if self.faces.class[f as usize] == FaceClass::Hole {
+                self.holes.push(f);
+            }
+        }
+        // Hosts whose members must be located again: retired faces, and hosts of retired
+        // holes (`dirty_in`), then hosts receiving a new hole (`gained_in`).
+        let n_slots = self.faces.n_slots();
+        self.scratch.dirty_in.resize(n_slots, 0);
+        self.scratch.gained_in.resize(n_slots, 0);
+        for i in 0..self.scratch.retired.len() {
+            let f = self.scratch.retired[i] as usize;
+            self.scratch.dirty_in[f] = generation;
+            if self.faces.class[f] == FaceClass::Hole {
+                let host = self.faces.host[f];
+                if host != NONE {
+                    self.scratch.dirty_in[host as usize] = generation;
+                }
+            }
+        }
+        let needs_host = |net: &PoreNetwork, host: u32| {
+            host == NONE
+                || !net.faces.live[host as usize]
+                || net.faces.class[host as usize] != FaceClass::Pore
+                || net.scratch.dirty_in[host as usize] == generation
+        };
+        // Pass 1.
+        for i in 0..self.floaters.len() {
+            let p = self.floaters[i];
+            let old = self.floater_host[p as usize];
+            if needs_host(self, old) {
+                let new = self.locate_floater(p)?;
+                self.set_floater_host(p, old, new);
+            }
+        }
+        for i in 0..self.holes.len() {
+            let h = self.holes[i];
+            let old = self.faces.host[h as usize];
+            if needs_host(self, old) {
+                let new = self.locate_hole(h)?;
+                self.set_hole_host(h, old, new, generation);
+                if self.faces.created_in[h as usize] == generation {
+                    self.scratch.gained_in[new as usize] = generation;
+                }
+            }
+        }
+        // Pass 2: members of hosts that gained a new cluster may now lie inside it.
+        for i in 0..self.floaters.len() {
+            let p = self.floaters[i];
+            let old = self.floater_host[p as usize];
+            if self.scratch.gained_in[old as usize] == generation {
+                let new = self.locate_floater(p)?;
+                self.set_floater_host(p, old, new);
+            }
+        }
+        for i in 0..self.holes.len() {
+            let h = self.holes[i];
+            let old = self.faces.host[h as usize];
+            if self.faces.created_in[h as usize] != generation
+                && self.scratch.gained_in[old as usize] == generation
+            {
+                let new = self.locate_hole(h)?;
+                self.set_hole_host(h, old, new, generation);
+            }
+        }
+        Ok(())
+    }
+
+    fn set_floater_host(&mut self, p: u32, old: u32, new: u32) {
+        if old != new {
+            // `old` is the previous step's host unless this floater was already moved in
+            // this update (pass 2 after pass 1): then amend its change record.
+            if let Some(record) = self
+                .scratch
+                .floater_changes
+                .iter_mut()
+                .find(|record| record.0 == p)
+            {
+                record.2 = new;
+            } else {
+                self.scratch.floater_changes.push((p, old, new));
+            }
+        }
+        self.floater_host[p as usize] = new;
+    }
+
+    fn set_hole_host(&mut self, h: u32, old: u32, new: u32, generation: u32) {
+        if old != new && self.faces.created_in[h as usize] != generation {
+            if let Some(record) = self
+                .scratch
+                .hole_changes
+                .iter_mut()
+                .find(|record| record.0 == h)
+            {
+                record.2 = new;
+            } else {
+                self.scratch.hole_changes.push((h, old, new));
+            }
+        }
+        self.faces.host[h as usize] = new;
+    }
+}

@@ -1,0 +1,718 @@
+//! The [`PoreNetwork`]: the contact graph of one step, its faces (pores, null faces, the
+//! holes left by floating clusters, the exterior), their exact areas, and the transition
+//! from the previous step.
+//!
+//! Owns all per-step state in flat arrays indexed by half-edge, face slot or node, so an
+//! update allocates nothing once the arrays have grown to the assembly's size. Invariants
+//! after every successful [`PoreNetwork::build`] or [`PoreNetwork::update`]:
+//! - every live half-edge belongs to exactly one live face, and following `next` from it
+//!   returns to it (the faces are the orbits of `next`);
+//! - `rotation[n]` lists the half-edges leaving node `n` counter-clockwise by position
+//!   along its outline (SPEC §4), and `he_slot[h]` is `h`'s position in that list;
+//! - every pore-class face has a compact pore index `0..n_pores`, in ascending slot order;
+//! - every floater and every hole (a floating cluster's outer walk) has a host pore.
+
+use glam::DVec2;
+use poredem_geometry::Ellipse;
+
+use crate::body::{NONE, NodeSpace};
+use crate::error::RingDefect;
+use crate::groups::Transition;
+use crate::{Body, PoreError};
+
+/// What a traced face is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum FaceClass {
+    /// The outside of the ring (the walk of the reversed hinges). Not a pore.
+    Exterior,
+    /// A face of area exactly zero: a particle covering a ring vertex. Counted in Euler's
+    /// formula, carries no fluid.
+    Null,
+    /// The outer walk of a floating cluster (clockwise, negative area): a hole in the pore
+    /// that contains the cluster. Not a face for Euler's formula.
+    Hole,
+    /// A pore: void bounded by particles (and segments), carrying fluid.
+    Pore,
+}
+
+/// Per-face data in slots. A slot is live, retired during the current update (its data
+/// still describes the previous step), or free for reuse.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Faces {
+    pub offset: Vec<u32>,
+    pub len: Vec<u32>,
+    pub pool: Vec<u32>,
+    pub garbage: usize,
+    pub live: Vec<bool>,
+    pub class: Vec<FaceClass>,
+    pub walk_area: Vec<f64>,
+    pub polygon_area: Vec<f64>,
+    pub area: Vec<f64>,
+    pub centroid: Vec<DVec2>,
+    pub bbox: Vec<[f64; 4]>,
+    pub host: Vec<u32>,
+    pub pore_index: Vec<u32>,
+    pub prev_pore_index: Vec<u32>,
+    /// Class the current geometry gives the walk (see `PoreNetwork::measure_all_faces`).
+    pub geometric_class: Vec<FaceClass>,
+    /// Generation of the update that created the slot's face (0: none).
+    pub created_in: Vec<u32>,
+    /// Generation of the update that retired the slot's face (0: none).
+    pub retired_in: Vec<u32>,
+    pub free: Vec<u32>,
+}
+
+impl Faces {
+    pub fn n_slots(&self) -> usize {
+        self.live.len()
+    }
+
+    #[inline]
+    pub fn walk(&self, f: u32) -> &[u32] {
+        let start = self.offset[f as usize] as usize;
+        &self.pool[start..start + self.len[f as usize] as usize]
+    }
+
+    /// A new live face with the given walk.
+    pub fn allocate(&mut self, walk: &[u32]) -> u32 {
+        let offset = self.pool.len() as u32;
+        self.pool.extend_from_slice(walk);
+        let f = match self.free.pop() {
+            Some(f) => f,
+            None => {
+                self.offset.push(0);
+                self.len.push(0);
+                self.live.push(false);
+                self.class.push(FaceClass::Pore);
+                self.walk_area.push(0.0);
+                self.polygon_area.push(0.0);
+                self.area.push(0.0);
+                self.centroid.push(DVec2::ZERO);
+                self.bbox.push([0.0; 4]);
+                self.host.push(NONE);
+                self.pore_index.push(NONE);
+                self.prev_pore_index.push(NONE);
+                self.geometric_class.push(FaceClass::Pore);
+                self.created_in.push(0);
+                self.retired_in.push(0);
+                (self.live.len() - 1) as u32
+            }
+        };
+        let i = f as usize;
+        self.offset[i] = offset;
+        self.len[i] = walk.len() as u32;
+        self.live[i] = true;
+        self.class[i] = FaceClass::Pore;
+        self.host[i] = NONE;
+        self.pore_index[i] = NONE;
+        self.prev_pore_index[i] = NONE;
+        self.created_in[i] = 0;
+        self.retired_in[i] = 0;
+        f
+    }
+
+    /// Return retired slots to the free list and compact the walk pool when more than half
+    /// of it is garbage.
+    pub fn release(&mut self, retired: &[u32]) {
+        for &f in retired {
+            self.garbage += self.len[f as usize] as usize;
+            self.free.push(f);
+        }
+        if self.garbage * 2 > self.pool.len() && self.pool.len() > 1024 {
+            let mut pool = Vec::with_capacity(self.pool.len() - self.garbage);
+            for f in 0..self.n_slots() {
+                if self.live[f] {
+                    let start = self.offset[f] as usize;
+                    let len = self.len[f] as usize;
+                    self.offset[f] = pool.len() as u32;
+                    pool.extend_from_slice(&self.pool[start..start + len]);
+                }
+            }
+            self.pool = pool;
+            self.garbage = 0;
+        }
+    }
+}
+
+/// Reusable buffers of the update path, so a step allocates nothing in steady state.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Scratch {
+    pub walk: Vec<u32>,
+    /// Per half-edge: `generation` when it is to be re-traced in this update.
+    pub he_stamp: Vec<u32>,
+    /// Per half-edge: its face before this update (valid where `he_stamp == generation`).
+    pub he_old_face: Vec<u32>,
+    pub node_stamp: Vec<u32>,
+    pub generation: u32,
+    pub touched: Vec<u32>,
+    pub retired: Vec<u32>,
+    pub created: Vec<u32>,
+    pub retrace: Vec<u32>,
+    pub removed_edges: Vec<u32>,
+    pub node_sweep: Vec<f64>,
+    pub vanished_edges: Vec<u32>,
+    pub appeared_pairs: Vec<(u32, u32)>,
+    /// Floaters whose host changed or that started/stopped floating:
+    /// (particle, host face before, host face after), NONE = not floating then.
+    pub floater_changes: Vec<(u32, u32, u32)>,
+    /// Surviving holes whose host changed: (hole face, host before, host after).
+    pub hole_changes: Vec<(u32, u32, u32)>,
+    pub sort_keys: Vec<(f64, u32, u32)>,
+    /// Per face slot: generation in which the face's members must be located again.
+    pub dirty_in: Vec<u32>,
+    /// Per face slot: generation in which the face gained a new hole.
+    pub gained_in: Vec<u32>,
+    pub old_arcs: Vec<crate::groups::Arc>,
+    pub new_arcs: Vec<crate::groups::Arc>,
+    pub union_find: crate::groups::UnionFind,
+    pub groups: crate::groups::GroupScratch,
+}
+
+impl Scratch {
+    pub fn next_generation(&mut self) -> u32 {
+        self.generation = self.generation.wrapping_add(1);
+        if self.generation == 0 {
+            self.he_stamp.iter_mut().for_each(|s| *s = 0);
+            self.node_stamp.iter_mut().for_each(|s| *s = 0);
+            self.generation = 1;
+        }
+        self.generation
+    }
+}
+
+/// The pore network of one step of a 2D packing inside a ring of segments.
+///
+/// Built from plain data by [`PoreNetwork::build`] and brought to the next step by
+/// [`PoreNetwork::update`] with the contacts that appeared and vanished; see the crate
+/// documentation for the construction, the conventions and an example.
+#[derive(Clone, Debug)]
+pub struct PoreNetwork {
+    pub(crate) space: NodeSpace,
+    pub(crate) particles: Vec<Ellipse>,
+    pub(crate) ring: Vec<DVec2>,
+    pub(crate) prev_particles: Vec<Ellipse>,
+    pub(crate) prev_ring: Vec<DVec2>,
+    // Half-edges: edge e owns half-edges 2e (lower node → higher node) and 2e + 1.
+    pub(crate) he_to: Vec<u32>,
+    pub(crate) he_slot: Vec<u32>,
+    pub(crate) he_face: Vec<u32>,
+    pub(crate) cross: Vec<DVec2>,
+    pub(crate) prev_cross: Vec<DVec2>,
+    pub(crate) edge_live: Vec<bool>,
+    pub(crate) free_edges: Vec<u32>,
+    pub(crate) rotation: Vec<Vec<u32>>,
+    pub(crate) n_contacts: usize,
+    pub(crate) faces: Faces,
+    pub(crate) exterior: u32,
+    pub(crate) holes: Vec<u32>,
+    pub(crate) floaters: Vec<u32>,
+    pub(crate) floater_host: Vec<u32>,
+    pub(crate) floater_position: Vec<u32>,
+    pub(crate) pore_face: Vec<u32>,
+    pub(crate) prev_pore_face: Vec<u32>,
+    pub(crate) pore_areas: Vec<f64>,
+    pub(crate) pore_centroids: Vec<DVec2>,
+    pub(crate) transition: Transition,
+    pub(crate) scratch: Scratch,
+    pub(crate) poisoned: bool,
+}
+
+pub(crate) fn check_particles(particles: &[Ellipse]) -> Result<(), PoreError> {
+    for (i, p) in particles.iter().enumerate() {
+        let bad = |field: &'static str, value: f64| PoreError::InvalidParticle {
+            particle: i as u32,
+            field,
+            value,
+        };
+        let c = p.centre();
+        if !c.x.is_finite() {
+            return Err(bad("centre.x", c.x));
+        }
+        if !c.y.is_finite() {
+            return Err(bad("centre.y", c.y));
+        }
+        if !p.angle().is_finite() {
+            return Err(bad("angle", p.angle()));
+        }
+        if !(p.a().is_finite() && p.a() > 0.0) {
+            return Err(bad("a", p.a()));
+        }
+        if !(p.b().is_finite() && p.b() > 0.0 && p.b() <= p.a()) {
+            return Err(bad("b", p.b()));
+        }
+    }
+    Ok(())
+}
+
+/// Ring checks done every step: size, finite vertices, no zero-length segment, positive
+/// (counter-clockwise) signed area.
+pub(crate) fn check_ring(ring: &[DVec2]) -> Result<(), PoreError> {
+    let n = ring.len();
+    let defect = |defect, segment: usize| PoreError::InvalidRing {
+        defect,
+        segment: segment as u32,
+    };
+    if n < 3 {
+        return Err(defect(RingDefect::TooFewVertices, 0));
+    }
+    let mut twice_area = 0.0;
+    for k in 0..n {
+        let (p, q) = (ring[k], ring[(k + 1) % n]);
+        if !p.is_finite() {
+            return Err(defect(RingDefect::NonFiniteVertex, k));
+        }
+        if p == q {
+            return Err(defect(RingDefect::ZeroLengthSegment, k));
+        }
+        twice_area += (p - ring[0]).perp_dot(q - ring[0]);
+    }
+    if twice_area.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+        return Err(defect(RingDefect::NotCounterClockwise, 0));
+    }
+    Ok(())
+}
+
+/// O(n²) check that no two non-adjacent ring segments intersect (build time only).
+pub(crate) fn check_ring_simple(ring: &[DVec2]) -> Result<(), PoreError> {
+    let n = ring.len();
+    let orient = |a: DVec2, b: DVec2, c: DVec2| (b - a).perp_dot(c - a);
+    for i in 0..n {
+        let (a, b) = (ring[i], ring[(i + 1) % n]);
+        let (lo, hi) = (a.min(b), a.max(b));
+        for j in i + 2..n {
+            if i == 0 && j == n - 1 {
+                continue; // adjacent through the closing vertex
+            }
+            let (c, d) = (ring[j], ring[(j + 1) % n]);
+            if c.max(d).x < lo.x || c.min(d).x > hi.x || c.max(d).y < lo.y || c.min(d).y > hi.y {
+                continue;
+            }
+            let (o1, o2) = (orient(a, b, c), orient(a, b, d));
+            let (o3, o4) = (orient(c, d, a), orient(c, d, b));
+            if o1 * o2 <= 0.0 && o3 * o4 <= 0.0 {
+                return Err(PoreError::InvalidRing {
+                    defect: RingDefect::SelfIntersecting,
+                    segment: i as u32,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+impl PoreNetwork {
+    /// Build the network of one step from scratch (the reference construction).
+    ///
+    /// - `particles`: the solid bodies (discs `a = b` or ellipses `a > b > 0`);
+    /// - `ring`: the boundary's vertices, counter-clockwise; segment `k` runs from
+    ///   `ring[k]` to `ring[k + 1]` (cyclically) with the interior on its left, and
+    ///   consecutive segments are joined by implicit hinges;
+    /// - `contacts`: every overlapping pair, particle–particle or particle–segment, each
+    ///   once, in any order and either orientation. Hinges are not listed.
+    ///
+    /// The contact list must be complete: every pair of overlapping bodies listed (the
+    /// construction trusts it; a missing contact makes the faces wrong, and where that
+    /// is detectable — a covered ring vertex, a crossing point inside a third body —
+    /// the build fails with a typed error).
+    ///
+    /// # Errors
+    /// Invalid particles or ring, malformed contacts ([`PoreError::UnknownBody`],
+    /// [`PoreError::SelfContact`], [`PoreError::SegmentPair`],
+    /// [`PoreError::DuplicateContact`]), a listed pair that does not overlap
+    /// ([`PoreError::NoOverlap`]), [`PoreError::TripleOverlap`],
+    /// [`PoreError::MissingVertexContact`], [`PoreError::Unlocated`].
+    pub fn build(
+        particles: &[Ellipse],
+        ring: &[DVec2],
+        contacts: &[[Body; 2]],
+    ) -> Result<Self, PoreError> {
+        check_particles(particles)?;
+        check_ring(ring)?;
+        check_ring_simple(ring)?;
+        let space = NodeSpace {
+            n_particles: particles.len() as u32,
+            n_segments: ring.len() as u32,
+        };
+        let mut pairs = Vec::with_capacity(contacts.len());
+        for &contact in contacts {
+            pairs.push(normalise_contact(space, contact)?);
+        }
+        pairs.sort_unstable();
+        for w in pairs.windows(2) {
+            if w[0] == w[1] {
+                return Err(PoreError::DuplicateContact {
+                    a: space.body_of(w[0].0),
+                    b: space.body_of(w[0].1),
+                });
+            }
+        }
+        let n_nodes = space.n_nodes();
+        let mut net = PoreNetwork {
+            space,
+            particles: particles.to_vec(),
+            ring: ring.to_vec(),
+            prev_particles: particles.to_vec(),
+            prev_ring: ring.to_vec(),
+            he_to: Vec::new(),
+            he_slot: Vec::new(),
+            he_face: Vec::new(),
+            cross: Vec::new(),
+            prev_cross: Vec::new(),
+            edge_live: Vec::new(),
+            free_edges: Vec::new(),
+            rotation: vec![Vec::new(); n_nodes],
+            n_contacts: 0,
+            faces: Faces::default(),
+            exterior: NONE,
+            holes: Vec::new(),
+            floaters: Vec::new(),
+            floater_host: vec![NONE; space.n_particles as usize],
+            floater_position: vec![NONE; space.n_particles as usize],
+            pore_face: Vec::new(),
+            prev_pore_face: Vec::new(),
+            pore_areas: Vec::new(),
+            pore_centroids: Vec::new(),
+            transition: Transition::default(),
+            scratch: Scratch::default(),
+            poisoned: false,
+        };
+        net.scratch.node_stamp = vec![0; n_nodes];
+        net.scratch.node_sweep = vec![0.0; n_nodes];
+        let n_s = space.n_segments;
+        for k in 0..n_s {
+            net.add_edge(space.segment_node(k), space.segment_node((k + 1) % n_s));
+        }
+        for &(u, v) in &pairs {
+            net.add_edge(u, v);
+        }
+        net.compute_crossings()?;
+        for node in 0..n_nodes as u32 {
+            net.sort_rotation(node);
+        }
+        net.trace_all()?;
+        net.measure_all_faces()?;
+        for f in 0..net.faces.n_slots() as u32 {
+            if net.faces.live[f as usize] {
+                net.faces.class[f as usize] = net.classify(f);
+            }
+        }
+        net.locate_all()?;
+        net.compute_pore_areas();
+        net.renumber_pores();
+        net.gather_pore_arrays();
+        net.transition = Transition::identity(net.pore_face.len(), 0, 0);
+        Ok(net)
+    }
+
+    /// Bring the network to the next step: new particle poses and ring vertices, and the
+    /// contacts that `appeared` and `vanished` since the last call (particle–particle or
+    /// particle–segment, either orientation). Only the faces through bodies of changed
+    /// contacts are traced again; every face's area is recomputed. Returns the
+    /// [`Transition`] from the previous step's pores to the new ones (groups by the arc
+    /// rule, and the fluid transfer).
+    ///
+    /// The result equals [`PoreNetwork::build`] on the new state (the tests check this on
+    /// long random runs) as long as, between two calls, no crossing point travels across
+    /// a whole lens (the quasi-static regime a DEM step is in).
+    ///
+    /// # Errors
+    /// The errors of [`PoreNetwork::build`], plus [`PoreError::SizeChanged`] and
+    /// [`PoreError::UnknownContact`]. Input errors (sizes, indices, duplicates, unknown
+    /// vanished contacts, invalid values) leave the network unchanged; geometric errors
+    /// found part-way (no overlap, triple overlap, …) leave it unusable
+    /// ([`PoreError::NeedsRebuild`] on the next call) and it must be rebuilt.
+    pub fn update(
+        &mut self,
+        particles: &[Ellipse],
+        ring: &[DVec2],
+        appeared: &[[Body; 2]],
+        vanished: &[[Body; 2]],
+    ) -> Result<&Transition, PoreError> {
+        if self.poisoned {
+            return Err(PoreError::NeedsRebuild);
+        }
+        if particles.len() != self.particles.len() {
+            return Err(PoreError::SizeChanged {
+                what: "particles",
+                expected: self.particles.len(),
+                found: particles.len(),
+            });
+        }
+        if ring.len() != self.ring.len() {
+            return Err(PoreError::SizeChanged {
+                what: "ring vertices",
+                expected: self.ring.len(),
+                found: ring.len(),
+            });
+        }
+        check_particles(particles)?;
+        check_ring(ring)?;
+        self.validate_changes(appeared, vanished)?;
+        self.poisoned = true;
+        self.apply_update(particles, ring)?;
+        self.poisoned = false;
+        Ok(&self.transition)
+    }
+
+    /// Check the changed contacts against the current graph without modifying it; fills
+    /// `scratch.vanished_edges` and `scratch.appeared_pairs`.
+    fn validate_changes(
+        &mut self,
+        appeared: &[[Body; 2]],
+        vanished: &[[Body; 2]],
+    ) -> Result<(), PoreError> {
+        let space = self.space;
+        let mut vanished_edges = std::mem::take(&mut self.scratch.vanished_edges);
+        let mut appeared_pairs = std::mem::take(&mut self.scratch.appeared_pairs);
+        vanished_edges.clear();
+        appeared_pairs.clear();
+        let result = (|| {
+            for &contact in vanished {
+                let (u, v) = normalise_contact(space, contact)?;
+                match self.find_edge(u, v) {
+                    Some(e) => vanished_edges.push(e),
+                    None => {
+                        return Err(PoreError::UnknownContact {
+                            a: space.body_of(u),
+                            b: space.body_of(v),
+                        });
+                    }
+                }
+            }
+            vanished_edges.sort_unstable();
+            for w in vanished_edges.windows(2) {
+                if w[0] == w[1] {
+                    let h = 2 * w[0] as usize;
+                    return Err(PoreError::DuplicateContact {
+                        a: space.body_of(self.he_to[h + 1]),
+                        b: space.body_of(self.he_to[h]),
+                    });
+                }
+            }
+            for &contact in appeared {
+                let (u, v) = normalise_contact(space, contact)?;
+                if let Some(e) = self.find_edge(u, v)
+                    && vanished_edges.binary_search(&e).is_err()
+                {
+                    return Err(PoreError::DuplicateContact {
+                        a: space.body_of(u),
+                        b: space.body_of(v),
+                    });
+                }
+                appeared_pairs.push((u, v));
+            }
+            appeared_pairs.sort_unstable();
+            for w in appeared_pairs.windows(2) {
+                if w[0] == w[1] {
+                    return Err(PoreError::DuplicateContact {
+                        a: space.body_of(w[0].0),
+                        b: space.body_of(w[0].1),
+                    });
+                }
+            }
+            Ok(())
+        })();
+        self.scratch.vanished_edges = vanished_edges;
+        self.scratch.appeared_pairs = appeared_pairs;
+        result
+    }
+
+    /// The update proper, after validation.
+    fn apply_update(&mut self, particles: &[Ellipse], ring: &[DVec2]) -> Result<(), PoreError> {
+        std::mem::swap(&mut self.particles, &mut self.prev_particles);
+        self.particles.copy_from_slice(particles);
+        std::mem::swap(&mut self.ring, &mut self.prev_ring);
+        self.ring.copy_from_slice(ring);
+        std::mem::swap(&mut self.cross, &mut self.prev_cross);
+        let generation = self.scratch.next_generation();
+        let n_made = self.scratch.appeared_pairs.len();
+        let n_broken = self.scratch.vanished_edges.len();
+
+        // 1. Bodies whose rotation changes; every face through them is retired.
+        let mut touched = std::mem::take(&mut self.scratch.touched);
+        touched.clear();
+        for i in 0..n_broken {
+            let e = self.scratch.vanished_edges[i] as usize;
+            for node in [self.he_to[2 * e], self.he_to[2 * e + 1]] {
+                self.touch(node, generation, &mut touched);
+            }
+        }
+        for i in 0..n_made {
+            let (u, v) = self.scratch.appeared_pairs[i];
+            self.touch(u, generation, &mut touched);
+            self.touch(v, generation, &mut touched);
+        }
+        self.scratch.retired.clear();
+        self.scratch.retrace.clear();
+        self.scratch.created.clear();
+        self.scratch.floater_changes.clear();
+        self.scratch.hole_changes.clear();
+        for &node in &touched {
+            for i in 0..self.rotation[node as usize].len() {
+                let h = self.rotation[node as usize][i];
+                for half in [h, h ^ 1] {
+                    let f = self.he_face[half as usize];
+                    self.retire_face(f, generation);
+                }
+            }
+        }
+        // 2. Remove vanished edges, add appeared ones.
+        self.scratch.removed_edges.clear();
+        for i in 0..n_broken {
+            let e = self.scratch.vanished_edges[i];
+            self.remove_edge(e);
+            self.scratch.removed_edges.push(e);
+        }
+        for i in 0..n_made {
+            let (u, v) = self.scratch.appeared_pairs[i];
+            let e = self.add_edge(u, v);
+            for h in [2 * e, 2 * e + 1] {
+                self.scratch.he_stamp[h as usize] = generation;
+                self.scratch.he_old_face[h as usize] = NONE;
+                self.scratch.retrace.push(h);
+            }
+        }
+        // 3. Geometry of every contact at the new poses, then the changed rotations.
+        self.compute_crossings()?;
+        for &node in &touched {
+            self.sort_rotation(node);
+        }
+        self.scratch.touched = touched;
+        // 4. Trace the faces through the retired half-edges again.
+        self.retrace(generation)?;
+        // 5. Areas of every face; class changes of surviving faces become re-creations.
+        self.measure_all_faces()?;
+        for i in 0..self.scratch.created.len() {
+            let f = self.scratch.created[i];
+            self.faces.class[f as usize] = self.classify(f);
+        }
+        self.reclassify_survivors(generation);
+        // 6. Floaters and holes, then areas of the pores holding them.
+        self.update_floaters_and_holes(generation)?;
+        self.compute_pore_areas();
+        self.renumber_pores();
+        self.gather_pore_arrays();
+        // 7. The transition from the previous step.
+        self.build_transition(n_made, n_broken);
+        // 8. Free what the previous step needed.
+        for i in 0..self.scratch.removed_edges.len() {
+            let e = self.scratch.removed_edges[i];
+            self.he_to[2 * e as usize] = NONE;
+            self.he_to[2 * e as usize + 1] = NONE;
+            self.free_edges.push(e);
+        }
+        let retired = std::mem::take(&mut self.scratch.retired);
+        self.faces.release(&retired);
+        self.scratch.retired = retired;
+        Ok(())
+    }
+
+    #[inline]
+    fn touch(&mut self, node: u32, generation: u32, touched: &mut Vec<u32>) {
+        if self.scratch.node_stamp[node as usize] != generation {
+            self.scratch.node_stamp[node as usize] = generation;
+            touched.push(node);
+        }
+    }
+
+    /// Mark a live face as retired in this update and queue its half-edges for tracing.
+    pub(crate) fn retire_face(&mut self, f: u32, generation: u32) {
+        if f == NONE || self.faces.retired_in[f as usize] == generation {
+            return;
+        }
+        self.faces.retired_in[f as usize] = generation;
+        self.faces.live[f as usize] = false;
+        self.scratch.retired.push(f);
+        let start = self.faces.offset[f as usize] as usize;
+        let len = self.faces.len[f as usize] as usize;
+        for i in start..start + len {
+            let h = self.faces.pool[i];
+            self.scratch.he_stamp[h as usize] = generation;
+            self.scratch.he_old_face[h as usize] = f;
+            self.scratch.retrace.push(h);
+        }
+    }
+
+    /// The face a half-edge belonged to before the current update.
+    #[inline]
+    pub(crate) fn old_face_of(&self, h: u32) -> u32 {
+        if self.scratch.he_stamp[h as usize] == self.scratch.generation {
+            self.scratch.he_old_face[h as usize]
+        } else {
+            self.he_face[h as usize]
+        }
+    }
+
+    /// Copy the per-face pore data into the compact per-pore arrays.
+    pub(crate) fn gather_pore_arrays(&mut self) {
+        self.pore_areas.clear();
+        self.pore_centroids.clear();
+        for &f in &self.pore_face {
+            self.pore_areas.push(self.faces.area[f as usize]);
+            self.pore_centroids.push(self.faces.centroid[f as usize]);
+        }
+    }
+
+    /// Number pores `0..n` in ascending slot order, keeping the previous numbering in
+    /// `prev_pore_index` for the transition.
+    pub(crate) fn renumber_pores(&mut self) {
+        std::mem::swap(&mut self.pore_face, &mut self.prev_pore_face);
+        self.pore_face.clear();
+        for f in 0..self.faces.n_slots() {
+            self.faces.prev_pore_index[f] = self.faces.pore_index[f];
+            if self.faces.live[f] && self.faces.class[f] == FaceClass::Pore {
+                self.faces.pore_index[f] = self.pore_face.len() as u32;
+                self.pore_face.push(f as u32);
+            } else if self.faces.live[f] {
+                self.faces.pore_index[f] = NONE;
+            }
+        }
+    }
+
+    /// Pore area = its walk's area + its holes' walk areas (negative) − its floaters'
+    /// areas (SPEC §4).
+    pub(crate) fn compute_pore_areas(&mut self) {
+        for f in 0..self.faces.n_slots() {
+            if self.faces.live[f] {
+                self.faces.area[f] = if self.faces.class[f] == FaceClass::Pore {
+                    self.faces.walk_area[f]
+                } else {
+                    0.0
+                };
+            }
+        }
+        for &h in &self.holes {
+            let host = self.faces.host[h as usize];
+            self.faces.area[host as usize] += self.faces.walk_area[h as usize];
+        }
+        for &p in &self.floaters {
+            let host = self.floater_host[p as usize];
+            self.faces.area[host as usize] -= self.particles[p as usize].area();
+        }
+    }
+}
+
+/// A contact as an ordered node pair `(lower, higher)`, validated.
+pub(crate) fn normalise_contact(
+    space: NodeSpace,
+    contact: [Body; 2],
+) -> Result<(u32, u32), PoreError> {
+    let node = |body: Body| {
+        space.node_of(body).ok_or(PoreError::UnknownBody {
+            body,
+            n_particles: space.n_particles,
+            n_segments: space.n_segments,
+        })
+    };
+    let (u, v) = (node(contact[0])?, node(contact[1])?);
+    if u == v {
+        return Err(PoreError::SelfContact { body: contact[0] });
+    }
+    if space.is_segment(u) && space.is_segment(v) {
+        return Err(PoreError::SegmentPair {
+            a: contact[0],
+            b: contact[1],
+        });
+    }
+    Ok((u.min(v), u.max(v)))
+}
