@@ -869,7 +869,8 @@ impl PoreNetwork {
                 uf.union(i, (n_old as u32) + j);
             }
         }
-        // Arcs of the retired faces (previous step) and of the created ones.
+        // Arcs of the retired and revived faces in the previous step, and of the created
+        // and revived ones in this step: the arc rule at every body where the graph changed.
         let old_geometry = StepGeometry {
             space: self.space,
             particles: &self.prev_particles,
@@ -877,29 +878,16 @@ impl PoreNetwork {
             cross: &self.prev_cross,
             he_to: &self.he_to,
         };
-        for &f in &self.scratch.retired {
-            let fi = f as usize;
-            let host = faces.host[fi];
-            let host_index = if host == NONE {
-                NONE
-            } else {
-                faces.prev_pore_index[host as usize]
-            };
-            let pore = resolve(faces.class[fi], faces.prev_pore_index[fi], host_index);
+        let old_pair = IncrementalPair { net: self };
+        for &f in self.scratch.retired.iter().chain(&self.scratch.revived) {
+            let pore = old_pair.old_pore_of_face(f);
             if pore != NONE {
                 old_geometry.walk_arcs(faces.walk(f), pore, &mut old_arcs);
             }
         }
         let new_geometry = self.geometry();
-        for &f in &self.scratch.created {
-            let fi = f as usize;
-            let host = faces.host[fi];
-            let host_index = if host == NONE {
-                NONE
-            } else {
-                faces.pore_index[host as usize]
-            };
-            let pore = resolve(faces.class[fi], faces.pore_index[fi], host_index);
+        for &f in self.scratch.created.iter().chain(&self.scratch.revived) {
+            let pore = self.pore_of_face(f);
             if pore != NONE {
                 new_geometry.walk_arcs(faces.walk(f), pore, &mut new_arcs);
             }

@@ -147,6 +147,8 @@ pub(crate) struct Scratch {
     pub touched: Vec<u32>,
     pub retired: Vec<u32>,
     pub created: Vec<u32>,
+    /// Retired faces traced again unchanged (same slot); the arc rule still looks at them.
+    pub revived: Vec<u32>,
     pub retrace: Vec<u32>,
     pub removed_edges: Vec<u32>,
     pub node_sweep: Vec<f64>,
@@ -407,9 +409,10 @@ impl PoreNetwork {
     /// Bring the network to the next step: new particle poses and ring vertices, and the
     /// contacts that `appeared` and `vanished` since the last call (particle–particle or
     /// particle–segment, either orientation). Only the faces through bodies of changed
-    /// contacts are traced again; every face's area is recomputed. Returns the
-    /// [`Transition`] from the previous step's pores to the new ones (groups by the arc
-    /// rule, and the fluid transfer).
+    /// contacts are traced again; every face's area is recomputed. Returns the step's
+    /// [`Churn`](crate::Churn) counts; [`PoreNetwork::transition`] then gives the groups from the
+    /// previous step's pores to the new ones, and [`PoreNetwork::transfer_fluid`] the new
+    /// fluid contents.
     ///
     /// The result equals [`PoreNetwork::build`] on the new state (the tests check this on
     /// long random runs) as long as, between two calls, no crossing point travels across
@@ -427,7 +430,7 @@ impl PoreNetwork {
         ring: &[DVec2],
         appeared: &[[Body; 2]],
         vanished: &[[Body; 2]],
-    ) -> Result<&Transition, PoreError> {
+    ) -> Result<crate::Churn, PoreError> {
         if self.poisoned {
             return Err(PoreError::NeedsRebuild);
         }
@@ -451,7 +454,7 @@ impl PoreNetwork {
         self.poisoned = true;
         self.apply_update(particles, ring)?;
         self.poisoned = false;
-        Ok(&self.transition)
+        Ok(*self.transition.churn())
     }
 
     /// Check the changed contacts against the current graph without modifying it; fills
@@ -667,6 +670,16 @@ impl PoreNetwork {
                 self.faces.pore_index[f] = NONE;
             }
         }
+    }
+
+    /// New fluid contents `new_w` (one per pore of this step) from the previous step's
+    /// `old_w`, through the last transition and this step's pore areas (see
+    /// [`Transition::transfer`]).
+    ///
+    /// # Errors
+    /// As [`Transition::transfer`].
+    pub fn transfer_fluid(&self, old_w: &[f64], new_w: &mut Vec<f64>) -> Result<(), PoreError> {
+        self.transition.transfer(old_w, &self.pore_areas, new_w)
     }
 
     /// Pore area = its walk's area + its holes' walk areas (negative) − its floaters'

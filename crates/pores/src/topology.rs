@@ -191,6 +191,7 @@ impl PoreNetwork {
     /// any other walk becomes a created face.
     pub(crate) fn retrace(&mut self, generation: u32) -> Result<(), PoreError> {
         let retrace = std::mem::take(&mut self.scratch.retrace);
+        self.scratch.revived.clear();
         for &h in &retrace {
             self.he_face[h as usize] = NONE;
         }
@@ -226,6 +227,7 @@ impl PoreNetwork {
             }
             let f = if identical {
                 self.faces.live[old as usize] = true;
+                self.scratch.revived.push(old);
                 old
             } else {
                 let f = self.faces.allocate(&walk);

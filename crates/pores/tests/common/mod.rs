@@ -283,12 +283,6 @@ pub fn ring_polygon(radius: f64, n: usize) -> Vec<DVec2> {
         .collect()
 }
 
-fn segments_of(ring: &[DVec2]) -> Vec<Ellipse> {
-    (0..ring.len())
-        .map(|k| Ellipse::segment(ring[k], ring[(k + 1) % ring.len()]).unwrap())
-        .collect()
-}
-
 /// Uniform cell grid over bounding circles: candidate pairs `i < j` with
 /// `|c_i − c_j| < a_i + a_j`.
 pub fn candidate_pairs(particles: &[Ellipse]) -> Vec<(usize, usize)> {
@@ -358,36 +352,81 @@ fn random_shape(spec: &PackingSpec, rng: &mut ChaCha8Rng, centre: DVec2) -> Elli
     }
 }
 
-/// Push overlapping pairs (and particles crossing the ring) apart until no overlap
-/// exceeds `max_overlap · b_min`.
-pub fn relax(particles: &mut [Ellipse], ring: &[DVec2], max_overlap: f64, passes: usize) {
-    let segments = segments_of(ring);
+/// Pairs `i < j` whose bounding circles come within `margin` of each other.
+pub fn near_pairs(particles: &[Ellipse], margin: f64) -> Vec<(usize, usize)> {
+    let max_a = particles.iter().map(|p| p.a()).fold(0.0, f64::max);
+    let cell = 2.0 * max_a + margin;
+    let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
+    let key = |p: DVec2| ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64);
+    for (i, p) in particles.iter().enumerate() {
+        grid.entry(key(p.centre())).or_default().push(i);
+    }
+    let mut pairs = Vec::new();
+    for (i, p) in particles.iter().enumerate() {
+        let (kx, ky) = key(p.centre());
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                if let Some(cell) = grid.get(&(kx + dx, ky + dy)) {
+                    for &j in cell {
+                        let q = &particles[j];
+                        if j > i && p.centre().distance(q.centre()) < p.a() + q.a() + margin {
+                            pairs.push((i, j));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    pairs
+}
+
+/// Relaxation passes over the given candidate pairs: each pair (and each particle
+/// crossing the ring) whose overlap exceeds `max_overlap · b_min` is pushed apart by half
+/// the excess. Returns the worst remaining overlap / allowed.
+pub fn relax(
+    particles: &mut [Ellipse],
+    ring: &[DVec2],
+    pairs: &[(usize, usize)],
+    max_overlap: f64,
+    passes: usize,
+) -> f64 {
     let ring_radius = ring.iter().map(|v| v.length()).fold(0.0, f64::max);
     let n = particles.len();
     let mut displacement = vec![DVec2::ZERO; n];
+    let mut worst: f64 = 0.0;
     for _ in 0..passes {
         displacement.iter_mut().for_each(|d| *d = DVec2::ZERO);
-        let mut worst: f64 = 0.0;
-        for (i, j) in candidate_pairs(particles) {
+        worst = 0.0;
+        for &(i, j) in pairs {
             let (a, b) = (&particles[i], &particles[j]);
+            if a.centre().distance(b.centre()) >= a.a() + b.a() {
+                continue;
+            }
             let allowed = max_overlap * a.b().min(b.b());
             let c = contact(a, b, None).unwrap();
             if c.overlap > allowed {
-                let push = 0.5 * (c.overlap - 0.5 * allowed);
+                let push = 0.3 * (c.overlap - 0.5 * allowed);
                 displacement[i] -= push * c.normal;
                 displacement[j] += push * c.normal;
                 worst = worst.max(c.overlap / allowed);
             }
         }
         for (i, p) in particles.iter().enumerate() {
-            if p.centre().length() + p.a() < 0.9 * ring_radius {
+            if p.centre().length() + p.a() < 0.95 * ring_radius {
                 continue;
             }
-            for s in &segments {
-                let c = contact(s, p, None).unwrap();
+            for k in 0..ring.len() {
+                let (p0, p1) = (ring[k], ring[(k + 1) % ring.len()]);
+                let d = p1 - p0;
+                let t = ((p.centre() - p0).dot(d) / d.length_squared()).clamp(0.0, 1.0);
+                if (p0 + t * d).distance(p.centre()) >= p.a() {
+                    continue;
+                }
+                let segment = Ellipse::segment(p0, p1).unwrap();
+                let c = contact(&segment, p, None).unwrap();
                 let allowed = max_overlap * p.b();
                 if c.overlap > allowed {
-                    displacement[i] += (c.overlap - 0.5 * allowed) * c.normal;
+                    displacement[i] += 0.6 * (c.overlap - 0.5 * allowed) * c.normal;
                     worst = worst.max(c.overlap / allowed);
                 }
             }
@@ -399,29 +438,74 @@ pub fn relax(particles: &mut [Ellipse], ring: &[DVec2], max_overlap: f64, passes
             break;
         }
     }
+    worst
 }
 
-/// A random packing. Particles involved in triple overlaps are shrunk until the network
-/// builds.
+fn scaled(p: &Ellipse, a: f64, b: f64, s: f64) -> Ellipse {
+    Ellipse::new(p.centre(), p.angle(), s * a, s * b).unwrap()
+}
+
+/// A random packing: random positions at small size, then growth to full size in stages
+/// with relaxation at each, so overlaps stay small throughout; particles still overlapping
+/// too much are shrunk, particles named in triple-overlap errors too, until it builds.
 pub fn generate(spec: &PackingSpec) -> Packing {
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
-    let mut particles: Vec<Ellipse> = (0..spec.n)
+    let shapes: Vec<Ellipse> = (0..spec.n)
         .map(|_| random_shape(spec, &mut rng, DVec2::ZERO))
         .collect();
-    let solid: f64 = particles.iter().map(|p| p.area()).sum();
+    let axes: Vec<(f64, f64)> = shapes.iter().map(|p| (p.a(), p.b())).collect();
+    let solid: f64 = shapes.iter().map(|p| p.area()).sum();
     let ring_radius = (solid / (std::f64::consts::PI * spec.solid_fraction)).sqrt();
     let ring = ring_polygon(ring_radius, spec.ring_segments);
-    for p in particles.iter_mut() {
-        let room = ring_radius - p.a();
-        let centre = loop {
-            let c = DVec2::new(rng.random_range(-room..room), rng.random_range(-room..room));
-            if c.length() < room {
-                break c;
-            }
-        };
-        *p = p.with_pose(centre, p.angle());
+    let mut particles: Vec<Ellipse> = shapes
+        .iter()
+        .map(|p| {
+            let room = ring_radius - p.a();
+            let centre = loop {
+                let c = DVec2::new(rng.random_range(-room..room), rng.random_range(-room..room));
+                if c.length() < room {
+                    break c;
+                }
+            };
+            p.with_pose(centre, p.angle())
+        })
+        .collect();
+    let max_a = axes.iter().map(|x| x.0).fold(0.0, f64::max);
+    let stages = 15;
+    for stage in 0..=stages {
+        let s = 0.4 + 0.6 * stage as f64 / stages as f64;
+        for (p, &(a, b)) in particles.iter_mut().zip(&axes) {
+            *p = scaled(p, a, b, s);
+        }
+        let pairs = near_pairs(&particles, 0.5 * max_a);
+        let passes = if stage == stages { 200 } else { 20 };
+        relax(&mut particles, &ring, &pairs, spec.max_overlap, passes);
     }
-    relax(&mut particles, &ring, spec.max_overlap, 400);
+    // Inflate slightly so pairs left just apart by the relaxation touch (a contact skin),
+    // then shrink any pair whose overlap exceeds twice the target (a locally jammed spot).
+    for p in particles.iter_mut() {
+        let grow = 1.0 + 0.5 * spec.max_overlap * p.b() / p.a();
+        *p = scaled(p, p.a(), p.b(), grow);
+    }
+    for _ in 0..20 {
+        let mut changed = false;
+        for (i, j) in candidate_pairs(&particles) {
+            let (a, b) = (particles[i], particles[j]);
+            let allowed = 2.0 * spec.max_overlap * a.b().min(b.b());
+            let c = contact(&a, &b, None).unwrap();
+            if c.overlap > allowed {
+                for k in [i, j] {
+                    let p = particles[k];
+                    let f = 1.0 - (c.overlap - 0.5 * allowed) / (2.0 * p.a() + 2.0 * p.b());
+                    particles[k] = scaled(&p, p.a(), p.b(), f);
+                }
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
     if spec.remove_fraction > 0.0 {
         particles.retain(|_| rng.random::<f64>() >= spec.remove_fraction);
     }
@@ -483,6 +567,7 @@ pub fn random_motion(packing: &Packing, rng: &mut ChaCha8Rng) -> Option<Packing>
     let choice = rng.random_range(0..10);
     let i = rng.random_range(0..n);
     let p = particles[i];
+    let mut moved = vec![i];
     match choice {
         0..=3 => {
             // Make a contact with the nearest particle not in contact.
@@ -524,6 +609,7 @@ pub fn random_motion(packing: &Packing, rng: &mut ChaCha8Rng) -> Option<Packing>
         _ => {
             for _ in 0..3 {
                 let k = rng.random_range(0..n);
+                moved.push(k);
                 let q = particles[k];
                 let step = 0.01 * q.b();
                 let d = DVec2::new(rng.random_range(-step..step), rng.random_range(-step..step));
@@ -536,6 +622,9 @@ pub fn random_motion(packing: &Packing, rng: &mut ChaCha8Rng) -> Option<Packing>
     // Reject deep overlaps and anything the construction does not accept.
     for c in &contacts {
         if let [Body::Particle(a), Body::Particle(b)] = c {
+            if !moved.contains(&(*a as usize)) && !moved.contains(&(*b as usize)) {
+                continue;
+            }
             let (x, y) = (&particles[*a as usize], &particles[*b as usize]);
             if contact(x, y, None).ok()?.overlap > 0.08 * x.b().min(y.b()) {
                 return None;
@@ -597,4 +686,99 @@ pub fn area_identity(net: &PoreNetwork, packing: &Packing) -> (f64, f64) {
         terms.push(p.area_right_of_lines(&[before, after]));
     }
     (ring_area, compensated_sum(&terms))
+}
+
+/// Quasi-static motions, as a DEM produces them: every step moves particles by a small
+/// fraction of their size (well below the width of any lens), so groups between steps
+/// are well defined. A plan drives one particle towards its nearest non-contact
+/// neighbour (a contact forms) or away from a partner (a contact breaks) over many steps,
+/// while a few others jitter.
+pub struct QuasiStatic {
+    rng: ChaCha8Rng,
+    plan: Option<(usize, DVec2, usize)>,
+    /// Step length relative to the moving particle's minor semi-axis.
+    pub step: f64,
+}
+
+impl QuasiStatic {
+    pub fn new(seed: u64) -> Self {
+        QuasiStatic {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            plan: None,
+            step: 2e-3,
+        }
+    }
+
+    fn new_plan(&mut self, packing: &Packing) -> Option<(usize, DVec2, usize)> {
+        let n = packing.particles.len();
+        let i = self.rng.random_range(0..n);
+        let p = packing.particles[i];
+        let partners: Vec<usize> = packing
+            .contacts
+            .iter()
+            .filter_map(|c| match c {
+                [Body::Particle(a), Body::Particle(b)] if *a as usize == i => Some(*b as usize),
+                [Body::Particle(a), Body::Particle(b)] if *b as usize == i => Some(*a as usize),
+                _ => None,
+            })
+            .collect();
+        let step = self.step * p.b();
+        if self.rng.random::<f64>() < 0.5 || partners.is_empty() {
+            let j = (0..n)
+                .filter(|&j| j != i && !partners.contains(&j))
+                .min_by(|&a, &b| {
+                    p.centre()
+                        .distance(packing.particles[a].centre())
+                        .total_cmp(&p.centre().distance(packing.particles[b].centre()))
+                })?;
+            let c = contact(&p, &packing.particles[j], None).ok()?;
+            let distance = -c.overlap + 0.01 * p.b();
+            if distance > 0.3 * p.b() {
+                return None;
+            }
+            Some((i, step * c.normal, (distance / step).ceil() as usize + 1))
+        } else {
+            let j = partners[self.rng.random_range(0..partners.len())];
+            let c = contact(&p, &packing.particles[j], None).ok()?;
+            let distance = c.overlap + 0.01 * p.b();
+            Some((i, -step * c.normal, (distance / step).ceil() as usize + 1))
+        }
+    }
+
+    /// The next configuration, or `None` when the attempted step does not build (the
+    /// plan is then dropped).
+    pub fn next(&mut self, packing: &Packing) -> Option<Packing> {
+        if self.plan.is_none() {
+            self.plan = self.new_plan(packing);
+        }
+        let (i, d, left) = self.plan?;
+        self.plan = if left > 1 {
+            Some((i, d, left - 1))
+        } else {
+            None
+        };
+        let mut particles = packing.particles.clone();
+        let p = particles[i];
+        particles[i] = p.with_pose(
+            p.centre() + d,
+            p.angle() + 1e-3 * self.rng.random_range(-1.0..1.0),
+        );
+        for _ in 0..3 {
+            let k = self.rng.random_range(0..particles.len());
+            let q = particles[k];
+            let s = 0.5 * self.step * q.b();
+            let jitter = DVec2::new(self.rng.random_range(-s..s), self.rng.random_range(-s..s));
+            particles[k] = q.with_pose(q.centre() + jitter, q.angle());
+        }
+        let contacts = find_contacts(&particles, &packing.ring);
+        if PoreNetwork::build(&particles, &packing.ring, &contacts).is_err() {
+            self.plan = None;
+            return None;
+        }
+        Some(Packing {
+            particles,
+            ring: packing.ring.clone(),
+            contacts,
+        })
+    }
 }

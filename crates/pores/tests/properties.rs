@@ -1,0 +1,201 @@
+//! Property tests on random packings (discs, ellipses up to aspect 3, and mixes): the area
+//! identity, Euler's formula, fluid mass balance under motions that make and break
+//! contacts, and the incremental update against the full rebuild.
+
+mod common;
+
+use common::{Packing, PackingSpec, generate, random_motion};
+use poredem_pores::{Churn, PoreNetwork, compensated_sum, track_groups};
+use proptest::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn spec(kind: u8, n: usize, remove_fraction: f64, seed: u64) -> PackingSpec {
+    let mut spec = PackingSpec::discs(n, seed);
+    spec.remove_fraction = remove_fraction;
+    match kind {
+        0 => {}
+        1 => {
+            spec.max_aspect = 3.0;
+            spec.ellipse_fraction = 1.0;
+            spec.solid_fraction = 0.8;
+        }
+        _ => {
+            spec.max_aspect = 3.0;
+            spec.ellipse_fraction = 0.5;
+            spec.solid_fraction = 0.82;
+        }
+    }
+    spec
+}
+
+fn build(packing: &Packing) -> PoreNetwork {
+    PoreNetwork::build(&packing.particles, &packing.ring, &packing.contacts)
+        .expect("generated packings build")
+}
+
+fn accumulate(total: &mut Churn, churn: &Churn) {
+    total.contacts_made += churn.contacts_made;
+    total.contacts_broken += churn.contacts_broken;
+    total.unchanged += churn.unchanged;
+    total.reshaped += churn.reshaped;
+    total.split += churn.split;
+    total.merged += churn.merged;
+    total.regrouped += churn.regrouped;
+    total.closed_merged_away += churn.closed_merged_away;
+    total.opened_merged_away += churn.opened_merged_away;
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Σ pores + Σ bodies − Σ lenses − Σ caps + Σ corners = ring area (SPEC §4).
+    #[test]
+    fn area_identity_holds_to_1e_9_on_random_packings_of_discs_ellipses_and_mixes(
+        kind in 0u8..3,
+        n in 40usize..160,
+        remove in prop_oneof![Just(0.0), Just(0.15)],
+        seed in any::<u64>(),
+    ) {
+        let packing = generate(&spec(kind, n, remove, seed));
+        let net = build(&packing);
+        let (ring_area, total) = common::area_identity(&net, &packing);
+        let residual = (total - ring_area) / ring_area;
+        prop_assert!(residual.abs() < 1e-9, "residual {residual:e}");
+        // Every pore has positive area; null faces exactly zero.
+        prop_assert!(net.pore_areas().iter().all(|&a| a > 0.0));
+        prop_assert!(net.null_faces().all(|f| f.walk_area() == 0.0));
+    }
+
+    /// V − E + F = 1 + C for every traced graph, including loose packings with floaters,
+    /// dangling particles and floating clusters.
+    #[test]
+    fn euler_formula_holds_for_every_traced_graph(
+        kind in 0u8..3,
+        n in 30usize..150,
+        remove in prop_oneof![Just(0.0), Just(0.1), Just(0.25)],
+        seed in any::<u64>(),
+    ) {
+        let packing = generate(&spec(kind, n, remove, seed));
+        let net = build(&packing);
+        let counts = net.euler_counts();
+        prop_assert!(counts.holds(), "{counts:?}");
+        prop_assert_eq!(counts.edges, packing.contacts.len() + packing.ring.len());
+    }
+
+    /// Σw is invariant (1e-12 relative) through random sequences of motions that make and
+    /// break contacts, move floaters in and out of pores and split and merge pores.
+    #[test]
+    fn fluid_mass_is_conserved_through_random_motions_that_make_and_break_contacts(
+        kind in 0u8..3,
+        n in 40usize..120,
+        remove in prop_oneof![Just(0.05), Just(0.2)],
+        seed in any::<u64>(),
+    ) {
+        let mut packing = generate(&spec(kind, n, remove, seed));
+        let mut net = build(&packing);
+        let mut w: Vec<f64> = net.pore_areas().to_vec();
+        let total = compensated_sum(&w);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+        let mut new_w = Vec::new();
+        for _ in 0..25 {
+            let Some(next) = random_motion(&packing, &mut rng) else { continue };
+            let (appeared, vanished) = common::contact_changes(&packing.contacts, &next.contacts);
+            net.update(&next.particles, &next.ring, &appeared, &vanished)
+                .expect("update of a buildable state");
+            net.transfer_fluid(&w, &mut new_w).unwrap();
+            std::mem::swap(&mut w, &mut new_w);
+            let now = compensated_sum(&w);
+            prop_assert!((now - total).abs() <= 1e-12 * total, "Σw {total} -> {now}");
+            prop_assert!(w.iter().all(|&x| x > 0.0));
+            packing = next;
+        }
+    }
+}
+
+/// One long random run: after every step the incremental network must equal a fresh
+/// build (same pores, holes, floaters, null faces, areas, centroids), and its groups must
+/// equal the arc rule applied to every face of the two fresh networks.
+fn incremental_run(kind: u8, n: usize, remove: f64, seed: u64, steps: usize) -> Churn {
+    let mut packing = generate(&spec(kind, n, remove, seed));
+    let mut net = build(&packing);
+    let mut previous_full = build(&packing);
+    let mut motion = common::QuasiStatic::new(seed.wrapping_mul(31));
+    let mut total = Churn::default();
+    let scale = packing.particles.iter().map(|p| p.a()).fold(0.0, f64::max);
+    for step in 0..steps {
+        let Some(next) = motion.next(&packing) else {
+            continue;
+        };
+        let (appeared, vanished) = common::contact_changes(&packing.contacts, &next.contacts);
+        let previous = net.clone();
+        net.update(&next.particles, &next.ring, &appeared, &vanished)
+            .unwrap_or_else(|e| panic!("seed {seed} step {step}: {e}"));
+        let full = build(&next);
+        common::assert_same_network(&net, &full, scale, 1e-12);
+        let reference = track_groups(&previous_full, &full).unwrap();
+        let mine = common::group_set(net.transition(), &previous, &net);
+        let theirs = common::group_set(&reference, &previous_full, &full);
+        if mine != theirs {
+            let only_mine: Vec<_> = mine
+                .difference(&theirs)
+                .map(|g| (g.0.len(), g.1.len()))
+                .collect();
+            let only_theirs: Vec<_> = theirs
+                .difference(&mine)
+                .map(|g| (g.0.len(), g.1.len()))
+                .collect();
+            panic!(
+                "seed {seed} step {step}: groups differ: incremental-only (old, new) sizes {only_mine:?}, reference-only {only_theirs:?}"
+            );
+        }
+        let churn = *net.churn();
+        assert_eq!(churn.split, reference.churn().split);
+        assert_eq!(churn.merged, reference.churn().merged);
+        assert_eq!(churn.regrouped, reference.churn().regrouped);
+        assert_eq!(churn.unchanged, reference.churn().unchanged);
+        accumulate(&mut total, &churn);
+        packing = next;
+        previous_full = full;
+    }
+    total
+}
+
+#[test]
+#[ignore]
+fn incremental_update_equals_full_rebuild_many_seeds() {
+    let mut total = Churn::default();
+    let base: u64 = std::env::var("SEED_BASE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(100);
+    for s in 0..24u64 {
+        let kind = (s % 3) as u8;
+        let remove = [0.0, 0.1, 0.25][(s / 3 % 3) as usize];
+        let churn = incremental_run(kind, 100, remove, base + s, 400);
+        accumulate(&mut total, &churn);
+    }
+    eprintln!("churn over the runs: {total:?}");
+}
+
+#[test]
+fn incremental_update_equals_full_rebuild_over_long_random_runs() {
+    let mut total = Churn::default();
+    for (kind, n, remove, seed) in [
+        (0u8, 150, 0.0, 1u64),
+        (0, 150, 0.15, 2),
+        (1, 100, 0.1, 3),
+        (2, 120, 0.2, 4),
+    ] {
+        let churn = incremental_run(kind, n, remove, seed, 600);
+        accumulate(&mut total, &churn);
+    }
+    eprintln!("churn over the runs: {total:?}");
+    // The runs exercised every kind of change.
+    assert!(
+        total.contacts_made > 50 && total.contacts_broken > 50,
+        "{total:?}"
+    );
+    assert!(total.split > 10 && total.merged > 10, "{total:?}");
+    assert!(total.reshaped > 0, "{total:?}");
+}
