@@ -1,3 +1,385 @@
-//! Pore-network benchmarks (criterion).
+//! Pore-network benchmarks on a 10,000-disc assembly in a 278-segment ring (the thesis'
+//! ring), run by `cargo xtask bench pores`:
+//! - full build (trace + areas + holes) — the reference path;
+//! - `update` with no contact change (the per-step area pass), and with k = 1, 10, 100
+//!   contacts changed (areas + incremental re-tracing + groups by the arc rule);
+//! - `track_groups` on two independent networks k contact changes apart (the general
+//!   group mapping), and the fluid transfer;
+//! - a dry DEM step proxy on the same assembly as the baseline of the ratios: Verlet-skin
+//!   broad-phase check, disc–disc and disc–segment contacts by `poredem_geometry::contact`,
+//!   linear normal + incremental tangential springs, moments, and a leapfrog update —
+//!   single-threaded, as the pore update is.
+//!
+//! After criterion's own report, a summary prints medians (std::time, 101 repetitions)
+//! and the ratio of the per-step pore update to the DEM proxy, and to the 1.5 ms a dry
+//! DEM step on 10,000 discs is expected to take (SPEC / issue 4).
 
-fn main() {}
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use common::Packing;
+use criterion::{BatchSize, Criterion};
+use glam::DVec2;
+use poredem_geometry::{BroadPhase, Ellipse, contact};
+use poredem_pores::{Body, PoreNetwork, track_groups};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Expected single-threaded dry DEM step on 10,000 discs (issue 4), milliseconds.
+const EXPECTED_DEM_STEP_MS: f64 = 1.5;
+
+fn assembly() -> Packing {
+    common::lattice_assembly(10_000, 278, 2024)
+}
+
+/// Poses jittered by a tiny fraction of a radius: same contacts, new areas.
+fn jittered(particles: &[Ellipse], seed: u64) -> Vec<Ellipse> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    particles
+        .iter()
+        .map(|p| {
+            let s = 1e-7 * p.a();
+            let d = DVec2::new(rng.random_range(-s..s), rng.random_range(-s..s));
+            p.with_pose(p.centre() + d, p.angle())
+        })
+        .collect()
+}
+
+/// k particle–particle contacts to toggle.
+fn chosen_contacts(packing: &Packing, k: usize, seed: u64) -> Vec<[Body; 2]> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let pp: Vec<[Body; 2]> = packing
+        .contacts
+        .iter()
+        .copied()
+        .filter(|c| !c[0].is_segment() && !c[1].is_segment())
+        .collect();
+    let mut chosen = Vec::with_capacity(k);
+    while chosen.len() < k {
+        let c = pp[rng.random_range(0..pp.len())];
+        if !chosen.contains(&c) {
+            chosen.push(c);
+        }
+    }
+    chosen
+}
+
+/// One step's worth of pore work with `changed` contacts toggled (vanish on odd calls,
+/// reappear on even ones), between two jittered pose sets.
+struct Stepper {
+    net: PoreNetwork,
+    poses: [Vec<Ellipse>; 2],
+    ring: Vec<DVec2>,
+    changed: Vec<[Body; 2]>,
+    removed: bool,
+    w: Vec<f64>,
+    new_w: Vec<f64>,
+}
+
+impl Stepper {
+    fn new(packing: &Packing, k: usize) -> Self {
+        let net = PoreNetwork::build(&packing.particles, &packing.ring, &packing.contacts)
+            .expect("assembly builds");
+        let w = net.pore_areas().to_vec();
+        Stepper {
+            net,
+            poses: [
+                jittered(&packing.particles, 1),
+                jittered(&packing.particles, 2),
+            ],
+            ring: packing.ring.clone(),
+            changed: chosen_contacts(packing, k, 7 + k as u64),
+            removed: false,
+            w,
+            new_w: Vec::new(),
+        }
+    }
+
+    fn step(&mut self) {
+        let poses = &self.poses[self.removed as usize];
+        let empty: &[[Body; 2]] = &[];
+        let (appeared, vanished) = if self.removed {
+            (&self.changed[..], empty)
+        } else {
+            (empty, &self.changed[..])
+        };
+        self.net
+            .update(poses, &self.ring, appeared, vanished)
+            .expect("update");
+        self.removed = !self.removed;
+    }
+
+    fn step_with_fluid(&mut self) {
+        self.step();
+        self.net.transfer_fluid(&self.w, &mut self.new_w).unwrap();
+        std::mem::swap(&mut self.w, &mut self.new_w);
+    }
+}
+
+/// A dry DEM step proxy (see the module docs).
+struct DemProxy {
+    centres: Vec<DVec2>,
+    angles: Vec<f64>,
+    radii: Vec<f64>,
+    velocity: Vec<DVec2>,
+    spin: Vec<f64>,
+    force: Vec<DVec2>,
+    moment: Vec<f64>,
+    mass: Vec<f64>,
+    inertia: Vec<f64>,
+    broad: BroadPhase,
+    shear: Vec<f64>,
+    hints: Vec<f64>,
+    walls: Vec<(u32, Ellipse)>,
+    dt: f64,
+}
+
+impl DemProxy {
+    fn new(packing: &Packing) -> Self {
+        let centres: Vec<DVec2> = packing.particles.iter().map(|p| p.centre()).collect();
+        let radii: Vec<f64> = packing.particles.iter().map(|p| p.a()).collect();
+        let mut broad = BroadPhase::new(0.05 * radii[0]).unwrap();
+        broad.rebuild(&centres, &radii);
+        let n_pairs = broad.candidate_pairs().len();
+        let walls = packing
+            .contacts
+            .iter()
+            .filter_map(|c| match *c {
+                [Body::Particle(i), Body::Segment(k)] => {
+                    let n = packing.ring.len();
+                    let (p0, p1) = (packing.ring[k as usize], packing.ring[(k as usize + 1) % n]);
+                    Some((i, Ellipse::segment(p0, p1).unwrap()))
+                }
+                _ => None,
+            })
+            .collect();
+        let mass: Vec<f64> = radii
+            .iter()
+            .map(|r| 2650.0 * std::f64::consts::PI * r * r)
+            .collect();
+        DemProxy {
+            angles: vec![0.0; centres.len()],
+            velocity: vec![DVec2::ZERO; centres.len()],
+            spin: vec![0.0; centres.len()],
+            force: vec![DVec2::ZERO; centres.len()],
+            moment: vec![0.0; centres.len()],
+            inertia: mass
+                .iter()
+                .zip(&radii)
+                .map(|(m, r)| 0.5 * m * r * r)
+                .collect(),
+            mass,
+            centres,
+            radii,
+            broad,
+            shear: vec![0.0; n_pairs],
+            hints: vec![f64::NAN; n_pairs],
+            walls,
+            dt: 1e-6,
+        }
+    }
+
+    fn step(&mut self) {
+        let (k_n, k_s, mu) = (1e7, 5e6, 0.5);
+        self.broad.update(&self.centres, &self.radii);
+        let n_pairs = self.broad.candidate_pairs().len();
+        self.shear.resize(n_pairs, 0.0);
+        self.hints.resize(n_pairs, f64::NAN);
+        self.force.iter_mut().for_each(|f| *f = DVec2::ZERO);
+        self.moment.iter_mut().for_each(|m| *m = 0.0);
+        for (slot, &[i, j]) in self.broad.candidate_pairs().iter().enumerate() {
+            let (i, j) = (i as usize, j as usize);
+            let a = Ellipse::from_parts_unchecked(
+                self.centres[i],
+                self.angles[i],
+                self.radii[i],
+                self.radii[i],
+            );
+            let b = Ellipse::from_parts_unchecked(
+                self.centres[j],
+                self.angles[j],
+                self.radii[j],
+                self.radii[j],
+            );
+            let hint = self.hints[slot];
+            let c = contact(&a, &b, hint.is_finite().then_some(hint)).unwrap();
+            if c.overlap <= 0.0 {
+                self.shear[slot] = 0.0;
+                continue;
+            }
+            self.hints[slot] = c.normal_angle;
+            let t = c.tangent();
+            let v_rel = (self.velocity[j] + self.spin[j] * c.lever_b.perp())
+                - (self.velocity[i] + self.spin[i] * c.lever_a.perp());
+            let normal = k_n * c.overlap;
+            let shear =
+                (self.shear[slot] - k_s * v_rel.dot(t) * self.dt).clamp(-mu * normal, mu * normal);
+            self.shear[slot] = shear;
+            let f = -normal * c.normal + shear * t;
+            self.force[j] -= f;
+            self.force[i] += f;
+            self.moment[i] += c.lever_a.perp_dot(f);
+            self.moment[j] -= c.lever_b.perp_dot(f);
+        }
+        for &(i, segment) in &self.walls {
+            let i = i as usize;
+            let p = Ellipse::from_parts_unchecked(
+                self.centres[i],
+                self.angles[i],
+                self.radii[i],
+                self.radii[i],
+            );
+            let c = contact(&segment, &p, None).unwrap();
+            if c.overlap > 0.0 {
+                self.force[i] += k_n * c.overlap * c.normal;
+            }
+        }
+        for i in 0..self.centres.len() {
+            self.velocity[i] += self.force[i] / self.mass[i] * self.dt;
+            self.spin[i] += self.moment[i] / self.inertia[i] * self.dt;
+            self.centres[i] += self.velocity[i] * self.dt;
+            self.angles[i] += self.spin[i] * self.dt;
+        }
+    }
+}
+
+fn median_micros(mut f: impl FnMut(), repetitions: usize) -> f64 {
+    for _ in 0..5 {
+        f();
+    }
+    let mut times: Vec<f64> = (0..repetitions)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
+}
+
+fn benches(c: &mut Criterion, packing: &Packing) {
+    let mut group = c.benchmark_group("pores 10k discs");
+    group.sample_size(20);
+    group.bench_function("full build", |b| {
+        b.iter(|| {
+            PoreNetwork::build(
+                black_box(&packing.particles),
+                &packing.ring,
+                &packing.contacts,
+            )
+            .unwrap()
+        })
+    });
+    for k in [0usize, 1, 10, 100] {
+        let mut stepper = Stepper::new(packing, k);
+        group.bench_function(format!("update, {k} contacts changed"), |b| {
+            b.iter(|| stepper.step())
+        });
+    }
+    for k in [1usize, 10, 100] {
+        let old = PoreNetwork::build(&packing.particles, &packing.ring, &packing.contacts).unwrap();
+        let removed = chosen_contacts(packing, k, 7 + k as u64);
+        let kept: Vec<[Body; 2]> = packing
+            .contacts
+            .iter()
+            .copied()
+            .filter(|c| !removed.contains(c))
+            .collect();
+        let new = PoreNetwork::build(&packing.particles, &packing.ring, &kept).unwrap();
+        group.bench_function(format!("track_groups, {k} contacts changed"), |b| {
+            b.iter(|| track_groups(black_box(&old), &new).unwrap())
+        });
+    }
+    let mut stepper = Stepper::new(packing, 1);
+    group.bench_function("update + transfer_fluid, 1 contact changed", |b| {
+        b.iter(|| stepper.step_with_fluid())
+    });
+    group.bench_function("dry DEM step proxy", |b| {
+        b.iter_batched_ref(
+            || DemProxy::new(packing),
+            |dem| dem.step(),
+            BatchSize::LargeInput,
+        )
+    });
+    group.finish();
+}
+
+fn summary(packing: &Packing) {
+    let net = PoreNetwork::build(&packing.particles, &packing.ring, &packing.contacts).unwrap();
+    println!(
+        "\nassembly: {} discs, {} ring segments, {} contacts, {} pores, {} floaters, {} null faces",
+        packing.particles.len(),
+        packing.ring.len(),
+        packing.contacts.len(),
+        net.n_pores(),
+        net.floaters().count(),
+        net.null_faces().count()
+    );
+    let mut dem = DemProxy::new(packing);
+    let dem_us = median_micros(|| dem.step(), 101);
+    let build_us = median_micros(
+        || {
+            black_box(
+                PoreNetwork::build(&packing.particles, &packing.ring, &packing.contacts).unwrap(),
+            );
+        },
+        21,
+    );
+    println!("median of 101 (std::time), single thread:");
+    println!("  dry DEM step proxy                  {:>9.1} µs", dem_us);
+    println!("  full build                          {:>9.1} µs", build_us);
+    for k in [0usize, 1, 10, 100] {
+        let mut stepper = Stepper::new(packing, k);
+        let us = median_micros(|| stepper.step(), 101);
+        println!(
+            "  update, {k:>3} contacts changed       {us:>9.1} µs   = {:>5.1} % of the DEM proxy, {:>5.1} % of {EXPECTED_DEM_STEP_MS} ms",
+            100.0 * us / dem_us,
+            100.0 * us / (1000.0 * EXPECTED_DEM_STEP_MS)
+        );
+    }
+    let mut stepper = Stepper::new(packing, 1);
+    let us = median_micros(|| stepper.step_with_fluid(), 101);
+    println!("  update + transfer_fluid, 1 changed  {us:>9.1} µs");
+}
+
+fn main() {
+    let started = Instant::now();
+    let packing = assembly();
+    println!(
+        "assembly generated in {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
+    // `PORES_PROFILE_K=k`: only step the update with k changes (for a profiler) and exit.
+    if let Some(k) = std::env::var("PORES_PROFILE_K")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        let mut stepper = Stepper::new(&packing, k);
+        let mut dem = DemProxy::new(&packing);
+        let (mut pore_times, mut dem_times) = (Vec::new(), Vec::new());
+        for _ in 0..500 {
+            let t = Instant::now();
+            stepper.step();
+            pore_times.push(t.elapsed().as_secs_f64() * 1e6);
+            let t = Instant::now();
+            dem.step();
+            dem_times.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+        pore_times.sort_by(f64::total_cmp);
+        dem_times.sort_by(f64::total_cmp);
+        let (p, d) = (pore_times[250], dem_times[250]);
+        println!(
+            "update with {k} changes: median {p:.1} µs; DEM proxy {d:.1} µs; ratio {:.2}",
+            p / d
+        );
+        return;
+    }
+    let mut criterion = Criterion::default().configure_from_args();
+    benches(&mut criterion, &packing);
+    criterion.final_summary();
+    summary(&packing);
+}

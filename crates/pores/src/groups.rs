@@ -1,32 +1,28 @@
-//! Pore groups between two steps by the arc rule (SPEC §4), and the fluid transfer that
-//! conserves Σw.
+//! Pore groups between two steps by the arc rule (SPEC §4).
 //!
 //! **Arc rule.** Every visit of a body on a face's boundary exposes an arc of that body
 //! to the face's fluid: for a particle, the part of its outline swept clockwise from the
-//! entry to the exit crossing point (the eccentric-anomaly interval, in the particle's
-//! own frame, so it rotates with the particle); for a segment, an interval of its inner
-//! side (as a fraction of its length); for a floater, its whole outline, owned by the
-//! pore holding it; a cluster's outer walk belongs to the pore holding the cluster. In a
+//! entry to the exit crossing point (an eccentric-anomaly interval in the particle's own
+//! frame, so it turns with the particle); for a segment, an interval of its inner side
+//! (as a fraction of its length); for a floater, its whole outline, owned by the pore
+//! holding it; a cluster's outer walk belongs to the pore holding the cluster. In a
 //! union-find over old ∪ new pores, an old pore and a new pore are united whenever an
 //! exposed arc of a body in the old step overlaps (in positive measure) one of the same
 //! body in the new step. Each component is a group: old pores O, new pores P.
 //!
 //! **Empty groups.** A group with no new pores (its pores closed — a corner pocket whose
 //! particle came to cover the ring vertex) or no old pores (one opened) is merged into
-//! the neighbouring group with which it shares the most contacts (ties: the group whose
-//! smallest new pore index is smallest), repeatedly, so no fluid is lost or created. A
-//! group with no neighbour at all (cannot happen in a connected packing) joins the group
-//! of the nearest pore of the other step.
+//! the neighbouring group with which it shares the most contacts (ties: the group holding
+//! the lowest-numbered neighbouring pore), repeatedly, so no fluid is lost or created. A
+//! group with no neighbour at all (not possible in a connected packing) joins the group of
+//! the nearest pore of the other step.
 //!
-//! **Transfer.** Fluid is carried as `w`, the fluid volume at zero excess pressure. For a
-//! group, `W = Σ_O w` (compensated sum); every new pore gets the common pressure
-//! `u_g = B_f (W − V_P)/V_P`, i.e. `w_j = V_j (1 + u_g/B_f) = V_j W / V_P`; a group with
-//! one new pore gives it `W` exactly, and the rounding residual of a larger group is
-//! added to its largest pore, so `Σ w` is conserved to rounding.
-//!
-//! The incremental path (inside [`crate::PoreNetwork::update`]) applies the rule to the
-//! faces that changed and unites every surviving face with itself; [`track_groups`]
-//! applies it to every face of two independent networks. The tests check they agree.
+//! **Two paths.** Inside [`crate::PoreNetwork::update`] the rule is applied to the faces
+//! the step retired, created or re-traced, plus the floaters and holes that moved between
+//! pores; every other pore is kept one-to-one, so the work is proportional to the change.
+//! [`track_groups`] applies it to every face of two independent networks; the tests check
+//! the two agree. Both assume, as a DEM step ensures, that no crossing point moves across
+//! a whole lens between the two steps.
 
 use std::f64::consts::TAU;
 
@@ -37,258 +33,7 @@ use crate::PoreError;
 use crate::body::{NONE, NodeSpace};
 use crate::measure::clockwise_sweep;
 use crate::network::{FaceClass, PoreNetwork};
-use crate::sum::CompensatedSum;
-
-/// How a group's pores changed between the two steps.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-pub enum GroupKind {
-    /// One old pore, one new pore, the same boundary walk (holes and floaters inside may
-    /// differ).
-    Unchanged,
-    /// One old pore, one new pore, a different boundary walk (a floater joined the wall,
-    /// a dangling particle attached or left, …).
-    Reshaped,
-    /// One old pore became several (contacts formed across it).
-    Split,
-    /// Several old pores became one (contacts between them broke).
-    Merged,
-    /// Several old pores became several new ones (splits and merges at once).
-    Regrouped,
-}
-
-/// Topology churn of one step.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct Churn {
-    /// Contacts that appeared.
-    pub contacts_made: usize,
-    /// Contacts that vanished.
-    pub contacts_broken: usize,
-    /// Pores in the previous step.
-    pub pores_before: usize,
-    /// Pores in this step.
-    pub pores_after: usize,
-    /// Groups of kind [`GroupKind::Unchanged`].
-    pub unchanged: usize,
-    /// Groups of kind [`GroupKind::Reshaped`].
-    pub reshaped: usize,
-    /// Groups of kind [`GroupKind::Split`].
-    pub split: usize,
-    /// Groups of kind [`GroupKind::Merged`].
-    pub merged: usize,
-    /// Groups of kind [`GroupKind::Regrouped`].
-    pub regrouped: usize,
-    /// Groups with no new pore (pores that closed) merged into a neighbouring group.
-    pub closed_merged_away: usize,
-    /// Groups with no old pore (pores that opened) merged into a neighbouring group.
-    pub opened_merged_away: usize,
-}
-
-/// One group of a [`Transition`]: pore indices of the previous step and of this step.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Group<'a> {
-    /// Old pore indices (the previous step's numbering), ascending.
-    pub old: &'a [u32],
-    /// New pore indices (this step's numbering), ascending.
-    pub new: &'a [u32],
-    /// How the group changed.
-    pub kind: GroupKind,
-}
-
-/// The map from one step's pores to the next: groups, their kinds, churn counts, and the
-/// fluid transfer.
-///
-/// Every old pore and every new pore is in exactly one group, and (after empty groups
-/// are merged) every group has at least one old and one new pore, unless one of the two
-/// steps has no pores at all.
-#[derive(Clone, Debug, Default)]
-pub struct Transition {
-    n_old: usize,
-    n_new: usize,
-    identity: bool,
-    old_start: Vec<u32>,
-    old_members: Vec<u32>,
-    new_start: Vec<u32>,
-    new_members: Vec<u32>,
-    kinds: Vec<GroupKind>,
-    group_of_old: Vec<u32>,
-    group_of_new: Vec<u32>,
-    churn: Churn,
-    iota: Vec<u32>,
-}
-
-impl Transition {
-    /// Each of `n` pores maps to itself.
-    pub(crate) fn identity(n: usize, contacts_made: usize, contacts_broken: usize) -> Self {
-        let mut t = Transition::default();
-        t.set_identity(n, contacts_made, contacts_broken);
-        t
-    }
-
-    pub(crate) fn set_identity(&mut self, n: usize, contacts_made: usize, contacts_broken: usize) {
-        self.n_old = n;
-        self.n_new = n;
-        self.identity = true;
-        while self.iota.len() < n {
-            self.iota.push(self.iota.len() as u32);
-        }
-        self.churn = Churn {
-            contacts_made,
-            contacts_broken,
-            pores_before: n,
-            pores_after: n,
-            unchanged: n,
-            ..Churn::default()
-        };
-    }
-
-    /// `true` when every pore maps to the pore of the same index.
-    pub fn is_identity(&self) -> bool {
-        self.identity
-    }
-
-    /// Number of pores in the previous step.
-    pub fn n_old_pores(&self) -> usize {
-        self.n_old
-    }
-
-    /// Number of pores in this step.
-    pub fn n_new_pores(&self) -> usize {
-        self.n_new
-    }
-
-    /// Number of groups.
-    pub fn n_groups(&self) -> usize {
-        if self.identity {
-            self.n_new
-        } else {
-            self.kinds.len()
-        }
-    }
-
-    /// Group `g` (`g < n_groups()`).
-    pub fn group(&self, g: usize) -> Group<'_> {
-        if self.identity {
-            let member = &self.iota[g..g + 1];
-            return Group {
-                old: member,
-                new: member,
-                kind: GroupKind::Unchanged,
-            };
-        }
-        Group {
-            old: &self.old_members[self.old_start[g] as usize..self.old_start[g + 1] as usize],
-            new: &self.new_members[self.new_start[g] as usize..self.new_start[g + 1] as usize],
-            kind: self.kinds[g],
-        }
-    }
-
-    /// All groups, in ascending order of their smallest new pore.
-    pub fn groups(&self) -> impl Iterator<Item = Group<'_>> + '_ {
-        (0..self.n_groups()).map(|g| self.group(g))
-    }
-
-    /// The group of new pore `j`.
-    pub fn group_of_new_pore(&self, j: usize) -> usize {
-        if self.identity {
-            j
-        } else {
-            self.group_of_new[j] as usize
-        }
-    }
-
-    /// The group of old pore `i`.
-    pub fn group_of_old_pore(&self, i: usize) -> usize {
-        if self.identity {
-            i
-        } else {
-            self.group_of_old[i] as usize
-        }
-    }
-
-    /// Churn counts of this step.
-    pub fn churn(&self) -> &Churn {
-        &self.churn
-    }
-
-    /// New fluid contents from old ones: `new_w[j] = V_j · W_g / V_P` for the group `g`
-    /// of new pore `j` (see the module docs), where `new_sizes` are the new pores' areas
-    /// or volumes (only their ratios within a group matter). `Σ new_w = Σ old_w` to
-    /// rounding.
-    ///
-    /// # Errors
-    /// [`PoreError::LengthMismatch`] when `old_w` does not have one value per old pore or
-    /// `new_sizes` one per new pore; [`PoreError::InvalidValue`] for NaN, infinite or
-    /// negative values.
-    pub fn transfer(
-        &self,
-        old_w: &[f64],
-        new_sizes: &[f64],
-        new_w: &mut Vec<f64>,
-    ) -> Result<(), PoreError> {
-        check_values("old fluid contents", old_w, self.n_old)?;
-        check_values("new pore sizes", new_sizes, self.n_new)?;
-        new_w.clear();
-        if self.identity {
-            new_w.extend_from_slice(old_w);
-            return Ok(());
-        }
-        new_w.resize(self.n_new, 0.0);
-        for g in 0..self.n_groups() {
-            let group = self.group(g);
-            let mut total = CompensatedSum::default();
-            for &i in group.old {
-                total.add(old_w[i as usize]);
-            }
-            let w_group = total.value();
-            match group.new {
-                [] => {}
-                [j] => new_w[*j as usize] = w_group,
-                members => {
-                    let mut size = CompensatedSum::default();
-                    let mut largest = members[0];
-                    for &j in members {
-                        size.add(new_sizes[j as usize]);
-                        if new_sizes[j as usize] > new_sizes[largest as usize] {
-                            largest = j;
-                        }
-                    }
-                    let size = size.value();
-                    let mut given = CompensatedSum::default();
-                    for &j in members {
-                        let w = if size > 0.0 {
-                            new_sizes[j as usize] * (w_group / size)
-                        } else {
-                            w_group / members.len() as f64
-                        };
-                        new_w[j as usize] = w;
-                        given.add(w);
-                    }
-                    let mut residual = CompensatedSum::default();
-                    residual.add(w_group);
-                    residual.add(-given.value());
-                    new_w[largest as usize] += residual.value();
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
-fn check_values(what: &'static str, values: &[f64], expected: usize) -> Result<(), PoreError> {
-    if values.len() != expected {
-        return Err(PoreError::LengthMismatch {
-            what,
-            expected,
-            found: values.len(),
-        });
-    }
-    for (index, &value) in values.iter().enumerate() {
-        if !(value.is_finite() && value >= 0.0) {
-            return Err(PoreError::InvalidValue { what, index, value });
-        }
-    }
-    Ok(())
-}
+use crate::transition::{Churn, GroupKind, Transition};
 
 /// Union-find with path halving and union by size.
 #[derive(Clone, Debug, Default)]
@@ -298,6 +43,12 @@ pub(crate) struct UnionFind {
 }
 
 impl UnionFind {
+    /// Add one singleton set.
+    pub fn push(&mut self) {
+        self.parent.push(self.parent.len() as u32);
+        self.size.push(1);
+    }
+
     pub fn reset(&mut self, n: usize) {
         self.parent.clear();
         self.parent.extend(0..n as u32);
@@ -330,7 +81,7 @@ impl UnionFind {
     }
 }
 
-/// An exposed arc of a body, owned by a pore: an anomaly interval `[start, start +
+/// An exposed arc of a body, owned by a pore (a local id): an anomaly interval `[start, start +
 /// length]` (mod 2π) for a particle, a fraction-of-length interval for a segment.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Arc {
@@ -351,14 +102,24 @@ pub(crate) struct StepGeometry<'a> {
 }
 
 impl StepGeometry<'_> {
-    /// Append the exposed arcs of every visit of `walk`, owned by `pore`.
-    pub fn walk_arcs(&self, walk: &[u32], pore: u32, out: &mut Vec<Arc>) {
+    /// Append the exposed arcs of the visits of `walk` at bodies `at` accepts, owned by
+    /// `pore`.
+    pub fn walk_arcs(
+        &self,
+        walk: &[u32],
+        pore: u32,
+        at: &impl Fn(u32) -> bool,
+        out: &mut Vec<Arc>,
+    ) {
         let n = walk.len();
         let n_ring = self.ring.len();
         for i in 0..n {
             let h_in = walk[(i + n - 1) % n];
             let h_out = walk[i];
             let node = self.he_to[(h_out ^ 1) as usize];
+            if !at(node) {
+                continue;
+            }
             let (entry, exit) = (self.cross[h_in as usize], self.cross[h_out as usize]);
             if entry == exit {
                 continue;
@@ -414,15 +175,9 @@ fn arcs_overlap(segment: bool, a: &Arc, b: &Arc) -> bool {
     }
 }
 
-/// Unite old pore `a.pore` with new pore `b.pore` (offset by `n_old`) for every
-/// overlapping pair of arcs of the same body. Sorts both lists by body.
-fn unite_overlapping(
-    space: NodeSpace,
-    old: &mut [Arc],
-    new: &mut [Arc],
-    n_old: usize,
-    uf: &mut UnionFind,
-) {
+/// Unite the (local) pores of every overlapping pair of an old and a new arc of the same
+/// body. Sorts both lists by body.
+fn unite_overlapping(space: NodeSpace, old: &mut [Arc], new: &mut [Arc], uf: &mut UnionFind) {
     old.sort_unstable_by_key(|a| a.node);
     new.sort_unstable_by_key(|a| a.node);
     let (mut i, mut j) = (0, 0);
@@ -439,7 +194,7 @@ fn unite_overlapping(
             for a in &old[i..i_end] {
                 for b in &new[j..j_end] {
                     if arcs_overlap(segment, a, b) {
-                        uf.union(a.pore, n_old as u32 + b.pore);
+                        uf.union(a.pore, b.pore);
                     }
                 }
             }
@@ -449,22 +204,91 @@ fn unite_overlapping(
     }
 }
 
-/// Scratch for group finishing.
+/// Local ids for the pores a group computation looks at: old pore `i` and new pore `j`
+/// each get a union-find node on first use.
 #[derive(Clone, Debug, Default)]
-pub(crate) struct GroupScratch {
-    root_of: Vec<u32>,
-    old_count: Vec<u32>,
-    new_count: Vec<u32>,
-    canonical: Vec<u32>,
-    members_start: Vec<u32>,
-    members: Vec<u32>,
-    neighbours: Vec<u32>,
-    tally: Vec<(u32, u32)>,
-    empties: Vec<u32>,
-    group_index: Vec<u32>,
+pub(crate) struct Locals {
+    uf: UnionFind,
+    /// Per local id: (is a new pore, pore index).
+    members: Vec<(bool, u32)>,
+    old_local: Vec<u32>,
+    old_stamp: Vec<u32>,
+    new_local: Vec<u32>,
+    new_stamp: Vec<u32>,
+    stamp: u32,
 }
 
-/// What finishing needs to know about the two steps.
+impl Locals {
+    pub fn reset(&mut self, n_old: usize, n_new: usize) {
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.old_stamp.iter_mut().for_each(|s| *s = 0);
+            self.new_stamp.iter_mut().for_each(|s| *s = 0);
+            self.stamp = 1;
+        }
+        if self.old_local.len() < n_old {
+            self.old_local.resize(n_old, 0);
+            self.old_stamp.resize(n_old, 0);
+        }
+        if self.new_local.len() < n_new {
+            self.new_local.resize(n_new, 0);
+            self.new_stamp.resize(n_new, 0);
+        }
+        self.uf.reset(0);
+        self.members.clear();
+    }
+
+    fn push(&mut self, member: (bool, u32)) -> u32 {
+        let id = self.members.len() as u32;
+        self.members.push(member);
+        self.uf.push();
+        id
+    }
+
+    pub fn has_old(&self, i: u32) -> bool {
+        self.old_stamp[i as usize] == self.stamp
+    }
+
+    pub fn has_new(&self, j: u32) -> bool {
+        self.new_stamp[j as usize] == self.stamp
+    }
+
+    /// Local id of old pore `i`, adding it (and its kept counterpart) if needed.
+    pub fn old_pore(&mut self, pair: &impl StepPair, i: u32) -> u32 {
+        if self.has_old(i) {
+            return self.old_local[i as usize];
+        }
+        let id = self.push((false, i));
+        self.old_local[i as usize] = id;
+        self.old_stamp[i as usize] = self.stamp;
+        if let Some(j) = pair.kept_new_of_old(i) {
+            let other = self.new_pore(pair, j);
+            self.uf.union(id, other);
+        }
+        id
+    }
+
+    /// Local id of new pore `j`, adding it (and its kept counterpart) if needed.
+    pub fn new_pore(&mut self, pair: &impl StepPair, j: u32) -> u32 {
+        if self.has_new(j) {
+            return self.new_local[j as usize];
+        }
+        let id = self.push((true, j));
+        self.new_local[j as usize] = id;
+        self.new_stamp[j as usize] = self.stamp;
+        if let Some(i) = pair.kept_old_of_new(j) {
+            let other = self.old_pore(pair, i);
+            self.uf.union(id, other);
+        }
+        id
+    }
+
+    pub fn union(&mut self, a: u32, b: u32) -> bool {
+        self.uf.union(a, b)
+    }
+}
+
+/// What the group computation needs to know about the two steps.
 pub(crate) trait StepPair {
     /// Old pores adjacent (across one contact each, with multiplicity) to old pore `i`.
     fn old_neighbours(&self, i: u32, out: &mut Vec<u32>);
@@ -472,113 +296,161 @@ pub(crate) trait StepPair {
     fn new_neighbours(&self, j: u32, out: &mut Vec<u32>);
     /// Whether the 1–1 group (old `i`, new `j`) has the same boundary walk.
     fn same_walk(&self, i: u32, j: u32) -> bool;
-    /// Centroid of old pore `i`, for the no-neighbour fallback.
+    /// Centroid of old pore `i` (no-neighbour fallback).
     fn old_centroid(&self, i: u32) -> DVec2;
-    /// Centroid of new pore `j`, for the no-neighbour fallback.
+    /// Centroid of new pore `j` (no-neighbour fallback).
     fn new_centroid(&self, j: u32) -> DVec2;
+    /// The new index of old pore `i` when it is kept unchanged (same face), else `None`.
+    fn kept_new_of_old(&self, i: u32) -> Option<u32>;
+    /// The old index of new pore `j` when it is kept unchanged, else `None`.
+    fn kept_old_of_new(&self, j: u32) -> Option<u32>;
 }
 
-/// Merge empty groups, then write the groups, kinds and churn into `out`.
-pub(crate) fn finish_groups(
-    pair: &impl StepPair,
-    uf: &mut UnionFind,
-    n_old: usize,
-    n_new: usize,
-    scratch: &mut GroupScratch,
-    out: &mut Transition,
-    (contacts_made, contacts_broken): (usize, usize),
-) {
-    let n = n_old + n_new;
-    let mut churn = Churn {
-        contacts_made,
-        contacts_broken,
-        pores_before: n_old,
-        pores_after: n_new,
-        ..Churn::default()
-    };
-    // Merge groups with an empty side into neighbours until none is left (bounded: each
-    // round merges at least one group, or stops).
-    for _round in 0..n.max(1) {
-        tally_groups(uf, n_old, n_new, scratch);
-        scratch.empties.clear();
-        for r in 0..n {
-            if scratch.root_of[r] == r as u32
-                && (scratch.old_count[r] == 0 || scratch.new_count[r] == 0)
-            {
-                scratch.empties.push(r as u32);
-            }
-        }
-        if scratch.empties.is_empty() || n_old == 0 || n_new == 0 {
-            break;
-        }
-        scratch
-            .empties
-            .sort_unstable_by_key(|&r| scratch.canonical[r as usize]);
-        let mut progress = false;
-        for e in 0..scratch.empties.len() {
-            let r = scratch.empties[e];
-            let closed = scratch.new_count[r as usize] == 0;
-            // Members of the group on its non-empty side.
-            let start = scratch.members_start[r as usize] as usize;
-            let end = scratch.members_start[r as usize + 1] as usize;
-            scratch.tally.clear();
-            for m in start..end {
-                let member = scratch.members[m];
-                scratch.neighbours.clear();
-                if closed {
-                    pair.old_neighbours(member, &mut scratch.neighbours);
-                } else {
-                    pair.new_neighbours(member - n_old as u32, &mut scratch.neighbours);
-                }
-                for k in 0..scratch.neighbours.len() {
-                    let node = if closed {
-                        scratch.neighbours[k]
-                    } else {
-                        scratch.neighbours[k] + n_old as u32
-                    };
-                    let root = scratch.root_of[node as usize];
-                    if root == r {
-                        continue;
-                    }
-                    match scratch.tally.iter_mut().find(|t| t.0 == root) {
-                        Some(t) => t.1 += 1,
-                        None => scratch.tally.push((root, 1)),
-                    }
-                }
-            }
-            let choice = scratch
-                .tally
-                .iter()
-                .max_by(|a, b| {
-                    a.1.cmp(&b.1)
-                        .then(scratch.canonical[b.0 as usize].cmp(&scratch.canonical[a.0 as usize]))
-                })
-                .map(|t| t.0);
-            let target = match choice {
-                Some(root) => root,
-                None => {
-                    // No contact links this group to another: the nearest pore of the other
-                    // step decides.
-                    let member = scratch.members[start];
-                    nearest_other(pair, member, closed, n_old, n_new)
-                }
-            };
-            if uf.union(r, target) {
-                progress = true;
-                if closed {
-                    churn.closed_merged_away += 1;
-                } else {
-                    churn.opened_merged_away += 1;
-                }
-            }
-        }
-        if !progress {
-            break;
+/// Scratch for group finishing.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct GroupScratch {
+    pub locals: Locals,
+    pub old_arcs: Vec<Arc>,
+    pub new_arcs: Vec<Arc>,
+    roots: Vec<u32>,
+    root_of: Vec<u32>,
+    old_count: Vec<u32>,
+    new_count: Vec<u32>,
+    neighbours: Vec<u32>,
+    tally: Vec<(u32, u32, u32)>,
+    empties: Vec<(u32, u32)>,
+    order: Vec<(u32, u32)>,
+    old_buffer: Vec<u32>,
+    new_buffer: Vec<u32>,
+}
+
+/// Roots and side counts of every local id.
+fn tally(s: &mut GroupScratch) {
+    let n = s.locals.members.len();
+    s.root_of.clear();
+    for x in 0..n as u32 {
+        let r = s.locals.uf.find(x);
+        s.root_of.push(r);
+    }
+    s.old_count.clear();
+    s.old_count.resize(n, 0);
+    s.new_count.clear();
+    s.new_count.resize(n, 0);
+    for x in 0..n {
+        let r = s.root_of[x] as usize;
+        if s.locals.members[x].0 {
+            s.new_count[r] += 1;
+        } else {
+            s.old_count[r] += 1;
         }
     }
-    tally_groups(uf, n_old, n_new, scratch);
-    write_groups(pair, n_old, n_new, scratch, out, &mut churn);
-    out.churn = churn;
+}
+
+/// Merge groups with an empty side into neighbours, then write the listed groups, their
+/// kinds and the churn counts into `out` (which the caller has cleared).
+pub(crate) fn finish_groups(
+    pair: &impl StepPair,
+    s: &mut GroupScratch,
+    out: &mut Transition,
+    churn: &mut Churn,
+) {
+    let (n_old, n_new) = (out.n_old, out.n_new);
+    // Each round merges the first empty group (by its lowest member) into a neighbour;
+    // bounded by the number of groups.
+    for _round in 0..s.locals.members.len() + 1 {
+        tally(s);
+        s.empties.clear();
+        for x in 0..s.locals.members.len() {
+            if s.root_of[x] == x as u32 && (s.old_count[x] == 0 || s.new_count[x] == 0) {
+                let key = lowest_member(s, x as u32);
+                s.empties.push((key, x as u32));
+            }
+        }
+        if s.empties.is_empty() || n_old == 0 || n_new == 0 {
+            break;
+        }
+        let r = s.empties.iter().min().unwrap().1;
+        let closed = s.new_count[r as usize] == 0;
+        // Neighbours of the members on the group's non-empty side.
+        s.tally.clear();
+        for x in 0..s.root_of.len() {
+            if s.root_of[x] != r {
+                continue;
+            }
+            let (is_new, index) = s.locals.members[x];
+            s.neighbours.clear();
+            if is_new {
+                pair.new_neighbours(index, &mut s.neighbours);
+            } else {
+                pair.old_neighbours(index, &mut s.neighbours);
+            }
+            for k in 0..s.neighbours.len() {
+                let other = s.neighbours[k];
+                let local = if closed {
+                    s.locals.old_pore(pair, other)
+                } else {
+                    s.locals.new_pore(pair, other)
+                };
+                let other_root = s.locals.uf.find(local);
+                if other_root == r {
+                    continue;
+                }
+                match s.tally.iter_mut().find(|t| t.0 == other_root) {
+                    Some(t) => {
+                        t.1 += 1;
+                        t.2 = t.2.min(other);
+                    }
+                    None => s.tally.push((other_root, 1, other)),
+                }
+            }
+        }
+        let chosen = s
+            .tally
+            .iter()
+            .max_by(|a, b| a.1.cmp(&b.1).then(b.2.cmp(&a.2)))
+            .map(|t| t.0);
+        let target = match chosen {
+            Some(t) => t,
+            None => {
+                let member = (0..s.root_of.len())
+                    .find(|&x| s.root_of[x] == r)
+                    .map_or(0, |x| s.locals.members[x].1);
+                let (is_new, other) = nearest_other(pair, member, closed, n_old, n_new);
+                if is_new {
+                    s.locals.new_pore(pair, other)
+                } else {
+                    s.locals.old_pore(pair, other)
+                }
+            }
+        };
+        if !s.locals.union(r, target) {
+            break;
+        }
+        if closed {
+            churn.closed_merged_away += 1;
+        } else {
+            churn.opened_merged_away += 1;
+        }
+    }
+    tally(s);
+    write_groups(pair, s, out, churn);
+}
+
+/// Sort key of a group: its lowest new pore index, or n_new + its lowest old pore index.
+fn lowest_member(s: &GroupScratch, root: u32) -> u32 {
+    let mut best = u32::MAX;
+    for x in 0..s.root_of.len() {
+        if s.root_of[x] == root {
+            let (is_new, index) = s.locals.members[x];
+            let key = if is_new {
+                index
+            } else {
+                index.saturating_add(1 << 30)
+            };
+            best = best.min(key);
+        }
+    }
+    best
 }
 
 fn nearest_other(
@@ -587,7 +459,7 @@ fn nearest_other(
     closed: bool,
     n_old: usize,
     n_new: usize,
-) -> u32 {
+) -> (bool, u32) {
     if closed {
         let c = pair.old_centroid(member);
         let j = (0..n_new as u32)
@@ -596,116 +468,69 @@ fn nearest_other(
                     .total_cmp(&c.distance_squared(pair.new_centroid(b)))
             })
             .unwrap_or(0);
-        n_old as u32 + j
+        (true, j)
     } else {
-        let c = pair.new_centroid(member - n_old as u32);
-        (0..n_old as u32)
+        let c = pair.new_centroid(member);
+        let i = (0..n_old as u32)
             .min_by(|&a, &b| {
                 c.distance_squared(pair.old_centroid(a))
                     .total_cmp(&c.distance_squared(pair.old_centroid(b)))
             })
-            .unwrap_or(0)
-    }
-}
-
-/// Roots, side counts, canonical ids (smallest new pore, else n_new + smallest old) and
-/// member lists (the non-empty side's members for each root; all members otherwise).
-fn tally_groups(uf: &mut UnionFind, n_old: usize, n_new: usize, s: &mut GroupScratch) {
-    let n = n_old + n_new;
-    s.root_of.clear();
-    s.root_of.extend((0..n as u32).map(|x| uf.find(x)));
-    s.old_count.clear();
-    s.old_count.resize(n, 0);
-    s.new_count.clear();
-    s.new_count.resize(n, 0);
-    s.canonical.clear();
-    s.canonical.resize(n, u32::MAX);
-    for x in 0..n {
-        let r = s.root_of[x] as usize;
-        let id = if x >= n_old {
-            s.new_count[r] += 1;
-            (x - n_old) as u32
-        } else {
-            s.old_count[r] += 1;
-            (n_new + x) as u32
-        };
-        s.canonical[r] = s.canonical[r].min(id);
-    }
-    // Bucket members by root (counting sort).
-    s.members_start.clear();
-    s.members_start.resize(n + 1, 0);
-    for x in 0..n {
-        s.members_start[s.root_of[x] as usize + 1] += 1;
-    }
-    for r in 0..n {
-        s.members_start[r + 1] += s.members_start[r];
-    }
-    s.members.clear();
-    s.members.resize(n, 0);
-    s.group_index.clear();
-    s.group_index.extend_from_slice(&s.members_start[..n]);
-    for x in 0..n {
-        let r = s.root_of[x] as usize;
-        s.members[s.group_index[r] as usize] = x as u32;
-        s.group_index[r] += 1;
+            .unwrap_or(0);
+        (false, i)
     }
 }
 
 fn write_groups(
     pair: &impl StepPair,
-    n_old: usize,
-    n_new: usize,
     s: &mut GroupScratch,
     out: &mut Transition,
     churn: &mut Churn,
 ) {
-    let n = n_old + n_new;
-    out.identity = false;
-    out.n_old = n_old;
-    out.n_new = n_new;
-    // Groups in ascending canonical order.
-    s.empties.clear();
-    for r in 0..n {
-        if s.root_of[r] == r as u32 {
-            s.empties.push(r as u32);
-        }
+    let n = s.locals.members.len();
+    // Bucket members by root: (root, local) sorted, roots ordered by their lowest member.
+    s.order.clear();
+    for x in 0..n {
+        s.order.push((s.root_of[x], x as u32));
     }
-    s.empties.sort_unstable_by_key(|&r| s.canonical[r as usize]);
-    s.group_index.clear();
-    s.group_index.resize(n, NONE);
-    out.old_start.clear();
-    out.old_members.clear();
-    out.new_start.clear();
-    out.new_members.clear();
-    out.kinds.clear();
-    out.group_of_old.clear();
-    out.group_of_old.resize(n_old, NONE);
-    out.group_of_new.clear();
-    out.group_of_new.resize(n_new, NONE);
-    for (g, &r) in s.empties.iter().enumerate() {
-        s.group_index[r as usize] = g as u32;
-        out.old_start.push(out.old_members.len() as u32);
-        out.new_start.push(out.new_members.len() as u32);
-        let start = s.members_start[r as usize] as usize;
-        let end = s.members_start[r as usize + 1] as usize;
-        // Members are in ascending node order: old pores first, then new ones.
-        for m in start..end {
-            let x = s.members[m] as usize;
-            if x < n_old {
-                out.old_members.push(x as u32);
-                out.group_of_old[x] = g as u32;
+    s.order.sort_unstable();
+    s.roots.clear();
+    let mut k = 0;
+    while k < s.order.len() {
+        let root = s.order[k].0;
+        let start = k;
+        let mut key = u32::MAX;
+        while k < s.order.len() && s.order[k].0 == root {
+            let (is_new, index) = s.locals.members[s.order[k].1 as usize];
+            key = key.min(if is_new {
+                index
             } else {
-                out.new_members.push((x - n_old) as u32);
-                out.group_of_new[x - n_old] = g as u32;
+                index.saturating_add(1 << 30)
+            });
+            k += 1;
+        }
+        s.roots.push(key);
+        s.roots.push(start as u32);
+        s.roots.push(k as u32);
+    }
+    let mut groups: Vec<[u32; 3]> = s.roots.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+    groups.sort_unstable();
+    for [_, start, end] in groups {
+        s.old_buffer.clear();
+        s.new_buffer.clear();
+        for &(_, x) in &s.order[start as usize..end as usize] {
+            let (is_new, index) = s.locals.members[x as usize];
+            if is_new {
+                s.new_buffer.push(index);
+            } else {
+                s.old_buffer.push(index);
             }
         }
-        let n_o = out.old_members.len() - *out.old_start.last().unwrap() as usize;
-        let n_p = out.new_members.len() - *out.new_start.last().unwrap() as usize;
-        let kind = match (n_o, n_p) {
+        s.old_buffer.sort_unstable();
+        s.new_buffer.sort_unstable();
+        let kind = match (s.old_buffer.len(), s.new_buffer.len()) {
             (1, 1) => {
-                let i = out.old_members[out.old_members.len() - 1];
-                let j = out.new_members[out.new_members.len() - 1];
-                if pair.same_walk(i, j) {
+                if pair.same_walk(s.old_buffer[0], s.new_buffer[0]) {
                     GroupKind::Unchanged
                 } else {
                     GroupKind::Reshaped
@@ -723,10 +548,8 @@ fn write_groups(
             GroupKind::Merged => churn.merged += 1,
             GroupKind::Regrouped => churn.regrouped += 1,
         }
-        out.kinds.push(kind);
+        out.push_group(&s.old_buffer, &s.new_buffer, kind);
     }
-    out.old_start.push(out.old_members.len() as u32);
-    out.new_start.push(out.new_members.len() as u32);
 }
 
 /// Pore of a face in one step: itself for a pore, its host for a hole, none otherwise.
@@ -739,13 +562,13 @@ fn resolve(class: FaceClass, index: u32, host_index: u32) -> u32 {
     }
 }
 
-/// Groups between the previous step and this one, for [`PoreNetwork::update`].
+/// The previous step and this one, inside an update.
 struct IncrementalPair<'a> {
     net: &'a PoreNetwork,
 }
 
 impl IncrementalPair<'_> {
-    /// Old pore of the face a half-edge belonged to before the update.
+    /// Old pore index of a face as it was before the update (holes: their old host's).
     fn old_pore_of_face(&self, f: u32) -> u32 {
         let net = self.net;
         let faces = &net.faces;
@@ -783,14 +606,11 @@ impl StepPair for IncrementalPair<'_> {
     }
 
     fn new_neighbours(&self, j: u32, out: &mut Vec<u32>) {
-        self.net.new_neighbours_of(j, out);
+        self.net.neighbours_of_pore(j, out);
     }
 
     fn same_walk(&self, i: u32, j: u32) -> bool {
-        let net = self.net;
-        let f = net.pore_face[j as usize];
-        net.faces.created_in[f as usize] != net.scratch.generation
-            && net.faces.prev_pore_index[f as usize] == i
+        self.kept_new_of_old(i) == Some(j)
     }
 
     fn old_centroid(&self, i: u32) -> DVec2 {
@@ -800,21 +620,28 @@ impl StepPair for IncrementalPair<'_> {
     fn new_centroid(&self, j: u32) -> DVec2 {
         self.net.pore_centroids[j as usize]
     }
+
+    fn kept_new_of_old(&self, i: u32) -> Option<u32> {
+        let net = self.net;
+        let f = net.prev_pore_face[i as usize] as usize;
+        (net.faces.live[f] && net.faces.class[f] == FaceClass::Pore)
+            .then(|| net.faces.pore_index[f])
+    }
+
+    fn kept_old_of_new(&self, j: u32) -> Option<u32> {
+        let net = self.net;
+        let f = net.pore_face[j as usize] as usize;
+        let i = net.faces.prev_pore_index[f];
+        (net.faces.created_in[f] != net.scratch.generation && i != NONE).then_some(i)
+    }
 }
 
 impl PoreNetwork {
-    /// New pores adjacent to new pore `j` across the contacts of its boundary walk.
-    fn new_neighbours_of(&self, j: u32, out: &mut Vec<u32>) {
+    /// Pores adjacent to pore `j` across the contacts of its boundary walk.
+    pub(crate) fn neighbours_of_pore(&self, j: u32, out: &mut Vec<u32>) {
         let f = self.pore_face[j as usize];
         for &h in self.faces.walk(f) {
-            let g = self.he_face[(h ^ 1) as usize] as usize;
-            let host = self.faces.host[g];
-            let host_index = if host == NONE {
-                NONE
-            } else {
-                self.faces.pore_index[host as usize]
-            };
-            let p = resolve(self.faces.class[g], self.faces.pore_index[g], host_index);
+            let p = self.pore_of_face(self.he_face[(h ^ 1) as usize]);
             if p != NONE {
                 out.push(p);
             }
@@ -834,43 +661,33 @@ impl PoreNetwork {
 
     /// Groups and churn of the update just applied (incremental arc rule).
     pub(crate) fn build_transition(&mut self, contacts_made: usize, contacts_broken: usize) {
-        let generation = self.scratch.generation;
         let n_old = self.prev_pore_face.len();
         let n_new = self.pore_face.len();
         let scratch = &self.scratch;
+        let mut transition = std::mem::take(&mut self.transition);
         if scratch.retired.is_empty()
             && scratch.created.is_empty()
+            && scratch.revived.is_empty()
             && scratch.floater_changes.is_empty()
             && scratch.hole_changes.is_empty()
         {
-            self.transition
-                .set_identity(n_new, contacts_made, contacts_broken);
+            transition.set_identity(n_new, contacts_made, contacts_broken);
+            self.transition = transition;
             return;
         }
-        let mut uf = std::mem::take(&mut self.scratch.union_find);
-        let mut old_arcs = std::mem::take(&mut self.scratch.old_arcs);
-        let mut new_arcs = std::mem::take(&mut self.scratch.new_arcs);
-        uf.reset(n_old + n_new);
-        old_arcs.clear();
-        new_arcs.clear();
+        let mut s = std::mem::take(&mut self.scratch.groups);
+        transition.clear(n_old, n_new);
+        transition.keeps_unlisted = true;
+        s.locals.reset(n_old, n_new);
+        s.old_arcs.clear();
+        s.new_arcs.clear();
+        let pair = IncrementalPair { net: self };
         let faces = &self.faces;
-        // Surviving pores map to themselves.
-        for (j, &f) in self.pore_face.iter().enumerate() {
-            let i = faces.prev_pore_index[f as usize];
-            if faces.created_in[f as usize] != generation && i != NONE {
-                uf.union(i, (n_old + j) as u32);
-            }
-        }
-        // Surviving holes that moved to another pore join the two hosts.
-        for &(_, old_host, new_host) in &self.scratch.hole_changes {
-            let i = faces.prev_pore_index[old_host as usize];
-            let j = faces.pore_index[new_host as usize];
-            if i != NONE && j != NONE {
-                uf.union(i, (n_old as u32) + j);
-            }
-        }
-        // Arcs of the retired and revived faces in the previous step, and of the created
-        // and revived ones in this step: the arc rule at every body where the graph changed.
+        // The arc rule at every body whose rotation changed (a touched body): geometric
+        // arcs of the retired, revived and created faces there. At any other body the
+        // rotation is the same in both steps, so a visit's arc lies between the same two
+        // contacts before and after: the new face of a half-edge leaving it inherits from
+        // the old face of that half-edge, which is the arc rule there without geometry.
         let old_geometry = StepGeometry {
             space: self.space,
             particles: &self.prev_particles,
@@ -878,77 +695,122 @@ impl PoreNetwork {
             cross: &self.prev_cross,
             he_to: &self.he_to,
         };
-        let old_pair = IncrementalPair { net: self };
+        let generation = self.scratch.generation;
+        let touched = |node: u32| self.scratch.node_stamp[node as usize] == generation;
         for &f in self.scratch.retired.iter().chain(&self.scratch.revived) {
-            let pore = old_pair.old_pore_of_face(f);
+            let pore = pair.old_pore_of_face(f);
             if pore != NONE {
-                old_geometry.walk_arcs(faces.walk(f), pore, &mut old_arcs);
+                let local = s.locals.old_pore(&pair, pore);
+                old_geometry.walk_arcs(faces.walk(f), local, &touched, &mut s.old_arcs);
             }
         }
         let new_geometry = self.geometry();
         for &f in self.scratch.created.iter().chain(&self.scratch.revived) {
             let pore = self.pore_of_face(f);
-            if pore != NONE {
-                new_geometry.walk_arcs(faces.walk(f), pore, &mut new_arcs);
+            if pore == NONE {
+                continue;
+            }
+            let local = s.locals.new_pore(&pair, pore);
+            new_geometry.walk_arcs(faces.walk(f), local, &touched, &mut s.new_arcs);
+            for &h in faces.walk(f) {
+                if touched(self.tail_node(h)) {
+                    continue;
+                }
+                let old = pair.old_pore_of_face(self.old_face_of(h));
+                if old != NONE {
+                    let other = s.locals.old_pore(&pair, old);
+                    s.locals.union(local, other);
+                }
             }
         }
+        // Floaters that moved between pores (or started or stopped floating): their whole
+        // outline; surviving holes that moved: join the two hosts.
         for &(p, old_host, new_host) in &self.scratch.floater_changes {
             if old_host != NONE {
                 let i = faces.prev_pore_index[old_host as usize];
                 if i != NONE {
-                    old_arcs.push(whole_outline(p, i));
+                    let local = s.locals.old_pore(&pair, i);
+                    s.old_arcs.push(whole_outline(p, local));
                 }
             }
             if new_host != NONE {
                 let j = faces.pore_index[new_host as usize];
                 if j != NONE {
-                    new_arcs.push(whole_outline(p, j));
+                    let local = s.locals.new_pore(&pair, j);
+                    s.new_arcs.push(whole_outline(p, local));
                 }
             }
         }
-        unite_overlapping(self.space, &mut old_arcs, &mut new_arcs, n_old, &mut uf);
-        let mut group_scratch = std::mem::take(&mut self.scratch.groups);
-        let mut transition = std::mem::take(&mut self.transition);
-        finish_groups(
-            &IncrementalPair { net: self },
-            &mut uf,
-            n_old,
-            n_new,
-            &mut group_scratch,
-            &mut transition,
-            (contacts_made, contacts_broken),
+        for &(_, old_host, new_host) in &self.scratch.hole_changes {
+            let i = faces.prev_pore_index[old_host as usize];
+            let j = faces.pore_index[new_host as usize];
+            if i != NONE && j != NONE {
+                let (a, b) = (s.locals.old_pore(&pair, i), s.locals.new_pore(&pair, j));
+                s.locals.union(a, b);
+            }
+        }
+        let (mut old_arcs, mut new_arcs) = (
+            std::mem::take(&mut s.old_arcs),
+            std::mem::take(&mut s.new_arcs),
         );
+        unite_overlapping(self.space, &mut old_arcs, &mut new_arcs, &mut s.locals.uf);
+        s.old_arcs = old_arcs;
+        s.new_arcs = new_arcs;
+        let mut churn = Churn {
+            contacts_made,
+            contacts_broken,
+            pores_before: n_old,
+            pores_after: n_new,
+            ..Churn::default()
+        };
+        finish_groups(&pair, &mut s, &mut transition, &mut churn);
+        // Kept pores outside the listed groups: unchanged, some renumbered.
+        let listed_new = transition.new_members.len();
+        churn.unchanged += n_new - listed_new;
+        for &(new, old) in &self.scratch.moved {
+            if !s.locals.has_new(new) {
+                transition.moved.push((new, old));
+            }
+        }
+        transition.seal();
+        transition.churn = churn;
         self.transition = transition;
-        self.scratch.groups = group_scratch;
-        self.scratch.union_find = uf;
-        self.scratch.old_arcs = old_arcs;
-        self.scratch.new_arcs = new_arcs;
+        self.scratch.groups = s;
     }
 
-    /// Every exposed arc of this step's pores (holes to their hosts, floaters whole).
-    fn all_arcs(&self, out: &mut Vec<Arc>) {
+    /// Every exposed arc of this step's pores (holes to their hosts, floaters whole), with
+    /// local ids from `locals`.
+    fn all_arcs(
+        &self,
+        locals: &mut Locals,
+        pair: &impl StepPair,
+        is_new: bool,
+        out: &mut Vec<Arc>,
+    ) {
         let geometry = self.geometry();
         let faces = &self.faces;
         for f in 0..faces.n_slots() {
             if !faces.live[f] {
                 continue;
             }
-            let host = faces.host[f];
-            let host_index = if host == NONE {
-                NONE
-            } else {
-                faces.pore_index[host as usize]
-            };
-            let pore = resolve(faces.class[f], faces.pore_index[f], host_index);
+            let pore = self.pore_of_face(f as u32);
             if pore != NONE {
-                geometry.walk_arcs(faces.walk(f as u32), pore, out);
+                let local = if is_new {
+                    locals.new_pore(pair, pore)
+                } else {
+                    locals.old_pore(pair, pore)
+                };
+                geometry.walk_arcs(faces.walk(f as u32), local, &|_| true, out);
             }
         }
         for &p in &self.floaters {
-            out.push(whole_outline(
-                p,
-                faces.pore_index[self.floater_host[p as usize] as usize],
-            ));
+            let pore = faces.pore_index[self.floater_host[p as usize] as usize];
+            let local = if is_new {
+                locals.new_pore(pair, pore)
+            } else {
+                locals.old_pore(pair, pore)
+            };
+            out.push(whole_outline(p, local));
         }
     }
 
@@ -974,10 +836,10 @@ struct IndependentPair<'a> {
 
 impl StepPair for IndependentPair<'_> {
     fn old_neighbours(&self, i: u32, out: &mut Vec<u32>) {
-        self.old.new_neighbours_of(i, out);
+        self.old.neighbours_of_pore(i, out);
     }
     fn new_neighbours(&self, j: u32, out: &mut Vec<u32>) {
-        self.new.new_neighbours_of(j, out);
+        self.new.neighbours_of_pore(j, out);
     }
     fn same_walk(&self, i: u32, j: u32) -> bool {
         self.old.walk_key(i) == self.new.walk_key(j)
@@ -988,12 +850,19 @@ impl StepPair for IndependentPair<'_> {
     fn new_centroid(&self, j: u32) -> DVec2 {
         self.new.pore_centroids[j as usize]
     }
+    fn kept_new_of_old(&self, _: u32) -> Option<u32> {
+        None
+    }
+    fn kept_old_of_new(&self, _: u32) -> Option<u32> {
+        None
+    }
 }
 
 /// Pore groups between two independently built networks of the same bodies (same
 /// particle count and ring size), by the arc rule applied to every face. This is the
 /// reference for the groups [`PoreNetwork::update`] reports, and lets a user relate
-/// networks built from any source. Contact counts in the churn are left at zero.
+/// networks built from any source. Every group is listed; contact counts in the churn are
+/// zero.
 ///
 /// # Errors
 /// [`PoreError::NetworksDiffer`] when the two networks describe different bodies.
@@ -1007,22 +876,28 @@ pub fn track_groups(old: &PoreNetwork, new: &PoreNetwork) -> Result<Transition, 
         });
     }
     let (n_old, n_new) = (old.n_pores(), new.n_pores());
-    let mut uf = UnionFind::default();
-    uf.reset(n_old + n_new);
-    let mut old_arcs = Vec::new();
-    let mut new_arcs = Vec::new();
-    old.all_arcs(&mut old_arcs);
-    new.all_arcs(&mut new_arcs);
-    unite_overlapping(old.space, &mut old_arcs, &mut new_arcs, n_old, &mut uf);
+    let pair = IndependentPair { old, new };
+    let mut s = GroupScratch::default();
+    s.locals.reset(n_old, n_new);
+    for i in 0..n_old as u32 {
+        s.locals.old_pore(&pair, i);
+    }
+    for j in 0..n_new as u32 {
+        s.locals.new_pore(&pair, j);
+    }
+    let (mut old_arcs, mut new_arcs) = (Vec::new(), Vec::new());
+    old.all_arcs(&mut s.locals, &pair, false, &mut old_arcs);
+    new.all_arcs(&mut s.locals, &pair, true, &mut new_arcs);
+    unite_overlapping(old.space, &mut old_arcs, &mut new_arcs, &mut s.locals.uf);
     let mut transition = Transition::default();
-    finish_groups(
-        &IndependentPair { old, new },
-        &mut uf,
-        n_old,
-        n_new,
-        &mut GroupScratch::default(),
-        &mut transition,
-        (0, 0),
-    );
+    transition.clear(n_old, n_new);
+    let mut churn = Churn {
+        pores_before: n_old,
+        pores_after: n_new,
+        ..Churn::default()
+    };
+    finish_groups(&pair, &mut s, &mut transition, &mut churn);
+    transition.seal();
+    transition.churn = churn;
     Ok(transition)
 }

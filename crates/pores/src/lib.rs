@@ -103,12 +103,14 @@ mod measure;
 mod network;
 mod sum;
 mod topology;
+mod transition;
 mod views;
 
 pub use body::Body;
 pub use error::{PoreError, RingDefect};
-pub use groups::{Churn, Group, GroupKind, Transition, track_groups};
+pub use groups::track_groups;
 pub use labels::DrainedBoundary;
 pub use network::{FaceClass, PoreNetwork};
 pub use sum::{CompensatedSum, compensated_sum};
+pub use transition::{Churn, Group, GroupKind, PoreSource, Transition};
 pub use views::{Conduit, EulerCounts, ExposedArc, ExposedArcs, FaceView, HalfEdge, PoreView};

@@ -49,7 +49,61 @@ impl PoreNetwork {
         winding
     }
 
-    /// The innermost pore whose walk winds around `point` (other than `skip`).
+    /// Bounding boxes of every live pore walk (conservative: each particle's bounding
+    /// circle), computed at most once per update and only when something is located.
+    pub(crate) fn prepare_locate(&mut self) {
+        if self.scratch.bboxes_fresh {
+            return;
+        }
+        for f in 0..self.faces.n_slots() as u32 {
+            if self.faces.live[f as usize] && self.faces.class[f as usize] == FaceClass::Pore {
+                self.compute_bbox(f);
+            }
+        }
+        self.scratch.bboxes_fresh = true;
+        self.scratch.created_bboxes_fresh = true;
+    }
+
+    /// Bounding boxes of the faces created in this update (for [`Self::locate_nearby`]).
+    fn prepare_nearby(&mut self) {
+        if self.scratch.created_bboxes_fresh {
+            return;
+        }
+        for i in 0..self.scratch.created.len() {
+            let f = self.scratch.created[i];
+            self.compute_bbox(f);
+        }
+        self.scratch.created_bboxes_fresh = true;
+    }
+
+    /// Conservative bounding box of face `f`'s walk (each particle's bounding circle).
+    fn compute_bbox(&mut self, f: u32) {
+        let (mut lo, mut hi) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
+        for &h in self.faces.walk(f) {
+            let node = self.tail_node(h);
+            if self.space.is_segment(node) {
+                let x = self.cross[h as usize];
+                lo = lo.min(x);
+                hi = hi.max(x);
+            } else {
+                let body = &self.particles[node as usize];
+                let reach = DVec2::splat(body.a());
+                lo = lo.min(body.centre() - reach);
+                hi = hi.max(body.centre() + reach);
+            }
+        }
+        self.faces.bbox[f as usize] = [lo.x, lo.y, hi.x, hi.y];
+    }
+
+    /// Whether `point` lies in face `f`'s bounding box.
+    #[inline]
+    fn in_bbox(&self, f: u32, point: DVec2) -> bool {
+        let [x0, y0, x1, y1] = self.faces.bbox[f as usize];
+        point.x >= x0 && point.x <= x1 && point.y >= y0 && point.y <= y1
+    }
+
+    /// The innermost pore whose walk winds around `point` (other than `skip`); needs
+    /// [`PoreNetwork::prepare_locate`] first.
     pub(crate) fn locate(&self, point: DVec2, skip: u32) -> Option<u32> {
         let faces = &self.faces;
         let mut best: Option<(u32, f64)> = None;
@@ -57,8 +111,7 @@ impl PoreNetwork {
             if !faces.live[f] || faces.class[f] != FaceClass::Pore || f as u32 == skip {
                 continue;
             }
-            let [x0, y0, x1, y1] = faces.bbox[f];
-            if point.x < x0 || point.x > x1 || point.y < y0 || point.y > y1 {
+            if !self.in_bbox(f as u32, point) {
                 continue;
             }
             let size = faces.polygon_area[f].abs();
@@ -97,15 +150,66 @@ impl PoreNetwork {
         (body.from_unit_frame(middle), node)
     }
 
-    fn locate_floater(&self, p: u32) -> Result<u32, PoreError> {
-        self.locate(self.particles[p as usize].centre(), NONE)
-            .ok_or(PoreError::Unlocated {
-                body: self.space.body_of(p),
-            })
+    /// Among the pores created in this update and the current host, the innermost whose
+    /// walk winds around `point`. A floater or cluster that has not crossed a boundary
+    /// lies in one of these (its old host, if retired, was re-traced into created faces),
+    /// so the candidates are tested from the smallest up and the largest — typically a big
+    /// pore with a long walk — is the answer when no other one holds the point.
+    fn locate_nearby(&mut self, point: DVec2, skip: u32, current: u32) -> Option<u32> {
+        self.prepare_nearby();
+        if current != NONE && self.faces.created_in[current as usize] != self.scratch.generation {
+            self.compute_bbox(current);
+        }
+        let mut candidates = std::mem::take(&mut self.scratch.candidates);
+        candidates.clear();
+        let faces = &self.faces;
+        for f in self
+            .scratch
+            .created
+            .iter()
+            .copied()
+            .chain(std::iter::once(current))
+        {
+            if f != NONE
+                && f != skip
+                && faces.live[f as usize]
+                && faces.class[f as usize] == FaceClass::Pore
+                && self.in_bbox(f, point)
+                && !candidates.iter().any(|c: &(f64, u32)| c.1 == f)
+            {
+                candidates.push((faces.polygon_area[f as usize].abs(), f));
+            }
+        }
+        candidates.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let found = candidates.split_last().map(|(largest, others)| {
+            others
+                .iter()
+                .find(|c| self.winding_number(c.1, point) != 0)
+                .map_or(largest.1, |c| c.1)
+        });
+        self.scratch.candidates = candidates;
+        found
     }
 
-    fn locate_hole(&self, hole: u32) -> Result<u32, PoreError> {
+    /// Host of floater `p`: nearby first (update), then every pore.
+    fn locate_floater(&mut self, p: u32, nearby: bool) -> Result<u32, PoreError> {
+        let point = self.particles[p as usize].centre();
+        if nearby && let Some(f) = self.locate_nearby(point, NONE, self.floater_host[p as usize]) {
+            return Ok(f);
+        }
+        self.prepare_locate();
+        self.locate(point, NONE).ok_or(PoreError::Unlocated {
+            body: self.space.body_of(p),
+        })
+    }
+
+    /// Host of hole `hole`: nearby first (update), then every pore.
+    fn locate_hole(&mut self, hole: u32, nearby: bool) -> Result<u32, PoreError> {
         let (point, particle) = self.hole_query_point(hole);
+        if nearby && let Some(f) = self.locate_nearby(point, hole, self.faces.host[hole as usize]) {
+            return Ok(f);
+        }
+        self.prepare_locate();
         self.locate(point, hole).ok_or(PoreError::Unlocated {
             body: self.space.body_of(particle),
         })
@@ -124,7 +228,7 @@ impl PoreNetwork {
         }
         for i in 0..self.floaters.len() {
             let p = self.floaters[i];
-            self.floater_host[p as usize] = self.locate_floater(p)?;
+            self.floater_host[p as usize] = self.locate_floater(p, false)?;
         }
         self.holes.clear();
         for f in 0..self.faces.n_slots() {
@@ -134,7 +238,7 @@ impl PoreNetwork {
         }
         for i in 0..self.holes.len() {
             let h = self.holes[i];
-            self.faces.host[h as usize] = self.locate_hole(h)?;
+            self.faces.host[h as usize] = self.locate_hole(h, false)?;
         }
         Ok(())
     }
@@ -209,7 +313,7 @@ impl PoreNetwork {
             let p = self.floaters[i];
             let old = self.floater_host[p as usize];
             if needs_host(self, old) {
-                let new = self.locate_floater(p)?;
+                let new = self.locate_floater(p, true)?;
                 self.set_floater_host(p, old, new);
             }
         }
@@ -217,7 +321,7 @@ impl PoreNetwork {
             let h = self.holes[i];
             let old = self.faces.host[h as usize];
             if needs_host(self, old) {
-                let new = self.locate_hole(h)?;
+                let new = self.locate_hole(h, true)?;
                 self.set_hole_host(h, old, new, generation);
                 if self.faces.created_in[h as usize] == generation {
                     self.scratch.gained_in[new as usize] = generation;
@@ -229,7 +333,7 @@ impl PoreNetwork {
             let p = self.floaters[i];
             let old = self.floater_host[p as usize];
             if self.scratch.gained_in[old as usize] == generation {
-                let new = self.locate_floater(p)?;
+                let new = self.locate_floater(p, true)?;
                 self.set_floater_host(p, old, new);
             }
         }
@@ -239,7 +343,7 @@ impl PoreNetwork {
             if self.faces.created_in[h as usize] != generation
                 && self.scratch.gained_in[old as usize] == generation
             {
-                let new = self.locate_hole(h)?;
+                let new = self.locate_hole(h, true)?;
                 self.set_hole_host(h, old, new, generation);
             }
         }

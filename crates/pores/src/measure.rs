@@ -28,15 +28,74 @@ use crate::network::{FaceClass, PoreNetwork};
 
 /// Clockwise angle about `body`'s centre from outline point `entry` to outline point
 /// `exit`, in [0, 2π), measured in the eccentric anomaly (the unit-circle frame).
-#[inline]
+///
+/// Both points lie on the outline (to rounding). With u (exit) and v (entry) taken from
+/// the centre in the unit-circle frame (a disc's own frame, scaled by r), the angle θ
+/// from u to v has tan(θ/2) = (u×v)/(r² + u·v) = (r² − u·v)/(u×v), so one arctangent of
+/// a well-conditioned argument replaces `atan2`: θ = 2 atan((u×v)/(r² + u·v)) for
+/// u·v ≥ 0, and θ = ±π − 2 atan((u×v)/(r² − u·v)) otherwise. The error stays a few ulp
+/// everywhere; with the argument reduction folded into the same quotient it costs one
+/// division and one short polynomial.
+#[inline(always)]
 pub(crate) fn clockwise_sweep(body: &Ellipse, entry: DVec2, exit: DVec2) -> f64 {
-    let (ve, vx) = if body.a() == body.b() {
-        (entry - body.centre(), exit - body.centre())
+    let (cross, dot, norm) = if body.a() == body.b() {
+        let (ve, vx) = (entry - body.centre(), exit - body.centre());
+        (vx.perp_dot(ve), vx.dot(ve), body.a() * body.a())
     } else {
-        (body.to_unit_frame(entry), body.to_unit_frame(exit))
+        let (ve, vx) = (body.to_unit_frame(entry), body.to_unit_frame(exit));
+        (vx.perp_dot(ve), vx.dot(ve), 1.0)
     };
-    let angle = vx.perp_dot(ve).atan2(vx.dot(ve));
+    let obtuse = dot < 0.0;
+    let q = if obtuse { norm - dot } else { norm + dot };
+    let half = atan_of_ratio(cross, q);
+    let angle = if obtuse {
+        std::f64::consts::PI.copysign(cross) - 2.0 * half
+    } else {
+        2.0 * half
+    };
     if angle < 0.0 { angle + TAU } else { angle }
+}
+
+/// `atan(c / q)` for `q > 0` and `|c| ≤ q` (the half-angle arguments above), in one
+/// division: the classic odd minimax polynomial of fdlibm on `|t| ≤ 7/16`, and
+/// `atan(a/q) = π/4 + atan((a − q)/(a + q))` above, with π/4 split in two parts. Within
+/// 1 ulp of the correctly rounded value (checked against `f64::atan` in the tests).
+#[inline(always)]
+pub(crate) fn atan_of_ratio(c: f64, q: f64) -> f64 {
+    // The coefficients as published (their nearest doubles are the intended values).
+    #[allow(clippy::excessive_precision)]
+    const AT: [f64; 11] = [
+        3.333_333_333_333_293_18e-1,
+        -1.999_999_999_987_648_32e-1,
+        1.428_571_427_250_346_64e-1,
+        -1.111_111_040_546_235_58e-1,
+        9.090_887_133_436_506_56e-2,
+        -7.691_876_205_044_829_99e-2,
+        6.661_073_137_387_531_21e-2,
+        -5.833_570_133_790_573_49e-2,
+        4.976_877_994_615_932_36e-2,
+        -3.653_157_274_421_691_55e-2,
+        1.628_582_011_536_578_24e-2,
+    ];
+    // π/4 = QUARTER_PI_HI + QUARTER_PI_LO, the high part being the double nearest π/4.
+    const QUARTER_PI_HI: f64 = std::f64::consts::FRAC_PI_4;
+    #[allow(clippy::excessive_precision)]
+    const QUARTER_PI_LO: f64 = 3.061_616_997_868_383_02e-17;
+    let a = c.abs();
+    let reduced = a > 0.4375 * q;
+    let (numerator, denominator) = if reduced { (a - q, a + q) } else { (c, q) };
+    let t = numerator / denominator;
+    let t2 = t * t;
+    let t4 = t2 * t2;
+    let odd =
+        t2 * (AT[0] + t4 * (AT[2] + t4 * (AT[4] + t4 * (AT[6] + t4 * (AT[8] + t4 * AT[10])))));
+    let even = t4 * (AT[1] + t4 * (AT[3] + t4 * (AT[5] + t4 * (AT[7] + t4 * AT[9]))));
+    let correction = t * (odd + even);
+    if reduced {
+        (QUARTER_PI_HI - ((correction - QUARTER_PI_LO) - t)).copysign(c)
+    } else {
+        t - correction
+    }
 }
 
 /// What one pass over a walk measures.
@@ -45,7 +104,6 @@ pub(crate) struct WalkMeasure {
     pub walk_area: f64,
     pub polygon_area: f64,
     pub centroid: DVec2,
-    pub bbox: [f64; 4],
     pub all_same: bool,
     pub has_segment: bool,
     pub first_particle_area: f64,
@@ -134,6 +192,7 @@ impl PoreNetwork {
     pub(crate) fn measure_walk(
         &self,
         walk: &[u32],
+        tails: &[u32],
         node_sweep: &mut [f64],
         is_exterior: bool,
     ) -> Result<WalkMeasure, PoreError> {
@@ -142,79 +201,89 @@ impl PoreNetwork {
         let origin = self.cross[walk[n - 1] as usize];
         let mut entry = origin;
         let mut previous = DVec2::ZERO;
-        let mut twice_area = 0.0;
-        let (mut mx, mut my) = (0.0, 0.0);
-        let mut sectors = 0.0;
-        let mut all_same = true;
+        let (mut twice_area, mut mx, mut my, mut sectors) = (0.0, 0.0, 0.0, 0.0);
         let mut has_segment = false;
-        let mut first_particle_area = 0.0;
-        let mut lo = origin;
-        let mut hi = origin;
-        let mut edge = |p: DVec2, q: DVec2| {
-            let c = p.perp_dot(q);
-            twice_area += c;
-            mx += (p.x + q.x) * c;
-            my += (p.y + q.y) * c;
-        };
-        for (i, &h) in walk.iter().enumerate() {
-            let node = self.he_to[(h ^ 1) as usize];
+        for (i, (&h, &node)) in walk.iter().zip(tails).enumerate() {
             let exit = self.cross[h as usize];
-            if exit != origin {
-                all_same = false;
-            }
             let x = exit - origin;
             if space.is_segment(node) {
                 has_segment = true;
-                edge(previous, x);
+                let c = previous.perp_dot(x);
+                twice_area += c;
+                mx += (previous.x + x.x) * c;
+                my += (previous.y + x.y) * c;
                 if !is_exterior {
-                    let (p0, p1) = self.segment_ends(space.segment_of(node));
-                    let along = p1 - p0;
-                    if (exit - entry).dot(along) < -1e-12 * along.length_squared() {
-                        let h_in = walk[(i + n - 1) % n];
-                        return Err(PoreError::TripleOverlap {
-                            a: space.body_of(node),
-                            b: space.body_of(self.he_to[(h_in ^ 1) as usize]),
-                            c: space.body_of(self.he_to[h as usize]),
-                        });
-                    }
+                    self.check_segment_visit(walk, i, node, entry, exit)?;
                 }
             } else {
                 let body = &self.particles[node as usize];
-                let c = body.centre();
-                if first_particle_area == 0.0 {
-                    first_particle_area = body.area();
-                }
-                let cl = c - origin;
-                edge(previous, cl);
-                edge(cl, x);
-                lo = lo.min(c);
-                hi = hi.max(c);
+                let cl = body.centre() - origin;
+                let c1 = previous.perp_dot(cl);
+                let c2 = cl.perp_dot(x);
+                twice_area += c1 + c2;
+                mx += (previous.x + cl.x) * c1 + (cl.x + x.x) * c2;
+                my += (previous.y + cl.y) * c1 + (cl.y + x.y) * c2;
                 if entry != exit {
                     let sweep = clockwise_sweep(body, entry, exit);
                     sectors += 0.5 * body.a() * body.b() * sweep;
                     node_sweep[node as usize] += sweep;
                 }
             }
-            lo = lo.min(exit);
-            hi = hi.max(exit);
             previous = x;
             entry = exit;
         }
         let polygon_area = 0.5 * twice_area;
+        let walk_area = polygon_area - sectors;
         let centroid = if twice_area != 0.0 {
             origin + DVec2::new(mx, my) / (3.0 * twice_area)
         } else {
             origin
         };
+        // Only a walk of zero area can be a null face, only a negative one a hole: the
+        // rarely needed properties are found by a second pass.
+        let all_same = walk_area == 0.0 && walk.iter().all(|&h| self.cross[h as usize] == origin);
+        let first_particle_area = if walk_area < 0.0 {
+            walk.iter()
+                .map(|&h| self.he_to[(h ^ 1) as usize])
+                .find(|&node| !space.is_segment(node))
+                .map_or(0.0, |node| self.particles[node as usize].area())
+        } else {
+            0.0
+        };
         Ok(WalkMeasure {
-            walk_area: polygon_area - sectors,
+            walk_area,
             polygon_area,
             centroid,
-            bbox: [lo.x, lo.y, hi.x, hi.y],
             all_same,
             has_segment,
             first_particle_area,
         })
+    }
+
+    /// On a segment, the exposed interval between two contacts must not be negative:
+    /// otherwise the two bodies' chords overlap, and a crossing point lies in the third.
+    #[cold]
+    fn check_segment_visit(
+        &self,
+        walk: &[u32],
+        i: usize,
+        node: u32,
+        entry: DVec2,
+        exit: DVec2,
+    ) -> Result<(), PoreError> {
+        let space = self.space;
+        let (p0, p1) = self.segment_ends(space.segment_of(node));
+        let along = p1 - p0;
+        if (exit - entry).dot(along) < -1e-12 * along.length_squared() {
+            let n = walk.len();
+            let h_in = walk[(i + n - 1) % n];
+            return Err(PoreError::TripleOverlap {
+                a: space.body_of(node),
+                b: space.body_of(self.he_to[(h_in ^ 1) as usize]),
+                c: space.body_of(self.he_to[walk[i] as usize]),
+            });
+        }
+        Ok(())
     }
 
     /// Measure every live face and check for triple overlaps.
@@ -228,8 +297,8 @@ impl PoreNetwork {
                 continue;
             }
             let is_exterior = f as u32 == self.exterior;
-            let m = match self.measure_walk(self.faces.walk(f as u32), &mut node_sweep, is_exterior)
-            {
+            let (walk, tails) = self.faces.walk_and_tails(f as u32);
+            let m = match self.measure_walk(walk, tails, &mut node_sweep, is_exterior) {
                 Ok(m) => m,
                 Err(e) => {
                     result = Err(e);
@@ -240,7 +309,6 @@ impl PoreNetwork {
             faces.walk_area[f] = m.walk_area;
             faces.polygon_area[f] = m.polygon_area;
             faces.centroid[f] = m.centroid;
-            faces.bbox[f] = m.bbox;
             faces.geometric_class[f] = if is_exterior {
                 FaceClass::Exterior
             } else if m.all_same {
@@ -309,7 +377,7 @@ impl PoreNetwork {
                 continue;
             }
             let walk = self.faces.walk(f as u32).to_vec();
-            let g = self.faces.allocate(&walk);
+            let g = self.faces.allocate(&walk, &self.he_to);
             let gi = g as usize;
             self.faces.created_in[gi] = generation;
             self.faces.class[gi] = class;
@@ -317,7 +385,6 @@ impl PoreNetwork {
             self.faces.walk_area[gi] = self.faces.walk_area[f];
             self.faces.polygon_area[gi] = self.faces.polygon_area[f];
             self.faces.centroid[gi] = self.faces.centroid[f];
-            self.faces.bbox[gi] = self.faces.bbox[f];
             self.faces.live[f] = false;
             self.faces.retired_in[f] = generation;
             self.scratch.retired.push(f as u32);
@@ -329,6 +396,46 @@ impl PoreNetwork {
             }
             if self.exterior == f as u32 {
                 self.exterior = g;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inline_atan_is_within_one_ulp_of_the_library_on_the_unit_interval() {
+        let mut worst: f64 = 0.0;
+        for k in 0..=200_000 {
+            let z = -1.0 + 2.0 * k as f64 / 200_000.0;
+            let (mine, reference) = (atan_of_ratio(z, 1.0), z.atan());
+            let ulp = f64::EPSILON * reference.abs().max(f64::MIN_POSITIVE);
+            worst = worst.max((mine - reference).abs() / ulp);
+        }
+        assert!(worst <= 1.0, "worst error {worst} ulp");
+        assert_eq!(atan_of_ratio(1.0, 1.0), std::f64::consts::FRAC_PI_4);
+        assert_eq!(atan_of_ratio(0.0, 1.0), 0.0);
+        // Scaled arguments give the same angle.
+        assert!((atan_of_ratio(0.3e-5, 1e-5) - 0.3_f64.atan()).abs() < 1e-16);
+    }
+
+    #[test]
+    fn clockwise_sweep_matches_atan2_of_the_anomalies_all_round_the_circle() {
+        let disc = Ellipse::disc(DVec2::new(0.3, -0.2), 0.7).unwrap();
+        let ellipse = Ellipse::new(DVec2::new(-1.0, 2.0), 0.6, 2.0, 0.8).unwrap();
+        for body in [disc, ellipse] {
+            for i in 0..97 {
+                for j in 0..97 {
+                    let (te, tx) = (0.065 * i as f64 - 3.1, 0.065 * j as f64 - 3.1);
+                    let (entry, exit) = (body.outline_point(te), body.outline_point(tx));
+                    let expected = (te - tx).rem_euclid(TAU);
+                    let got = clockwise_sweep(&body, entry, exit);
+                    let distance = (got - expected).abs().min(TAU - (got - expected).abs());
+                    assert!(distance < 1e-14, "sweep {got} vs {expected}");
+                    assert!((0.0..TAU).contains(&got));
+                }
             }
         }
     }

@@ -17,7 +17,7 @@ use poredem_geometry::Ellipse;
 
 use crate::body::{NONE, NodeSpace};
 use crate::error::RingDefect;
-use crate::groups::Transition;
+use crate::transition::Transition;
 use crate::{Body, PoreError};
 
 /// What a traced face is.
@@ -42,6 +42,9 @@ pub(crate) struct Faces {
     pub offset: Vec<u32>,
     pub len: Vec<u32>,
     pub pool: Vec<u32>,
+    /// Tail node of each pool entry (parallel to `pool`), so the area pass reads walks
+    /// sequentially.
+    pub pool_tail: Vec<u32>,
     pub garbage: usize,
     pub live: Vec<bool>,
     pub class: Vec<FaceClass>,
@@ -73,10 +76,20 @@ impl Faces {
         &self.pool[start..start + self.len[f as usize] as usize]
     }
 
-    /// A new live face with the given walk.
-    pub fn allocate(&mut self, walk: &[u32]) -> u32 {
+    /// The walk of face `f` and the tail node of each of its half-edges.
+    #[inline]
+    pub fn walk_and_tails(&self, f: u32) -> (&[u32], &[u32]) {
+        let start = self.offset[f as usize] as usize;
+        let end = start + self.len[f as usize] as usize;
+        (&self.pool[start..end], &self.pool_tail[start..end])
+    }
+
+    /// A new live face with the given walk (`he_to` gives the half-edges' tails).
+    pub fn allocate(&mut self, walk: &[u32], he_to: &[u32]) -> u32 {
         let offset = self.pool.len() as u32;
         self.pool.extend_from_slice(walk);
+        self.pool_tail
+            .extend(walk.iter().map(|&h| he_to[(h ^ 1) as usize]));
         let f = match self.free.pop() {
             Some(f) => f,
             None => {
@@ -120,15 +133,18 @@ impl Faces {
         }
         if self.garbage * 2 > self.pool.len() && self.pool.len() > 1024 {
             let mut pool = Vec::with_capacity(self.pool.len() - self.garbage);
+            let mut tails = Vec::with_capacity(self.pool.len() - self.garbage);
             for f in 0..self.n_slots() {
                 if self.live[f] {
                     let start = self.offset[f] as usize;
                     let len = self.len[f] as usize;
                     self.offset[f] = pool.len() as u32;
                     pool.extend_from_slice(&self.pool[start..start + len]);
+                    tails.extend_from_slice(&self.pool_tail[start..start + len]);
                 }
             }
             self.pool = pool;
+            self.pool_tail = tails;
             self.garbage = 0;
         }
     }
@@ -160,14 +176,22 @@ pub(crate) struct Scratch {
     /// Surviving holes whose host changed: (hole face, host before, host after).
     pub hole_changes: Vec<(u32, u32, u32)>,
     pub sort_keys: Vec<(f64, u32, u32)>,
+    pub candidates: Vec<(f64, u32)>,
+    /// Whether `Faces::bbox` is up to date for this step's geometry.
+    pub bboxes_fresh: bool,
+    /// Whether the bounding boxes of this update's created faces are up to date.
+    pub created_bboxes_fresh: bool,
     /// Per face slot: generation in which the face's members must be located again.
     pub dirty_in: Vec<u32>,
     /// Per face slot: generation in which the face gained a new hole.
     pub gained_in: Vec<u32>,
-    pub old_arcs: Vec<crate::groups::Arc>,
-    pub new_arcs: Vec<crate::groups::Arc>,
-    pub union_find: crate::groups::UnionFind,
     pub groups: crate::groups::GroupScratch,
+    /// Kept pores renumbered by this update: (new index, old index).
+    pub moved: Vec<(u32, u32)>,
+    pub free_indices: Vec<u32>,
+    /// Pore indices whose face changed in this update, and faces whose index changed.
+    pub changed_indices: Vec<u32>,
+    pub changed_faces: Vec<u32>,
 }
 
 impl Scratch {
@@ -220,6 +244,16 @@ pub struct PoreNetwork {
 }
 
 pub(crate) fn check_particles(particles: &[Ellipse]) -> Result<(), PoreError> {
+    // Fast pass without early exits; the detailed pass only runs to name a culprit.
+    let mut all_valid = true;
+    for p in particles {
+        let c = p.centre();
+        let sum = c.x + c.y + p.angle() + p.a() + p.b();
+        all_valid &= sum.is_finite() & (p.b() > 0.0) & (p.b() <= p.a());
+    }
+    if all_valid {
+        return Ok(());
+    }
     for (i, p) in particles.iter().enumerate() {
         let bad = |field: &'static str, value: f64| PoreError::InvalidParticle {
             particle: i as u32,
@@ -398,11 +432,12 @@ impl PoreNetwork {
                 net.faces.class[f as usize] = net.classify(f);
             }
         }
+        net.scratch.bboxes_fresh = false;
         net.locate_all()?;
         net.compute_pore_areas();
-        net.renumber_pores();
+        net.number_pores();
         net.gather_pore_arrays();
-        net.transition = Transition::identity(net.pore_face.len(), 0, 0);
+        net.transition.set_identity(net.pore_face.len(), 0, 0);
         Ok(net)
     }
 
@@ -528,6 +563,8 @@ impl PoreNetwork {
         self.ring.copy_from_slice(ring);
         std::mem::swap(&mut self.cross, &mut self.prev_cross);
         let generation = self.scratch.next_generation();
+        self.scratch.bboxes_fresh = false;
+        self.scratch.created_bboxes_fresh = false;
         let n_made = self.scratch.appeared_pairs.len();
         let n_broken = self.scratch.vanished_edges.len();
 
@@ -595,8 +632,10 @@ impl PoreNetwork {
         self.compute_pore_areas();
         self.renumber_pores();
         self.gather_pore_arrays();
-        // 7. The transition from the previous step.
+        // 7. The transition from the previous step, then the previous numbering is
+        //    brought level with the new one.
         self.build_transition(n_made, n_broken);
+        self.sync_previous_numbering();
         // 8. Free what the previous step needed.
         for i in 0..self.scratch.removed_edges.len() {
             let e = self.scratch.removed_edges[i];
@@ -656,19 +695,96 @@ impl PoreNetwork {
         }
     }
 
-    /// Number pores `0..n` in ascending slot order, keeping the previous numbering in
-    /// `prev_pore_index` for the transition.
-    pub(crate) fn renumber_pores(&mut self) {
-        std::mem::swap(&mut self.pore_face, &mut self.prev_pore_face);
+    /// Number pores `0..n` in ascending slot order (build).
+    pub(crate) fn number_pores(&mut self) {
         self.pore_face.clear();
         for f in 0..self.faces.n_slots() {
-            self.faces.prev_pore_index[f] = self.faces.pore_index[f];
+            self.faces.pore_index[f] = NONE;
             if self.faces.live[f] && self.faces.class[f] == FaceClass::Pore {
                 self.faces.pore_index[f] = self.pore_face.len() as u32;
                 self.pore_face.push(f as u32);
-            } else if self.faces.live[f] {
-                self.faces.pore_index[f] = NONE;
             }
+            self.faces.prev_pore_index[f] = self.faces.pore_index[f];
+        }
+        self.prev_pore_face.clone_from(&self.pore_face);
+    }
+
+    /// Keep the indices of surviving pores; free the retired pores' indices, give created
+    /// pores free indices, then fill the remaining holes with the last pores so the
+    /// numbering stays `0..n`. Renumbered survivors are recorded in `scratch.moved`.
+    /// Work is proportional to the number of retired and created faces.
+    pub(crate) fn renumber_pores(&mut self) {
+        let scratch = &mut self.scratch;
+        let faces = &mut self.faces;
+        scratch.moved.clear();
+        scratch.free_indices.clear();
+        scratch.changed_indices.clear();
+        scratch.changed_faces.clear();
+        for &f in &scratch.retired {
+            let i = faces.pore_index[f as usize];
+            if i != NONE {
+                faces.pore_index[f as usize] = NONE;
+                self.pore_face[i as usize] = NONE;
+                scratch.free_indices.push(i);
+                scratch.changed_indices.push(i);
+                scratch.changed_faces.push(f);
+            }
+        }
+        scratch.free_indices.sort_unstable_by(|a, b| b.cmp(a));
+        for &f in &scratch.created {
+            if faces.class[f as usize] != FaceClass::Pore {
+                continue;
+            }
+            // The smallest free index (the list is in descending order), else a new one.
+            let i = match scratch.free_indices.pop() {
+                Some(i) => i,
+                None => {
+                    self.pore_face.push(NONE);
+                    (self.pore_face.len() - 1) as u32
+                }
+            };
+            self.pore_face[i as usize] = f;
+            faces.pore_index[f as usize] = i;
+            scratch.changed_indices.push(i);
+            scratch.changed_faces.push(f);
+        }
+        // Fill the holes left (ascending) with the pores at the end.
+        scratch.free_indices.reverse();
+        for &hole in &scratch.free_indices {
+            while self.pore_face.last() == Some(&NONE) {
+                self.pore_face.pop();
+            }
+            if hole as usize >= self.pore_face.len() {
+                break;
+            }
+            let last = (self.pore_face.len() - 1) as u32;
+            let f = self.pore_face[last as usize];
+            self.pore_face.pop();
+            self.pore_face[hole as usize] = f;
+            faces.pore_index[f as usize] = hole;
+            scratch.changed_indices.push(hole);
+            scratch.changed_indices.push(last);
+            scratch.changed_faces.push(f);
+            if faces.created_in[f as usize] != scratch.generation {
+                scratch.moved.push((hole, last));
+            }
+        }
+        while self.pore_face.last() == Some(&NONE) {
+            self.pore_face.pop();
+        }
+    }
+
+    /// After the transition: the previous numbering becomes the current one (only the
+    /// entries this update changed are touched).
+    pub(crate) fn sync_previous_numbering(&mut self) {
+        self.prev_pore_face.resize(self.pore_face.len(), NONE);
+        for &i in &self.scratch.changed_indices {
+            if (i as usize) < self.pore_face.len() {
+                self.prev_pore_face[i as usize] = self.pore_face[i as usize];
+            }
+        }
+        for &f in &self.scratch.changed_faces {
+            self.faces.prev_pore_index[f as usize] = self.faces.pore_index[f as usize];
         }
     }
 

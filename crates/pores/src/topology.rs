@@ -176,7 +176,7 @@ impl PoreNetwork {
             }
             self.walk_from(h)?;
             let walk = std::mem::take(&mut self.scratch.walk);
-            let f = self.faces.allocate(&walk);
+            let f = self.faces.allocate(&walk, &self.he_to);
             for &g in &walk {
                 self.he_face[g as usize] = f;
             }
@@ -230,7 +230,7 @@ impl PoreNetwork {
                 self.scratch.revived.push(old);
                 old
             } else {
-                let f = self.faces.allocate(&walk);
+                let f = self.faces.allocate(&walk, &self.he_to);
                 self.faces.created_in[f as usize] = generation;
                 self.scratch.created.push(f);
                 f

@@ -8,8 +8,9 @@ use glam::DVec2;
 
 use crate::Body;
 use crate::body::NONE;
-use crate::groups::{Churn, Transition, UnionFind};
+use crate::groups::UnionFind;
 use crate::network::{FaceClass, PoreNetwork};
+use crate::transition::{Churn, Transition};
 
 /// One directed edge of a face's boundary walk (the face lies on its left).
 #[derive(

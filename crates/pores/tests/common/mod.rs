@@ -496,7 +496,8 @@ pub fn generate(spec: &PackingSpec) -> Packing {
             if c.overlap > allowed {
                 for k in [i, j] {
                     let p = particles[k];
-                    let f = 1.0 - (c.overlap - 0.5 * allowed) / (2.0 * p.a() + 2.0 * p.b());
+                    let f =
+                        (1.0 - (c.overlap - 0.5 * allowed) / (2.0 * p.a() + 2.0 * p.b())).max(0.8);
                     particles[k] = scaled(&p, p.a(), p.b(), f);
                 }
                 changed = true;
@@ -781,4 +782,50 @@ impl QuasiStatic {
             contacts,
         })
     }
+}
+
+/// A large packed assembly quickly: a jittered triangular lattice of discs with radii
+/// varying ±4 % around half the spacing, so about half the lattice bonds are contacts
+/// (coordination ≈ 3, about one pore per two discs), inside a ring of `ring_segments`
+/// lined with a layer of discs pressed against it (as compaction would leave it).
+pub fn lattice_assembly(n: usize, ring_segments: usize, seed: u64) -> Packing {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let spacing = 1.0;
+    let radius =
+        (n as f64 * 0.75_f64.sqrt() * spacing * spacing / std::f64::consts::PI).sqrt() + spacing;
+    let ring = ring_polygon(radius, ring_segments);
+    let inscribed = radius * (std::f64::consts::PI / ring_segments as f64).cos();
+    let mut particles = Vec::new();
+    // The wall layer: touching the ring and, nearly, each other.
+    let r_wall = 0.5 * spacing;
+    let layer = inscribed - 0.98 * r_wall;
+    let count = (std::f64::consts::TAU * layer / (1.99 * r_wall)).floor() as usize;
+    for k in 0..count {
+        let angle = std::f64::consts::TAU * k as f64 / count as f64;
+        particles.push(Ellipse::disc(layer * DVec2::from_angle(angle), r_wall).unwrap());
+    }
+    let wall_count = particles.len();
+    let rows = (radius / (0.75_f64.sqrt() * spacing)).ceil() as i64 + 1;
+    for row in -rows..=rows {
+        for col in -rows..=rows {
+            let x = (col as f64 + 0.5 * (row.rem_euclid(2)) as f64) * spacing;
+            let y = row as f64 * 0.75_f64.sqrt() * spacing;
+            let jitter = 0.01 * spacing;
+            let c = DVec2::new(
+                x + rng.random_range(-jitter..jitter),
+                y + rng.random_range(-jitter..jitter),
+            );
+            let r = 0.5 * spacing * (1.0 + rng.random_range(-0.04..0.04));
+            if c.length() + r > inscribed - 0.05 * r {
+                continue;
+            }
+            let clear = particles[..wall_count]
+                .iter()
+                .all(|w| w.centre().distance(c) > w.a() + r - 0.04 * r);
+            if clear {
+                particles.push(Ellipse::disc(c, r).unwrap());
+            }
+        }
+    }
+    make_buildable(particles, ring)
 }
