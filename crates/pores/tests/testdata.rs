@@ -396,89 +396,115 @@ fn fluid_contents_of_the_churn_case_match_the_reference_and_conserve_the_total()
     }
 }
 
-#[test]
-fn thesis_hand_cases_give_exactly_the_groups_section_3_7_names() {
-    for file in ["thesis_3_10a.json", "thesis_3_10b.json", "thesis_3_11.json"] {
-        let loaded = load(file);
-        let index: BTreeMap<&str, usize> = loaded
-            .cases
-            .iter()
-            .enumerate()
-            .map(|(i, c)| (c.name.as_str(), i))
-            .collect();
-        for t in loaded.file["transitions"].as_array().unwrap() {
-            let (a, b) = (
-                index[t["from"].as_str().unwrap()],
-                index[t["to"].as_str().unwrap()],
-            );
-            let (old_case, new_case) = (&loaded.cases[a], &loaded.cases[b]);
-            let old = &loaded.networks[a];
-            let new = updated(old, old_case, new_case);
-            let name_of = |names: &serde_json::Value| -> HashMap<IdKey, String> {
-                names
-                    .as_object()
-                    .unwrap()
-                    .iter()
-                    .map(|(name, key)| (json_key(key), name.clone()))
-                    .collect()
-            };
-            let (old_names, new_names) = (name_of(&t["names"]["old"]), name_of(&t["names"]["new"]));
-            let mut named: BTreeSet<(Vec<String>, Vec<String>)> = BTreeSet::new();
-            for g in new.transition().groups() {
-                let mut o: Vec<String> = g
-                    .old
-                    .iter()
-                    .map(|&i| {
-                        let key = pore_id_key(old, i as usize, &old_case.id_of);
-                        old_names.get(&key).cloned().unwrap_or_default()
-                    })
-                    .collect();
-                let mut n: Vec<String> = g
-                    .new
-                    .iter()
-                    .map(|&j| {
-                        let key = pore_id_key(&new, j as usize, &new_case.id_of);
-                        new_names.get(&key).cloned().unwrap_or_default()
-                    })
-                    .collect();
-                o.sort();
-                n.sort();
-                // Small pores the thesis does not name (empty names) must be unchanged
-                // one-to-one groups on their own.
-                if o.iter().chain(&n).any(String::is_empty) {
-                    assert_eq!((o.len(), n.len()), (1, 1), "{file}: unnamed pore regrouped");
-                    assert!(
-                        o[0].is_empty() && n[0].is_empty(),
-                        "{file}: unnamed with named"
-                    );
-                    assert_eq!(g.kind, poredem_pores::GroupKind::Unchanged);
-                    continue;
-                }
-                named.insert((o, n));
-            }
-            let expected: BTreeSet<(Vec<String>, Vec<String>)> = t["thesis_groups_named"]
-                .as_array()
+/// The groups of the incremental update between the hand-built cases of one thesis
+/// figure, by the thesis' pore names, must be exactly those section 3.7 describes; the
+/// fluid (w = pore area at zero pressure, scaled to make it non-trivial) is conserved.
+fn check_thesis_figure(file: &str) {
+    let loaded = load(file);
+    let index: BTreeMap<&str, usize> = loaded
+        .cases
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (c.name.as_str(), i))
+        .collect();
+    for t in loaded.file["transitions"].as_array().unwrap() {
+        let (a, b) = (
+            index[t["from"].as_str().unwrap()],
+            index[t["to"].as_str().unwrap()],
+        );
+        let (old_case, new_case) = (&loaded.cases[a], &loaded.cases[b]);
+        let old = &loaded.networks[a];
+        let new = updated(old, old_case, new_case);
+        let name_of = |names: &serde_json::Value| -> HashMap<IdKey, String> {
+            names
+                .as_object()
                 .unwrap()
                 .iter()
-                .map(|g| {
-                    let list = |v: &serde_json::Value| {
-                        let mut names: Vec<String> = v
-                            .as_array()
-                            .unwrap()
-                            .iter()
-                            .map(|s| s.as_str().unwrap().to_string())
-                            .collect();
-                        names.sort();
-                        names
-                    };
-                    (list(&g["old"]), list(&g["new"]))
+                .map(|(name, key)| (json_key(key), name.clone()))
+                .collect()
+        };
+        let (old_names, new_names) = (name_of(&t["names"]["old"]), name_of(&t["names"]["new"]));
+        let mut named: BTreeSet<(Vec<String>, Vec<String>)> = BTreeSet::new();
+        for g in new.transition().groups() {
+            let mut o: Vec<String> = g
+                .old
+                .iter()
+                .map(|&i| {
+                    let key = pore_id_key(old, i as usize, &old_case.id_of);
+                    old_names.get(&key).cloned().unwrap_or_default()
                 })
                 .collect();
-            assert_eq!(
-                named, expected,
-                "{file}: {} -> {}",
-                old_case.name, new_case.name
-            );
+            let mut n: Vec<String> = g
+                .new
+                .iter()
+                .map(|&j| {
+                    let key = pore_id_key(&new, j as usize, &new_case.id_of);
+                    new_names.get(&key).cloned().unwrap_or_default()
+                })
+                .collect();
+            o.sort();
+            n.sort();
+            // Small pores the thesis does not name (empty names) must be unchanged
+            // one-to-one groups on their own.
+            if o.iter().chain(&n).any(String::is_empty) {
+                assert_eq!((o.len(), n.len()), (1, 1), "{file}: unnamed pore regrouped");
+                assert!(
+                    o[0].is_empty() && n[0].is_empty(),
+                    "{file}: unnamed with named"
+                );
+                assert_eq!(g.kind, poredem_pores::GroupKind::Unchanged);
+                continue;
+            }
+            named.insert((o, n));
         }
+        let expected: BTreeSet<(Vec<String>, Vec<String>)> = t["thesis_groups_named"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|g| {
+                let list = |v: &serde_json::Value| {
+                    let mut names: Vec<String> = v
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|s| s.as_str().unwrap().to_string())
+                        .collect();
+                    names.sort();
+                    names
+                };
+                (list(&g["old"]), list(&g["new"]))
+            })
+            .collect();
+        assert_eq!(
+            named, expected,
+            "{file}: {} -> {}",
+            old_case.name, new_case.name
+        );
+        let old_w: Vec<f64> = old.pore_areas().iter().map(|a| 1.01 * a).collect();
+        let mut new_w = Vec::new();
+        new.transfer_fluid(&old_w, &mut new_w).unwrap();
+        let (before, after) = (
+            poredem_pores::compensated_sum(&old_w),
+            poredem_pores::compensated_sum(&new_w),
+        );
+        assert!(
+            (after - before).abs() <= 1e-15 * before,
+            "{file}: Σw {before} -> {after}"
+        );
     }
+}
+
+#[test]
+fn thesis_fig_3_10a_pores_i_and_ii_merge_into_iv_while_iii_splits_into_v_and_vi() {
+    check_thesis_figure("thesis_3_10a.json");
+}
+
+#[test]
+fn thesis_fig_3_10b_pores_vi_and_vii_regroup_into_viii_ix_and_x() {
+    check_thesis_figure("thesis_3_10b.json");
+}
+
+#[test]
+fn thesis_fig_3_11_floating_triangle_pore_iv_inside_v_then_vi_vii_or_viii() {
+    check_thesis_figure("thesis_3_11.json");
 }
