@@ -308,6 +308,27 @@ fn benches(c: &mut Criterion, packing: &Packing) {
     group.finish();
 }
 
+/// Medians of `repetitions` interleaved runs of the pore update and the DEM proxy, so a
+/// change in machine load affects both alike.
+fn interleaved(stepper: &mut Stepper, dem: &mut DemProxy, repetitions: usize) -> (f64, f64) {
+    let (mut pore, mut proxy) = (Vec::new(), Vec::new());
+    for _ in 0..5 {
+        stepper.step();
+        dem.step();
+    }
+    for _ in 0..repetitions {
+        let t = Instant::now();
+        stepper.step();
+        pore.push(t.elapsed().as_secs_f64() * 1e6);
+        let t = Instant::now();
+        dem.step();
+        proxy.push(t.elapsed().as_secs_f64() * 1e6);
+    }
+    pore.sort_by(f64::total_cmp);
+    proxy.sort_by(f64::total_cmp);
+    (pore[repetitions / 2], proxy[repetitions / 2])
+}
+
 fn summary(packing: &Packing) {
     let net = PoreNetwork::build(&packing.particles, &packing.ring, &packing.contacts).unwrap();
     println!(
@@ -319,8 +340,6 @@ fn summary(packing: &Packing) {
         net.floaters().count(),
         net.null_faces().count()
     );
-    let mut dem = DemProxy::new(packing);
-    let dem_us = median_micros(|| dem.step(), 101);
     let build_us = median_micros(
         || {
             black_box(
@@ -329,21 +348,21 @@ fn summary(packing: &Packing) {
         },
         21,
     );
-    println!("median of 101 (std::time), single thread:");
-    println!("  dry DEM step proxy                  {:>9.1} µs", dem_us);
-    println!("  full build                          {:>9.1} µs", build_us);
+    println!("medians (std::time), single thread, each update interleaved with a DEM proxy step:");
+    println!("  full build                                 {build_us:>9.1} µs");
+    let mut dem = DemProxy::new(packing);
     for k in [0usize, 1, 10, 100] {
         let mut stepper = Stepper::new(packing, k);
-        let us = median_micros(|| stepper.step(), 101);
+        let (us, dem_us) = interleaved(&mut stepper, &mut dem, 201);
         println!(
-            "  update, {k:>3} contacts changed       {us:>9.1} µs   = {:>5.1} % of the DEM proxy, {:>5.1} % of {EXPECTED_DEM_STEP_MS} ms",
-            100.0 * us / dem_us,
+            "  update, {k:>3} contacts changed  {us:>9.1} µs | DEM proxy {dem_us:>7.1} µs | ratio {:>5.2} | {:>5.1} % of {EXPECTED_DEM_STEP_MS} ms",
+            us / dem_us,
             100.0 * us / (1000.0 * EXPECTED_DEM_STEP_MS)
         );
     }
     let mut stepper = Stepper::new(packing, 1);
     let us = median_micros(|| stepper.step_with_fluid(), 101);
-    println!("  update + transfer_fluid, 1 changed  {us:>9.1} µs");
+    println!("  update + transfer_fluid, 1 contact changed {us:>9.1} µs");
 }
 
 fn main() {

@@ -2,69 +2,98 @@
 //!
 //! The pore network of a 2D packing of discs and ellipses inside a ring of segments
 //! (thesis 3.3.1 and 3.7, made exact in SPEC §4): pores are the faces of the contact
-//! graph; their areas are exact; conduits cross the contacts; and when contacts form and
-//! break, pores are related between steps in groups that conserve the fluid exactly.
+//! graph, their areas are exact, conduits cross the contacts, and when contacts form and
+//! break the pores of consecutive steps are related in groups that conserve the fluid.
 //!
 //! ## What it owns
 //! A [`PoreNetwork`] holds one step: the contact graph with the ring's hinges as
-//! permanent edges, its rotation system and faces, each face's exact area and centroid,
-//! the floaters and floating clusters and the pores holding them, and the
-//! [`Transition`] from the previous step. It takes particles and contacts as plain
-//! slices ([`poredem_geometry::Ellipse`] and [`Body`] pairs) from any source and knows
-//! nothing of the DEM.
+//! permanent edges, its rotation system and faces, every face's exact area and
+//! centre-polygon centroid, the floaters and floating clusters with the pores holding
+//! them, and the [`Transition`] from the previous step. Input is plain data from any
+//! source: a slice of [`poredem_geometry::Ellipse`] particles, the ring as its
+//! counter-clockwise vertices, and contacts as [`Body`] pairs. It knows nothing of the
+//! DEM and computes no pressures (that is the fluid side's job, from [`ExposedArc`]s,
+//! [`Conduit`]s and [`Transition::transfer`]).
+//!
+//! ## Use
+//! 1. [`PoreNetwork::build`] once (the full construction, also the reference the tests
+//!    hold the incremental path to);
+//! 2. every DEM step (or every N), [`PoreNetwork::update`] with the new poses and the
+//!    contacts that appeared and vanished since the last call: it re-traces only the
+//!    faces through the bodies of changed contacts, recomputes every area, and builds the
+//!    [`Transition`] by the arc rule, with work proportional to what changed;
+//! 3. [`PoreNetwork::transfer_fluid`] maps the fluid contents `w` to the new pores,
+//!    conserving `Σ w` to rounding; [`PoreNetwork::churn`] counts the step's unchanged,
+//!    reshaped, split, merged and regrouped groups.
 //!
 //! ## Construction (SPEC §4)
-//! 1. **Graph.** Vertices are the particles and the ring segments, edges the contacts
-//!    and the hinges between consecutive segments.
-//! 2. **Rotation system.** Around a particle, its contacts are ordered counter-clockwise
-//!    by the eccentric anomaly of the middle of each lens arc (for a disc: the polar
-//!    angle). Around segment `k`: the hinge to segment `k+1`, then its contacts by
-//!    *decreasing* position along it, then the hinge to segment `k−1`.
-//! 3. **Faces** are traced with the face on the left: `next(u→v) = v→w`, `w` the
-//!    predecessor of `u` around `v`. The walk of the reversed hinges is the exterior.
-//! 4. **Crossing points.** X(u→v) is the crossing of the two outlines on the left of
-//!    u→v (the counter-clockwise end, about u, of u's arc inside v). With a segment S,
-//!    X(u→S) is the crossing with the larger position along S, X(S→u) the smaller, both
-//!    clipped to the segment — a covered ring vertex is used bit for bit.
-//! 5. **Area** of a walk `h₀ h₁ … h_{m−1}` visiting bodies `n₀ n₁ …`:
+//! 1. **Graph.** Vertices are the particles and the ring segments; edges the contacts and
+//!    the hinges between consecutive segments. Segment `k` runs from ring vertex `k` to
+//!    vertex `k+1`, interior on its left.
+//! 2. **Rotation system.** Around a particle, its contacts in counter-clockwise order of
+//!    the eccentric anomaly of the middle of each lens arc (for a disc, the polar angle).
+//!    Around segment `k`: the hinge to segment `k+1`, then its contacts by *decreasing*
+//!    position along it, then the hinge to segment `k−1`.
+//! 3. **Faces**, traced with the face on the left: `next(u→v) = v→w`, `w` the predecessor
+//!    of `u` around `v`. The walk of the reversed hinges is the exterior, not a pore.
+//! 4. **Crossing points.** `X(u→v)` is the crossing of the two outlines on the left of
+//!    `u→v` (the counter-clockwise end, about `u`, of `u`'s arc inside `v`). With a segment
+//!    `S`, `X(u→S)` is the crossing with the larger position along `S`, `X(S→u)` the
+//!    smaller, both clipped to the segment: a covered ring vertex is used bit for bit.
+//! 5. **Area** of a walk `h₀ h₁ … h_{m−1}` (`h_k` leaving body `n_k`):
 //!
-//!    `A = ½ Σ (p_i × p_{i+1})  −  Σ_{particle visits k} (a_k b_k / 2) · Δt_k`
+//!    `A = ½ Σᵢ pᵢ × pᵢ₊₁ − Σ_k (a_k b_k / 2) Δt_k`
 //!
-//!    over the polygon `c₀, X(h₀), c₁, X(h₁), …` (a segment contributes its crossing
-//!    points only), where `Δt_k ∈ [0, 2π)` is the eccentric-anomaly angle swept
-//!    *clockwise* from the entry point `X(h_{k−1})` to the exit point `X(h_k)` (zero when
-//!    they are the same point). A dangling particle is simply a visit with `Δt > π`.
+//!    over the polygon `p = (c₀, X(h₀), c₁, X(h₁), …)` of particle centres and crossing
+//!    points (a segment contributes its crossing points only — any point of its line would
+//!    add nothing), where `Δt_k ∈ [0, 2π)` is the eccentric-anomaly angle swept
+//!    *clockwise* about particle `n_k` from its entry point `X(h_{k−1})` to its exit point
+//!    `X(h_k)`, zero when they are the same point. A dangling (degree-1) particle is a
+//!    visit with `Δt > π`, no special case.
 //! 6. **Classes.** A face whose crossing points are all one point (a particle covering a
-//!    ring vertex) is a *null face*: area exactly 0, no fluid. A walk with negative area
-//!    not touching the ring is the outer walk of a floating cluster — a *hole*. Every
-//!    other interior face is a *pore*; its area is its walk's area plus its holes' (negative)
-//!    walk areas minus its floaters' areas. Holes and floaters are placed in the
-//!    innermost pore whose walk polygon winds around them.
+//!    ring vertex) is a *null face*: area exactly 0, counted in Euler's formula, no fluid.
+//!    A walk away from the ring with negative area (below half of its first particle's
+//!    area, so rounding can never flip a pore) is the outer walk of a floating cluster, a
+//!    *hole*. Every other interior face is a *pore*, of area
+//!    `A_walk + Σ_holes A_hole − Σ_floaters π a b`. Holes and floaters belong to the
+//!    innermost pore whose walk polygon winds around them (exact for any point outside all
+//!    particles).
 //!
-//! ## Invariants (tested)
+//! ## Invariants (each is a test)
 //! - **Area identity:** `Σ pores + Σ particles − Σ lenses − Σ caps beyond segment lines +
-//!   Σ corner regions = ring area`, to 1e-9 relative.
+//!   Σ corner regions = ring area` to 1e-9 relative (measured: ≤ 1e-15 on the reference
+//!   vectors).
 //! - **Euler:** `V − E + F = 1 + C` ([`PoreNetwork::euler_counts`]).
+//! - **Arcs:** per body, exposed arcs and lens arcs tile the outline exactly once; uniform
+//!   pressure exerts no net force on a pore's walls, none on a floater.
 //! - **Mass balance:** [`Transition::transfer`] conserves `Σ w` to rounding.
-//! - [`PoreNetwork::update`] gives the same faces, areas and groups as a fresh
-//!   [`PoreNetwork::build`] followed by [`track_groups`].
+//! - **Incremental = full:** after every [`PoreNetwork::update`] the network equals a
+//!   fresh [`PoreNetwork::build`] (faces, holes, floaters, areas, centroids) and its groups
+//!   equal [`track_groups`] on the two fresh networks.
 //!
 //! ## Units and conventions
-//! SI units, 2D: areas in m² (multiply by the thickness `t` for volumes). `f64` and
-//! [`glam::DVec2`] throughout. Pores are numbered `0..n_pores()` per step; the
-//! [`Transition`] relates consecutive numberings. Ring segment `k` runs from ring
-//! vertex `k` to vertex `k+1`, interior on its left.
+//! SI units, 2D: areas in m² (multiply by the thickness for volumes), lengths in m.
+//! `f64` and [`glam::DVec2`] throughout. Pores are numbered `0..n_pores()`; an update
+//! keeps a surviving pore's number where it can and [`Transition`] relates the two
+//! numberings. Eccentric anomaly `t`: outline point `c + a cos t e₁ + b sin t e₂`.
+//!
+//! ## Assumptions
+//! The contact list is complete (every overlapping pair listed): the construction trusts
+//! it, and reports what it can detect — a listed pair that does not overlap, a crossing
+//! point inside a third body ([`PoreError::TripleOverlap`]), a covered ring vertex
+//! without both contacts. Between two updates no crossing point moves across a whole lens
+//! (the quasi-static regime of a DEM step); the arc rule is defined for such steps.
 //!
 //! ## Example
 //! Three discs in mutual contact inside a square ring: one triangular pore between them
-//! and one pore around them.
+//! and one pore around them; then one contact breaks and the two pores merge.
 //! ```
 //! use glam::DVec2;
 //! use poredem_geometry::Ellipse;
-//! use poredem_pores::{Body, PoreNetwork};
+//! use poredem_pores::{Body, GroupKind, PoreNetwork};
 //!
 //! let r = 0.51; // radius slightly above half the spacing: neighbours overlap
-//! let particles = [
+//! let mut particles = vec![
 //!     Ellipse::disc(DVec2::new(0.0, 0.0), r)?,
 //!     Ellipse::disc(DVec2::new(1.0, 0.0), r)?,
 //!     Ellipse::disc(DVec2::new(0.5, 0.75_f64.sqrt()), r)?,
@@ -76,21 +105,38 @@
 //!     DVec2::new(-2.0, 3.0),
 //! ];
 //! let p = Body::particle;
-//! let contacts = [[p(0), p(1)], [p(1), p(2)], [p(2), p(0)]];
-//! let network = PoreNetwork::build(&particles, &ring, &contacts)?;
+//! let mut network = PoreNetwork::build(&particles, &ring, &[[p(0), p(1)], [p(1), p(2)], [p(2), p(0)]])?;
 //! assert_eq!(network.n_pores(), 2);
 //! assert!(network.euler_counts().holds());
-//! // The pore around the triangle is the ring minus the union of the discs.
-//! let union = 3.0 * std::f64::consts::PI * r * r
-//!     - 3.0 * poredem_geometry::lens_area(&particles[0], &particles[1]).unwrap();
+//! // The two pores together are the ring minus the union of the discs.
+//! let lens = poredem_geometry::lens_area(&particles[0], &particles[1]).unwrap();
+//! let union = 3.0 * std::f64::consts::PI * r * r - 3.0 * lens;
 //! let total: f64 = network.pore_areas().iter().sum();
 //! assert!((total + union - 25.0).abs() < 1e-12);
+//!
+//! // Disc 2 moves up: its contact with disc 0 breaks, the triangle's pore merges outward.
+//! let w = network.pore_areas().to_vec(); // fluid contents at zero excess pressure
+//! particles[2] = particles[2].with_pose(DVec2::new(0.7, 0.9), 0.0);
+//! let churn = network.update(&particles, &ring, &[], &[[p(2), p(0)]])?;
+//! assert_eq!((network.n_pores(), churn.merged), (1, 1));
+//! let group = network.transition().groups().next().unwrap();
+//! assert_eq!((group.old.len(), group.new.len(), group.kind), (2, 1, GroupKind::Merged));
+//! let mut new_w = Vec::new();
+//! network.transfer_fluid(&w, &mut new_w)?;
+//! assert!((new_w[0] - (w[0] + w[1])).abs() <= 1e-15 * new_w[0]);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
+//! ## Performance
+//! Flat arrays indexed by half-edge, face slot and node; an update allocates nothing in
+//! steady state. The per-step cost is one pass over all crossing points and face visits
+//! (one division and a short polynomial per visit for the sector angle) plus work
+//! proportional to the faces through changed contacts. `cargo xtask bench pores` measures
+//! it on 10,000 discs; the figures are in `docs/pores.md`.
+//!
 //! ## Dependencies
-//! `poredem-geometry` (crossings, sectors), `glam` (vectors), `serde` (output types the
-//! driver writes), `thiserror` (the one error enum).
+//! `poredem-geometry` (outline crossings, sectors, caps), `glam` (vectors), `serde`
+//! (output types the driver writes), `thiserror` (the one error enum).
 
 #![warn(missing_docs)]
 
@@ -113,4 +159,9 @@ pub use labels::DrainedBoundary;
 pub use network::{FaceClass, PoreNetwork};
 pub use sum::{CompensatedSum, compensated_sum};
 pub use transition::{Churn, Group, GroupKind, PoreSource, Transition};
+/// The README's example, compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeExample;
+
 pub use views::{Conduit, EulerCounts, ExposedArc, ExposedArcs, FaceView, HalfEdge, PoreView};

@@ -151,10 +151,11 @@ impl PoreNetwork {
     }
 
     /// Among the pores created in this update and the current host, the innermost whose
-    /// walk winds around `point`. A floater or cluster that has not crossed a boundary
-    /// lies in one of these (its old host, if retired, was re-traced into created faces),
-    /// so the candidates are tested from the smallest up and the largest — typically a big
-    /// pore with a long walk — is the answer when no other one holds the point.
+    /// walk winds around `point`: a floater or cluster that has not crossed a boundary
+    /// lies in one of these (its old host, if retired, was re-traced into created faces).
+    /// Candidates are filtered by bounding box and tested from the smallest up, so the
+    /// largest — typically a big pore with a long walk — is tested last and only when no
+    /// other one holds the point. `None` sends the caller to the search over every pore.
     fn locate_nearby(&mut self, point: DVec2, skip: u32, current: u32) -> Option<u32> {
         self.prepare_nearby();
         if current != NONE && self.faces.created_in[current as usize] != self.scratch.generation {
@@ -181,12 +182,10 @@ impl PoreNetwork {
             }
         }
         candidates.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let found = candidates.split_last().map(|(largest, others)| {
-            others
-                .iter()
-                .find(|c| self.winding_number(c.1, point) != 0)
-                .map_or(largest.1, |c| c.1)
-        });
+        let found = candidates
+            .iter()
+            .find(|c| self.winding_number(c.1, point) != 0)
+            .map(|c| c.1);
         self.scratch.candidates = candidates;
         found
     }

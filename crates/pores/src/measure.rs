@@ -42,8 +42,12 @@ pub(crate) fn clockwise_sweep(body: &Ellipse, entry: DVec2, exit: DVec2) -> f64 
         let (ve, vx) = (entry - body.centre(), exit - body.centre());
         (vx.perp_dot(ve), vx.dot(ve), body.a() * body.a())
     } else {
-        let (ve, vx) = (body.to_unit_frame(entry), body.to_unit_frame(exit));
-        (vx.perp_dot(ve), vx.dot(ve), 1.0)
+        // Unit-circle frame: body axes scaled by 1/a and 1/b (one sin_cos for both points).
+        let (e1, e2) = body.axes();
+        let (ve, vx) = (entry - body.centre(), exit - body.centre());
+        let to_unit = |v: DVec2| DVec2::new(v.dot(e1) / body.a(), v.dot(e2) / body.b());
+        let (ue, ux) = (to_unit(ve), to_unit(vx));
+        (ux.perp_dot(ue), ux.dot(ue), 1.0)
     };
     let obtuse = dot < 0.0;
     let q = if obtuse { norm - dot } else { norm + dot };
@@ -117,20 +121,56 @@ impl PoreNetwork {
         (self.ring[k as usize], self.ring[(k as usize + 1) % n])
     }
 
-    /// Crossing points X(h) of every live half-edge at the current poses.
-    pub(crate) fn compute_crossings(&mut self) -> Result<(), PoreError> {
-        let space = self.space;
+    /// Crossing points X(h) of every live half-edge at the current poses, into `cross`
+    /// and, when the faces are traced (`in_walk_order`), into the face pool's points.
+    pub(crate) fn compute_crossings(&mut self, in_walk_order: bool) -> Result<(), PoreError> {
         for e in 0..self.edge_live.len() {
-            if !self.edge_live[e] {
-                continue;
+            if self.edge_live[e] {
+                self.compute_edge_crossings(e)?;
+                if !in_walk_order {
+                    continue;
+                }
+                let faces = &mut self.faces;
+                for h in [2 * e, 2 * e + 1] {
+                    let position = faces.he_pos[h] as usize;
+                    faces.pool_point[position] = self.cross[h];
+                }
             }
+        }
+        Ok(())
+    }
+
+    /// Crossing points of the contacts of one node (before its rotation is sorted).
+    pub(crate) fn compute_node_crossings(&mut self, node: u32) -> Result<(), PoreError> {
+        for i in 0..self.rotation[node as usize].len() {
+            let e = (self.rotation[node as usize][i] / 2) as usize;
+            self.compute_edge_crossings(e)?;
+        }
+        Ok(())
+    }
+
+    /// Copy every crossing point into walk order (after a full trace).
+    pub(crate) fn scatter_crossings(&mut self) {
+        for h in 0..self.cross.len() {
+            if self.edge_live[h / 2] {
+                let position = self.faces.he_pos[h] as usize;
+                self.faces.pool_point[position] = self.cross[h];
+            }
+        }
+    }
+
+    /// Crossing points of live edge `e`.
+    #[inline]
+    fn compute_edge_crossings(&mut self, e: usize) -> Result<(), PoreError> {
+        let space = self.space;
+        {
             let (u, v) = (self.he_to[2 * e + 1], self.he_to[2 * e]);
             if space.is_segment(u) {
                 // Hinge segment k → segment k + 1: their shared vertex, p0 of segment k + 1.
                 let vertex = self.ring[space.segment_of(v) as usize];
                 self.cross[2 * e] = vertex;
                 self.cross[2 * e + 1] = vertex;
-                continue;
+                return Ok(());
             }
             let body = &self.particles[u as usize];
             if space.is_segment(v) {
@@ -193,18 +233,18 @@ impl PoreNetwork {
         &self,
         walk: &[u32],
         tails: &[u32],
+        points: &[DVec2],
         node_sweep: &mut [f64],
         is_exterior: bool,
     ) -> Result<WalkMeasure, PoreError> {
         let space = self.space;
         let n = walk.len();
-        let origin = self.cross[walk[n - 1] as usize];
+        let origin = points[n - 1];
         let mut entry = origin;
         let mut previous = DVec2::ZERO;
         let (mut twice_area, mut mx, mut my, mut sectors) = (0.0, 0.0, 0.0, 0.0);
         let mut has_segment = false;
-        for (i, (&h, &node)) in walk.iter().zip(tails).enumerate() {
-            let exit = self.cross[h as usize];
+        for (i, (&node, &exit)) in tails.iter().zip(points).enumerate() {
             let x = exit - origin;
             if space.is_segment(node) {
                 has_segment = true;
@@ -297,8 +337,8 @@ impl PoreNetwork {
                 continue;
             }
             let is_exterior = f as u32 == self.exterior;
-            let (walk, tails) = self.faces.walk_and_tails(f as u32);
-            let m = match self.measure_walk(walk, tails, &mut node_sweep, is_exterior) {
+            let (walk, tails, points) = self.faces.walk_tails_points(f as u32);
+            let m = match self.measure_walk(walk, tails, points, &mut node_sweep, is_exterior) {
                 Ok(m) => m,
                 Err(e) => {
                     result = Err(e);

@@ -45,6 +45,11 @@ pub(crate) struct Faces {
     /// Tail node of each pool entry (parallel to `pool`), so the area pass reads walks
     /// sequentially.
     pub pool_tail: Vec<u32>,
+    /// Crossing point X(h) of each pool entry (parallel to `pool`), written by the
+    /// crossing pass so the area pass reads every walk's points sequentially.
+    pub pool_point: Vec<DVec2>,
+    /// Per half-edge: its position in `pool` (in its live face's walk).
+    pub he_pos: Vec<u32>,
     pub garbage: usize,
     pub live: Vec<bool>,
     pub class: Vec<FaceClass>,
@@ -78,10 +83,14 @@ impl Faces {
 
     /// The walk of face `f` and the tail node of each of its half-edges.
     #[inline]
-    pub fn walk_and_tails(&self, f: u32) -> (&[u32], &[u32]) {
+    pub fn walk_tails_points(&self, f: u32) -> (&[u32], &[u32], &[DVec2]) {
         let start = self.offset[f as usize] as usize;
         let end = start + self.len[f as usize] as usize;
-        (&self.pool[start..end], &self.pool_tail[start..end])
+        (
+            &self.pool[start..end],
+            &self.pool_tail[start..end],
+            &self.pool_point[start..end],
+        )
     }
 
     /// A new live face with the given walk (`he_to` gives the half-edges' tails).
@@ -90,6 +99,13 @@ impl Faces {
         self.pool.extend_from_slice(walk);
         self.pool_tail
             .extend(walk.iter().map(|&h| he_to[(h ^ 1) as usize]));
+        self.pool_point.resize(self.pool.len(), DVec2::ZERO);
+        if self.he_pos.len() < he_to.len() {
+            self.he_pos.resize(he_to.len(), NONE);
+        }
+        for (k, &h) in walk.iter().enumerate() {
+            self.he_pos[h as usize] = offset + k as u32;
+        }
         let f = match self.free.pop() {
             Some(f) => f,
             None => {
@@ -134,17 +150,23 @@ impl Faces {
         if self.garbage * 2 > self.pool.len() && self.pool.len() > 1024 {
             let mut pool = Vec::with_capacity(self.pool.len() - self.garbage);
             let mut tails = Vec::with_capacity(self.pool.len() - self.garbage);
+            let mut points = Vec::with_capacity(self.pool.len() - self.garbage);
             for f in 0..self.n_slots() {
                 if self.live[f] {
                     let start = self.offset[f] as usize;
                     let len = self.len[f] as usize;
                     self.offset[f] = pool.len() as u32;
-                    pool.extend_from_slice(&self.pool[start..start + len]);
-                    tails.extend_from_slice(&self.pool_tail[start..start + len]);
+                    for k in start..start + len {
+                        self.he_pos[self.pool[k] as usize] = pool.len() as u32;
+                        pool.push(self.pool[k]);
+                        tails.push(self.pool_tail[k]);
+                        points.push(self.pool_point[k]);
+                    }
                 }
             }
             self.pool = pool;
             self.pool_tail = tails;
+            self.pool_point = points;
             self.garbage = 0;
         }
     }
@@ -421,11 +443,12 @@ impl PoreNetwork {
         for &(u, v) in &pairs {
             net.add_edge(u, v);
         }
-        net.compute_crossings()?;
+        net.compute_crossings(false)?;
         for node in 0..n_nodes as u32 {
             net.sort_rotation(node);
         }
         net.trace_all()?;
+        net.scatter_crossings();
         net.measure_all_faces()?;
         for f in 0..net.faces.n_slots() as u32 {
             if net.faces.live[f as usize] {
@@ -563,6 +586,13 @@ impl PoreNetwork {
         self.ring.copy_from_slice(ring);
         std::mem::swap(&mut self.cross, &mut self.prev_cross);
         let generation = self.scratch.next_generation();
+        if generation == 1 {
+            // Stamps wrapped round (or the first update): clear the face stamps too.
+            self.faces.created_in.iter_mut().for_each(|s| *s = 0);
+            self.faces.retired_in.iter_mut().for_each(|s| *s = 0);
+            self.scratch.dirty_in.iter_mut().for_each(|s| *s = 0);
+            self.scratch.gained_in.iter_mut().for_each(|s| *s = 0);
+        }
         self.scratch.bboxes_fresh = false;
         self.scratch.created_bboxes_fresh = false;
         let n_made = self.scratch.appeared_pairs.len();
@@ -612,14 +642,18 @@ impl PoreNetwork {
                 self.scratch.retrace.push(h);
             }
         }
-        // 3. Geometry of every contact at the new poses, then the changed rotations.
-        self.compute_crossings()?;
+        // 3. The changed rotations, from the new geometry of the contacts there.
+        for &node in &touched {
+            self.compute_node_crossings(node)?;
+        }
         for &node in &touched {
             self.sort_rotation(node);
         }
         self.scratch.touched = touched;
-        // 4. Trace the faces through the retired half-edges again.
+        // 4. Trace the faces through the retired half-edges again, then the geometry of
+        //    every contact at the new poses (also written in walk order).
         self.retrace(generation)?;
+        self.compute_crossings(true)?;
         // 5. Areas of every face; class changes of surviving faces become re-creations.
         self.measure_all_faces()?;
         for i in 0..self.scratch.created.len() {

@@ -95,6 +95,11 @@ impl<'a> FaceView<'a> {
             .map(move |&h| net.half_edge(h))
     }
 
+    /// What the face is (pore, hole, null face, exterior).
+    pub fn class(&self) -> FaceClass {
+        self.net.faces.class[self.face as usize]
+    }
+
     /// Number of half-edges in the walk.
     pub fn len(&self) -> usize {
         self.net.faces.len[self.face as usize] as usize

@@ -103,6 +103,9 @@ proptest! {
             let (appeared, vanished) = common::contact_changes(&packing.contacts, &next.contacts);
             net.update(&next.particles, &next.ring, &appeared, &vanished)
                 .expect("update of a buildable state");
+            // Even after these large motions the faces, holes and areas are those of a
+            // fresh build (groups may differ: crossing points may jump across lenses).
+            common::assert_same_network(&net, &build(&next), 1.0, 1e-12);
             net.transfer_fluid(&w, &mut new_w).unwrap();
             std::mem::swap(&mut w, &mut new_w);
             let now = compensated_sum(&w);
