@@ -34,8 +34,8 @@ fn ids(v: &serde_json::Value) -> Vec<i64> {
 }
 
 /// Check one configuration; returns the largest relative area error against the
-/// reference construction.
-fn check_configuration(file: &str, case: &Case, net: &PoreNetwork) -> f64 {
+/// reference construction and the area identity's relative residual.
+fn check_configuration(file: &str, case: &Case, net: &PoreNetwork) -> (f64, f64) {
     let e = &case.expected;
     let label = format!("{file}:{}", case.name);
     assert_eq!(
@@ -184,7 +184,7 @@ fn check_configuration(file: &str, case: &Case, net: &PoreNetwork) -> f64 {
         residual.abs() < 1e-12,
         "{label}: identity residual {residual:e}"
     );
-    worst
+    (worst, residual)
 }
 
 struct Loaded {
@@ -220,9 +220,10 @@ fn every_reference_configuration_matches_pores_areas_holes_null_faces_and_euler(
     for file in FILES {
         let loaded = load(file);
         for (case, net) in loaded.cases.iter().zip(&loaded.networks) {
-            let worst = check_configuration(file, case, net);
+            let (worst, residual) = check_configuration(file, case, net);
             eprintln!(
-                "{file}:{}: {} pores, max relative area error vs reference {worst:.2e}",
+                "{file}:{}: {} pores, max relative area error vs reference {worst:.2e}, \
+                 identity residual {residual:.1e}",
                 case.name,
                 net.n_pores()
             );
