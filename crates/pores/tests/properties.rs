@@ -34,18 +34,6 @@ fn build(packing: &Packing) -> PoreNetwork {
         .expect("generated packings build")
 }
 
-fn accumulate(total: &mut Churn, churn: &Churn) {
-    total.contacts_made += churn.contacts_made;
-    total.contacts_broken += churn.contacts_broken;
-    total.unchanged += churn.unchanged;
-    total.reshaped += churn.reshaped;
-    total.split += churn.split;
-    total.merged += churn.merged;
-    total.regrouped += churn.regrouped;
-    total.closed_merged_away += churn.closed_merged_away;
-    total.opened_merged_away += churn.opened_merged_away;
-}
-
 proptest! {
     #![proptest_config(ProptestConfig { cases: 12, failure_persistence: None, ..ProptestConfig::default() })]
 
@@ -157,13 +145,16 @@ fn incremental_run(kind: u8, n: usize, remove: f64, seed: u64, steps: usize) -> 
         assert_eq!(churn.merged, reference.churn().merged);
         assert_eq!(churn.regrouped, reference.churn().regrouped);
         assert_eq!(churn.unchanged, reference.churn().unchanged);
-        accumulate(&mut total, &churn);
+        total.accumulate(&churn);
         packing = next;
         previous_full = full;
     }
     total
 }
 
+/// The same check on 24 more runs (about a minute); opt-in:
+/// `cargo test -p poredem-pores --release --test properties -- --ignored`
+/// (`SEED_BASE=n` picks another set of seeds).
 #[test]
 #[ignore]
 fn incremental_update_equals_full_rebuild_many_seeds() {
@@ -176,7 +167,7 @@ fn incremental_update_equals_full_rebuild_many_seeds() {
         let kind = (s % 3) as u8;
         let remove = [0.0, 0.1, 0.25][(s / 3 % 3) as usize];
         let churn = incremental_run(kind, 100, remove, base + s, 400);
-        accumulate(&mut total, &churn);
+        total.accumulate(&churn);
     }
     eprintln!("churn over the runs: {total:?}");
 }
@@ -191,7 +182,7 @@ fn incremental_update_equals_full_rebuild_over_long_random_runs() {
         (2, 120, 0.2, 4),
     ] {
         let churn = incremental_run(kind, n, remove, seed, 600);
-        accumulate(&mut total, &churn);
+        total.accumulate(&churn);
     }
     eprintln!("churn over the runs: {total:?}");
     // The runs exercised every kind of change.
