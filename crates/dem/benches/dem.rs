@@ -1,0 +1,3 @@
+//! DEM benchmarks (in progress).
+
+fn main() {}

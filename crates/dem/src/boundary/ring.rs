@@ -1,0 +1,481 @@
+//! The ring boundary of the thesis (4.2.1, 3.4): `N_b` hinged segments whose vertices
+//! start on a circle and move affinely, `x_β = c + F (X_β − c)`, with a diagonal
+//! deformation map `F = diag(F_x, F_y)` accumulated from the strain rates of the active
+//! control mode.
+//!
+//! Sign conventions (SPEC §1): stresses and strain rates are compression positive, so a
+//! positive rate shortens that axis: `ẋ_β = −ε̇ (x_β − c)`. Index 1 = x = lateral,
+//! 2 = y = vertical. The servo law of eq 3.48 becomes
+//! `ε̇_ii = g (σ^target_ii − σ_ii)/σ^target_ii`, clamped to `±ε̇_max`, with the vertices
+//! moving by `ẋ = −ε̇ (x − c)`: too little stress compresses, too much relieves. (Eq 3.48
+//! taken literally, `ẋ = +g (σ^target − σ)(x − c)/σ^target` with compression-positive
+//! stresses, would expand the ring when the stress is too low and never converge.)
+//!
+//! Invariants: vertices are recomputed from the reference vertices and `F` each step (no
+//! drift of individual vertices); `F` is updated by exact exponentials, so the
+//! constant-volume mode `ε̇_11 = −ε̇_22` keeps `det F` at 1 to rounding; vertex velocities
+//! are the exact displacement over the step divided by Δt.
+
+use glam::DVec2;
+use serde::{Deserialize, Serialize};
+
+use super::{Boundary, BoundaryReading, WallSet};
+use crate::params::check_positive;
+use crate::{DemError, Tensor2};
+
+/// Settings of a stress servo (mode 1, and the lateral stress of mode 3).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoSettings {
+    /// Gain `g` (1/s) of `ε̇ = g (σ − σ^target)/σ^target`, > 0.
+    pub gain: f64,
+    /// Cap on the servo's strain rate magnitude (1/s), > 0.
+    pub max_strain_rate: f64,
+}
+
+impl ServoSettings {
+    /// Servo with gain `gain` (1/s) and rate cap `max_strain_rate` (1/s).
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] naming `servo.gain` or `servo.max_strain_rate`.
+    pub fn new(gain: f64, max_strain_rate: f64) -> Result<Self, DemError> {
+        let servo = Self {
+            gain,
+            max_strain_rate,
+        };
+        servo.validate()?;
+        Ok(servo)
+    }
+
+    /// Check both fields.
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] naming the field.
+    pub fn validate(&self) -> Result<(), DemError> {
+        check_positive("servo.gain", self.gain)?;
+        check_positive("servo.max_strain_rate", self.max_strain_rate)
+    }
+
+    /// Compression-positive strain rate the servo asks for at stress `current` with target
+    /// `target > 0`.
+    #[inline]
+    pub fn rate(&self, target: f64, current: f64) -> f64 {
+        (self.gain * (target - current) / target).clamp(-self.max_strain_rate, self.max_strain_rate)
+    }
+}
+
+/// How the ring moves (the thesis' modes 1–3, plus "held still").
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum RingControl {
+    /// No motion.
+    Fixed,
+    /// Mode 1 (eq 3.48): servo both normal stresses to targets (Pa, compression positive).
+    StressServo {
+        /// Target σ11 (lateral).
+        lateral_stress: f64,
+        /// Target σ22 (vertical).
+        vertical_stress: f64,
+        /// Servo gain and cap.
+        servo: ServoSettings,
+    },
+    /// Mode 2 (eq 3.46): constant compression-positive strain rates (1/s).
+    /// [`RingControl::constant_volume`] gives `ε̇_11 = −ε̇_22` (eq 3.47).
+    StrainRate {
+        /// ε̇_11 (lateral).
+        lateral_rate: f64,
+        /// ε̇_22 (vertical).
+        vertical_rate: f64,
+    },
+    /// Mode 3: prescribed vertical rate ε̇_22 (1/s), servoed lateral stress σ11 (Pa).
+    Biaxial {
+        /// ε̇_22, compression positive.
+        vertical_rate: f64,
+        /// Target σ11.
+        lateral_stress: f64,
+        /// Servo gain and cap for σ11.
+        servo: ServoSettings,
+    },
+}
+
+impl RingControl {
+    /// Mode 1 with the same target in both directions.
+    pub fn isotropic(stress: f64, servo: ServoSettings) -> Self {
+        Self::StressServo {
+            lateral_stress: stress,
+            vertical_stress: stress,
+            servo,
+        }
+    }
+
+    /// The constant-volume method: mode 2 with `ε̇_11 = −ε̇_22` (eq 3.47).
+    pub fn constant_volume(vertical_rate: f64) -> Self {
+        Self::StrainRate {
+            lateral_rate: -vertical_rate,
+            vertical_rate,
+        }
+    }
+
+    /// Check the mode's values.
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] naming the field.
+    pub fn validate(&self) -> Result<(), DemError> {
+        let finite = |field: &'static str, value: f64| {
+            if value.is_finite() {
+                Ok(())
+            } else {
+                Err(DemError::InvalidParameter {
+                    field,
+                    value,
+                    allowed: "finite",
+                })
+            }
+        };
+        match *self {
+            Self::Fixed => Ok(()),
+            Self::StressServo {
+                lateral_stress,
+                vertical_stress,
+                servo,
+            } => {
+                check_positive("control.lateral_stress", lateral_stress)?;
+                check_positive("control.vertical_stress", vertical_stress)?;
+                servo.validate()
+            }
+            Self::StrainRate {
+                lateral_rate,
+                vertical_rate,
+            } => {
+                finite("control.lateral_rate", lateral_rate)?;
+                finite("control.vertical_rate", vertical_rate)
+            }
+            Self::Biaxial {
+                vertical_rate,
+                lateral_stress,
+                servo,
+            } => {
+                finite("control.vertical_rate", vertical_rate)?;
+                check_positive("control.lateral_stress", lateral_stress)?;
+                servo.validate()
+            }
+        }
+    }
+
+    /// Compression-positive strain rates `(ε̇_11, ε̇_22)` this mode asks for at total stress
+    /// `stress`.
+    pub fn rates(&self, stress: &Tensor2) -> DVec2 {
+        match *self {
+            Self::Fixed => DVec2::ZERO,
+            Self::StressServo {
+                lateral_stress,
+                vertical_stress,
+                servo,
+            } => DVec2::new(
+                servo.rate(lateral_stress, stress.xx),
+                servo.rate(vertical_stress, stress.yy),
+            ),
+            Self::StrainRate {
+                lateral_rate,
+                vertical_rate,
+            } => DVec2::new(lateral_rate, vertical_rate),
+            Self::Biaxial {
+                vertical_rate,
+                lateral_stress,
+                servo,
+            } => DVec2::new(servo.rate(lateral_stress, stress.xx), vertical_rate),
+        }
+    }
+}
+
+/// Engineering strains from the ring map, compression positive, relative to the strain
+/// reference ([`Ring::reset_strain_reference`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RingStrain {
+    /// ε_11 = 1 − F_x/F_x,ref (lateral).
+    pub lateral: f64,
+    /// ε_22 = ε_a = 1 − F_y/F_y,ref (vertical, axial).
+    pub vertical: f64,
+    /// ε_v = 1 − A/A_ref = 1 − det F/det F_ref (area contraction positive).
+    pub volumetric: f64,
+}
+
+/// The ring: `N_b` hinged segments moved affinely by a [`RingControl`].
+#[derive(Clone, Debug)]
+pub struct Ring {
+    walls: WallSet,
+    centre: DVec2,
+    radius: f64,
+    reference_offsets: Vec<DVec2>,
+    stretch: DVec2,
+    strain_reference: DVec2,
+    rates: DVec2,
+    control: RingControl,
+    last_stress: Tensor2,
+    scratch_vertices: Vec<DVec2>,
+    scratch_velocities: Vec<DVec2>,
+}
+
+/// Number of ring segments in the thesis (4.2.1).
+pub const THESIS_RING_SEGMENTS: usize = 278;
+
+impl Ring {
+    /// A ring of `segment_count` segments whose vertices lie on the circle of radius
+    /// `radius` (m) about `centre`, vertex `k` at polar angle `2πk/segment_count`
+    /// (counter-clockwise), wall friction `friction`, held [`RingControl::Fixed`].
+    ///
+    /// # Errors
+    /// [`DemError::InvalidCount`] for fewer than 3 segments; [`DemError::InvalidParameter`]
+    /// for a non-positive radius or negative friction.
+    pub fn new(
+        centre: DVec2,
+        radius: f64,
+        segment_count: usize,
+        friction: f64,
+    ) -> Result<Self, DemError> {
+        check_positive("ring.radius", radius)?;
+        if segment_count < 3 {
+            return Err(DemError::InvalidCount {
+                field: "ring.segment_count",
+                value: segment_count,
+                allowed: ">= 3",
+            });
+        }
+        if !centre.is_finite() {
+            return Err(DemError::InvalidParameter {
+                field: "ring.centre",
+                value: if centre.x.is_finite() {
+                    centre.y
+                } else {
+                    centre.x
+                },
+                allowed: "finite",
+            });
+        }
+        let reference_offsets: Vec<DVec2> = (0..segment_count)
+            .map(|k| {
+                radius * DVec2::from_angle(std::f64::consts::TAU * k as f64 / segment_count as f64)
+            })
+            .collect();
+        let vertices = reference_offsets.iter().map(|&x| centre + x).collect();
+        let walls = WallSet::closed_polygon(vertices, friction)?;
+        Ok(Self {
+            walls,
+            centre,
+            radius,
+            scratch_vertices: Vec::with_capacity(segment_count),
+            scratch_velocities: Vec::with_capacity(segment_count),
+            reference_offsets,
+            stretch: DVec2::ONE,
+            strain_reference: DVec2::ONE,
+            rates: DVec2::ZERO,
+            control: RingControl::Fixed,
+            last_stress: Tensor2::ZERO,
+        })
+    }
+
+    /// The thesis ring: 278 segments.
+    ///
+    /// # Errors
+    /// As [`Ring::new`].
+    pub fn thesis(centre: DVec2, radius: f64, friction: f64) -> Result<Self, DemError> {
+        Self::new(centre, radius, THESIS_RING_SEGMENTS, friction)
+    }
+
+    /// The active control mode.
+    pub fn control(&self) -> &RingControl {
+        &self.control
+    }
+
+    /// Switch the control mode (takes effect at the next step).
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] from [`RingControl::validate`].
+    pub fn set_control(&mut self, control: RingControl) -> Result<(), DemError> {
+        control.validate()?;
+        self.control = control;
+        Ok(())
+    }
+
+    /// Centre `c` of the affine map (fixed).
+    pub fn centre(&self) -> DVec2 {
+        self.centre
+    }
+
+    /// Radius of the circle the vertices started on (m).
+    pub fn initial_radius(&self) -> f64 {
+        self.radius
+    }
+
+    /// Current diagonal of the deformation map `(F_x, F_y)` from the initial circle.
+    pub fn stretch(&self) -> DVec2 {
+        self.stretch
+    }
+
+    /// Exact vertices, counter-clockwise; segment `k` joins vertex `k` to `k + 1` (mod n).
+    pub fn vertices(&self) -> &[DVec2] {
+        self.walls.vertices()
+    }
+
+    /// Enclosed area (m²).
+    pub fn area(&self) -> f64 {
+        self.walls.signed_area()
+    }
+
+    /// Compression-positive strain rates `(ε̇_11, ε̇_22)` applied over the last step (1/s).
+    pub fn strain_rates(&self) -> DVec2 {
+        self.rates
+    }
+
+    /// Total boundary stress read at the last step (Pa, compression positive).
+    pub fn total_stress(&self) -> Tensor2 {
+        self.last_stress
+    }
+
+    /// Strain since the strain reference.
+    pub fn strain(&self) -> RingStrain {
+        let ratio = self.stretch / self.strain_reference;
+        RingStrain {
+            lateral: 1.0 - ratio.x,
+            vertical: 1.0 - ratio.y,
+            volumetric: 1.0 - ratio.x * ratio.y,
+        }
+    }
+
+    /// Make the current pose the zero of [`Ring::strain`] (e.g. at the start of shearing).
+    pub fn reset_strain_reference(&mut self) {
+        self.strain_reference = self.stretch;
+    }
+
+    /// Scale the ring about its centre by `factor` in both directions instantly (used to
+    /// place a ring around an existing packing). Velocities are zero afterwards.
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] naming `ring.scale` unless finite and > 0.
+    pub fn scale(&mut self, factor: f64) -> Result<(), DemError> {
+        check_positive("ring.scale", factor)?;
+        self.stretch *= factor;
+        self.place(DVec2::ZERO, 1.0)
+    }
+
+    fn place(&mut self, rates: DVec2, time_step: f64) -> Result<(), DemError> {
+        self.scratch_vertices.clear();
+        self.scratch_velocities.clear();
+        for (k, &offset) in self.reference_offsets.iter().enumerate() {
+            let x = self.centre + self.stretch * offset;
+            self.scratch_vertices.push(x);
+            let old = self.walls.vertices()[k];
+            self.scratch_velocities.push(if rates == DVec2::ZERO {
+                DVec2::ZERO
+            } else {
+                (x - old) / time_step
+            });
+        }
+        self.walls
+            .set_vertices(&self.scratch_vertices, &self.scratch_velocities)
+    }
+}
+
+impl Boundary for Ring {
+    fn walls(&self) -> &WallSet {
+        &self.walls
+    }
+
+    fn advance(&mut self, reading: &BoundaryReading<'_>, time_step: f64) -> Result<(), DemError> {
+        self.last_stress = reading.total_stress;
+        let rates = self.control.rates(&reading.total_stress);
+        self.rates = rates;
+        let factor = DVec2::new((-rates.x * time_step).exp(), (-rates.y * time_step).exp());
+        self.stretch *= factor;
+        self.place(rates, time_step)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reading(stress: Tensor2) -> BoundaryReading<'static> {
+        BoundaryReading {
+            total_stress: stress,
+            segment_forces: &[],
+            area: 0.0,
+        }
+    }
+
+    #[test]
+    fn vertices_start_on_the_circle_counter_clockwise() {
+        let ring = Ring::thesis(DVec2::new(1.0, 2.0), 0.02, 0.5).unwrap();
+        assert_eq!(ring.vertices().len(), 278);
+        for v in ring.vertices() {
+            assert!((v.distance(DVec2::new(1.0, 2.0)) - 0.02).abs() < 1e-15);
+        }
+        let n = 278.0;
+        let polygon = 0.5 * n * 0.02f64.powi(2) * (std::f64::consts::TAU / n).sin();
+        assert!((ring.area() / polygon - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn constant_volume_keeps_the_area_exactly() {
+        let mut ring = Ring::thesis(DVec2::ZERO, 0.02, 0.5).unwrap();
+        let area = ring.area();
+        ring.set_control(RingControl::constant_volume(50.0))
+            .unwrap();
+        for _ in 0..10_000 {
+            ring.advance(&reading(Tensor2::ZERO), 1e-6).unwrap();
+        }
+        let strain = ring.strain();
+        // ε_a = 1 − exp(−ε̇ t) at t = 1e-2 s.
+        assert!((strain.vertical - (1.0 - (-0.5f64).exp())).abs() < 1e-12);
+        assert!(strain.volumetric.abs() < 1e-13);
+        assert!((ring.area() / area - 1.0).abs() < 1e-12);
+        // Vertices follow the map exactly: the top vertex sits at y = F_y R.
+        let top = ring.vertices()[278 / 4 + 1];
+        let expected = ring.stretch().y * 0.02 * (std::f64::consts::TAU * 70.0 / 278.0).sin();
+        assert!((top.y - expected).abs() < 1e-17);
+    }
+
+    #[test]
+    fn servo_compresses_when_stress_is_low_and_relieves_when_high() {
+        let servo = ServoSettings::new(10.0, 1.0).unwrap();
+        let mut ring = Ring::thesis(DVec2::ZERO, 0.02, 0.5).unwrap();
+        ring.set_control(RingControl::isotropic(1e5, servo))
+            .unwrap();
+        ring.advance(&reading(Tensor2::isotropic(0.5e5)), 1e-3)
+            .unwrap();
+        assert!(ring.strain_rates().x > 0.0 && ring.strain_rates().y > 0.0);
+        assert!(ring.area() < 0.5 * 278.0 * 4e-4 * (std::f64::consts::TAU / 278.0).sin());
+        ring.advance(&reading(Tensor2::isotropic(2e5)), 1e-3)
+            .unwrap();
+        assert!(ring.strain_rates().x < 0.0);
+        // The rate is capped.
+        ring.advance(&reading(Tensor2::isotropic(0.0)), 1e-3)
+            .unwrap();
+        assert_eq!(ring.strain_rates(), DVec2::splat(1.0));
+    }
+
+    #[test]
+    fn invalid_ring_and_control_values_are_named() {
+        assert!(matches!(
+            Ring::new(DVec2::ZERO, -1.0, 278, 0.5),
+            Err(DemError::InvalidParameter {
+                field: "ring.radius",
+                ..
+            })
+        ));
+        assert!(matches!(
+            Ring::new(DVec2::ZERO, 1.0, 2, 0.5),
+            Err(DemError::InvalidCount { .. })
+        ));
+        let mut ring = Ring::thesis(DVec2::ZERO, 1.0, 0.5).unwrap();
+        let bad = RingControl::isotropic(-5.0, ServoSettings::new(1.0, 1.0).unwrap());
+        assert!(matches!(
+            ring.set_control(bad),
+            Err(DemError::InvalidParameter {
+                field: "control.lateral_stress",
+                ..
+            })
+        ));
+        assert!(ServoSettings::new(0.0, 1.0).is_err());
+    }
+}

@@ -1,0 +1,690 @@
+//! The contact set: the only code that creates and removes contacts.
+//!
+//! It holds one *slot* per broad-phase candidate pair (a particle with a particle or a
+//! wall segment), sorted by pair. Each step every slot is evaluated: the narrow phase
+//! gives the overlap; a slot whose overlap turns positive becomes an active contact (with
+//! zero tangential history), one whose overlap is no longer positive is removed (history
+//! cleared). The appearances and disappearances of the step are listed in
+//! [`ContactSet::appeared`] and [`ContactSet::vanished`] — the pore network's input.
+//!
+//! History per contact, keyed by the body pair: the tangential spring force `F_s` as a
+//! scalar along the current tangent `t = n⊥`. Storing it in the contact frame *is* the
+//! rotation of the tangential spring with that frame: the force vector `F_s t` turns with
+//! the normal. Also kept: the normal's polar angle, the ellipse solver's warm start.
+//! When the broad phase rebuilds, history moves to the new slot list by a merge on the
+//! sorted pairs, so no active contact loses it.
+//!
+//! Force law (SPEC §3, per contact, force on B, normal `n` from A to B):
+//! `F = (k_n δ + D_n) n + (F_s + D_s) t`, `F_s ← F_s − k_s v_s Δt` capped at
+//! `|F_s| ≤ μ k_n δ` keeping its sign (μ the smaller of the two), with the dashpots of
+//! [`ContactDamping`]; the tangential dashpot is off while sliding, so a sliding contact
+//! carries exactly `μ F_n`. Relative velocity at the contact point
+//! `v_rel = (v_B + ω_B × l_B) − (v_A + ω_A × l_A)`; moments `M = l × F` on each body —
+//! valid for ellipses, where the normal force has a lever arm.
+//!
+//! Determinism: forces are computed per slot in parallel into a per-slot array, then each
+//! body sums its slots in increasing slot order through a compressed adjacency (CSR), so
+//! the result is bitwise the same for any number of threads.
+//!
+//! Internal body indices: `0..N` are particles, `N..N + S` wall segments; a slot's first
+//! body is always a particle. The public API speaks [`Body`].
+
+use glam::DVec2;
+use poredem_geometry::{Ellipse, contact};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::Tensor2;
+use crate::boundary::WallSet;
+use crate::params::{ContactDamping, ContactParameters};
+use crate::particles::ParticleKinematics;
+
+/// A body of the simulation: a particle or a wall segment, by index.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Body {
+    /// Particle index into the [`crate::ParticleSet`].
+    Particle(usize),
+    /// Segment index into the boundary's [`WallSet`].
+    Wall(usize),
+}
+
+/// The two bodies of a contact; `a` is always a particle, and `a < b` in body order
+/// (particles before walls).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct ContactPair {
+    /// First body (a particle).
+    pub a: Body,
+    /// Second body (a particle with a larger index, or a wall).
+    pub b: Body,
+}
+
+/// One active contact, as read from the [`ContactSet`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ContactView {
+    /// The two bodies.
+    pub pair: ContactPair,
+    /// Unit normal from A to B.
+    pub normal: DVec2,
+    /// Contact point (midpoint of the two support points), m.
+    pub point: DVec2,
+    /// Overlap δ > 0 (m).
+    pub overlap: f64,
+    /// Spring normal force `k_n δ` (N), ≥ 0.
+    pub normal_force: f64,
+    /// Tangential spring force `F_s` along `t = n⊥` on B (N).
+    pub tangential_force: f64,
+    /// Total force on B including dashpots (N); the force on A is its negative.
+    pub force: DVec2,
+    /// `true` when the contact slid this step (`|F_s| = μ k_n δ`).
+    pub sliding: bool,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SlotState {
+    normal: DVec2,
+    point: DVec2,
+    overlap: f64,
+    normal_force: f64,
+    tangential_force: f64,
+    normal_angle: f64,
+    active: bool,
+    sliding: bool,
+}
+
+impl Default for SlotState {
+    fn default() -> Self {
+        Self {
+            normal: DVec2::X,
+            point: DVec2::ZERO,
+            overlap: 0.0,
+            normal_force: 0.0,
+            tangential_force: 0.0,
+            normal_angle: f64::NAN,
+            active: false,
+            sliding: false,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct SlotLoad {
+    force: DVec2,
+    torque_a: f64,
+    torque_b: f64,
+}
+
+/// Everything the force kernel reads.
+pub(crate) struct ForceContext<'a> {
+    pub particles: ParticleKinematics<'a>,
+    pub walls: &'a WallSet,
+    pub contact: ContactParameters,
+    pub time_step: f64,
+}
+
+/// Candidate slots per parallel work item; fixed so the event lists come out in slot order.
+const SLOT_CHUNK: usize = 1024;
+/// Bodies per parallel work item in the gather.
+const BODY_CHUNK: usize = 512;
+
+/// The set of candidate pairs and active contacts with their history. See the module docs.
+#[derive(Clone, Debug, Default)]
+pub struct ContactSet {
+    particle_count: usize,
+    wall_count: usize,
+    pairs: Vec<[u32; 2]>,
+    states: Vec<SlotState>,
+    loads: Vec<SlotLoad>,
+    adjacency_start: Vec<u32>,
+    adjacency: Vec<u32>,
+    appeared: Vec<ContactPair>,
+    vanished: Vec<ContactPair>,
+    active_count: usize,
+}
+
+impl ContactSet {
+    /// An empty set for `particle_count` particles and `wall_count` wall segments.
+    pub(crate) fn new(particle_count: usize, wall_count: usize) -> Self {
+        let mut set = Self {
+            particle_count,
+            wall_count,
+            ..Self::default()
+        };
+        set.rebuild_adjacency();
+        set
+    }
+
+    /// Number of active contacts (particle–particle and particle–wall).
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.active_count
+    }
+
+    /// `true` when no contact is active.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.active_count == 0
+    }
+
+    /// Number of broad-phase candidate pairs evaluated each step.
+    #[inline]
+    pub fn candidate_count(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// Contacts that became active in the last step.
+    #[inline]
+    pub fn appeared(&self) -> &[ContactPair] {
+        &self.appeared
+    }
+
+    /// Contacts that ceased in the last step.
+    #[inline]
+    pub fn vanished(&self) -> &[ContactPair] {
+        &self.vanished
+    }
+
+    fn body(&self, index: u32) -> Body {
+        let index = index as usize;
+        if index < self.particle_count {
+            Body::Particle(index)
+        } else {
+            Body::Wall(index - self.particle_count)
+        }
+    }
+
+    fn pair_of(&self, slot: usize) -> ContactPair {
+        let [i, j] = self.pairs[slot];
+        ContactPair {
+            a: self.body(i),
+            b: self.body(j),
+        }
+    }
+
+    fn view(&self, slot: usize) -> ContactView {
+        let s = &self.states[slot];
+        ContactView {
+            pair: self.pair_of(slot),
+            normal: s.normal,
+            point: s.point,
+            overlap: s.overlap,
+            normal_force: s.normal_force,
+            tangential_force: s.tangential_force,
+            force: self.loads[slot].force,
+            sliding: s.sliding,
+        }
+    }
+
+    /// Active contacts in slot order (sorted by pair).
+    pub fn iter(&self) -> impl Iterator<Item = ContactView> + '_ {
+        (0..self.pairs.len())
+            .filter(|&s| self.states[s].active)
+            .map(|s| self.view(s))
+    }
+
+    /// The active contact between `pair`'s bodies, if any (binary search on the slots).
+    pub fn get(&self, pair: ContactPair) -> Option<ContactView> {
+        let index = |body: Body| match body {
+            Body::Particle(p) => p as u32,
+            Body::Wall(w) => (self.particle_count + w) as u32,
+        };
+        let key = {
+            let (i, j) = (index(pair.a), index(pair.b));
+            if i < j { [i, j] } else { [j, i] }
+        };
+        let slot = self.pairs.binary_search(&key).ok()?;
+        self.states[slot].active.then(|| self.view(slot))
+    }
+
+    /// Number of active contacts of each particle with other particles and with walls:
+    /// `(particle contacts, wall contacts)` per particle.
+    pub fn contact_counts(&self) -> Vec<(u32, u32)> {
+        let mut counts = vec![(0u32, 0u32); self.particle_count];
+        for (slot, &[i, j]) in self.pairs.iter().enumerate() {
+            if !self.states[slot].active {
+                continue;
+            }
+            if (j as usize) < self.particle_count {
+                counts[i as usize].0 += 1;
+                counts[j as usize].0 += 1;
+            } else {
+                counts[i as usize].1 += 1;
+            }
+        }
+        counts
+    }
+
+    /// Replace the candidate list with `pairs` (internal indices, sorted, no wall–wall
+    /// pair), carrying each surviving pair's history over by a merge of the sorted lists.
+    pub(crate) fn set_candidates(&mut self, pairs: Vec<[u32; 2]>) {
+        debug_assert!(pairs.windows(2).all(|w| w[0] < w[1]));
+        let mut states = Vec::with_capacity(pairs.len());
+        let mut old = 0usize;
+        for pair in &pairs {
+            while old < self.pairs.len() && self.pairs[old] < *pair {
+                // An active contact can only be dropped if its bodies are beyond the reach
+                // of the broad phase, which the skin rules out.
+                debug_assert!(!self.states[old].active, "active contact dropped");
+                old += 1;
+            }
+            if old < self.pairs.len() && self.pairs[old] == *pair {
+                states.push(self.states[old]);
+                old += 1;
+            } else {
+                states.push(SlotState::default());
+            }
+        }
+        self.pairs = pairs;
+        self.states = states;
+        self.loads.clear();
+        self.loads.resize(self.pairs.len(), SlotLoad::default());
+        self.active_count = self.states.iter().filter(|s| s.active).count();
+        self.rebuild_adjacency();
+    }
+
+    /// Renumber bodies after particles were removed (`particle_map[old] = new`), with
+    /// `new_particle_count` particles left. Contacts of removed particles are dropped;
+    /// the event lists are cleared (indices changed: consumers rebuild).
+    pub(crate) fn remap(&mut self, particle_map: &[Option<u32>], new_particle_count: usize) {
+        let old_n = self.particle_count as u32;
+        let map = |index: u32| -> Option<u32> {
+            if index < old_n {
+                particle_map[index as usize]
+            } else {
+                Some(index - old_n + new_particle_count as u32)
+            }
+        };
+        let mut pairs = Vec::with_capacity(self.pairs.len());
+        let mut states = Vec::with_capacity(self.pairs.len());
+        for (slot, &[i, j]) in self.pairs.iter().enumerate() {
+            if let (Some(i), Some(j)) = (map(i), map(j)) {
+                pairs.push([i, j]);
+                states.push(self.states[slot]);
+            }
+        }
+        self.particle_count = new_particle_count;
+        self.pairs = pairs;
+        self.states = states;
+        self.loads.clear();
+        self.loads.resize(self.pairs.len(), SlotLoad::default());
+        self.appeared.clear();
+        self.vanished.clear();
+        self.active_count = self.states.iter().filter(|s| s.active).count();
+        self.rebuild_adjacency();
+    }
+
+    /// Forget every contact (history included), e.g. after particle sizes jumped.
+    pub(crate) fn clear_history(&mut self) {
+        for (slot, state) in self.states.iter_mut().enumerate() {
+            if state.active {
+                let [i, j] = self.pairs[slot];
+                self.vanished.push(ContactPair {
+                    a: Body::Particle(i as usize),
+                    b: if (j as usize) < self.particle_count {
+                        Body::Particle(j as usize)
+                    } else {
+                        Body::Wall(j as usize - self.particle_count)
+                    },
+                });
+            }
+            *state = SlotState::default();
+        }
+        self.active_count = 0;
+    }
+
+    fn rebuild_adjacency(&mut self) {
+        let bodies = self.particle_count + self.wall_count;
+        self.adjacency_start.clear();
+        self.adjacency_start.resize(bodies + 1, 0);
+        for &[i, j] in &self.pairs {
+            self.adjacency_start[i as usize + 1] += 1;
+            self.adjacency_start[j as usize + 1] += 1;
+        }
+        for k in 0..bodies {
+            self.adjacency_start[k + 1] += self.adjacency_start[k];
+        }
+        let mut fill = self.adjacency_start.clone();
+        self.adjacency.clear();
+        self.adjacency.resize(2 * self.pairs.len(), 0);
+        for (slot, &[i, j]) in self.pairs.iter().enumerate() {
+            let entry = (slot as u32) << 1;
+            self.adjacency[fill[i as usize] as usize] = entry;
+            fill[i as usize] += 1;
+            self.adjacency[fill[j as usize] as usize] = entry | 1;
+            fill[j as usize] += 1;
+        }
+    }
+
+    /// Stage 2a: evaluate every slot (narrow phase, force law, lifecycle) in parallel and
+    /// record this step's appearances and disappearances.
+    pub(crate) fn compute_forces(&mut self, ctx: &ForceContext<'_>) {
+        let n = self.particle_count;
+        let events: Vec<(Vec<u32>, Vec<u32>)> = self
+            .states
+            .par_chunks_mut(SLOT_CHUNK)
+            .zip(self.loads.par_chunks_mut(SLOT_CHUNK))
+            .zip(self.pairs.par_chunks(SLOT_CHUNK))
+            .enumerate()
+            .map(|(chunk, ((states, loads), pairs))| {
+                let base = (chunk * SLOT_CHUNK) as u32;
+                let mut appeared = Vec::new();
+                let mut vanished = Vec::new();
+                for (k, ((state, load), &pair)) in states
+                    .iter_mut()
+                    .zip(loads.iter_mut())
+                    .zip(pairs)
+                    .enumerate()
+                {
+                    let was_active = state.active;
+                    evaluate_slot(pair, n, state, load, ctx);
+                    if state.active != was_active {
+                        if state.active {
+                            appeared.push(base + k as u32);
+                        } else {
+                            vanished.push(base + k as u32);
+                        }
+                    }
+                }
+                (appeared, vanished)
+            })
+            .collect();
+        self.appeared.clear();
+        self.vanished.clear();
+        let mut active = self.active_count as isize;
+        for (appeared, vanished) in &events {
+            active += appeared.len() as isize - vanished.len() as isize;
+            for &slot in appeared {
+                self.appeared.push(self.pair_of(slot as usize));
+            }
+            for &slot in vanished {
+                self.vanished.push(self.pair_of(slot as usize));
+            }
+        }
+        self.active_count = active as usize;
+    }
+
+    /// Stage 2b: each particle sums its slots' forces and moments in slot order.
+    pub(crate) fn gather_particle_loads(&self, force: &mut [DVec2], torque: &mut [f64]) {
+        debug_assert_eq!(force.len(), self.particle_count);
+        force
+            .par_iter_mut()
+            .zip(torque.par_iter_mut())
+            .enumerate()
+            .with_min_len(BODY_CHUNK)
+            .for_each(|(body, (f, t))| {
+                let (start, end) = (
+                    self.adjacency_start[body] as usize,
+                    self.adjacency_start[body + 1] as usize,
+                );
+                let mut sum_force = DVec2::ZERO;
+                let mut sum_torque = 0.0;
+                for &entry in &self.adjacency[start..end] {
+                    let load = &self.loads[(entry >> 1) as usize];
+                    if entry & 1 == 0 {
+                        sum_force -= load.force;
+                        sum_torque += load.torque_a;
+                    } else {
+                        sum_force += load.force;
+                        sum_torque += load.torque_b;
+                    }
+                }
+                *f = sum_force;
+                *t = sum_torque;
+            });
+    }
+
+    /// Stage 2c: force on each wall segment, and `Σ f ⊗ (x_c − origin)` over wall contacts.
+    pub(crate) fn gather_wall_loads(&self, wall_force: &mut [DVec2], origin: DVec2) -> Tensor2 {
+        let mut moment = Tensor2::ZERO;
+        for (k, f) in wall_force.iter_mut().enumerate() {
+            let body = self.particle_count + k;
+            let (start, end) = (
+                self.adjacency_start[body] as usize,
+                self.adjacency_start[body + 1] as usize,
+            );
+            let mut sum = DVec2::ZERO;
+            for &entry in &self.adjacency[start..end] {
+                let slot = (entry >> 1) as usize;
+                if self.states[slot].active {
+                    let load = self.loads[slot].force;
+                    sum += load;
+                    moment += Tensor2::outer(load, self.states[slot].point - origin);
+                }
+            }
+            *f = sum;
+        }
+        moment
+    }
+
+    /// `Σ_c f_i^c l_j^c` of eq 3.50 (compression positive, not yet divided by the volume):
+    /// branch vector `c_B − c_A` for particle pairs, `x_c − c_A` for the particle side of
+    /// a wall contact.
+    pub(crate) fn contact_moment(&self, centres: &[DVec2]) -> Tensor2 {
+        let mut moment = Tensor2::ZERO;
+        for (slot, &[i, j]) in self.pairs.iter().enumerate() {
+            if !self.states[slot].active {
+                continue;
+            }
+            let force = self.loads[slot].force;
+            let branch = if (j as usize) < self.particle_count {
+                centres[j as usize] - centres[i as usize]
+            } else {
+                self.states[slot].point - centres[i as usize]
+            };
+            moment += Tensor2::outer(force, branch);
+        }
+        moment
+    }
+
+    /// Elastic energy stored in the contact springs, `Σ F_n²/(2k_n) + F_s²/(2k_s)` (J).
+    pub(crate) fn elastic_energy(&self, contact: &ContactParameters) -> f64 {
+        let (kn, ks) = (contact.normal_stiffness, contact.tangential_stiffness());
+        self.states
+            .iter()
+            .filter(|s| s.active)
+            .map(|s| {
+                let shear = if ks > 0.0 {
+                    s.tangential_force * s.tangential_force / (2.0 * ks)
+                } else {
+                    0.0
+                };
+                s.normal_force * s.normal_force / (2.0 * kn) + shear
+            })
+            .sum()
+    }
+
+    /// Mean magnitude of the contact forces over active contacts (N), 0 if none.
+    pub(crate) fn mean_force(&self) -> f64 {
+        if self.active_count == 0 {
+            return 0.0;
+        }
+        let sum: f64 = self
+            .states
+            .iter()
+            .zip(&self.loads)
+            .filter(|(s, _)| s.active)
+            .map(|(_, l)| l.force.length())
+            .sum();
+        sum / self.active_count as f64
+    }
+}
+
+/// Geometry and kinematics of one pair at the contact point.
+struct PairKinematics {
+    normal: DVec2,
+    overlap: f64,
+    point: DVec2,
+    lever_a: DVec2,
+    lever_b: DVec2,
+    velocity_a: DVec2,
+    velocity_b: DVec2,
+    friction: f64,
+    effective_mass: f64,
+    normal_angle: f64,
+    wall: bool,
+}
+
+#[inline]
+fn particle_shape(p: &ParticleKinematics<'_>, i: usize) -> Ellipse {
+    Ellipse::from_parts_unchecked(p.centre[i], p.angle[i], p.a[i], p.b[i])
+}
+
+/// Narrow phase of one slot; `None` when the bodies do not overlap (the slot's warm start
+/// is still updated when the exact solver ran).
+#[inline]
+fn pair_kinematics(
+    pair: [u32; 2],
+    particle_count: usize,
+    state: &mut SlotState,
+    ctx: &ForceContext<'_>,
+) -> Option<PairKinematics> {
+    let p = &ctx.particles;
+    let i = pair[0] as usize;
+    let j = pair[1] as usize;
+    let ci = p.centre[i];
+    if j < particle_count {
+        let cj = p.centre[j];
+        let d = cj - ci;
+        let dist2 = d.length_squared();
+        let reach = p.a[i] + p.a[j];
+        if dist2 >= reach * reach {
+            return None;
+        }
+        let (normal, overlap, lever_a, lever_b, normal_angle) =
+            if p.a[i] == p.b[i] && p.a[j] == p.b[j] {
+                // Disc–disc fast path: closed form, no trigonometry.
+                let dist = dist2.sqrt();
+                let normal = if dist > 0.0 { d / dist } else { DVec2::X };
+                let lever_a = (0.5 * (dist + p.a[i] - p.a[j])) * normal;
+                (normal, reach - dist, lever_a, lever_a - d, f64::NAN)
+            } else {
+                let hint = state.normal_angle.is_finite().then_some(state.normal_angle);
+                let c = contact(&particle_shape(p, i), &particle_shape(p, j), hint).ok()?;
+                state.normal_angle = c.normal_angle;
+                if c.overlap <= 0.0 {
+                    return None;
+                }
+                (c.normal, c.overlap, c.lever_a, c.lever_b, c.normal_angle)
+            };
+        if overlap <= 0.0 {
+            return None;
+        }
+        let (mi, mj) = (p.mass[i], p.mass[j]);
+        Some(PairKinematics {
+            normal,
+            overlap,
+            point: ci + lever_a,
+            lever_a,
+            lever_b,
+            velocity_a: p.velocity[i] + p.angular_velocity[i] * lever_a.perp(),
+            velocity_b: p.velocity[j] + p.angular_velocity[j] * lever_b.perp(),
+            friction: p.friction[i].min(p.friction[j]),
+            effective_mass: mi * mj / (mi + mj),
+            normal_angle,
+            wall: false,
+        })
+    } else {
+        let k = j - particle_count;
+        let wall = ctx.walls.shape(k);
+        let reach = p.a[i] + wall.a();
+        if ci.distance_squared(wall.centre()) >= reach * reach {
+            return None;
+        }
+        let hint = state.normal_angle.is_finite().then_some(state.normal_angle);
+        let c = contact(&particle_shape(p, i), wall, hint).ok()?;
+        state.normal_angle = c.normal_angle;
+        if c.overlap <= 0.0 {
+            return None;
+        }
+        Some(PairKinematics {
+            normal: c.normal,
+            overlap: c.overlap,
+            point: c.point,
+            lever_a: c.lever_a,
+            lever_b: c.lever_b,
+            velocity_a: p.velocity[i] + p.angular_velocity[i] * c.lever_a.perp(),
+            velocity_b: ctx.walls.velocity_at(k, c.point),
+            friction: p.friction[i].min(ctx.walls.friction()),
+            effective_mass: p.mass[i],
+            normal_angle: c.normal_angle,
+            wall: true,
+        })
+    }
+}
+
+/// Evaluate one slot: narrow phase, lifecycle, force law. See the module docs.
+#[inline]
+fn evaluate_slot(
+    pair: [u32; 2],
+    particle_count: usize,
+    state: &mut SlotState,
+    load: &mut SlotLoad,
+    ctx: &ForceContext<'_>,
+) {
+    let Some(k) = pair_kinematics(pair, particle_count, state, ctx) else {
+        if state.active {
+            state.active = false;
+            state.sliding = false;
+            state.tangential_force = 0.0;
+            state.normal_force = 0.0;
+            state.overlap = 0.0;
+        }
+        *load = SlotLoad::default();
+        return;
+    };
+    let law = &ctx.contact;
+    let (kn, ks) = (law.normal_stiffness, law.tangential_stiffness());
+    let tangent = k.normal.perp();
+    let relative = k.velocity_b - k.velocity_a;
+    let normal_velocity = relative.dot(k.normal);
+    let tangential_velocity = relative.dot(tangent);
+
+    let normal_force = kn * k.overlap;
+    let previous = if state.active {
+        state.tangential_force
+    } else {
+        0.0
+    };
+    let mut tangential_force = previous - ks * tangential_velocity * ctx.time_step;
+    let cap = k.friction * normal_force;
+    let sliding = tangential_force.abs() > cap;
+    if sliding {
+        tangential_force = cap.copysign(tangential_force);
+    }
+    let (normal_dashpot, tangential_dashpot) = match law.damping {
+        ContactDamping::StiffnessProportional { beta } => (beta * kn, beta * ks),
+        ContactDamping::MassProportional {
+            normal_rate,
+            tangential_rate,
+        } => (
+            normal_rate * k.effective_mass,
+            tangential_rate * k.effective_mass,
+        ),
+    };
+    let damping_n = -normal_dashpot * normal_velocity;
+    let damping_s = if sliding {
+        0.0
+    } else {
+        -tangential_dashpot * tangential_velocity
+    };
+    let force = (normal_force + damping_n) * k.normal + (tangential_force + damping_s) * tangent;
+
+    *state = SlotState {
+        normal: k.normal,
+        point: k.point,
+        overlap: k.overlap,
+        normal_force,
+        tangential_force,
+        normal_angle: k.normal_angle,
+        active: true,
+        sliding,
+    };
+    *load = SlotLoad {
+        force,
+        torque_a: -k.lever_a.perp_dot(force),
+        torque_b: if k.wall {
+            0.0
+        } else {
+            k.lever_b.perp_dot(force)
+        },
+    };
+}

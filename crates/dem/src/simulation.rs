@@ -1,0 +1,805 @@
+//! The simulation and its step: an ordered list of stages, each timed.
+//!
+//! How a step works ([`Simulation::step`]):
+//! 1. [`Stage::BroadPhase`] — if any body moved (or grew) by more than half the Verlet
+//!    skin since the last build, rebuild the candidate pairs; the [`ContactSet`] carries
+//!    the history over.
+//! 2. [`Stage::Forces`] — narrow phase and force law for every candidate at positions
+//!    `x_N` and velocities `v_{N−½}`; contacts appear and vanish here only; each particle
+//!    then sums its contacts in a fixed order, and each wall segment its load.
+//! 3. [`Stage::ExternalLoads`] — add the caller's per-particle forces and torques and
+//!    per-segment wall loads (the hook where the driver adds pore-pressure forces).
+//! 4. [`Stage::Integrate`] — the damped leap-frog update of SPEC §3 (eqs 3.31–3.32
+//!    corrected) to `v_{N+½}`, `ω_{N+½}`, `x_{N+1}`, `θ_{N+1}`.
+//! 5. [`Stage::Boundary`] — total boundary stress (eq 2.12) from this step's wall loads;
+//!    the boundary moves its walls (servo modes live in the boundary).
+//! 6. [`Stage::Observers`] — end-of-step observers ([`Simulation::run_with`]).
+//!
+//! The simulation owns its state; stages are private methods in that order, each wrapped
+//! in a timer ([`StageTimers`]). Results are bitwise independent of the number of rayon
+//! threads: every parallel loop writes per-element outputs, and every sum runs in a fixed
+//! order.
+//!
+//! Units: SI. Forces are per slice of thickness `t`: stress = force/(length·t).
+
+use std::time::{Duration, Instant};
+
+use glam::DVec2;
+use poredem_geometry::BroadPhase;
+use rayon::prelude::*;
+
+use crate::boundary::{Boundary, BoundaryReading};
+use crate::contacts::{ContactSet, ForceContext};
+use crate::params::{DemParameters, check_non_negative, check_positive};
+use crate::{DemError, ParticleSet, Tensor2};
+
+/// The stages of a step, in execution order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Stage {
+    /// Candidate pairs (rebuilt only when the Verlet skin is exceeded).
+    BroadPhase,
+    /// Narrow phase, force law, contact lifecycle, per-body sums.
+    Forces,
+    /// Caller-supplied forces and torques on particles and walls.
+    ExternalLoads,
+    /// Damped leap-frog update of the particles.
+    Integrate,
+    /// Boundary stress reading and wall motion.
+    Boundary,
+    /// End-of-step observers.
+    Observers,
+}
+
+impl Stage {
+    /// All stages in execution order.
+    pub const ALL: [Stage; 6] = [
+        Stage::BroadPhase,
+        Stage::Forces,
+        Stage::ExternalLoads,
+        Stage::Integrate,
+        Stage::Boundary,
+        Stage::Observers,
+    ];
+
+    /// Short name for reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::BroadPhase => "broad phase",
+            Stage::Forces => "contacts and forces",
+            Stage::ExternalLoads => "external loads",
+            Stage::Integrate => "integrate",
+            Stage::Boundary => "boundary",
+            Stage::Observers => "observers",
+        }
+    }
+
+    fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// Wall-clock time spent in each stage since the last reset.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimers {
+    totals: [Duration; 6],
+}
+
+impl StageTimers {
+    /// Time spent in `stage`.
+    pub fn get(&self, stage: Stage) -> Duration {
+        self.totals[stage.index()]
+    }
+
+    /// Time spent in all stages.
+    pub fn total(&self) -> Duration {
+        self.totals.iter().sum()
+    }
+
+    /// Zero every timer.
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+
+    fn add(&mut self, stage: Stage, since: Instant) {
+        self.totals[stage.index()] += since.elapsed();
+    }
+}
+
+impl std::fmt::Display for StageTimers {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let total = self.total().as_secs_f64().max(f64::MIN_POSITIVE);
+        for (k, stage) in Stage::ALL.iter().enumerate() {
+            let t = self.totals[k].as_secs_f64();
+            if k > 0 {
+                write!(f, ", ")?;
+            }
+            write!(f, "{} {:.1} %", stage.name(), 100.0 * t / total)?;
+        }
+        Ok(())
+    }
+}
+
+/// What an end-of-step observer asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObserverAction {
+    /// Keep stepping.
+    Continue,
+    /// Stop after this step.
+    Stop,
+}
+
+/// An end-of-step observer (output, checks), called after every step of
+/// [`Simulation::run_with`].
+pub trait Observer<B: Boundary> {
+    /// Look at the state after a step.
+    ///
+    /// # Errors
+    /// Any [`DemError`]; it stops the run and is returned by `run_with`.
+    fn end_of_step(&mut self, simulation: &Simulation<B>) -> Result<ObserverAction, DemError>;
+}
+
+impl<B: Boundary, F> Observer<B> for F
+where
+    F: FnMut(&Simulation<B>) -> Result<ObserverAction, DemError>,
+{
+    fn end_of_step(&mut self, simulation: &Simulation<B>) -> Result<ObserverAction, DemError> {
+        self(simulation)
+    }
+}
+
+/// Caller-supplied loads, applied at every step until changed.
+#[derive(Clone, Debug, Default)]
+struct ExternalLoads {
+    force: Vec<DVec2>,
+    torque: Vec<f64>,
+    wall_force: Vec<DVec2>,
+    wall_torque: Vec<f64>,
+}
+
+/// Equilibrium measures of the current state (SPEC §3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EquilibriumMeasures {
+    /// Mean |net force| over particles with contacts, divided by the mean contact force.
+    pub unbalanced_force_ratio: f64,
+    /// Kinetic energy `Σ ½ m v² + ½ I ω²` (J).
+    pub kinetic_energy: f64,
+    /// Kinetic energy divided by the elastic energy stored in the contacts.
+    pub kinetic_energy_ratio: f64,
+}
+
+/// Coordination and floaters (SPEC §1).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Coordination {
+    /// Particle–particle contacts M.
+    pub particle_contacts: usize,
+    /// Particle–wall contacts.
+    pub wall_contacts: usize,
+    /// Floaters n_f: particles with no contact at all.
+    pub floaters: usize,
+    /// γ = 2M/N over all N particles.
+    pub gamma: f64,
+    /// γ with the floaters left out, 2M/(N − n_f).
+    pub gamma_without_floaters: f64,
+}
+
+/// A DEM simulation: particles, contacts and a boundary, stepped by [`Simulation::step`].
+pub struct Simulation<B: Boundary> {
+    params: DemParameters,
+    particles: ParticleSet,
+    boundary: B,
+    contacts: ContactSet,
+    broad_phase: BroadPhase,
+    reference_centres: Vec<DVec2>,
+    reference_radii: Vec<f64>,
+    rebuild_pending: bool,
+    external: ExternalLoads,
+    extra_stiffness: Vec<f64>,
+    net_force: Vec<DVec2>,
+    net_torque: Vec<f64>,
+    wall_force: Vec<DVec2>,
+    total_stress: Tensor2,
+    time_step: f64,
+    time: f64,
+    steps: u64,
+    timers: StageTimers,
+    scratch_centres: Vec<DVec2>,
+    scratch_radii: Vec<f64>,
+}
+
+impl<B: Boundary> Simulation<B> {
+    /// A simulation of `particles` inside `boundary` with parameters `params`; the time
+    /// step is the critical one of eq 3.33 ([`Simulation::critical_time_step`]).
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] from [`DemParameters::validate`].
+    pub fn new(
+        params: DemParameters,
+        particles: ParticleSet,
+        boundary: B,
+    ) -> Result<Self, DemError> {
+        params.validate()?;
+        let broad_phase = BroadPhase::new(params.verlet_skin)?;
+        let n = particles.len();
+        let walls = boundary.walls().segment_count();
+        let mut simulation = Self {
+            params,
+            contacts: ContactSet::new(n, walls),
+            particles,
+            boundary,
+            broad_phase,
+            reference_centres: Vec::new(),
+            reference_radii: Vec::new(),
+            rebuild_pending: true,
+            external: ExternalLoads {
+                force: vec![DVec2::ZERO; n],
+                torque: vec![0.0; n],
+                wall_force: vec![DVec2::ZERO; walls],
+                wall_torque: vec![0.0; walls],
+            },
+            extra_stiffness: vec![0.0; n],
+            net_force: vec![DVec2::ZERO; n],
+            net_torque: vec![0.0; n],
+            wall_force: vec![DVec2::ZERO; walls],
+            total_stress: Tensor2::ZERO,
+            time_step: 0.0,
+            time: 0.0,
+            steps: 0,
+            timers: StageTimers::default(),
+            scratch_centres: Vec::new(),
+            scratch_radii: Vec::new(),
+        };
+        simulation.time_step = simulation.critical_time_step();
+        Ok(simulation)
+    }
+
+    /// Parameters in use.
+    pub fn params(&self) -> &DemParameters {
+        &self.params
+    }
+
+    /// Replace the parameters (validated). The time step is recomputed by eq 3.33.
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] from [`DemParameters::validate`].
+    pub fn set_params(&mut self, params: DemParameters) -> Result<(), DemError> {
+        params.validate()?;
+        if params.verlet_skin != self.params.verlet_skin {
+            self.broad_phase = BroadPhase::new(params.verlet_skin)?;
+            self.rebuild_pending = true;
+        }
+        self.params = params;
+        self.update_time_step();
+        Ok(())
+    }
+
+    /// The particles.
+    pub fn particles(&self) -> &ParticleSet {
+        &self.particles
+    }
+
+    /// The particles, mutable (velocities, friction, sizes). Particle count changes go
+    /// through [`Simulation::remove_particles`]. After changing sizes call
+    /// [`Simulation::update_time_step`].
+    pub fn particles_mut(&mut self) -> &mut ParticleSet {
+        &mut self.particles
+    }
+
+    /// The boundary.
+    pub fn boundary(&self) -> &B {
+        &self.boundary
+    }
+
+    /// The boundary, mutable (control modes).
+    pub fn boundary_mut(&mut self) -> &mut B {
+        &mut self.boundary
+    }
+
+    /// The contacts and their history.
+    pub fn contacts(&self) -> &ContactSet {
+        &self.contacts
+    }
+
+    /// Time step Δt (s).
+    pub fn time_step(&self) -> f64 {
+        self.time_step
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn step_count(&self) -> u64 {
+        self.steps
+    }
+
+    /// Per-stage wall-clock timers.
+    pub fn timers(&self) -> &StageTimers {
+        &self.timers
+    }
+
+    /// Per-stage timers, mutable (to reset them).
+    pub fn timers_mut(&mut self) -> &mut StageTimers {
+        &mut self.timers
+    }
+
+    /// Broad-phase rebuilds so far.
+    pub fn broad_phase_rebuilds(&self) -> u64 {
+        self.broad_phase.rebuilds()
+    }
+
+    /// Eq 3.33 with the extra-stiffness hook:
+    /// `Δt = FRAC · 2 · min_i sqrt(m_i / (k_max + k_extra,i))`, `k_max = max(k_n, k_s)`.
+    /// Infinite for an empty set.
+    pub fn critical_time_step(&self) -> f64 {
+        let k_max = self.params.max_contact_stiffness();
+        let min_ratio = self
+            .particles
+            .masses()
+            .iter()
+            .zip(&self.extra_stiffness)
+            .map(|(m, extra)| m / (k_max + extra))
+            .fold(f64::INFINITY, f64::min);
+        self.params.time_step_fraction * 2.0 * min_ratio.sqrt()
+    }
+
+    /// Set Δt to [`Simulation::critical_time_step`] (after changing masses or the extra
+    /// stiffness).
+    pub fn update_time_step(&mut self) {
+        self.time_step = self.critical_time_step();
+    }
+
+    /// Override the time step (s).
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] naming `time_step` unless finite and > 0.
+    pub fn set_time_step(&mut self, time_step: f64) -> Result<(), DemError> {
+        check_positive("time_step", time_step)?;
+        self.time_step = time_step;
+        Ok(())
+    }
+
+    /// Extra stiffness per particle (N/m) entering eq 3.33, e.g. the pore fluid's
+    /// `k_f ≈ B_f ℓ² t / A` (SPEC §9). Call [`Simulation::update_time_step`] after filling.
+    pub fn extra_stiffness_mut(&mut self) -> &mut [f64] {
+        &mut self.extra_stiffness
+    }
+
+    /// Validate the extra stiffness array: every entry finite and ≥ 0.
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] naming `extra_stiffness`.
+    pub fn check_extra_stiffness(&self) -> Result<(), DemError> {
+        for &k in &self.extra_stiffness {
+            check_non_negative("extra_stiffness", k)?;
+        }
+        Ok(())
+    }
+
+    /// External force on each particle (N), applied every step until changed.
+    pub fn external_forces_mut(&mut self) -> &mut [DVec2] {
+        &mut self.external.force
+    }
+
+    /// External torque on each particle (N·m, counter-clockwise), every step until changed.
+    pub fn external_torques_mut(&mut self) -> &mut [f64] {
+        &mut self.external.torque
+    }
+
+    /// External force on each wall segment (N): enters the total boundary stress.
+    pub fn wall_external_forces_mut(&mut self) -> &mut [DVec2] {
+        &mut self.external.wall_force
+    }
+
+    /// External torque on each wall segment about its midpoint (N·m): with the force, the
+    /// first moment of a normal line load (e.g. from `arc_pressure_load` on the segment).
+    pub fn wall_external_torques_mut(&mut self) -> &mut [f64] {
+        &mut self.external.wall_torque
+    }
+
+    /// Zero every external load.
+    pub fn clear_external_loads(&mut self) {
+        self.external.force.fill(DVec2::ZERO);
+        self.external.torque.fill(0.0);
+        self.external.wall_force.fill(DVec2::ZERO);
+        self.external.wall_torque.fill(0.0);
+    }
+
+    /// Net force on each particle at the last step (contacts, dashpots, external), N.
+    pub fn net_forces(&self) -> &[DVec2] {
+        &self.net_force
+    }
+
+    /// Net torque on each particle at the last step (N·m).
+    pub fn net_torques(&self) -> &[f64] {
+        &self.net_torque
+    }
+
+    /// Force on each wall segment at the last step (N).
+    pub fn wall_forces(&self) -> &[DVec2] {
+        &self.wall_force
+    }
+
+    /// Total boundary stress of the last step, `(1/(A t)) Σ f ⊗ r` over contact and
+    /// external forces on the walls (eq 2.12), compression positive. This is what the
+    /// servo reads: `σ' + ū δ` in a coupled run.
+    pub fn boundary_stress(&self) -> Tensor2 {
+        self.total_stress
+    }
+
+    /// Effective stress from the contacts, eq 3.50, `σ'_ij = (1/(A t)) Σ_c f_i l_j`,
+    /// compression positive (zero for open walls).
+    pub fn contact_stress(&self) -> Tensor2 {
+        let area = self.boundary.walls().enclosed_area().unwrap_or(0.0);
+        if area <= 0.0 {
+            return Tensor2::ZERO;
+        }
+        self.contacts
+            .contact_moment(self.particles.centres())
+            .scaled(1.0 / (area * self.params.thickness))
+    }
+
+    /// Unbalanced-force ratio and kinetic energies of the current state.
+    pub fn equilibrium(&self) -> EquilibriumMeasures {
+        let counts = self.contacts.contact_counts();
+        let mut sum = 0.0;
+        let mut loaded = 0usize;
+        for (p, &(pp, pw)) in counts.iter().enumerate() {
+            if pp + pw > 0 {
+                sum += self.net_force[p].length();
+                loaded += 1;
+            }
+        }
+        let mean_contact = self.contacts.mean_force();
+        let unbalanced_force_ratio = if loaded == 0 || mean_contact == 0.0 {
+            0.0
+        } else {
+            sum / loaded as f64 / mean_contact
+        };
+        let kinetic_energy = self.kinetic_energy();
+        let elastic = self.contacts.elastic_energy(&self.params.contact);
+        EquilibriumMeasures {
+            unbalanced_force_ratio,
+            kinetic_energy,
+            kinetic_energy_ratio: if elastic > 0.0 {
+                kinetic_energy / elastic
+            } else if kinetic_energy == 0.0 {
+                0.0
+            } else {
+                f64::INFINITY
+            },
+        }
+    }
+
+    /// Kinetic energy `Σ ½ m v² + ½ I ω²` at the half-step velocities (J).
+    pub fn kinetic_energy(&self) -> f64 {
+        let p = &self.particles;
+        (0..p.len())
+            .map(|i| {
+                0.5 * p.masses()[i] * p.velocities()[i].length_squared()
+                    + 0.5 * p.inertias()[i] * p.angular_velocities()[i].powi(2)
+            })
+            .sum()
+    }
+
+    /// Coordination numbers and floaters (SPEC §1).
+    pub fn coordination(&self) -> Coordination {
+        let counts = self.contacts.contact_counts();
+        let particle_ends: u32 = counts.iter().map(|c| c.0).sum();
+        let wall_contacts: u32 = counts.iter().map(|c| c.1).sum();
+        let floaters = counts.iter().filter(|c| c.0 + c.1 == 0).count();
+        let n = self.particles.len();
+        let m = (particle_ends / 2) as usize;
+        let ratio = |count: usize| {
+            if count == 0 {
+                0.0
+            } else {
+                2.0 * m as f64 / count as f64
+            }
+        };
+        Coordination {
+            particle_contacts: m,
+            wall_contacts: wall_contacts as usize,
+            floaters,
+            gamma: ratio(n),
+            gamma_without_floaters: ratio(n - floaters),
+        }
+    }
+
+    /// Indices of floaters: particles without any contact.
+    pub fn floaters(&self) -> Vec<usize> {
+        self.contacts
+            .contact_counts()
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.0 + c.1 == 0)
+            .map(|(i, _)| i)
+            .collect()
+    }
+
+    /// Void ratio e = (A − A_s)/A_s with A the enclosed area and A_s = Σ π a b (overlaps
+    /// not subtracted); `None` for open walls or no particles.
+    pub fn void_ratio(&self) -> Option<f64> {
+        let area = self.boundary.walls().enclosed_area()?;
+        let solid = self.particles.total_area();
+        (solid > 0.0).then(|| (area - solid) / solid)
+    }
+
+    /// Remove the listed particles (indices into the current set). The remaining particles
+    /// are renumbered in order; returns the map old index → new index. Their contacts
+    /// disappear; event lists are cleared, since every index after a removed one changed.
+    ///
+    /// # Errors
+    /// [`DemError::IndexOutOfRange`] naming `remove`.
+    pub fn remove_particles(&mut self, remove: &[usize]) -> Result<Vec<Option<u32>>, DemError> {
+        let n = self.particles.len();
+        let mut keep = vec![true; n];
+        for &i in remove {
+            if i >= n {
+                return Err(DemError::IndexOutOfRange {
+                    field: "remove",
+                    index: i,
+                    len: n,
+                });
+            }
+            keep[i] = false;
+        }
+        let map = self.particles.retain(&keep);
+        let new_n = self.particles.len();
+        self.contacts.remap(&map, new_n);
+        retain_flagged(&mut self.external.force, &keep);
+        retain_flagged(&mut self.net_force, &keep);
+        retain_flagged(&mut self.external.torque, &keep);
+        retain_flagged(&mut self.extra_stiffness, &keep);
+        retain_flagged(&mut self.net_torque, &keep);
+        self.rebuild_pending = true;
+        self.update_time_step();
+        Ok(map)
+    }
+
+    /// Forget all contact history (tangential springs, warm starts); contacts re-form on
+    /// the next step from the overlaps. Used after instantaneous size changes.
+    pub fn reset_contacts(&mut self) {
+        self.contacts.clear_history();
+        self.rebuild_pending = true;
+    }
+
+    /// Advance one time step through the six stages.
+    ///
+    /// # Errors
+    /// [`DemError::Diverged`] when a particle state became non-finite;
+    /// [`DemError::InvalidBoundary`] when the boundary cannot move.
+    pub fn step(&mut self) -> Result<(), DemError> {
+        self.step_stages()?;
+        self.advance_clock();
+        Ok(())
+    }
+
+    /// Run `steps` steps.
+    ///
+    /// # Errors
+    /// As [`Simulation::step`].
+    pub fn run(&mut self, steps: u64) -> Result<(), DemError> {
+        for _ in 0..steps {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// Run up to `steps` steps, calling each observer at the end of every step; stops
+    /// early when one returns [`ObserverAction::Stop`]. Returns the steps taken.
+    ///
+    /// # Errors
+    /// As [`Simulation::step`], or the first error an observer returns.
+    pub fn run_with(
+        &mut self,
+        steps: u64,
+        observers: &mut [&mut dyn Observer<B>],
+    ) -> Result<u64, DemError> {
+        for taken in 1..=steps {
+            self.step_stages()?;
+            self.advance_clock();
+            let start = Instant::now();
+            let mut stop = false;
+            for observer in observers.iter_mut() {
+                if observer.end_of_step(self)? == ObserverAction::Stop {
+                    stop = true;
+                }
+            }
+            self.timers.add(Stage::Observers, start);
+            if stop {
+                return Ok(taken);
+            }
+        }
+        Ok(steps)
+    }
+
+    fn advance_clock(&mut self) {
+        self.time += self.time_step;
+        self.steps += 1;
+    }
+
+    fn step_stages(&mut self) -> Result<(), DemError> {
+        let start = Instant::now();
+        self.stage_broad_phase();
+        self.timers.add(Stage::BroadPhase, start);
+
+        let start = Instant::now();
+        let origin = self.boundary.walls().centroid();
+        let mut moment = self.stage_forces(origin);
+        self.timers.add(Stage::Forces, start);
+
+        let start = Instant::now();
+        moment += self.stage_external_loads(origin);
+        self.timers.add(Stage::ExternalLoads, start);
+
+        let start = Instant::now();
+        let finite = self.stage_integrate();
+        self.timers.add(Stage::Integrate, start);
+        if !finite {
+            return Err(DemError::Diverged {
+                step: self.steps,
+                quantity: "particle position or velocity",
+                time_step: self.time_step,
+            });
+        }
+
+        let start = Instant::now();
+        let result = self.stage_boundary(moment);
+        self.timers.add(Stage::Boundary, start);
+        result
+    }
+
+    /// Stage 1.
+    fn stage_broad_phase(&mut self) {
+        let n = self.particles.len();
+        let walls = self.boundary.walls();
+        let limit = 0.5 * self.params.verlet_skin;
+        let stale =
+            self.rebuild_pending || self.reference_centres.len() != n + walls.segment_count() || {
+                let centres = self.particles.centres();
+                let radii = self.particles.semi_major();
+                let refs = &self.reference_centres;
+                let ref_radii = &self.reference_radii;
+                let particles_moved = (0..n).into_par_iter().with_min_len(1024).any(|i| {
+                    centres[i].distance(refs[i]) + (radii[i] - ref_radii[i]).max(0.0) > limit
+                });
+                particles_moved
+                    || walls.shapes().iter().enumerate().any(|(k, s)| {
+                        s.centre().distance(refs[n + k]) + (s.a() - ref_radii[n + k]).max(0.0)
+                            > limit
+                    })
+            };
+        if !stale {
+            return;
+        }
+        self.scratch_centres.clear();
+        self.scratch_centres
+            .extend_from_slice(self.particles.centres());
+        self.scratch_radii.clear();
+        self.scratch_radii
+            .extend_from_slice(self.particles.semi_major());
+        for s in walls.shapes() {
+            self.scratch_centres.push(s.centre());
+            self.scratch_radii.push(s.a());
+        }
+        self.broad_phase
+            .rebuild(&self.scratch_centres, &self.scratch_radii);
+        let pairs: Vec<[u32; 2]> = self
+            .broad_phase
+            .candidate_pairs()
+            .iter()
+            .copied()
+            .filter(|&[i, _]| (i as usize) < n)
+            .collect();
+        self.contacts.set_candidates(pairs);
+        std::mem::swap(&mut self.reference_centres, &mut self.scratch_centres);
+        std::mem::swap(&mut self.reference_radii, &mut self.scratch_radii);
+        self.rebuild_pending = false;
+    }
+
+    /// Stage 2. Returns `Σ f ⊗ (x_c − origin)` over wall contacts.
+    fn stage_forces(&mut self, origin: DVec2) -> Tensor2 {
+        let ctx = ForceContext {
+            particles: self.particles.kinematics(),
+            walls: self.boundary.walls(),
+            contact: self.params.contact,
+            time_step: self.time_step,
+        };
+        self.contacts.compute_forces(&ctx);
+        self.contacts
+            .gather_particle_loads(&mut self.net_force, &mut self.net_torque);
+        self.contacts
+            .gather_wall_loads(&mut self.wall_force, origin)
+    }
+
+    /// Stage 3. Returns the first moment of the external wall loads about `origin`.
+    fn stage_external_loads(&mut self, origin: DVec2) -> Tensor2 {
+        let ext = &self.external;
+        self.net_force
+            .par_iter_mut()
+            .zip(self.net_torque.par_iter_mut())
+            .zip(ext.force.par_iter().zip(ext.torque.par_iter()))
+            .with_min_len(2048)
+            .for_each(|((f, t), (ef, et))| {
+                *f += *ef;
+                *t += *et;
+            });
+        let walls = self.boundary.walls();
+        let mut moment = Tensor2::ZERO;
+        for k in 0..walls.segment_count() {
+            let (force, torque) = (ext.wall_force[k], ext.wall_torque[k]);
+            if force == DVec2::ZERO && torque == 0.0 {
+                continue;
+            }
+            self.wall_force[k] += force;
+            let shape = walls.shape(k);
+            let (along, inward) = shape.axes();
+            // A line load q(s)·ν normal to the segment (ν = e⊥, s from the midpoint m)
+            // has resultant `force` and moment `torque` = ∫ s q ds about m, so
+            // ∫ t ⊗ (x − o) ds = force ⊗ (m − o) + torque · (ν ⊗ e).
+            moment += Tensor2::outer(force, shape.centre() - origin)
+                + Tensor2::outer(inward, along).scaled(torque);
+        }
+        moment
+    }
+
+    /// Stage 4. Returns `false` if any new state is non-finite.
+    fn stage_integrate(&mut self) -> bool {
+        let dt = self.time_step;
+        let alpha = self.params.global_damping;
+        let rotational = alpha * self.params.rotational_damping_factor;
+        let (keep, scale) = ((1.0 - 0.5 * alpha * dt), 1.0 / (1.0 + 0.5 * alpha * dt));
+        let (keep_w, scale_w) = (
+            (1.0 - 0.5 * rotational * dt),
+            1.0 / (1.0 + 0.5 * rotational * dt),
+        );
+        let (centre, angle, velocity, omega, inverse_mass, inverse_inertia) =
+            self.particles.integrator_view();
+        let force = &self.net_force;
+        let torque = &self.net_torque;
+        centre
+            .par_iter_mut()
+            .zip(angle.par_iter_mut())
+            .zip(velocity.par_iter_mut())
+            .zip(omega.par_iter_mut())
+            .enumerate()
+            .with_min_len(1024)
+            .map(|(i, (((x, theta), v), w))| {
+                // Eqs 3.31–3.32 as corrected in SPEC §3.
+                *v = (*v * keep + force[i] * (dt * inverse_mass[i])) * scale;
+                *w = (*w * keep_w + torque[i] * (dt * inverse_inertia[i])) * scale_w;
+                *x += *v * dt;
+                *theta += *w * dt;
+                x.is_finite() && theta.is_finite()
+            })
+            // Not `all`: it may stop early and leave particles unmoved.
+            .reduce(|| true, |a, b| a && b)
+    }
+
+    /// Stage 5.
+    fn stage_boundary(&mut self, moment: Tensor2) -> Result<(), DemError> {
+        let area = self.boundary.walls().enclosed_area().unwrap_or(0.0);
+        self.total_stress = if area > 0.0 {
+            moment.scaled(1.0 / (area * self.params.thickness))
+        } else {
+            Tensor2::ZERO
+        };
+        let reading = BoundaryReading {
+            total_stress: self.total_stress,
+            segment_forces: &self.wall_force,
+            area,
+        };
+        self.boundary.advance(&reading, self.time_step)
+    }
+}
+
+/// Keep `values[i]` where `keep[i]`, in order.
+fn retain_flagged<T>(values: &mut Vec<T>, keep: &[bool]) {
+    let mut k = 0;
+    values.retain(|_| {
+        k += 1;
+        keep[k - 1]
+    });
+}
