@@ -130,7 +130,7 @@ pub enum ObserverAction {
 
 /// An end-of-step observer (output, checks), called after every step of
 /// [`Simulation::run_with`].
-pub trait Observer<B: Boundary> {
+pub trait Observer<B: Boundary>: Send {
     /// Look at the state after a step.
     ///
     /// # Errors
@@ -140,7 +140,7 @@ pub trait Observer<B: Boundary> {
 
 impl<B: Boundary, F> Observer<B> for F
 where
-    F: FnMut(&Simulation<B>) -> Result<ObserverAction, DemError>,
+    F: FnMut(&Simulation<B>) -> Result<ObserverAction, DemError> + Send,
 {
     fn end_of_step(&mut self, simulation: &Simulation<B>) -> Result<ObserverAction, DemError> {
         self(simulation)
@@ -571,9 +571,7 @@ impl<B: Boundary> Simulation<B> {
     /// [`DemError::Diverged`] when a particle state became non-finite;
     /// [`DemError::InvalidBoundary`] when the boundary cannot move.
     pub fn step(&mut self) -> Result<(), DemError> {
-        self.step_stages()?;
-        self.advance_clock();
-        Ok(())
+        self.run(1)
     }
 
     /// Run `steps` steps.
@@ -581,10 +579,15 @@ impl<B: Boundary> Simulation<B> {
     /// # Errors
     /// As [`Simulation::step`].
     pub fn run(&mut self, steps: u64) -> Result<(), DemError> {
-        for _ in 0..steps {
-            self.step()?;
-        }
-        Ok(())
+        // Inside a pool worker, the parallel loops of a small system run inline instead of
+        // paying a cross-thread hand-off per loop and step.
+        rayon::scope(|_| {
+            for _ in 0..steps {
+                self.step_stages()?;
+                self.advance_clock();
+            }
+            Ok(())
+        })
     }
 
     /// Run up to `steps` steps, calling each observer at the end of every step; stops
@@ -593,6 +596,14 @@ impl<B: Boundary> Simulation<B> {
     /// # Errors
     /// As [`Simulation::step`], or the first error an observer returns.
     pub fn run_with(
+        &mut self,
+        steps: u64,
+        observers: &mut [&mut dyn Observer<B>],
+    ) -> Result<u64, DemError> {
+        rayon::scope(|_| self.run_observed(steps, observers))
+    }
+
+    fn run_observed(
         &mut self,
         steps: u64,
         observers: &mut [&mut dyn Observer<B>],

@@ -18,7 +18,7 @@ mod fixed;
 mod ring;
 
 pub use fixed::FixedWalls;
-pub use ring::{Ring, RingControl, RingStrain, ServoSettings};
+pub use ring::{Ring, RingControl, RingStrain, ServoSettings, THESIS_RING_SEGMENTS};
 
 use glam::DVec2;
 use poredem_geometry::Ellipse;

@@ -23,44 +23,72 @@ use super::{Boundary, BoundaryReading, WallSet};
 use crate::params::check_positive;
 use crate::{DemError, Tensor2};
 
-/// Settings of a stress servo (mode 1, and the lateral stress of mode 3).
+/// Settings of a stress servo (mode 1, and the lateral stress of mode 3): a proportional–
+/// integral law on the relative stress error `e = (σ^target − σ)/σ^target`,
+/// `ε̇ = clamp(g e + I, ±ε̇_max)`, `İ = g e / T_i`.
+///
+/// The proportional part is eq 3.48. The integral part is what lets mode 3 hold σ11 while
+/// the sample dilates at a steady rate: a purely proportional servo needs a standing error
+/// `ε̇_lateral / g` to move the wall at all, which at practical loading rates is tens of
+/// percent. The integral only accumulates while `|e| < 0.5` and is clamped to `±ε̇_max`
+/// (no wind-up during the approach from a loose state).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoSettings {
-    /// Gain `g` (1/s) of `ε̇ = g (σ − σ^target)/σ^target`, > 0.
+    /// Proportional gain `g` (1/s), > 0.
     pub gain: f64,
+    /// Integral time `T_i` (s), > 0; `f64::INFINITY` turns the integral part off.
+    pub integral_time: f64,
     /// Cap on the servo's strain rate magnitude (1/s), > 0.
     pub max_strain_rate: f64,
 }
 
+/// Errors larger than this do not feed the servo's integral.
+const INTEGRAL_BAND: f64 = 0.5;
+
 impl ServoSettings {
-    /// Servo with gain `gain` (1/s) and rate cap `max_strain_rate` (1/s).
+    /// Servo with gain `gain` (1/s), integral time `integral_time` (s, may be infinite)
+    /// and rate cap `max_strain_rate` (1/s).
     ///
     /// # Errors
-    /// [`DemError::InvalidParameter`] naming `servo.gain` or `servo.max_strain_rate`.
-    pub fn new(gain: f64, max_strain_rate: f64) -> Result<Self, DemError> {
+    /// [`DemError::InvalidParameter`] naming `servo.gain`, `servo.integral_time` or
+    /// `servo.max_strain_rate`.
+    pub fn new(gain: f64, integral_time: f64, max_strain_rate: f64) -> Result<Self, DemError> {
         let servo = Self {
             gain,
+            integral_time,
             max_strain_rate,
         };
         servo.validate()?;
         Ok(servo)
     }
 
-    /// Check both fields.
+    /// Check every field.
     ///
     /// # Errors
     /// [`DemError::InvalidParameter`] naming the field.
     pub fn validate(&self) -> Result<(), DemError> {
         check_positive("servo.gain", self.gain)?;
+        if !(self.integral_time > 0.0) {
+            return Err(DemError::InvalidParameter {
+                field: "servo.integral_time",
+                value: self.integral_time,
+                allowed: "> 0 (infinite: no integral action)",
+            });
+        }
         check_positive("servo.max_strain_rate", self.max_strain_rate)
     }
 
-    /// Compression-positive strain rate the servo asks for at stress `current` with target
-    /// `target > 0`.
+    /// Compression-positive strain rate at stress `current` for target `target > 0`,
+    /// advancing the integral state `integral` (1/s) over `time_step`.
     #[inline]
-    pub fn rate(&self, target: f64, current: f64) -> f64 {
-        (self.gain * (target - current) / target).clamp(-self.max_strain_rate, self.max_strain_rate)
+    pub fn rate(&self, target: f64, current: f64, integral: &mut f64, time_step: f64) -> f64 {
+        let error = (target - current) / target;
+        if error.abs() < INTEGRAL_BAND && self.integral_time.is_finite() {
+            *integral = (*integral + self.gain * error * time_step / self.integral_time)
+                .clamp(-self.max_strain_rate, self.max_strain_rate);
+        }
+        (self.gain * error + *integral).clamp(-self.max_strain_rate, self.max_strain_rate)
     }
 }
 
@@ -163,8 +191,8 @@ impl RingControl {
     }
 
     /// Compression-positive strain rates `(ε̇_11, ε̇_22)` this mode asks for at total stress
-    /// `stress`.
-    pub fn rates(&self, stress: &Tensor2) -> DVec2 {
+    /// `stress`, advancing the servo integrals `integral` over `time_step`.
+    pub fn rates(&self, stress: &Tensor2, integral: &mut DVec2, time_step: f64) -> DVec2 {
         match *self {
             Self::Fixed => DVec2::ZERO,
             Self::StressServo {
@@ -172,8 +200,8 @@ impl RingControl {
                 vertical_stress,
                 servo,
             } => DVec2::new(
-                servo.rate(lateral_stress, stress.xx),
-                servo.rate(vertical_stress, stress.yy),
+                servo.rate(lateral_stress, stress.xx, &mut integral.x, time_step),
+                servo.rate(vertical_stress, stress.yy, &mut integral.y, time_step),
             ),
             Self::StrainRate {
                 lateral_rate,
@@ -183,7 +211,10 @@ impl RingControl {
                 vertical_rate,
                 lateral_stress,
                 servo,
-            } => DVec2::new(servo.rate(lateral_stress, stress.xx), vertical_rate),
+            } => DVec2::new(
+                servo.rate(lateral_stress, stress.xx, &mut integral.x, time_step),
+                vertical_rate,
+            ),
         }
     }
 }
@@ -210,6 +241,7 @@ pub struct Ring {
     stretch: DVec2,
     strain_reference: DVec2,
     rates: DVec2,
+    servo_integral: DVec2,
     control: RingControl,
     last_stress: Tensor2,
     scratch_vertices: Vec<DVec2>,
@@ -269,6 +301,7 @@ impl Ring {
             stretch: DVec2::ONE,
             strain_reference: DVec2::ONE,
             rates: DVec2::ZERO,
+            servo_integral: DVec2::ZERO,
             control: RingControl::Fixed,
             last_stress: Tensor2::ZERO,
         })
@@ -287,12 +320,17 @@ impl Ring {
         &self.control
     }
 
-    /// Switch the control mode (takes effect at the next step).
+    /// Switch the control mode (takes effect at the next step). The servo integrals are
+    /// kept when the new mode servos the same stresses to the same targets, so switching
+    /// between equal settings is seamless, and reset otherwise.
     ///
     /// # Errors
     /// [`DemError::InvalidParameter`] from [`RingControl::validate`].
     pub fn set_control(&mut self, control: RingControl) -> Result<(), DemError> {
         control.validate()?;
+        if control != self.control {
+            self.servo_integral = DVec2::ZERO;
+        }
         self.control = control;
         Ok(())
     }
@@ -383,7 +421,9 @@ impl Boundary for Ring {
 
     fn advance(&mut self, reading: &BoundaryReading<'_>, time_step: f64) -> Result<(), DemError> {
         self.last_stress = reading.total_stress;
-        let rates = self.control.rates(&reading.total_stress);
+        let rates = self
+            .control
+            .rates(&reading.total_stress, &mut self.servo_integral, time_step);
         self.rates = rates;
         let factor = DVec2::new((-rates.x * time_step).exp(), (-rates.y * time_step).exp());
         self.stretch *= factor;
@@ -437,7 +477,7 @@ mod tests {
 
     #[test]
     fn servo_compresses_when_stress_is_low_and_relieves_when_high() {
-        let servo = ServoSettings::new(10.0, 1.0).unwrap();
+        let servo = ServoSettings::new(10.0, f64::INFINITY, 1.0).unwrap();
         let mut ring = Ring::thesis(DVec2::ZERO, 0.02, 0.5).unwrap();
         ring.set_control(RingControl::isotropic(1e5, servo))
             .unwrap();
@@ -468,7 +508,7 @@ mod tests {
             Err(DemError::InvalidCount { .. })
         ));
         let mut ring = Ring::thesis(DVec2::ZERO, 1.0, 0.5).unwrap();
-        let bad = RingControl::isotropic(-5.0, ServoSettings::new(1.0, 1.0).unwrap());
+        let bad = RingControl::isotropic(-5.0, ServoSettings::new(1.0, 1.0, 1.0).unwrap());
         assert!(matches!(
             ring.set_control(bad),
             Err(DemError::InvalidParameter {
@@ -476,6 +516,7 @@ mod tests {
                 ..
             })
         ));
-        assert!(ServoSettings::new(0.0, 1.0).is_err());
+        assert!(ServoSettings::new(0.0, 1.0, 1.0).is_err());
+        assert!(ServoSettings::new(1.0, 0.0, 1.0).is_err());
     }
 }

@@ -1,0 +1,757 @@
+//! Sample preparation procedures (thesis 4.2.3, 6.2.2; SPEC §3), each a reusable function
+//! on a [`Simulation`] inside a [`Ring`]:
+//! - [`generate_sample`]: random non-overlapping placement from a [`Gradation`] in a ring
+//!   sized for a requested packing fraction;
+//! - [`isotropic_compaction`]: mode 1 to an isotropic stress σ_c, until equilibrium;
+//! - [`moist_tamping`]: ±5 % diameter expand/shrink cycles under σ_c, then floater
+//!   removal ([`FloaterRemoval`]: all / two per pore / one per pore / none → samples A–D);
+//! - [`pluviation`]: compaction with friction 10, then friction lowered to 0.5 in stages
+//!   under σ_c;
+//! - [`settle`]: the equilibrium criterion — unbalanced-force ratio, kinetic-energy
+//!   ratio and boundary-stress error all below tolerances — reported in an
+//!   [`EquilibriumReport`].
+//!
+//! Every procedure validates its settings (errors name the field) and reports what it
+//! reached; none silently returns a sample out of equilibrium: if the step budget runs out,
+//! the error [`DemError::NotInEquilibrium`] carries the last measures.
+
+use glam::DVec2;
+use poredem_geometry::{Ellipse, contact};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::params::{check_non_negative, check_positive, check_unit_open};
+use crate::{
+    DemError, DemParameters, EquilibriumMeasures, Gradation, ObserverAction, ParticleSet, Ring,
+    RingControl, ServoSettings, Simulation, Tensor2,
+};
+
+/// What to generate: count, sizes, shapes, how densely, where.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SampleSpec {
+    /// Number of particles, ≥ 1.
+    pub particle_count: usize,
+    /// Grain-size distribution (area-equivalent diameters).
+    pub gradation: Gradation,
+    /// Aspect ratio a/b ≥ 1 (1: discs). Ellipses get random orientations.
+    pub aspect_ratio: f64,
+    /// Solid area over ring area at generation, in (0, 1). Random placement jams near
+    /// 0.55 for discs (lower for elongated ellipses): keep it at or below ~0.5.
+    pub packing_fraction: f64,
+    /// Segments of the ring (thesis: 278), ≥ 3.
+    pub ring_segments: usize,
+    /// Random placement attempts per particle before giving up, ≥ 1.
+    pub attempts_per_particle: usize,
+    /// Seed of the random generator (ChaCha8): the same seed gives the same sample.
+    pub seed: u64,
+}
+
+impl Default for SampleSpec {
+    fn default() -> Self {
+        Self {
+            particle_count: 1000,
+            gradation: Gradation::thesis(),
+            aspect_ratio: 1.0,
+            packing_fraction: 0.45,
+            ring_segments: crate::boundary::THESIS_RING_SEGMENTS,
+            attempts_per_particle: 2000,
+            seed: 1,
+        }
+    }
+}
+
+impl SampleSpec {
+    /// Check every field.
+    ///
+    /// # Errors
+    /// [`DemError::InvalidCount`], [`DemError::InvalidParameter`] or a gradation error,
+    /// naming the field.
+    pub fn validate(&self) -> Result<(), DemError> {
+        if self.particle_count == 0 {
+            return Err(DemError::InvalidCount {
+                field: "sample.particle_count",
+                value: 0,
+                allowed: ">= 1",
+            });
+        }
+        self.gradation.validate()?;
+        if !(self.aspect_ratio.is_finite() && self.aspect_ratio >= 1.0) {
+            return Err(DemError::InvalidParameter {
+                field: "sample.aspect_ratio",
+                value: self.aspect_ratio,
+                allowed: "finite and >= 1",
+            });
+        }
+        check_unit_open("sample.packing_fraction", self.packing_fraction)?;
+        if self.ring_segments < 3 {
+            return Err(DemError::InvalidCount {
+                field: "sample.ring_segments",
+                value: self.ring_segments,
+                allowed: ">= 3",
+            });
+        }
+        if self.attempts_per_particle == 0 {
+            return Err(DemError::InvalidCount {
+                field: "sample.attempts_per_particle",
+                value: 0,
+                allowed: ">= 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Draw `spec.particle_count` grains and place them at random, without overlap, inside a
+/// ring of `spec.ring_segments` segments centred at the origin whose area makes the solid
+/// fraction `spec.packing_fraction`. Larger grains are placed first. Particles are then
+/// numbered in a spatial (row-major cell) order, which keeps neighbours close in memory.
+/// Density, thickness and friction (particles and walls) come from `params`.
+///
+/// # Errors
+/// Validation errors naming the field; [`DemError::CannotGenerate`] when a grain finds
+/// no free spot in `spec.attempts_per_particle` tries.
+pub fn generate_sample(
+    spec: &SampleSpec,
+    params: &DemParameters,
+) -> Result<Simulation<Ring>, DemError> {
+    spec.validate()?;
+    params.validate()?;
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let root = spec.aspect_ratio.sqrt();
+    let mut grains: Vec<(f64, f64, f64)> = (0..spec.particle_count)
+        .map(|_| {
+            let radius = 0.5 * spec.gradation.quantile(rng.random::<f64>());
+            let angle = if spec.aspect_ratio > 1.0 {
+                rng.random::<f64>() * std::f64::consts::PI
+            } else {
+                0.0
+            };
+            (radius * root, radius / root, angle)
+        })
+        .collect();
+    grains.sort_by(|x, y| y.0.total_cmp(&x.0));
+    let solid: f64 = grains
+        .iter()
+        .map(|g| std::f64::consts::PI * g.0 * g.1)
+        .sum();
+    let n = spec.ring_segments as f64;
+    let sector = (std::f64::consts::TAU / n).sin();
+    let ring_radius = (2.0 * solid / spec.packing_fraction / (n * sector)).sqrt();
+    // Grains must lie inside the polygon: within the inscribed circle, less their reach.
+    let inscribed = ring_radius * (std::f64::consts::PI / n).cos();
+    let max_reach = grains[0].0;
+    let cell = 2.0 * max_reach;
+    let side = ((2.0 * inscribed) / cell).ceil() as usize + 1;
+    let cell_of = |p: DVec2| {
+        let x = (((p.x + inscribed) / cell).floor().max(0.0) as usize).min(side - 1);
+        let y = (((p.y + inscribed) / cell).floor().max(0.0) as usize).min(side - 1);
+        (x, y)
+    };
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); side * side];
+    let mut placed: Vec<Ellipse> = Vec::with_capacity(grains.len());
+    for &(a, b, angle) in &grains {
+        let limit = inscribed - a;
+        let mut done = false;
+        for _ in 0..spec.attempts_per_particle {
+            let r = limit * rng.random::<f64>().sqrt();
+            let phi = rng.random::<f64>() * std::f64::consts::TAU;
+            let centre = r * DVec2::from_angle(phi);
+            let candidate = Ellipse::from_parts_unchecked(centre, angle, a, b);
+            let (cx, cy) = cell_of(centre);
+            let mut free = true;
+            'search: for y in cy.saturating_sub(1)..=(cy + 1).min(side - 1) {
+                for x in cx.saturating_sub(1)..=(cx + 1).min(side - 1) {
+                    for &j in &grid[y * side + x] {
+                        let other = &placed[j as usize];
+                        let reach = a + other.a();
+                        if centre.distance_squared(other.centre()) >= reach * reach {
+                            continue;
+                        }
+                        let touching = if a == b && other.a() == other.b() {
+                            true
+                        } else {
+                            contact(&candidate, other, None).map_or(true, |c| c.overlap > 0.0)
+                        };
+                        if touching {
+                            free = false;
+                            break 'search;
+                        }
+                    }
+                }
+            }
+            if free {
+                grid[cy * side + cx].push(placed.len() as u32);
+                placed.push(candidate);
+                done = true;
+                break;
+            }
+        }
+        if !done {
+            return Err(DemError::CannotGenerate {
+                placed: placed.len(),
+                requested: spec.particle_count,
+                ring_radius,
+                packing_fraction: spec.packing_fraction,
+            });
+        }
+    }
+    // Spatial numbering: row-major over the placement grid.
+    placed.sort_by_key(|e| {
+        let (x, y) = cell_of(e.centre());
+        (y, x)
+    });
+    let mut particles = ParticleSet::new();
+    for shape in placed {
+        particles.push(shape, params.density, params.thickness, params.friction)?;
+    }
+    let ring = Ring::new(
+        DVec2::ZERO,
+        ring_radius,
+        spec.ring_segments,
+        params.friction,
+    )?;
+    Simulation::new(*params, particles, ring)
+}
+
+/// When a state counts as equilibrium, and how long to wait for it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EquilibriumCriterion {
+    /// Largest mean-unbalanced-force / mean-contact-force ratio, > 0.
+    pub max_unbalanced_force_ratio: f64,
+    /// Largest kinetic energy / contact elastic energy, > 0.
+    pub max_kinetic_energy_ratio: f64,
+    /// Largest relative deviation of the boundary stress (averaged over a check interval)
+    /// from the target, > 0.
+    pub stress_tolerance: f64,
+    /// Steps between checks, ≥ 1.
+    pub check_interval: u64,
+    /// Step budget, ≥ 1.
+    pub max_steps: u64,
+}
+
+impl Default for EquilibriumCriterion {
+    fn default() -> Self {
+        Self {
+            max_unbalanced_force_ratio: 1e-2,
+            max_kinetic_energy_ratio: 1e-4,
+            stress_tolerance: 5e-3,
+            check_interval: 200,
+            max_steps: 2_000_000,
+        }
+    }
+}
+
+impl EquilibriumCriterion {
+    /// Check every field.
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] / [`DemError::InvalidCount`] naming the field.
+    pub fn validate(&self) -> Result<(), DemError> {
+        check_positive(
+            "equilibrium.max_unbalanced_force_ratio",
+            self.max_unbalanced_force_ratio,
+        )?;
+        check_positive(
+            "equilibrium.max_kinetic_energy_ratio",
+            self.max_kinetic_energy_ratio,
+        )?;
+        check_positive("equilibrium.stress_tolerance", self.stress_tolerance)?;
+        for (field, value) in [
+            ("equilibrium.check_interval", self.check_interval),
+            ("equilibrium.max_steps", self.max_steps),
+        ] {
+            if value == 0 {
+                return Err(DemError::InvalidCount {
+                    field,
+                    value: 0,
+                    allowed: ">= 1",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What a settling run reached.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EquilibriumReport {
+    /// Steps run.
+    pub steps: u64,
+    /// Measures at the last check.
+    pub measures: EquilibriumMeasures,
+    /// Boundary stress averaged over the last check interval (Pa).
+    pub stress: Tensor2,
+    /// Relative deviation of that stress from the target.
+    pub stress_error: f64,
+    /// Void ratio at the end.
+    pub void_ratio: f64,
+    /// Floaters at the end.
+    pub floaters: usize,
+    /// Coordination number γ at the end.
+    pub gamma: f64,
+}
+
+/// Mode-1 stress target and servo, plus the equilibrium to wait for.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompactionSettings {
+    /// Isotropic target σ_c (Pa), > 0.
+    pub stress: f64,
+    /// Servo gain and rate cap.
+    pub servo: ServoSettings,
+    /// When to stop.
+    pub equilibrium: EquilibriumCriterion,
+}
+
+impl CompactionSettings {
+    /// Settings derived from the sample (see [`quasi_static_servo`]): a rate cap from the
+    /// inertial number `inertial_number` and a gain from the sample's wave-crossing time;
+    /// default equilibrium criterion.
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] naming `stress` or `inertial_number`.
+    pub fn for_sample(
+        simulation: &Simulation<Ring>,
+        stress: f64,
+        inertial_number: f64,
+    ) -> Result<Self, DemError> {
+        Ok(Self {
+            stress,
+            servo: quasi_static_servo(simulation, stress, inertial_number)?,
+            equilibrium: EquilibriumCriterion::default(),
+        })
+    }
+
+    /// Check every field.
+    ///
+    /// # Errors
+    /// Naming the field.
+    pub fn validate(&self) -> Result<(), DemError> {
+        check_positive("compaction.stress", self.stress)?;
+        self.servo.validate()?;
+        self.equilibrium.validate()
+    }
+}
+
+/// A servo for the ring that loads quasi-statically at stress `stress` (Pa):
+/// - rate cap `ε̇_max = I / (D50 sqrt(ρ/σ))` from the inertial number `I` (SPEC §9), with
+///   D50 the median equivalent diameter and ρ the grain density;
+/// - proportional gain from the stability of the wall itself: one step of the servo must
+///   change the wall contact forces by less than 30 % of the stress error. With `N_c ≈ πR/D50`
+///   particles against the ring, the boundary stress changes by `N_c k_n ε̇ Δt /(2π t)` per
+///   step, so `g = 0.3 · 2π / (N_c κ Δt)` with κ = k_n/(σ t);
+/// - integral time `T_i = 2 T_w`, twice the time `T_w = 2R/c` a pressure wave needs to cross
+///   the sample (`c = sqrt(K/ρ_A)`, `K ≈ k_n/2` the 2D bulk stiffness per unit thickness,
+///   ρ_A the areal mass density): slow enough not to fight the sample's own dynamics.
+///
+/// # Errors
+/// [`DemError::InvalidParameter`] naming `stress` or `inertial_number`.
+pub fn quasi_static_servo(
+    simulation: &Simulation<Ring>,
+    stress: f64,
+    inertial_number: f64,
+) -> Result<ServoSettings, DemError> {
+    check_positive("stress", stress)?;
+    check_positive("inertial_number", inertial_number)?;
+    let particles = simulation.particles();
+    let params = simulation.params();
+    let ring = simulation.boundary();
+    let radius = ring.initial_radius() * ring.stretch().max_element();
+    let mass: f64 = particles.masses().iter().sum();
+    let solid = particles.total_area().max(f64::MIN_POSITIVE);
+    let d50 = median_equivalent_diameter(particles);
+    let grain_density = mass / (solid * params.thickness);
+    let max_strain_rate = inertial_number / (d50 * (grain_density / stress).sqrt());
+    let kappa = params.contact.normal_stiffness / (stress * params.thickness);
+    let wall_particles = (std::f64::consts::PI * radius / d50).max(1.0);
+    let gain = 0.3 * std::f64::consts::TAU / (wall_particles * kappa * simulation.time_step());
+    let bulk = 0.5 * params.contact.normal_stiffness;
+    let areal_density = mass / ring.area().max(f64::MIN_POSITIVE);
+    let crossing = 2.0 * radius / (bulk / areal_density).sqrt();
+    ServoSettings::new(gain, 2.0 * crossing, max_strain_rate)
+}
+
+/// Median area-equivalent diameter `2 sqrt(ab)` of the particles (m).
+pub fn median_equivalent_diameter(particles: &ParticleSet) -> f64 {
+    if particles.is_empty() {
+        return 0.0;
+    }
+    let mut d: Vec<f64> = (0..particles.len())
+        .map(|i| 2.0 * (particles.semi_major()[i] * particles.semi_minor()[i]).sqrt())
+        .collect();
+    d.sort_by(f64::total_cmp);
+    d[d.len() / 2]
+}
+
+/// Run mode 1 at the isotropic target of `settings` until the equilibrium criterion holds.
+///
+/// # Errors
+/// Validation errors; [`DemError::NotInEquilibrium`] when the budget runs out;
+/// [`DemError::Diverged`].
+pub fn settle(
+    simulation: &mut Simulation<Ring>,
+    settings: &CompactionSettings,
+    procedure: &'static str,
+) -> Result<EquilibriumReport, DemError> {
+    settings.validate()?;
+    simulation
+        .boundary_mut()
+        .set_control(RingControl::isotropic(settings.stress, settings.servo))?;
+    let criterion = settings.equilibrium;
+    let target = settings.stress;
+    let mut steps = 0u64;
+    loop {
+        let mut sum = Tensor2::ZERO;
+        let mut count = 0u32;
+        let mut average = |sim: &Simulation<Ring>| {
+            sum += sim.boundary_stress();
+            count += 1;
+            Ok(ObserverAction::Continue)
+        };
+        let interval = criterion.check_interval.min(criterion.max_steps - steps);
+        steps += simulation.run_with(interval, &mut [&mut average])?;
+        let stress = sum.scaled(1.0 / f64::from(count.max(1)));
+        let stress_error = (stress.xx - target).abs().max((stress.yy - target).abs()) / target;
+        let measures = simulation.equilibrium();
+        let report = || {
+            let coordination = simulation.coordination();
+            EquilibriumReport {
+                steps,
+                measures,
+                stress,
+                stress_error,
+                void_ratio: simulation.void_ratio().unwrap_or(f64::NAN),
+                floaters: coordination.floaters,
+                gamma: coordination.gamma,
+            }
+        };
+        if measures.unbalanced_force_ratio <= criterion.max_unbalanced_force_ratio
+            && measures.kinetic_energy_ratio <= criterion.max_kinetic_energy_ratio
+            && stress_error <= criterion.stress_tolerance
+        {
+            return Ok(report());
+        }
+        if steps >= criterion.max_steps {
+            return Err(DemError::NotInEquilibrium {
+                procedure,
+                steps,
+                unbalanced_force_ratio: measures.unbalanced_force_ratio,
+                kinetic_energy_ratio: measures.kinetic_energy_ratio,
+                stress_error,
+            });
+        }
+    }
+}
+
+/// Isotropic compaction to σ_c with mode 1 (thesis 4.2.3 step 1, 6.2.2 step 1), until
+/// equilibrium. The strain reference of the ring is reset at the end.
+///
+/// # Errors
+/// As [`settle`].
+pub fn isotropic_compaction(
+    simulation: &mut Simulation<Ring>,
+    settings: &CompactionSettings,
+) -> Result<EquilibriumReport, DemError> {
+    let report = settle(simulation, settings, "isotropic_compaction")?;
+    simulation.boundary_mut().reset_strain_reference();
+    Ok(report)
+}
+
+/// Which floaters the moist-tamping procedure removes (thesis 4.3.1.1, samples A–D).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum FloaterRemoval {
+    /// Keep every floater (sample D).
+    None,
+    /// Remove up to `count` floaters from each void (two → sample B, one → sample C), the
+    /// lowest-numbered first. Voids come from [`crate::floater_voids`].
+    PerPore {
+        /// Floaters removed per void, ≥ 1.
+        count: usize,
+    },
+    /// Remove every floater (sample A).
+    All,
+}
+
+/// Settings of [`moist_tamping`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MoistTampingSettings {
+    /// Target stress, servo and equilibrium for every relaxation.
+    pub compaction: CompactionSettings,
+    /// Expand/shrink cycles, ≥ 1.
+    pub cycles: usize,
+    /// Relative diameter increase of each expansion, in (0, 1) (thesis: 0.05).
+    pub expansion: f64,
+    /// Steps over which each size change is ramped, ≥ 1 (a gradual change reaches the
+    /// same state without launching particles).
+    pub ramp_steps: u64,
+    /// Floaters removed at the end.
+    pub removal: FloaterRemoval,
+}
+
+impl MoistTampingSettings {
+    /// Thesis values: 3 cycles of +5 %, ramped over 2,000 steps, the given removal.
+    pub fn thesis(compaction: CompactionSettings, removal: FloaterRemoval) -> Self {
+        Self {
+            compaction,
+            cycles: 3,
+            expansion: 0.05,
+            ramp_steps: 2000,
+            removal,
+        }
+    }
+
+    /// Check every field.
+    ///
+    /// # Errors
+    /// Naming the field.
+    pub fn validate(&self) -> Result<(), DemError> {
+        self.compaction.validate()?;
+        if self.cycles == 0 {
+            return Err(DemError::InvalidCount {
+                field: "moist_tamping.cycles",
+                value: 0,
+                allowed: ">= 1",
+            });
+        }
+        check_unit_open("moist_tamping.expansion", self.expansion)?;
+        if self.ramp_steps == 0 {
+            return Err(DemError::InvalidCount {
+                field: "moist_tamping.ramp_steps",
+                value: 0,
+                allowed: ">= 1",
+            });
+        }
+        if let FloaterRemoval::PerPore { count: 0 } = self.removal {
+            return Err(DemError::InvalidCount {
+                field: "moist_tamping.removal.count",
+                value: 0,
+                allowed: ">= 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What [`moist_tamping`] did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MoistTampingReport {
+    /// Equilibrium after the initial compaction.
+    pub compaction: EquilibriumReport,
+    /// Equilibrium after each expansion and each shrink, in order.
+    pub cycles: Vec<EquilibriumReport>,
+    /// Floaters before removal.
+    pub floaters_before_removal: usize,
+    /// Particles removed.
+    pub removed: usize,
+    /// Equilibrium after removal (the sample).
+    pub sample: EquilibriumReport,
+}
+
+/// Change every particle's size by the total factor `factor` over `ramp_steps` steps
+/// under the current control mode.
+fn ramp_sizes(
+    simulation: &mut Simulation<Ring>,
+    factor: f64,
+    ramp_steps: u64,
+) -> Result<(), DemError> {
+    let per_step = factor.powf(1.0 / ramp_steps as f64);
+    let mut applied = 1.0;
+    for k in 0..ramp_steps {
+        // The last step lands exactly on the total factor.
+        let step_factor = if k + 1 == ramp_steps {
+            factor / applied
+        } else {
+            per_step
+        };
+        simulation.particles_mut().scale_sizes(step_factor)?;
+        applied *= step_factor;
+        simulation.update_time_step();
+        simulation.step()?;
+    }
+    Ok(())
+}
+
+/// The moist-tamping loose structure (thesis 4.2.3): compact to σ_c; then `cycles` times
+/// grow every diameter by `expansion`, relax under σ_c, shrink back, relax; then remove
+/// floaters by `removal` and relax again. The strain reference is reset at the end.
+///
+/// # Errors
+/// Validation errors naming the field; as [`settle`].
+pub fn moist_tamping(
+    simulation: &mut Simulation<Ring>,
+    settings: &MoistTampingSettings,
+) -> Result<MoistTampingReport, DemError> {
+    settings.validate()?;
+    let compaction = &settings.compaction;
+    let mut report = MoistTampingReport {
+        compaction: settle(simulation, compaction, "moist_tamping (initial compaction)")?,
+        ..MoistTampingReport::default()
+    };
+    let grow = 1.0 + settings.expansion;
+    for _ in 0..settings.cycles {
+        ramp_sizes(simulation, grow, settings.ramp_steps)?;
+        report
+            .cycles
+            .push(settle(simulation, compaction, "moist_tamping (expanded)")?);
+        ramp_sizes(simulation, 1.0 / grow, settings.ramp_steps)?;
+        report
+            .cycles
+            .push(settle(simulation, compaction, "moist_tamping (shrunk)")?);
+    }
+    let floaters = simulation.floaters();
+    report.floaters_before_removal = floaters.len();
+    let remove = select_floaters(simulation, &floaters, settings.removal);
+    report.removed = remove.len();
+    if !remove.is_empty() {
+        simulation.remove_particles(&remove)?;
+    }
+    report.sample = settle(
+        simulation,
+        compaction,
+        "moist_tamping (after floater removal)",
+    )?;
+    simulation.boundary_mut().reset_strain_reference();
+    Ok(report)
+}
+
+/// The floaters `removal` picks out of `floaters`.
+pub fn select_floaters(
+    simulation: &Simulation<Ring>,
+    floaters: &[usize],
+    removal: FloaterRemoval,
+) -> Vec<usize> {
+    match removal {
+        FloaterRemoval::None => Vec::new(),
+        FloaterRemoval::All => floaters.to_vec(),
+        FloaterRemoval::PerPore { count } => {
+            let cell = 0.1 * min_equivalent_diameter(simulation.particles());
+            let voids = crate::floater_voids(simulation, floaters, cell);
+            let mut taken: std::collections::HashMap<u32, usize> = Default::default();
+            let mut remove = Vec::new();
+            for (&floater, void) in floaters.iter().zip(&voids) {
+                let Some(void) = void else { continue };
+                let used = taken.entry(*void).or_insert(0);
+                if *used < count {
+                    *used += 1;
+                    remove.push(floater);
+                }
+            }
+            remove
+        }
+    }
+}
+
+fn min_equivalent_diameter(particles: &ParticleSet) -> f64 {
+    (0..particles.len())
+        .map(|i| 2.0 * (particles.semi_major()[i] * particles.semi_minor()[i]).sqrt())
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Settings of [`pluviation`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PluviationSettings {
+    /// Target stress, servo and equilibrium for the compaction and the final relaxation.
+    pub compaction: CompactionSettings,
+    /// Friction during compaction (thesis: 10), ≥ 0.
+    pub initial_friction: f64,
+    /// Friction at the end (thesis: 0.5), ≥ 0.
+    pub final_friction: f64,
+    /// Friction is lowered geometrically in this many stages, ≥ 1.
+    pub stages: usize,
+    /// Steps under mode 1 at each intermediate friction, ≥ 1.
+    pub steps_per_stage: u64,
+}
+
+impl PluviationSettings {
+    /// Thesis values: friction 10 → 0.5 in 10 stages.
+    pub fn thesis(compaction: CompactionSettings, steps_per_stage: u64) -> Self {
+        Self {
+            compaction,
+            initial_friction: 10.0,
+            final_friction: 0.5,
+            stages: 10,
+            steps_per_stage,
+        }
+    }
+
+    /// Check every field.
+    ///
+    /// # Errors
+    /// Naming the field.
+    pub fn validate(&self) -> Result<(), DemError> {
+        self.compaction.validate()?;
+        check_non_negative("pluviation.initial_friction", self.initial_friction)?;
+        check_non_negative("pluviation.final_friction", self.final_friction)?;
+        for (field, value) in [
+            ("pluviation.stages", self.stages as u64),
+            ("pluviation.steps_per_stage", self.steps_per_stage),
+        ] {
+            if value == 0 {
+                return Err(DemError::InvalidCount {
+                    field,
+                    value: 0,
+                    allowed: ">= 1",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What [`pluviation`] did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PluviationReport {
+    /// Equilibrium after compaction at the initial friction.
+    pub compaction: EquilibriumReport,
+    /// Void ratio after each friction stage.
+    pub stage_void_ratios: Vec<f64>,
+    /// Equilibrium at the final friction (the sample).
+    pub sample: EquilibriumReport,
+}
+
+/// The "pluviation" procedure of thesis 6.2.2: compact to σ_c at a very high particle
+/// friction, lower the friction in stages to its final value under σ_c (mode 1), then
+/// relax to equilibrium. The strain reference is reset at the end.
+///
+/// # Errors
+/// Validation errors naming the field; as [`settle`].
+pub fn pluviation(
+    simulation: &mut Simulation<Ring>,
+    settings: &PluviationSettings,
+) -> Result<PluviationReport, DemError> {
+    settings.validate()?;
+    let compaction = &settings.compaction;
+    simulation
+        .particles_mut()
+        .set_friction_all(settings.initial_friction)?;
+    let mut report = PluviationReport {
+        compaction: settle(simulation, compaction, "pluviation (compaction)")?,
+        ..PluviationReport::default()
+    };
+    let ratio = if settings.initial_friction > 0.0 {
+        (settings.final_friction / settings.initial_friction).powf(1.0 / settings.stages as f64)
+    } else {
+        0.0
+    };
+    for stage in 1..=settings.stages {
+        let friction = if stage == settings.stages {
+            settings.final_friction
+        } else {
+            settings.initial_friction * ratio.powi(stage as i32)
+        };
+        simulation.particles_mut().set_friction_all(friction)?;
+        simulation.run(settings.steps_per_stage)?;
+        report
+            .stage_void_ratios
+            .push(simulation.void_ratio().unwrap_or(f64::NAN));
+    }
+    report.sample = settle(simulation, compaction, "pluviation (final)")?;
+    simulation.boundary_mut().reset_strain_reference();
+    Ok(report)
+}
