@@ -1,3 +1,435 @@
-//! DEM benchmarks (in progress).
+//! DEM throughput benchmark (`cargo xtask bench dem`), a custom harness so one run can
+//! drive LAMMPS on the same system and print both codes side by side.
+//!
+//! 1. LAMMPS baseline: runs `run.sh` of the LAMMPS bench directory (default
+//!    `/work/shared/bench/lammps`, override with `POREDEM_LAMMPS_DIR`; skip with
+//!    `POREDEM_BENCH_LAMMPS=0`) with `SKIP_PACK=1` and `NSTEPS` = our step count, and reads
+//!    its 1- and 2-rank summaries.
+//! 2. The same system in our ring: the 10,000 discs LAMMPS packed (its
+//!    `work/packed_particles.csv`, tiled 2×2 over the periodic box and cut to the 10,000
+//!    nearest the centre), the same masses (spheres, `I = 0.4 m r²`), `k_n = 1e8 N/m`,
+//!    `k_t = 2/7 k_n`, `μ = 0.5`, mass-proportional dashpots `γ_n = 1e7 /s`,
+//!    `γ_t = γ_n/2`, `Δt = 0.1 sqrt(m_min/k_n)` (FRAC = 0.05), Verlet skin 0.1 mm;
+//!    re-seated against the ring by the servo at the LAMMPS pressure, then timed under the
+//!    LAMMPS strain (constant area, ε̇ = 200 /s) on 1 and 2 rayon threads from identical
+//!    clones (and checked bitwise equal).
+//! 3. Ellipses of aspect 1.5 against discs: two generated samples of the same size and
+//!    gradation, compacted the same way, timed per step under the same strain.
+//!
+//! Environment: `POREDEM_BENCH_STEPS` (default 10000) timed steps per measurement;
+//! `POREDEM_BENCH_SHAPE_PARTICLES` (default 10000) particles of the shape comparison;
+//! `POREDEM_BENCH_PARTS` (default `lammps,ring,shapes`) which parts to run.
 
-fn main() {}
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::Instant;
+
+use glam::DVec2;
+use poredem_dem::{
+    ContactDamping, DemParameters, ParticleSet, Ring, RingControl, SampleSpec, Simulation, Stage,
+    generate_sample, preparation::quasi_static_servo,
+};
+use poredem_geometry::Ellipse;
+
+const LAMMPS_KN: f64 = 1e8;
+const LAMMPS_RATE: f64 = 200.0;
+const LAMMPS_SKIN: f64 = 0.1e-3;
+const LAMMPS_PRESSURE: f64 = 1.17e6; // N/m, the packed state's 2D pressure
+const TARGET_PARTICLES: usize = 10_000;
+
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+fn lammps_params() -> DemParameters {
+    let mut p = DemParameters::default();
+    p.contact.normal_stiffness = LAMMPS_KN;
+    p.contact.stiffness_ratio = 2.0 / 7.0;
+    p.contact.damping = ContactDamping::MassProportional {
+        normal_rate: 1e7,
+        tangential_rate: 0.5e7,
+    };
+    p.friction = 0.5;
+    p.global_damping = 0.0;
+    p.time_step_fraction = 0.05; // Δt = 0.1 sqrt(m_min/k_n), the LAMMPS rule
+    p.thickness = 1.0; // forces per metre: stresses read in N/m like LAMMPS' 2D pressure
+    p.verlet_skin = LAMMPS_SKIN;
+    p
+}
+
+struct LammpsRun {
+    label: String,
+    particle_steps: f64,
+    contact_updates: f64,
+    mean_z: f64,
+    loop_s: f64,
+}
+
+fn field(line: &str, key: &str) -> Option<f64> {
+    line.split_whitespace()
+        .find_map(|w| w.strip_prefix(key).and_then(|v| v.strip_prefix('=')))
+        .and_then(|v| v.parse().ok())
+}
+
+fn run_lammps(steps: u64) -> (Vec<LammpsRun>, Option<PathBuf>) {
+    let dir = PathBuf::from(
+        std::env::var("POREDEM_LAMMPS_DIR").unwrap_or_else(|_| "/work/shared/bench/lammps".into()),
+    );
+    let work =
+        PathBuf::from(std::env::var("WORK").unwrap_or_else(|_| "/tmp/poredem-bench/lammps".into()));
+    let csv = work.join("work/packed_particles.csv");
+    if env_or("POREDEM_BENCH_LAMMPS", 1u32) == 0 {
+        println!("lammps: skipped (POREDEM_BENCH_LAMMPS=0)");
+        return (Vec::new(), csv.exists().then_some(csv));
+    }
+    let script = dir.join("run.sh");
+    if !script.exists() {
+        println!("lammps: {} not found; skipped", script.display());
+        return (Vec::new(), csv.exists().then_some(csv));
+    }
+    let start = Instant::now();
+    let output = Command::new("bash")
+        .arg(&script)
+        .env("SKIP_PACK", "1")
+        .env("NSTEPS", steps.to_string())
+        .env("WORK", &work)
+        .output();
+    let Ok(output) = output else {
+        println!("lammps: could not start {}", script.display());
+        return (Vec::new(), csv.exists().then_some(csv));
+    };
+    let text = String::from_utf8_lossy(&output.stdout).to_string()
+        + &String::from_utf8_lossy(&output.stderr);
+    let mut runs = Vec::new();
+    for line in text.lines() {
+        for label in ["np1:", "np2:"] {
+            if let Some(rest) = line.split(label).nth(1) {
+                runs.push(LammpsRun {
+                    label: format!(
+                        "LAMMPS {} rank{}",
+                        &label[2..3],
+                        if label == "np1:" { "" } else { "s" }
+                    ),
+                    particle_steps: field(rest, "particle_steps_per_s").unwrap_or(f64::NAN),
+                    contact_updates: field(rest, "contact_updates_per_s").unwrap_or(f64::NAN),
+                    mean_z: field(rest, "mean_Z").unwrap_or(f64::NAN),
+                    loop_s: field(rest, "loop_s").unwrap_or(f64::NAN),
+                });
+            }
+        }
+    }
+    println!(
+        "lammps: {} ({} steps each) in {:.0} s",
+        text.lines().next().unwrap_or("").trim(),
+        steps,
+        start.elapsed().as_secs_f64()
+    );
+    if runs.is_empty() {
+        println!("lammps: no summary lines; output was:\n{text}");
+    }
+    (runs, csv.exists().then_some(csv))
+}
+
+/// The LAMMPS packing tiled 2×2 over its periodic box, cut to the `count` particles
+/// nearest the tiling's centre, centred at the origin: `(centre, radius, mass, velocity, ω)`.
+fn load_lammps_packing(path: &PathBuf, count: usize) -> Vec<(DVec2, f64, f64, DVec2, f64)> {
+    let text = std::fs::read_to_string(path).expect("read packed_particles.csv");
+    let mut side = 0.0;
+    let mut rows = Vec::new();
+    for line in text.lines() {
+        if let Some(header) = line.strip_prefix('#') {
+            let words: Vec<&str> = header.split_whitespace().collect();
+            let hi: f64 = words[2].parse().unwrap();
+            let lo: f64 = words[1].parse().unwrap();
+            side = hi - lo;
+            continue;
+        }
+        if line.starts_with("id") || line.trim().is_empty() {
+            continue;
+        }
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        rows.push((
+            DVec2::new(v[1], v[2]),
+            v[3],
+            v[4],
+            DVec2::new(v[5], v[6]),
+            v[7],
+        ));
+    }
+    let centre = DVec2::splat(side);
+    let mut tiled = Vec::with_capacity(4 * rows.len());
+    for (ox, oy) in [(0.0, 0.0), (side, 0.0), (0.0, side), (side, side)] {
+        for &(x, r, m, v, w) in &rows {
+            tiled.push((x + DVec2::new(ox, oy) - centre, r, m, v, w));
+        }
+    }
+    tiled.sort_by(|a, b| a.0.length().total_cmp(&b.0.length()));
+    tiled.truncate(count);
+    // Spatial numbering (rows of 1 mm), for memory locality.
+    tiled.sort_by(|a, b| {
+        let key = |p: DVec2| ((p.y / 1e-3).floor() as i64, p.x);
+        let (ka, kb) = (key(a.0), key(b.0));
+        ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+    });
+    tiled
+}
+
+fn lammps_system(path: &PathBuf) -> Simulation<Ring> {
+    let params = lammps_params();
+    let grains = load_lammps_packing(path, TARGET_PARTICLES);
+    let mut particles = ParticleSet::new();
+    let mut reach: f64 = 0.0;
+    for &(x, r, m, v, w) in &grains {
+        let i = particles
+            .push_with_mass(
+                Ellipse::disc(x, r).unwrap(),
+                m,
+                0.4 * m * r * r,
+                params.friction,
+            )
+            .unwrap();
+        particles.set_velocity(i, v, w).unwrap();
+        reach = reach.max(x.length() + r);
+    }
+    let segments = 278;
+    let radius = reach / (std::f64::consts::PI / segments as f64).cos() * 1.0005;
+    let ring = Ring::new(DVec2::ZERO, radius, segments, params.friction).unwrap();
+    Simulation::new(params, particles, ring).unwrap()
+}
+
+/// Servo to `stress` for `steps` steps (re-seats the cut edge against the ring).
+fn seat(sim: &mut Simulation<Ring>, stress: f64, inertial_number: f64, steps: u64) {
+    let servo = quasi_static_servo(sim, stress, inertial_number).unwrap();
+    sim.boundary_mut()
+        .set_control(RingControl::isotropic(stress, servo))
+        .unwrap();
+    sim.run(steps).unwrap();
+}
+
+/// CPU time of this process so far (user + system, s), from `/proc/self/stat`; `None`
+/// where that file does not exist.
+fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let after = stat.rsplit_once(')')?.1;
+    let fields: Vec<&str> = after.split_whitespace().collect();
+    let utime: f64 = fields.get(11)?.parse().ok()?;
+    let stime: f64 = fields.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0) // USER_HZ = 100 on Linux
+}
+
+struct Measurement {
+    label: String,
+    seconds: f64,
+    cpu_seconds: f64,
+    steps: u64,
+    particles: usize,
+    mean_contacts: f64,
+    mean_candidates: f64,
+    z: f64,
+    split: String,
+    state: Vec<DVec2>,
+}
+
+fn measure(sim: &Simulation<Ring>, steps: u64, threads: usize, label: &str) -> Measurement {
+    let mut sim = sim.clone();
+    sim.boundary_mut()
+        .set_control(RingControl::constant_volume(-LAMMPS_RATE))
+        .unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    sim.timers_mut().reset();
+    let chunks = 10;
+    let mut contacts = 0.0;
+    let mut candidates = 0.0;
+    let mut z = 0.0;
+    let mut seconds = 0.0;
+    let cpu_start = process_cpu_seconds().unwrap_or(f64::NAN);
+    for _ in 0..chunks {
+        let start = Instant::now();
+        pool.install(|| sim.run(steps / chunks)).unwrap();
+        seconds += start.elapsed().as_secs_f64();
+        contacts += sim.contacts().len() as f64;
+        candidates += sim.contacts().candidate_count() as f64;
+        z += sim.coordination().gamma;
+    }
+    let cpu_seconds = process_cpu_seconds().unwrap_or(f64::NAN) - cpu_start;
+    let timers = *sim.timers();
+    let split = Stage::ALL
+        .iter()
+        .map(|&s| {
+            format!(
+                "{} {:.0}%",
+                s.name(),
+                100.0 * timers.get(s).as_secs_f64() / timers.total().as_secs_f64()
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    Measurement {
+        label: label.to_string(),
+        seconds,
+        cpu_seconds,
+        steps: (steps / chunks) * chunks,
+        particles: sim.particles().len(),
+        mean_contacts: contacts / chunks as f64,
+        mean_candidates: candidates / chunks as f64,
+        z: z / chunks as f64,
+        split,
+        state: sim.particles().centres().to_vec(),
+    }
+}
+
+fn print_row(label: &str, ps: f64, cu: f64, z: f64, note: &str) {
+    println!("{label:<28} {ps:>14.3e} {cu:>16.3e} {z:>7.3} {note}");
+}
+
+fn shape_sample(count: usize, aspect_ratio: f64, steps: u64) -> Simulation<Ring> {
+    let mut params = lammps_params();
+    params.thickness = 0.45e-3;
+    let spec = SampleSpec {
+        particle_count: count,
+        gradation: poredem_dem::Gradation::Uniform {
+            min_diameter: 0.3e-3,
+            max_diameter: 0.6e-3,
+        },
+        aspect_ratio,
+        packing_fraction: if aspect_ratio > 1.0 { 0.40 } else { 0.45 },
+        seed: 7,
+        ..SampleSpec::default()
+    };
+    let mut sim = generate_sample(&spec, &params).unwrap();
+    let stress = LAMMPS_PRESSURE / params.thickness;
+    seat(&mut sim, stress, 3e-2, steps);
+    sim
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; ignore arguments.
+    let steps: u64 = env_or("POREDEM_BENCH_STEPS", 10_000);
+    let parts =
+        std::env::var("POREDEM_BENCH_PARTS").unwrap_or_else(|_| "lammps,ring,shapes".into());
+    println!("dem benchmark: {steps} timed steps per measurement");
+
+    let (lammps, csv) = if parts.contains("lammps") {
+        run_lammps(steps)
+    } else {
+        (Vec::new(), None)
+    };
+
+    println!();
+    println!(
+        "{:<28} {:>14} {:>16} {:>7} note",
+        "code", "particle-st/s", "contact-upd/s", "mean Z"
+    );
+    for run in &lammps {
+        print_row(
+            &run.label,
+            run.particle_steps,
+            run.contact_updates,
+            run.mean_z,
+            &format!("loop {:.1} s", run.loop_s),
+        );
+    }
+    let mut ours = Vec::new();
+    if parts.contains("ring") {
+        let Some(csv) = csv.clone().or_else(|| {
+            let p = PathBuf::from("/tmp/poredem-bench/lammps/work/packed_particles.csv");
+            p.exists().then_some(p)
+        }) else {
+            println!(
+                "ring: no LAMMPS packing (run {}/run.sh once); skipped",
+                "/work/shared/bench/lammps"
+            );
+            return;
+        };
+        let start = Instant::now();
+        let mut sim = lammps_system(&csv);
+        let seat_steps: u64 = env_or("POREDEM_BENCH_SEAT_STEPS", 4000);
+        for _ in 0..env_or("POREDEM_BENCH_SEAT_CHUNKS", 1u64) {
+            seat(&mut sim, LAMMPS_PRESSURE, 1e-2, seat_steps);
+            let b = sim.boundary_stress();
+            let c = sim.contact_stress();
+            let co = sim.coordination();
+            println!(
+                "    seated: boundary σ ({:.3e}, {:.3e}) contact σ ({:.3e}, {:.3e}) N/m, Z {:.3}, wall contacts {}, KE {:.2e} J, servo rate {:?}",
+                b.xx,
+                b.yy,
+                c.xx,
+                c.yy,
+                co.gamma,
+                co.wall_contacts,
+                sim.kinetic_energy(),
+                sim.boundary().strain_rates()
+            );
+        }
+        let prep = start.elapsed().as_secs_f64();
+        let one = measure(&sim, steps, 1, "poredem 1 thread");
+        let two = measure(&sim, steps, 2, "poredem 2 threads");
+        let identical = one.state == two.state;
+        for m in [&one, &two] {
+            let ps = m.particles as f64 * m.steps as f64 / m.seconds;
+            let cu = m.mean_contacts * m.steps as f64 / m.seconds;
+            print_row(
+                &m.label,
+                ps,
+                cu,
+                m.z,
+                &format!(
+                    "loop {:.1} s (CPU {:.1} s), {:.0} candidates",
+                    m.seconds, m.cpu_seconds, m.mean_candidates
+                ),
+            );
+        }
+        println!(
+            "    (ring system prepared in {prep:.1} s, Δt = {:.4e} s, {} particles, 278 segments)",
+            sim.time_step(),
+            sim.particles().len()
+        );
+        println!("    1-thread stage split: {}", one.split);
+        println!("    2-thread stage split: {}", two.split);
+        println!("    1 and 2 threads bitwise identical: {identical}");
+        let speedup = one.seconds / two.seconds;
+        println!("    2-thread speed-up: {speedup:.2}x (target >= 1.7x)");
+        if let Some(base) = lammps.first() {
+            let ps = one.particles as f64 * one.steps as f64 / one.seconds;
+            println!(
+                "    1 thread vs LAMMPS 1 rank: {:.2}x (target >= 1)",
+                ps / base.particle_steps
+            );
+        }
+        ours.push((one, two));
+    }
+    if parts.contains("shapes") {
+        let count: usize = env_or("POREDEM_BENCH_SHAPE_PARTICLES", 10_000);
+        let prep_steps = 8000;
+        let start = Instant::now();
+        let discs = shape_sample(count, 1.0, prep_steps);
+        let ellipses = shape_sample(count, 1.5, prep_steps);
+        println!(
+            "shapes: {count} discs and {count} ellipses (aspect 1.5) generated and compacted ({prep_steps} steps each) in {:.0} s",
+            start.elapsed().as_secs_f64()
+        );
+        let shape_steps = (steps / 2).max(100);
+        let d = measure(&discs, shape_steps, 1, "generated discs");
+        let e = measure(&ellipses, shape_steps, 1, "generated ellipses 1.5");
+        for m in [&d, &e] {
+            let ps = m.particles as f64 * m.steps as f64 / m.seconds;
+            let cu = m.mean_contacts * m.steps as f64 / m.seconds;
+            print_row(
+                &m.label,
+                ps,
+                cu,
+                m.z,
+                &format!("{:.3} ms/step", 1e3 * m.seconds / m.steps as f64),
+            );
+        }
+        let ratio = (e.seconds / e.steps as f64) / (d.seconds / d.steps as f64);
+        println!("    ellipse/disc cost per step: {ratio:.2}x (target <= 3x)");
+        println!("    ellipse stage split: {}", e.split);
+    }
+}

@@ -23,8 +23,9 @@
 //! valid for ellipses, where the normal force has a lever arm.
 //!
 //! Determinism: forces are computed per slot in parallel into a per-slot array, then each
-//! body sums its slots in increasing slot order through a compressed adjacency (CSR), so
-//! the result is bitwise the same for any number of threads.
+//! body sums its slots in a fixed order through a compressed adjacency (CSR: its run of
+//! slots as first body, then its slots as second body), so the result is bitwise the same
+//! for any number of threads.
 //!
 //! Internal body indices: `0..N` are particles, `N..N + S` wall segments; a slot's first
 //! body is always a particle. The public API speaks [`Body`].
@@ -79,12 +80,9 @@ pub struct ContactView {
     pub sliding: bool,
 }
 
+/// Per-slot state read and written every step: the contact's history and status.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct SlotState {
-    normal: DVec2,
-    point: DVec2,
-    overlap: f64,
-    normal_force: f64,
     tangential_force: f64,
     normal_angle: f64,
     active: bool,
@@ -94,14 +92,29 @@ pub(crate) struct SlotState {
 impl Default for SlotState {
     fn default() -> Self {
         Self {
-            normal: DVec2::X,
-            point: DVec2::ZERO,
-            overlap: 0.0,
-            normal_force: 0.0,
             tangential_force: 0.0,
             normal_angle: f64::NAN,
             active: false,
             sliding: false,
+        }
+    }
+}
+
+/// Per-slot geometry of an active contact, written each step it is active (reporting,
+/// boundary stress); kept apart from [`SlotState`] so the hot loop reads less.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SlotGeometry {
+    normal: DVec2,
+    point: DVec2,
+    overlap: f64,
+}
+
+impl Default for SlotGeometry {
+    fn default() -> Self {
+        Self {
+            normal: DVec2::X,
+            point: DVec2::ZERO,
+            overlap: 0.0,
         }
     }
 }
@@ -133,9 +146,16 @@ pub struct ContactSet {
     wall_count: usize,
     pairs: Vec<[u32; 2]>,
     states: Vec<SlotState>,
+    geometry: Vec<SlotGeometry>,
     loads: Vec<SlotLoad>,
-    adjacency_start: Vec<u32>,
-    adjacency: Vec<u32>,
+    normal_stiffness: f64,
+    /// Slots whose first body is particle `p`: `first_start[p]..first_start[p + 1]`
+    /// (contiguous, since slots are sorted by pair).
+    first_start: Vec<u32>,
+    /// Slots whose second body is body `b` (particle or wall), in increasing order:
+    /// `second_slots[second_start[b]..second_start[b + 1]]`.
+    second_start: Vec<u32>,
+    second_slots: Vec<u32>,
     appeared: Vec<ContactPair>,
     vanished: Vec<ContactPair>,
     active_count: usize,
@@ -202,12 +222,13 @@ impl ContactSet {
 
     fn view(&self, slot: usize) -> ContactView {
         let s = &self.states[slot];
+        let g = &self.geometry[slot];
         ContactView {
             pair: self.pair_of(slot),
-            normal: s.normal,
-            point: s.point,
-            overlap: s.overlap,
-            normal_force: s.normal_force,
+            normal: g.normal,
+            point: g.point,
+            overlap: g.overlap,
+            normal_force: self.normal_stiffness * g.overlap,
             tangential_force: s.tangential_force,
             force: self.loads[slot].force,
             sliding: s.sliding,
@@ -258,6 +279,8 @@ impl ContactSet {
     pub(crate) fn set_candidates(&mut self, pairs: Vec<[u32; 2]>) {
         debug_assert!(pairs.windows(2).all(|w| w[0] < w[1]));
         let mut states = Vec::with_capacity(pairs.len());
+        let mut geometry = Vec::with_capacity(pairs.len());
+        let mut loads = Vec::with_capacity(pairs.len());
         let mut old = 0usize;
         for pair in &pairs {
             while old < self.pairs.len() && self.pairs[old] < *pair {
@@ -268,15 +291,19 @@ impl ContactSet {
             }
             if old < self.pairs.len() && self.pairs[old] == *pair {
                 states.push(self.states[old]);
+                geometry.push(self.geometry[old]);
+                loads.push(self.loads[old]);
                 old += 1;
             } else {
                 states.push(SlotState::default());
+                geometry.push(SlotGeometry::default());
+                loads.push(SlotLoad::default());
             }
         }
         self.pairs = pairs;
         self.states = states;
-        self.loads.clear();
-        self.loads.resize(self.pairs.len(), SlotLoad::default());
+        self.geometry = geometry;
+        self.loads = loads;
         self.active_count = self.states.iter().filter(|s| s.active).count();
         self.rebuild_adjacency();
     }
@@ -295,17 +322,21 @@ impl ContactSet {
         };
         let mut pairs = Vec::with_capacity(self.pairs.len());
         let mut states = Vec::with_capacity(self.pairs.len());
+        let mut geometry = Vec::with_capacity(self.pairs.len());
+        let mut loads = Vec::with_capacity(self.pairs.len());
         for (slot, &[i, j]) in self.pairs.iter().enumerate() {
             if let (Some(i), Some(j)) = (map(i), map(j)) {
                 pairs.push([i, j]);
                 states.push(self.states[slot]);
+                geometry.push(self.geometry[slot]);
+                loads.push(self.loads[slot]);
             }
         }
         self.particle_count = new_particle_count;
         self.pairs = pairs;
         self.states = states;
-        self.loads.clear();
-        self.loads.resize(self.pairs.len(), SlotLoad::default());
+        self.geometry = geometry;
+        self.loads = loads;
         self.appeared.clear();
         self.vanished.clear();
         self.active_count = self.states.iter().filter(|s| s.active).count();
@@ -328,28 +359,32 @@ impl ContactSet {
             }
             *state = SlotState::default();
         }
+        self.loads.fill(SlotLoad::default());
         self.active_count = 0;
     }
 
     fn rebuild_adjacency(&mut self) {
-        let bodies = self.particle_count + self.wall_count;
-        self.adjacency_start.clear();
-        self.adjacency_start.resize(bodies + 1, 0);
+        let n = self.particle_count;
+        let bodies = n + self.wall_count;
+        self.first_start.clear();
+        self.first_start.resize(n + 1, 0);
+        self.second_start.clear();
+        self.second_start.resize(bodies + 1, 0);
         for &[i, j] in &self.pairs {
-            self.adjacency_start[i as usize + 1] += 1;
-            self.adjacency_start[j as usize + 1] += 1;
+            self.first_start[i as usize + 1] += 1;
+            self.second_start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.first_start[k + 1] += self.first_start[k];
         }
         for k in 0..bodies {
-            self.adjacency_start[k + 1] += self.adjacency_start[k];
+            self.second_start[k + 1] += self.second_start[k];
         }
-        let mut fill = self.adjacency_start.clone();
-        self.adjacency.clear();
-        self.adjacency.resize(2 * self.pairs.len(), 0);
-        for (slot, &[i, j]) in self.pairs.iter().enumerate() {
-            let entry = (slot as u32) << 1;
-            self.adjacency[fill[i as usize] as usize] = entry;
-            fill[i as usize] += 1;
-            self.adjacency[fill[j as usize] as usize] = entry | 1;
+        let mut fill = self.second_start.clone();
+        self.second_slots.clear();
+        self.second_slots.resize(self.pairs.len(), 0);
+        for (slot, &[_, j]) in self.pairs.iter().enumerate() {
+            self.second_slots[fill[j as usize] as usize] = slot as u32;
             fill[j as usize] += 1;
         }
     }
@@ -358,24 +393,27 @@ impl ContactSet {
     /// record this step's appearances and disappearances.
     pub(crate) fn compute_forces(&mut self, ctx: &ForceContext<'_>) {
         let n = self.particle_count;
+        self.normal_stiffness = ctx.contact.normal_stiffness;
         let events: Vec<(Vec<u32>, Vec<u32>)> = self
             .states
             .par_chunks_mut(SLOT_CHUNK)
+            .zip(self.geometry.par_chunks_mut(SLOT_CHUNK))
             .zip(self.loads.par_chunks_mut(SLOT_CHUNK))
             .zip(self.pairs.par_chunks(SLOT_CHUNK))
             .enumerate()
-            .map(|(chunk, ((states, loads), pairs))| {
+            .map(|(chunk, (((states, geometry), loads), pairs))| {
                 let base = (chunk * SLOT_CHUNK) as u32;
                 let mut appeared = Vec::new();
                 let mut vanished = Vec::new();
-                for (k, ((state, load), &pair)) in states
+                for (k, (((state, geometry), load), &pair)) in states
                     .iter_mut()
+                    .zip(geometry.iter_mut())
                     .zip(loads.iter_mut())
                     .zip(pairs)
                     .enumerate()
                 {
                     let was_active = state.active;
-                    evaluate_slot(pair, n, state, load, ctx);
+                    evaluate_slot(pair, n, state, geometry, load, ctx);
                     if state.active != was_active {
                         if state.active {
                             appeared.push(base + k as u32);
@@ -402,7 +440,9 @@ impl ContactSet {
         self.active_count = active as usize;
     }
 
-    /// Stage 2b: each particle sums its slots' forces and moments in slot order.
+    /// Stage 2b: each particle sums its slots' forces and moments, in a fixed order: the
+    /// slots where it is the first body (a contiguous run), then those where it is the
+    /// second, each in increasing slot order. No branch on the side, no shared writes.
     pub(crate) fn gather_particle_loads(&self, force: &mut [DVec2], torque: &mut [f64]) {
         debug_assert_eq!(force.len(), self.particle_count);
         force
@@ -411,21 +451,20 @@ impl ContactSet {
             .enumerate()
             .with_min_len(BODY_CHUNK)
             .for_each(|(body, (f, t))| {
-                let (start, end) = (
-                    self.adjacency_start[body] as usize,
-                    self.adjacency_start[body + 1] as usize,
-                );
+                let first = &self.loads
+                    [self.first_start[body] as usize..self.first_start[body + 1] as usize];
                 let mut sum_force = DVec2::ZERO;
                 let mut sum_torque = 0.0;
-                for &entry in &self.adjacency[start..end] {
-                    let load = &self.loads[(entry >> 1) as usize];
-                    if entry & 1 == 0 {
-                        sum_force -= load.force;
-                        sum_torque += load.torque_a;
-                    } else {
-                        sum_force += load.force;
-                        sum_torque += load.torque_b;
-                    }
+                for load in first {
+                    sum_force -= load.force;
+                    sum_torque += load.torque_a;
+                }
+                let second = &self.second_slots
+                    [self.second_start[body] as usize..self.second_start[body + 1] as usize];
+                for &slot in second {
+                    let load = &self.loads[slot as usize];
+                    sum_force += load.force;
+                    sum_torque += load.torque_b;
                 }
                 *f = sum_force;
                 *t = sum_torque;
@@ -437,17 +476,15 @@ impl ContactSet {
         let mut moment = Tensor2::ZERO;
         for (k, f) in wall_force.iter_mut().enumerate() {
             let body = self.particle_count + k;
-            let (start, end) = (
-                self.adjacency_start[body] as usize,
-                self.adjacency_start[body + 1] as usize,
-            );
+            let slots = &self.second_slots
+                [self.second_start[body] as usize..self.second_start[body + 1] as usize];
             let mut sum = DVec2::ZERO;
-            for &entry in &self.adjacency[start..end] {
-                let slot = (entry >> 1) as usize;
+            for &slot in slots {
+                let slot = slot as usize;
                 if self.states[slot].active {
                     let load = self.loads[slot].force;
                     sum += load;
-                    moment += Tensor2::outer(load, self.states[slot].point - origin);
+                    moment += Tensor2::outer(load, self.geometry[slot].point - origin);
                 }
             }
             *f = sum;
@@ -468,7 +505,7 @@ impl ContactSet {
             let branch = if (j as usize) < self.particle_count {
                 centres[j as usize] - centres[i as usize]
             } else {
-                self.states[slot].point - centres[i as usize]
+                self.geometry[slot].point - centres[i as usize]
             };
             moment += Tensor2::outer(force, branch);
         }
@@ -480,14 +517,15 @@ impl ContactSet {
         let (kn, ks) = (contact.normal_stiffness, contact.tangential_stiffness());
         self.states
             .iter()
-            .filter(|s| s.active)
-            .map(|s| {
+            .zip(&self.geometry)
+            .filter(|(s, _)| s.active)
+            .map(|(s, g)| {
                 let shear = if ks > 0.0 {
                     s.tangential_force * s.tangential_force / (2.0 * ks)
                 } else {
                     0.0
                 };
-                s.normal_force * s.normal_force / (2.0 * kn) + shear
+                0.5 * kn * g.overlap * g.overlap + shear
             })
             .sum()
     }
@@ -617,6 +655,7 @@ fn evaluate_slot(
     pair: [u32; 2],
     particle_count: usize,
     state: &mut SlotState,
+    geometry: &mut SlotGeometry,
     load: &mut SlotLoad,
     ctx: &ForceContext<'_>,
 ) {
@@ -625,10 +664,9 @@ fn evaluate_slot(
             state.active = false;
             state.sliding = false;
             state.tangential_force = 0.0;
-            state.normal_force = 0.0;
-            state.overlap = 0.0;
+            geometry.overlap = 0.0;
+            *load = SlotLoad::default();
         }
-        *load = SlotLoad::default();
         return;
     };
     let law = &ctx.contact;
@@ -669,14 +707,15 @@ fn evaluate_slot(
     let force = (normal_force + damping_n) * k.normal + (tangential_force + damping_s) * tangent;
 
     *state = SlotState {
-        normal: k.normal,
-        point: k.point,
-        overlap: k.overlap,
-        normal_force,
         tangential_force,
         normal_angle: k.normal_angle,
         active: true,
         sliding,
+    };
+    *geometry = SlotGeometry {
+        normal: k.normal,
+        point: k.point,
+        overlap: k.overlap,
     };
     *load = SlotLoad {
         force,

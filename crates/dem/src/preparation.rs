@@ -23,8 +23,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::params::{check_non_negative, check_positive, check_unit_open};
 use crate::{
-    DemError, DemParameters, EquilibriumMeasures, Gradation, ObserverAction, ParticleSet, Ring,
-    RingControl, ServoSettings, Simulation, Tensor2,
+    ContactDamping, DemError, DemParameters, EquilibriumMeasures, Gradation, ObserverAction,
+    ParticleSet, Ring, RingControl, ServoSettings, Simulation, Tensor2,
 };
 
 /// What to generate: count, sizes, shapes, how densely, where.
@@ -341,8 +341,10 @@ impl CompactionSettings {
 ///   D50 the median equivalent diameter and ρ the grain density;
 /// - proportional gain from the stability of the wall itself: one step of the servo must
 ///   change the wall contact forces by less than 30 % of the stress error. With `N_c ≈ πR/D50`
-///   particles against the ring, the boundary stress changes by `N_c k_n ε̇ Δt /(2π t)` per
-///   step, so `g = 0.3 · 2π / (N_c κ Δt)` with κ = k_n/(σ t);
+///   particles against the ring, the boundary stress changes by `N_c k ε̇ Δt /(2π t)` per
+///   step, so `g = 0.3 · 2π / (N_c κ Δt)` with κ = k/(σ t). The stiffness `k = k_n + c_n/Δt`
+///   includes the normal dashpot `c_n` (for the median particle mass if mass-proportional):
+///   a dashpot answers a change of wall velocity within the same step;
 /// - integral time `T_i = 2 T_w`, twice the time `T_w = 2R/c` a pressure wave needs to cross
 ///   the sample (`c = sqrt(K/ρ_A)`, `K ≈ k_n/2` the 2D bulk stiffness per unit thickness,
 ///   ρ_A the areal mass density): slow enough not to fight the sample's own dynamics.
@@ -365,7 +367,16 @@ pub fn quasi_static_servo(
     let d50 = median_equivalent_diameter(particles);
     let grain_density = mass / (solid * params.thickness);
     let max_strain_rate = inertial_number / (d50 * (grain_density / stress).sqrt());
-    let kappa = params.contact.normal_stiffness / (stress * params.thickness);
+    let dashpot = match params.contact.damping {
+        ContactDamping::StiffnessProportional { beta } => beta * params.contact.normal_stiffness,
+        ContactDamping::MassProportional { normal_rate, .. } => {
+            let mut masses = particles.masses().to_vec();
+            masses.sort_by(f64::total_cmp);
+            normal_rate * masses.get(masses.len() / 2).copied().unwrap_or(0.0)
+        }
+    };
+    let step_stiffness = params.contact.normal_stiffness + dashpot / simulation.time_step();
+    let kappa = step_stiffness / (stress * params.thickness);
     let wall_particles = (std::f64::consts::PI * radius / d50).max(1.0);
     let gain = 0.3 * std::f64::consts::TAU / (wall_particles * kappa * simulation.time_step());
     let bulk = 0.5 * params.contact.normal_stiffness;

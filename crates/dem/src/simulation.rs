@@ -5,8 +5,9 @@
 //!    skin since the last build, rebuild the candidate pairs; the [`ContactSet`] carries
 //!    the history over.
 //! 2. [`Stage::Forces`] — narrow phase and force law for every candidate at positions
-//!    `x_N` and velocities `v_{N−½}`; contacts appear and vanish here only; each particle
-//!    then sums its contacts in a fixed order, and each wall segment its load.
+//!    `x_N` and velocities `v_{N−½}`; contacts appear and vanish here only.
+//!    [`Stage::Sums`] — each particle sums its contacts in a fixed order, and each wall
+//!    segment its load.
 //! 3. [`Stage::ExternalLoads`] — add the caller's per-particle forces and torques and
 //!    per-segment wall loads (the hook where the driver adds pore-pressure forces).
 //! 4. [`Stage::Integrate`] — the damped leap-frog update of SPEC §3 (eqs 3.31–3.32
@@ -38,8 +39,10 @@ use crate::{DemError, ParticleSet, Tensor2};
 pub enum Stage {
     /// Candidate pairs (rebuilt only when the Verlet skin is exceeded).
     BroadPhase,
-    /// Narrow phase, force law, contact lifecycle, per-body sums.
+    /// Narrow phase, force law, contact lifecycle.
     Forces,
+    /// Per-body sums of the contact forces and moments, in a fixed order.
+    Sums,
     /// Caller-supplied forces and torques on particles and walls.
     ExternalLoads,
     /// Damped leap-frog update of the particles.
@@ -52,9 +55,10 @@ pub enum Stage {
 
 impl Stage {
     /// All stages in execution order.
-    pub const ALL: [Stage; 6] = [
+    pub const ALL: [Stage; 7] = [
         Stage::BroadPhase,
         Stage::Forces,
+        Stage::Sums,
         Stage::ExternalLoads,
         Stage::Integrate,
         Stage::Boundary,
@@ -66,6 +70,7 @@ impl Stage {
         match self {
             Stage::BroadPhase => "broad phase",
             Stage::Forces => "contacts and forces",
+            Stage::Sums => "sums per body",
             Stage::ExternalLoads => "external loads",
             Stage::Integrate => "integrate",
             Stage::Boundary => "boundary",
@@ -81,7 +86,7 @@ impl Stage {
 /// Wall-clock time spent in each stage since the last reset.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageTimers {
-    totals: [Duration; 6],
+    totals: [Duration; 7],
 }
 
 impl StageTimers {
@@ -183,6 +188,7 @@ pub struct Coordination {
 }
 
 /// A DEM simulation: particles, contacts and a boundary, stepped by [`Simulation::step`].
+#[derive(Clone)]
 pub struct Simulation<B: Boundary> {
     params: DemParameters,
     particles: ParticleSet,
@@ -192,6 +198,11 @@ pub struct Simulation<B: Boundary> {
     reference_centres: Vec<DVec2>,
     reference_radii: Vec<f64>,
     rebuild_pending: bool,
+    /// Particles may have changed outside the step (sizes, poses): the next broad phase
+    /// checks every particle instead of trusting the integrator's displacement flag.
+    particles_touched: bool,
+    /// Set by the integrator: some particle moved more than half the skin.
+    particle_moved_far: bool,
     external: ExternalLoads,
     extra_stiffness: Vec<f64>,
     net_force: Vec<DVec2>,
@@ -230,6 +241,8 @@ impl<B: Boundary> Simulation<B> {
             reference_centres: Vec::new(),
             reference_radii: Vec::new(),
             rebuild_pending: true,
+            particles_touched: true,
+            particle_moved_far: false,
             external: ExternalLoads {
                 force: vec![DVec2::ZERO; n],
                 torque: vec![0.0; n],
@@ -281,6 +294,7 @@ impl<B: Boundary> Simulation<B> {
     /// through [`Simulation::remove_particles`]. After changing sizes call
     /// [`Simulation::update_time_step`].
     pub fn particles_mut(&mut self) -> &mut ParticleSet {
+        self.particles_touched = true;
         &mut self.particles
     }
 
@@ -637,9 +651,13 @@ impl<B: Boundary> Simulation<B> {
         self.timers.add(Stage::BroadPhase, start);
 
         let start = Instant::now();
-        let origin = self.boundary.walls().centroid();
-        let mut moment = self.stage_forces(origin);
+        self.stage_forces();
         self.timers.add(Stage::Forces, start);
+
+        let start = Instant::now();
+        let origin = self.boundary.walls().centroid();
+        let mut moment = self.stage_sums(origin);
+        self.timers.add(Stage::Sums, start);
 
         let start = Instant::now();
         moment += self.stage_external_loads(origin);
@@ -667,21 +685,32 @@ impl<B: Boundary> Simulation<B> {
         let n = self.particles.len();
         let walls = self.boundary.walls();
         let limit = 0.5 * self.params.verlet_skin;
-        let stale =
-            self.rebuild_pending || self.reference_centres.len() != n + walls.segment_count() || {
-                let centres = self.particles.centres();
-                let radii = self.particles.semi_major();
+        let stale = self.rebuild_pending
+            || self.particle_moved_far
+            || self.reference_centres.len() != n + walls.segment_count()
+            || {
                 let refs = &self.reference_centres;
                 let ref_radii = &self.reference_radii;
-                let particles_moved = (0..n).into_par_iter().with_min_len(1024).any(|i| {
-                    centres[i].distance(refs[i]) + (radii[i] - ref_radii[i]).max(0.0) > limit
-                });
-                particles_moved
-                    || walls.shapes().iter().enumerate().any(|(k, s)| {
-                        s.centre().distance(refs[n + k]) + (s.a() - ref_radii[n + k]).max(0.0)
-                            > limit
-                    })
+                let moved = |c: DVec2, r: f64, c0: DVec2, r0: f64| {
+                    c.distance(c0) + (r - r0).max(0.0) > limit
+                };
+                // The integrator flags particle displacements; sizes or poses set from
+                // outside the step need the full check.
+                (self.particles_touched && {
+                    let centres = self.particles.centres();
+                    let radii = self.particles.semi_major();
+                    (0..n)
+                        .into_par_iter()
+                        .with_min_len(1024)
+                        .any(|i| moved(centres[i], radii[i], refs[i], ref_radii[i]))
+                }) || walls
+                    .shapes()
+                    .iter()
+                    .enumerate()
+                    .any(|(k, s)| moved(s.centre(), s.a(), refs[n + k], ref_radii[n + k]))
             };
+        self.particles_touched = false;
+        self.particle_moved_far = false;
         if !stale {
             return;
         }
@@ -710,8 +739,8 @@ impl<B: Boundary> Simulation<B> {
         self.rebuild_pending = false;
     }
 
-    /// Stage 2. Returns `Σ f ⊗ (x_c − origin)` over wall contacts.
-    fn stage_forces(&mut self, origin: DVec2) -> Tensor2 {
+    /// Stage 2.
+    fn stage_forces(&mut self) {
         let ctx = ForceContext {
             particles: self.particles.kinematics(),
             walls: self.boundary.walls(),
@@ -719,6 +748,10 @@ impl<B: Boundary> Simulation<B> {
             time_step: self.time_step,
         };
         self.contacts.compute_forces(&ctx);
+    }
+
+    /// Stage 2b. Returns `Σ f ⊗ (x_c − origin)` over wall contacts.
+    fn stage_sums(&mut self, origin: DVec2) -> Tensor2 {
         self.contacts
             .gather_particle_loads(&mut self.net_force, &mut self.net_torque);
         self.contacts
@@ -756,8 +789,12 @@ impl<B: Boundary> Simulation<B> {
         moment
     }
 
-    /// Stage 4. Returns `false` if any new state is non-finite.
+    /// Stage 4. Returns `false` if any new state is non-finite; flags a particle that
+    /// moved more than half the skin from its broad-phase reference.
     fn stage_integrate(&mut self) -> bool {
+        let limit = 0.5 * self.params.verlet_skin;
+        let limit_squared = limit * limit;
+        let references = &self.reference_centres;
         let dt = self.time_step;
         let alpha = self.params.global_damping;
         let rotational = alpha * self.params.rotational_damping_factor;
@@ -770,7 +807,8 @@ impl<B: Boundary> Simulation<B> {
             self.particles.integrator_view();
         let force = &self.net_force;
         let torque = &self.net_torque;
-        centre
+        let have_references = references.len() >= centre.len();
+        let (finite, moved_far) = centre
             .par_iter_mut()
             .zip(angle.par_iter_mut())
             .zip(velocity.par_iter_mut())
@@ -783,10 +821,13 @@ impl<B: Boundary> Simulation<B> {
                 *w = (*w * keep_w + torque[i] * (dt * inverse_inertia[i])) * scale_w;
                 *x += *v * dt;
                 *theta += *w * dt;
-                x.is_finite() && theta.is_finite()
+                let far = have_references && x.distance_squared(references[i]) > limit_squared;
+                (x.is_finite() && theta.is_finite(), far)
             })
-            // Not `all`: it may stop early and leave particles unmoved.
-            .reduce(|| true, |a, b| a && b)
+            // Not `all`/`any`: they may stop early and leave particles unmoved.
+            .reduce(|| (true, false), |a, b| (a.0 && b.0, a.1 || b.1));
+        self.particle_moved_far = moved_far || !have_references;
+        finite
     }
 
     /// Stage 5.

@@ -238,7 +238,11 @@ pub struct Ring {
     centre: DVec2,
     radius: f64,
     reference_offsets: Vec<DVec2>,
+    /// `ln F_x, ln F_y`: summing logarithmic increments keeps `ε̇_11 = −ε̇_22` exactly
+    /// area-preserving (the two sums are exact negatives of each other).
+    log_stretch: DVec2,
     stretch: DVec2,
+    /// `log_stretch` at the strain reference.
     strain_reference: DVec2,
     rates: DVec2,
     servo_integral: DVec2,
@@ -298,8 +302,9 @@ impl Ring {
             scratch_vertices: Vec::with_capacity(segment_count),
             scratch_velocities: Vec::with_capacity(segment_count),
             reference_offsets,
+            log_stretch: DVec2::ZERO,
             stretch: DVec2::ONE,
-            strain_reference: DVec2::ONE,
+            strain_reference: DVec2::ZERO,
             rates: DVec2::ZERO,
             servo_integral: DVec2::ZERO,
             control: RingControl::Fixed,
@@ -372,17 +377,17 @@ impl Ring {
 
     /// Strain since the strain reference.
     pub fn strain(&self) -> RingStrain {
-        let ratio = self.stretch / self.strain_reference;
+        let log_ratio = self.log_stretch - self.strain_reference;
         RingStrain {
-            lateral: 1.0 - ratio.x,
-            vertical: 1.0 - ratio.y,
-            volumetric: 1.0 - ratio.x * ratio.y,
+            lateral: -log_ratio.x.exp_m1(),
+            vertical: -log_ratio.y.exp_m1(),
+            volumetric: -(log_ratio.x + log_ratio.y).exp_m1(),
         }
     }
 
     /// Make the current pose the zero of [`Ring::strain`] (e.g. at the start of shearing).
     pub fn reset_strain_reference(&mut self) {
-        self.strain_reference = self.stretch;
+        self.strain_reference = self.log_stretch;
     }
 
     /// Scale the ring about its centre by `factor` in both directions instantly (used to
@@ -392,7 +397,8 @@ impl Ring {
     /// [`DemError::InvalidParameter`] naming `ring.scale` unless finite and > 0.
     pub fn scale(&mut self, factor: f64) -> Result<(), DemError> {
         check_positive("ring.scale", factor)?;
-        self.stretch *= factor;
+        self.log_stretch += DVec2::splat(factor.ln());
+        self.stretch = DVec2::new(self.log_stretch.x.exp(), self.log_stretch.y.exp());
         self.place(DVec2::ZERO, 1.0)
     }
 
@@ -425,8 +431,8 @@ impl Boundary for Ring {
             .control
             .rates(&reading.total_stress, &mut self.servo_integral, time_step);
         self.rates = rates;
-        let factor = DVec2::new((-rates.x * time_step).exp(), (-rates.y * time_step).exp());
-        self.stretch *= factor;
+        self.log_stretch -= rates * time_step;
+        self.stretch = DVec2::new(self.log_stretch.x.exp(), self.log_stretch.y.exp());
         self.place(rates, time_step)
     }
 }
@@ -467,7 +473,7 @@ mod tests {
         let strain = ring.strain();
         // ε_a = 1 − exp(−ε̇ t) at t = 1e-2 s.
         assert!((strain.vertical - (1.0 - (-0.5f64).exp())).abs() < 1e-12);
-        assert!(strain.volumetric.abs() < 1e-13);
+        assert!(strain.volumetric.abs() < 1e-15, "{}", strain.volumetric);
         assert!((ring.area() / area - 1.0).abs() < 1e-12);
         // Vertices follow the map exactly: the top vertex sits at y = F_y R.
         let top = ring.vertices()[278 / 4 + 1];
