@@ -341,10 +341,7 @@ fn main() {
             let p = PathBuf::from("/tmp/poredem-bench/lammps/work/packed_particles.csv");
             p.exists().then_some(p)
         }) else {
-            println!(
-                "ring: no LAMMPS packing (run {}/run.sh once); skipped",
-                "/work/shared/bench/lammps"
-            );
+            println!("ring: no LAMMPS packing (run the LAMMPS bench's run.sh once); skipped");
             return;
         };
         let start = Instant::now();

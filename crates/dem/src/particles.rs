@@ -240,6 +240,20 @@ impl ParticleSet {
         Ok(())
     }
 
+    /// Map every centre affinely, `x ← c + diag(factors)(x − c)` (an affine remap of the
+    /// positions with a boundary, as in homogeneous compaction). Velocities are unchanged.
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] naming `position_factors` unless both are finite and > 0.
+    pub fn scale_positions(&mut self, centre: DVec2, factors: DVec2) -> Result<(), DemError> {
+        check_positive("position_factors", factors.x)?;
+        check_positive("position_factors", factors.y)?;
+        for x in &mut self.centre {
+            *x = centre + factors * (*x - centre);
+        }
+        Ok(())
+    }
+
     fn check_index(&self, field: &'static str, index: usize) -> Result<(), DemError> {
         if index < self.len() {
             Ok(())

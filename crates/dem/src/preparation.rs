@@ -35,8 +35,12 @@ pub struct SampleSpec {
     pub particle_count: usize,
     /// Grain-size distribution (area-equivalent diameters).
     pub gradation: Gradation,
-    /// Aspect ratio a/b ≥ 1 (1: discs). Ellipses get random orientations.
+    /// Aspect ratio a/b ≥ 1 of the ellipses (1: discs only). Ellipses get random
+    /// orientations.
     pub aspect_ratio: f64,
+    /// Fraction of the grains (chosen at random) that are ellipses of `aspect_ratio`, in
+    /// [0, 1]; the rest are discs of the same equivalent diameter distribution.
+    pub ellipse_fraction: f64,
     /// Solid area over ring area at generation, in (0, 1). Random placement jams near
     /// 0.55 for discs (lower for elongated ellipses): keep it at or below ~0.5.
     pub packing_fraction: f64,
@@ -54,6 +58,7 @@ impl Default for SampleSpec {
             particle_count: 1000,
             gradation: Gradation::thesis(),
             aspect_ratio: 1.0,
+            ellipse_fraction: 1.0,
             packing_fraction: 0.45,
             ring_segments: crate::boundary::THESIS_RING_SEGMENTS,
             attempts_per_particle: 2000,
@@ -82,6 +87,13 @@ impl SampleSpec {
                 field: "sample.aspect_ratio",
                 value: self.aspect_ratio,
                 allowed: "finite and >= 1",
+            });
+        }
+        if !(0.0..=1.0).contains(&self.ellipse_fraction) {
+            return Err(DemError::InvalidParameter {
+                field: "sample.ellipse_fraction",
+                value: self.ellipse_fraction,
+                allowed: "in [0, 1]",
             });
         }
         check_unit_open("sample.packing_fraction", self.packing_fraction)?;
@@ -123,12 +135,13 @@ pub fn generate_sample(
     let mut grains: Vec<(f64, f64, f64)> = (0..spec.particle_count)
         .map(|_| {
             let radius = 0.5 * spec.gradation.quantile(rng.random::<f64>());
-            let angle = if spec.aspect_ratio > 1.0 {
-                rng.random::<f64>() * std::f64::consts::PI
+            let elongated = rng.random::<f64>() < spec.ellipse_fraction;
+            let angle = rng.random::<f64>() * std::f64::consts::PI;
+            if spec.aspect_ratio > 1.0 && elongated {
+                (radius * root, radius / root, angle)
             } else {
-                0.0
-            };
-            (radius * root, radius / root, angle)
+                (radius, radius, 0.0)
+            }
         })
         .collect();
     grains.sort_by(|x, y| y.0.total_cmp(&x.0));
@@ -304,6 +317,13 @@ pub struct CompactionSettings {
     pub servo: ServoSettings,
     /// When to stop.
     pub equilibrium: EquilibriumCriterion,
+    /// Approach phase of a compaction from a loose state, as a fraction of σ_c in [0, 1):
+    /// until the boundary stress reaches it, the ring closes at the servo's rate cap and
+    /// the particle centres are remapped with it (homogeneous compaction). Without it, a
+    /// ring pressing on a granular gas builds a jammed annulus that carries σ_c as hoop
+    /// stress around a loose interior and then creeps inward for tens of thousands of
+    /// steps. 0 disables it.
+    pub affine_until: f64,
 }
 
 impl CompactionSettings {
@@ -322,6 +342,7 @@ impl CompactionSettings {
             stress,
             servo: quasi_static_servo(simulation, stress, inertial_number)?,
             equilibrium: EquilibriumCriterion::default(),
+            affine_until: 0.2,
         })
     }
 
@@ -331,6 +352,13 @@ impl CompactionSettings {
     /// Naming the field.
     pub fn validate(&self) -> Result<(), DemError> {
         check_positive("compaction.stress", self.stress)?;
+        if !(0.0..1.0).contains(&self.affine_until) {
+            return Err(DemError::InvalidParameter {
+                field: "compaction.affine_until",
+                value: self.affine_until,
+                allowed: "in [0, 1)",
+            });
+        }
         self.servo.validate()?;
         self.equilibrium.validate()
     }
@@ -457,8 +485,54 @@ pub fn settle(
     }
 }
 
-/// Isotropic compaction to σ_c with mode 1 (thesis 4.2.3 step 1, 6.2.2 step 1), until
-/// equilibrium. The strain reference of the ring is reset at the end.
+/// The approach phase of [`CompactionSettings::affine_until`]: close the ring at the rate
+/// cap, remapping the particle centres with it, until the mean boundary stress reaches
+/// `affine_until · σ_c`. Returns the steps taken (0 if already there or disabled).
+///
+/// # Errors
+/// [`DemError::NotInEquilibrium`] naming `procedure` if the step budget runs out first;
+/// [`DemError::Diverged`].
+pub fn affine_approach(
+    simulation: &mut Simulation<Ring>,
+    settings: &CompactionSettings,
+    procedure: &'static str,
+) -> Result<u64, DemError> {
+    settings.validate()?;
+    let threshold = settings.affine_until * settings.stress;
+    if threshold <= 0.0 || simulation.boundary_stress().mean() >= threshold {
+        return Ok(0);
+    }
+    let rate = settings.servo.max_strain_rate;
+    simulation
+        .boundary_mut()
+        .set_control(RingControl::StrainRate {
+            lateral_rate: rate,
+            vertical_rate: rate,
+        })?;
+    let centre = simulation.boundary().centre();
+    let mut steps = 0u64;
+    while simulation.boundary_stress().mean() < threshold {
+        if steps >= settings.equilibrium.max_steps {
+            return Err(DemError::NotInEquilibrium {
+                procedure,
+                steps,
+                unbalanced_force_ratio: f64::NAN,
+                kinetic_energy_ratio: f64::NAN,
+                stress_error: 1.0 - simulation.boundary_stress().mean() / settings.stress,
+            });
+        }
+        let before = simulation.boundary().stretch();
+        simulation.step()?;
+        let ratio = simulation.boundary().stretch() / before;
+        simulation.particles_mut().scale_positions(centre, ratio)?;
+        steps += 1;
+    }
+    Ok(steps)
+}
+
+/// Isotropic compaction to σ_c (thesis 4.2.3 step 1, 6.2.2 step 1): the affine approach of
+/// [`CompactionSettings::affine_until`], then mode 1 until equilibrium. The report counts
+/// the steps of both; the strain reference of the ring is reset at the end.
 ///
 /// # Errors
 /// As [`settle`].
@@ -466,7 +540,9 @@ pub fn isotropic_compaction(
     simulation: &mut Simulation<Ring>,
     settings: &CompactionSettings,
 ) -> Result<EquilibriumReport, DemError> {
-    let report = settle(simulation, settings, "isotropic_compaction")?;
+    let approach = affine_approach(simulation, settings, "isotropic_compaction (approach)")?;
+    let mut report = settle(simulation, settings, "isotropic_compaction")?;
+    report.steps += approach;
     simulation.boundary_mut().reset_strain_reference();
     Ok(report)
 }
@@ -600,7 +676,7 @@ pub fn moist_tamping(
     settings.validate()?;
     let compaction = &settings.compaction;
     let mut report = MoistTampingReport {
-        compaction: settle(simulation, compaction, "moist_tamping (initial compaction)")?,
+        compaction: isotropic_compaction(simulation, compaction)?,
         ..MoistTampingReport::default()
     };
     let grow = 1.0 + settings.expansion;
@@ -742,7 +818,7 @@ pub fn pluviation(
         .particles_mut()
         .set_friction_all(settings.initial_friction)?;
     let mut report = PluviationReport {
-        compaction: settle(simulation, compaction, "pluviation (compaction)")?,
+        compaction: isotropic_compaction(simulation, compaction)?,
         ..PluviationReport::default()
     };
     let ratio = if settings.initial_friction > 0.0 {

@@ -24,7 +24,7 @@ pub fn floater_voids<B: Boundary>(
 ) -> Vec<Option<u32>> {
     let walls = simulation.boundary().walls();
     let particles = simulation.particles();
-    if !walls.is_closed() || floaters.is_empty() || !(cell > 0.0) {
+    if !walls.is_closed() || floaters.is_empty() || cell.is_nan() || cell <= 0.0 {
         return vec![None; floaters.len()];
     }
     let (mut lo, mut hi) = (walls.vertices()[0], walls.vertices()[0]);
@@ -77,8 +77,8 @@ pub fn floater_voids<B: Boundary>(
         let y1 = (((centre.y + reach - lo.y) / cell).ceil() as usize).min(ny - 1);
         (x0, y0, x1, y1)
     };
-    for i in 0..particles.len() {
-        if is_floater[i] {
+    for (i, &floater) in is_floater.iter().enumerate() {
+        if floater {
             continue;
         }
         let grown = poredem_geometry::Ellipse::from_parts_unchecked(

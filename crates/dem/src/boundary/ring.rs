@@ -69,7 +69,7 @@ impl ServoSettings {
     /// [`DemError::InvalidParameter`] naming the field.
     pub fn validate(&self) -> Result<(), DemError> {
         check_positive("servo.gain", self.gain)?;
-        if !(self.integral_time > 0.0) {
+        if self.integral_time.is_nan() || self.integral_time <= 0.0 {
             return Err(DemError::InvalidParameter {
                 field: "servo.integral_time",
                 value: self.integral_time,
