@@ -26,8 +26,9 @@ use std::time::Instant;
 
 use glam::DVec2;
 use poredem_dem::{
-    ContactDamping, DemParameters, ParticleSet, Ring, RingControl, SampleSpec, Simulation, Stage,
-    generate_sample, preparation::quasi_static_servo,
+    CompactionSettings, ContactDamping, DemParameters, ParticleSet, Ring, RingControl, SampleSpec,
+    Simulation, Stage, generate_sample,
+    preparation::{affine_approach, quasi_static_servo},
 };
 use poredem_geometry::Ellipse;
 
@@ -304,7 +305,17 @@ fn shape_sample(count: usize, aspect_ratio: f64, steps: u64) -> Simulation<Ring>
     };
     let mut sim = generate_sample(&spec, &params).unwrap();
     let stress = LAMMPS_PRESSURE / params.thickness;
+    let mut settings = CompactionSettings::for_sample(&sim, stress, 3e-2).unwrap();
+    settings.affine_until = 0.5;
+    let approach = affine_approach(&mut sim, &settings, "bench approach").unwrap();
     seat(&mut sim, stress, 3e-2, steps);
+    println!(
+        "    {} particles, aspect {aspect_ratio}: approach {approach} steps + {steps} servo steps, Z {:.3}, e {:.3}, {} broad-phase rebuilds",
+        sim.particles().len(),
+        sim.coordination().gamma,
+        sim.void_ratio().unwrap(),
+        sim.broad_phase_rebuilds()
+    );
     sim
 }
 
@@ -403,30 +414,47 @@ fn main() {
     }
     if parts.contains("shapes") {
         let count: usize = env_or("POREDEM_BENCH_SHAPE_PARTICLES", 10_000);
-        let prep_steps = 8000;
+        let prep_steps = env_or("POREDEM_BENCH_SHAPE_SEAT_STEPS", 3000);
         let start = Instant::now();
         let discs = shape_sample(count, 1.0, prep_steps);
         let ellipses = shape_sample(count, 1.5, prep_steps);
         println!(
-            "shapes: {count} discs and {count} ellipses (aspect 1.5) generated and compacted ({prep_steps} steps each) in {:.0} s",
+            "shapes: {count} discs and {count} ellipses (aspect 1.5) generated and compacted in {:.0} s",
             start.elapsed().as_secs_f64()
         );
-        let shape_steps = (steps / 2).max(100);
-        let d = measure(&discs, shape_steps, 1, "generated discs");
-        let e = measure(&ellipses, shape_steps, 1, "generated ellipses 1.5");
-        for m in [&d, &e] {
-            let ps = m.particles as f64 * m.steps as f64 / m.seconds;
-            let cu = m.mean_contacts * m.steps as f64 / m.seconds;
+        let shape_steps = (steps / 4).max(100);
+        // Alternate the two, three rounds each, and keep the median per-step time: the
+        // machine's load changes less between neighbouring measurements.
+        let mut rounds: Vec<(Measurement, Measurement)> = Vec::new();
+        for _ in 0..3 {
+            let d = measure(&discs, shape_steps, 1, "generated discs");
+            let e = measure(&ellipses, shape_steps, 1, "generated ellipses 1.5");
+            rounds.push((d, e));
+        }
+        let per_step = |m: &Measurement| m.seconds / m.steps as f64;
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let disc_step = median(rounds.iter().map(|r| per_step(&r.0)).collect());
+        let ellipse_step = median(rounds.iter().map(|r| per_step(&r.1)).collect());
+        let (d, e) = rounds.pop().unwrap();
+        for (m, seconds) in [(&d, disc_step), (&e, ellipse_step)] {
+            let ps = m.particles as f64 / seconds;
+            let cu = m.mean_contacts / seconds;
             print_row(
                 &m.label,
                 ps,
                 cu,
                 m.z,
-                &format!("{:.3} ms/step", 1e3 * m.seconds / m.steps as f64),
+                &format!("{:.3} ms/step (median of 3)", 1e3 * seconds),
             );
         }
-        let ratio = (e.seconds / e.steps as f64) / (d.seconds / d.steps as f64);
-        println!("    ellipse/disc cost per step: {ratio:.2}x (target <= 3x)");
+        let ratio = ellipse_step / disc_step;
+        println!(
+            "    ellipse/disc cost per step: {ratio:.2}x (target <= 3x); per contact: {:.2}x",
+            ratio * d.mean_contacts / e.mean_contacts
+        );
         println!("    ellipse stage split: {}", e.split);
     }
 }

@@ -10,7 +10,8 @@
 //! History per contact, keyed by the body pair: the tangential spring force `F_s` as a
 //! scalar along the current tangent `t = n⊥`. Storing it in the contact frame *is* the
 //! rotation of the tangential spring with that frame: the force vector `F_s t` turns with
-//! the normal. Also kept: the normal's polar angle, the ellipse solver's warm start.
+//! the normal. Also kept: the last unit normal, the warm start of the ellipse solver
+//! (`poredem_geometry::warm_contact`, a trigonometry-free Newton on the normal).
 //! When the broad phase rebuilds, history moves to the new slot list by a merge on the
 //! sorted pairs, so no active contact loses it.
 //!
@@ -31,7 +32,7 @@
 //! body is always a particle. The public API speaks [`Body`].
 
 use glam::DVec2;
-use poredem_geometry::{Ellipse, contact};
+use poredem_geometry::{Ellipse, SupportForm, contact, segment_contact, warm_contact};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -84,7 +85,8 @@ pub struct ContactView {
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct SlotState {
     tangential_force: f64,
-    normal_angle: f64,
+    /// Unit normal of the last exact evaluation (the warm start), zero if none.
+    normal_hint: DVec2,
     active: bool,
     sliding: bool,
 }
@@ -93,7 +95,7 @@ impl Default for SlotState {
     fn default() -> Self {
         Self {
             tangential_force: 0.0,
-            normal_angle: f64::NAN,
+            normal_hint: DVec2::ZERO,
             active: false,
             sliding: false,
         }
@@ -129,10 +131,19 @@ pub(crate) struct SlotLoad {
 /// Everything the force kernel reads.
 pub(crate) struct ForceContext<'a> {
     pub particles: ParticleKinematics<'a>,
+    /// Support forms of the particles at their current angles.
+    pub forms: &'a [SupportForm],
     pub walls: &'a WallSet,
     pub contact: ContactParameters,
     pub time_step: f64,
 }
+
+/// Newton tolerance (rad) of the warm ellipse solver. A contact normal turns by much less
+/// than this per quasi-static step, so it is one evaluation per contact and step; that
+/// last Newton step is applied to second order, which leaves the normal within about
+/// (step)² ≤ 1e-8 rad of the exact common normal (see `poredem_geometry::warm_contact`),
+/// and each step starts afresh from the last normal, so the error does not accumulate.
+const WARM_TOLERANCE: f64 = 1e-4;
 
 /// Candidate slots per parallel work item; fixed so the event lists come out in slot order.
 const SLOT_CHUNK: usize = 1024;
@@ -557,7 +568,6 @@ struct PairKinematics {
     velocity_b: DVec2,
     friction: f64,
     effective_mass: f64,
-    normal_angle: f64,
     wall: bool,
 }
 
@@ -587,22 +597,35 @@ fn pair_kinematics(
         if dist2 >= reach * reach {
             return None;
         }
-        let (normal, overlap, lever_a, lever_b, normal_angle) =
-            if p.a[i] == p.b[i] && p.a[j] == p.b[j] {
-                // Disc–disc fast path: closed form, no trigonometry.
-                let dist = dist2.sqrt();
-                let normal = if dist > 0.0 { d / dist } else { DVec2::X };
-                let lever_a = (0.5 * (dist + p.a[i] - p.a[j])) * normal;
-                (normal, reach - dist, lever_a, lever_a - d, f64::NAN)
+        let (normal, overlap, lever_a, lever_b) = if p.a[i] == p.b[i] && p.a[j] == p.b[j] {
+            // Disc–disc fast path: closed form, no trigonometry.
+            let dist = dist2.sqrt();
+            let normal = if dist > 0.0 { d / dist } else { DVec2::X };
+            let lever_a = (0.5 * (dist + p.a[i] - p.a[j])) * normal;
+            (normal, reach - dist, lever_a, lever_a - d)
+        } else {
+            // Ellipses: trigonometry-free Newton from last step's normal, with the
+            // safeguarded solver as the fallback (first contact, large rotations).
+            let hint = state.normal_hint;
+            let warm = if hint == DVec2::ZERO {
+                None
             } else {
-                let hint = state.normal_angle.is_finite().then_some(state.normal_angle);
-                let c = contact(&particle_shape(p, i), &particle_shape(p, j), hint).ok()?;
-                state.normal_angle = c.normal_angle;
-                if c.overlap <= 0.0 {
-                    return None;
-                }
-                (c.normal, c.overlap, c.lever_a, c.lever_b, c.normal_angle)
+                warm_contact(ci, &ctx.forms[i], cj, &ctx.forms[j], hint, WARM_TOLERANCE)
             };
+            let (normal, overlap, point) = match warm {
+                Some(w) => (w.normal, w.overlap, w.point()),
+                None => {
+                    let angle = (hint != DVec2::ZERO).then(|| hint.y.atan2(hint.x));
+                    let c = contact(&particle_shape(p, i), &particle_shape(p, j), angle).ok()?;
+                    (c.normal, c.overlap, c.point)
+                }
+            };
+            state.normal_hint = normal;
+            if overlap <= 0.0 {
+                return None;
+            }
+            (normal, overlap, point - ci, point - cj)
+        };
         if overlap <= 0.0 {
             return None;
         }
@@ -617,7 +640,6 @@ fn pair_kinematics(
             velocity_b: p.velocity[j] + p.angular_velocity[j] * lever_b.perp(),
             friction: p.friction[i].min(p.friction[j]),
             effective_mass: mi * mj / (mi + mj),
-            normal_angle,
             wall: false,
         })
     } else {
@@ -627,23 +649,41 @@ fn pair_kinematics(
         if ci.distance_squared(wall.centre()) >= reach * reach {
             return None;
         }
-        let hint = state.normal_angle.is_finite().then_some(state.normal_angle);
-        let c = contact(&particle_shape(p, i), wall, hint).ok()?;
-        state.normal_angle = c.normal_angle;
-        if c.overlap <= 0.0 {
+        // Closed-form faces and trigonometry-free vertex solves; the safeguarded general
+        // routine only when a vertex problem leaves the Newton regime.
+        let (start, _) = ctx.walls.segment_end_points(k);
+        let fast = segment_contact(
+            ci,
+            &ctx.forms[i],
+            p.b[i],
+            start,
+            ctx.walls.direction(k),
+            wall.a(),
+        );
+        let (normal, overlap, point) = match fast {
+            Some(w) => (w.normal, w.overlap, w.point()),
+            None => {
+                let hint = state.normal_hint;
+                let angle = (hint != DVec2::ZERO).then(|| hint.y.atan2(hint.x));
+                let c = contact(&particle_shape(p, i), wall, angle).ok()?;
+                (c.normal, c.overlap, c.point)
+            }
+        };
+        state.normal_hint = normal;
+        if overlap <= 0.0 {
             return None;
         }
+        let lever_a = point - ci;
         Some(PairKinematics {
-            normal: c.normal,
-            overlap: c.overlap,
-            point: c.point,
-            lever_a: c.lever_a,
-            lever_b: c.lever_b,
-            velocity_a: p.velocity[i] + p.angular_velocity[i] * c.lever_a.perp(),
-            velocity_b: ctx.walls.velocity_at(k, c.point),
+            normal,
+            overlap,
+            point,
+            lever_a,
+            lever_b: point - wall.centre(),
+            velocity_a: p.velocity[i] + p.angular_velocity[i] * lever_a.perp(),
+            velocity_b: ctx.walls.velocity_at(k, point),
             friction: p.friction[i].min(ctx.walls.friction()),
             effective_mass: p.mass[i],
-            normal_angle: c.normal_angle,
             wall: true,
         })
     }
@@ -708,7 +748,7 @@ fn evaluate_slot(
 
     *state = SlotState {
         tangential_force,
-        normal_angle: k.normal_angle,
+        normal_hint: state.normal_hint,
         active: true,
         sliding,
     };

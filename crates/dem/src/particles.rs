@@ -333,6 +333,8 @@ impl ParticleSet {
         &mut [f64],
         &[f64],
         &[f64],
+        &[f64],
+        &[f64],
     ) {
         (
             &mut self.centre,
@@ -341,6 +343,8 @@ impl ParticleSet {
             &mut self.angular_velocity,
             &self.inverse_mass,
             &self.inverse_inertia,
+            &self.a,
+            &self.b,
         )
     }
 }

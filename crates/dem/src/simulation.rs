@@ -26,7 +26,7 @@
 use std::time::{Duration, Instant};
 
 use glam::DVec2;
-use poredem_geometry::BroadPhase;
+use poredem_geometry::{BroadPhase, SupportForm};
 use rayon::prelude::*;
 
 use crate::boundary::{Boundary, BoundaryReading};
@@ -215,7 +215,18 @@ pub struct Simulation<B: Boundary> {
     timers: StageTimers,
     scratch_centres: Vec<DVec2>,
     scratch_radii: Vec<f64>,
+    /// Support forms of the particles (ellipse solver input), kept current by the
+    /// integrator and rebuilt when particles were touched from outside.
+    forms: Vec<SupportForm>,
+    /// Unit major axes `(cos θ, sin θ)` of the particles, rotated incrementally by the
+    /// integrator (re-synchronised from θ every [`AXIS_RESYNC_STEPS`] steps).
+    axes: Vec<DVec2>,
 }
+
+/// Steps between exact re-synchronisations of the tracked particle axes from their angles.
+const AXIS_RESYNC_STEPS: u64 = 256;
+/// Rotations per step (rad) above which the axis is recomputed from the angle.
+const AXIS_TAYLOR_LIMIT: f64 = 1e-3;
 
 impl<B: Boundary> Simulation<B> {
     /// A simulation of `particles` inside `boundary` with parameters `params`; the time
@@ -260,6 +271,8 @@ impl<B: Boundary> Simulation<B> {
             timers: StageTimers::default(),
             scratch_centres: Vec::new(),
             scratch_radii: Vec::new(),
+            forms: Vec::new(),
+            axes: Vec::new(),
         };
         simulation.time_step = simulation.critical_time_step();
         Ok(simulation)
@@ -295,6 +308,8 @@ impl<B: Boundary> Simulation<B> {
     /// [`Simulation::update_time_step`].
     pub fn particles_mut(&mut self) -> &mut ParticleSet {
         self.particles_touched = true;
+        // Angles or sizes may change: the support forms are rebuilt at the next step.
+        self.forms.clear();
         &mut self.particles
     }
 
@@ -741,13 +756,30 @@ impl<B: Boundary> Simulation<B> {
 
     /// Stage 2.
     fn stage_forces(&mut self) {
+        if self.forms.len() != self.particles.len() {
+            self.refresh_forms();
+        }
         let ctx = ForceContext {
             particles: self.particles.kinematics(),
+            forms: &self.forms,
             walls: self.boundary.walls(),
             contact: self.params.contact,
             time_step: self.time_step,
         };
         self.contacts.compute_forces(&ctx);
+    }
+
+    fn refresh_forms(&mut self) {
+        let p = &self.particles;
+        self.axes.clear();
+        self.axes
+            .extend(p.angles().iter().map(|&angle| DVec2::from_angle(angle)));
+        self.forms.clear();
+        self.forms.extend(
+            (0..p.len()).map(|i| {
+                SupportForm::from_axis(self.axes[i], p.semi_major()[i], p.semi_minor()[i])
+            }),
+        );
     }
 
     /// Stage 2b. Returns `Σ f ⊗ (x_c − origin)` over wall contacts.
@@ -792,6 +824,9 @@ impl<B: Boundary> Simulation<B> {
     /// Stage 4. Returns `false` if any new state is non-finite; flags a particle that
     /// moved more than half the skin from its broad-phase reference.
     fn stage_integrate(&mut self) -> bool {
+        if self.forms.len() != self.particles.len() {
+            self.refresh_forms();
+        }
         let limit = 0.5 * self.params.verlet_skin;
         let limit_squared = limit * limit;
         let references = &self.reference_centres;
@@ -803,7 +838,10 @@ impl<B: Boundary> Simulation<B> {
             (1.0 - 0.5 * rotational * dt),
             1.0 / (1.0 + 0.5 * rotational * dt),
         );
-        let (centre, angle, velocity, omega, inverse_mass, inverse_inertia) =
+        let forms = &mut self.forms;
+        let axes = &mut self.axes;
+        let resync = self.steps.is_multiple_of(AXIS_RESYNC_STEPS);
+        let (centre, angle, velocity, omega, inverse_mass, inverse_inertia, a, b) =
             self.particles.integrator_view();
         let force = &self.net_force;
         let torque = &self.net_torque;
@@ -813,14 +851,29 @@ impl<B: Boundary> Simulation<B> {
             .zip(angle.par_iter_mut())
             .zip(velocity.par_iter_mut())
             .zip(omega.par_iter_mut())
+            .zip(forms.par_iter_mut().zip(axes.par_iter_mut()))
             .enumerate()
             .with_min_len(1024)
-            .map(|(i, (((x, theta), v), w))| {
+            .map(|(i, ((((x, theta), v), w), (form, axis)))| {
                 // Eqs 3.31–3.32 as corrected in SPEC §3.
                 *v = (*v * keep + force[i] * (dt * inverse_mass[i])) * scale;
                 *w = (*w * keep_w + torque[i] * (dt * inverse_inertia[i])) * scale_w;
                 *x += *v * dt;
                 *theta += *w * dt;
+                if a[i] != b[i] {
+                    // Rotate the tracked axis by ωΔt (Taylor series, no sin/cos) and
+                    // rebuild the ellipse's support form from it.
+                    let turn = *w * dt;
+                    if resync || turn.abs() > AXIS_TAYLOR_LIMIT {
+                        *axis = DVec2::from_angle(*theta);
+                    } else {
+                        let t2 = turn * turn;
+                        let c = 1.0 - t2 * (0.5 - t2 / 24.0);
+                        let s = turn * (1.0 - t2 * (1.0 / 6.0 - t2 / 120.0));
+                        *axis = DVec2::new(axis.x * c - axis.y * s, axis.x * s + axis.y * c);
+                    }
+                    *form = SupportForm::from_axis(*axis, a[i], b[i]);
+                }
                 let far = have_references && x.distance_squared(references[i]) > limit_squared;
                 (x.is_finite() && theta.is_finite(), far)
             })

@@ -13,7 +13,9 @@
 //! - [`sector_area_polar`], [`Ellipse::clockwise_sector_area`], [`Ellipse::cap_area`],
 //!   [`Ellipse::area_right_of_lines`], [`lens_area`]: the areas exact pore areas need;
 //! - [`arc_pressure_load`]: force and torque of a uniform pressure on an outline arc;
-//! - [`BroadPhase`]: a cell grid with a Verlet skin for 10⁴–10⁵ bodies.
+//! - [`BroadPhase`]: a cell grid with a Verlet skin for 10⁴–10⁵ bodies;
+//! - [`warm_contact`]: the same common normal by a trigonometry-free Newton warm-started
+//!   from the previous normal, for explicit DEM loops (falls back to [`contact`]).
 //!
 //! ## Conventions
 //! SI units; `f64` and [`glam::DVec2`] throughout. Angles in radians, counter-clockwise
@@ -56,6 +58,7 @@ mod error;
 mod pressure;
 mod sector;
 mod segment_body;
+mod warm_contact;
 
 pub use broad_phase::{BroadPhase, brute_force_pairs};
 pub use contact::{Contact, contact};
@@ -68,3 +71,4 @@ pub use sector::{
     unit_disc_polygon_area,
 };
 pub use segment_body::{SegmentCrossings, segment_crossings};
+pub use warm_contact::{MAX_WARM_STEP, SupportForm, WarmContact, segment_contact, warm_contact};

@@ -34,6 +34,7 @@ pub struct WallSet {
     closed: bool,
     friction: f64,
     shapes: Vec<Ellipse>,
+    directions: Vec<DVec2>,
 }
 
 impl WallSet {
@@ -75,6 +76,7 @@ impl WallSet {
             closed: false,
             friction: 0.0,
             shapes: Vec::new(),
+            directions: Vec::new(),
         }
     }
 
@@ -117,6 +119,7 @@ impl WallSet {
             closed,
             friction,
             shapes: Vec::new(),
+            directions: Vec::new(),
         };
         walls.rebuild_shapes()?;
         Ok(walls)
@@ -124,6 +127,7 @@ impl WallSet {
 
     fn rebuild_shapes(&mut self) -> Result<(), DemError> {
         self.shapes.clear();
+        self.directions.clear();
         for (k, &[v0, v1]) in self.segments.iter().enumerate() {
             let (p0, p1) = (self.vertices[v0 as usize], self.vertices[v1 as usize]);
             let shape = Ellipse::segment(p0, p1).map_err(|_| DemError::InvalidBoundary {
@@ -131,6 +135,7 @@ impl WallSet {
                 reason: format!("segment {k} has zero length at ({}, {})", p0.x, p0.y),
             })?;
             self.shapes.push(shape);
+            self.directions.push((p1 - p0) / (2.0 * shape.a()));
         }
         Ok(())
     }
@@ -224,6 +229,12 @@ impl WallSet {
     #[inline]
     pub fn shape(&self, k: usize) -> &Ellipse {
         &self.shapes[k]
+    }
+
+    /// Unit direction `(p1 − p0)/|p1 − p0|` of segment `k` (its inner side is on the left).
+    #[inline]
+    pub fn direction(&self, k: usize) -> DVec2 {
+        self.directions[k]
     }
 
     /// All segment shapes.
