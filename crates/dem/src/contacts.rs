@@ -23,10 +23,10 @@
 //! `v_rel = (v_B + ω_B × l_B) − (v_A + ω_A × l_A)`; moments `M = l × F` on each body —
 //! valid for ellipses, where the normal force has a lever arm.
 //!
-//! Determinism: forces are computed per slot in parallel into a per-slot array, then each
-//! body sums its slots in a fixed order through a compressed adjacency (CSR: its run of
-//! slots as first body, then its slots as second body), so the result is bitwise the same
-//! for any number of threads.
+//! Determinism: forces are computed per slot in parallel into a per-slot array; each
+//! particle sums its run of slots as first body while computing them, then adds its slots
+//! as second body through a compressed adjacency (CSR), each in increasing slot order —
+//! a fixed order, so the result is bitwise the same for any number of threads.
 //!
 //! Internal body indices: `0..N` are particles, `N..N + S` wall segments; a slot's first
 //! body is always a particle. The public API speaks [`Body`].
@@ -145,10 +145,8 @@ pub(crate) struct ForceContext<'a> {
 /// and each step starts afresh from the last normal, so the error does not accumulate.
 const WARM_TOLERANCE: f64 = 1e-4;
 
-/// Candidate slots per parallel work item; fixed so the event lists come out in slot order.
-const SLOT_CHUNK: usize = 1024;
-/// Bodies per parallel work item in the gather.
-const BODY_CHUNK: usize = 512;
+/// Particles per parallel work item (fixed, so event lists come out in slot order).
+const BODY_CHUNK: usize = 256;
 
 /// The set of candidate pairs and active contacts with their history. See the module docs.
 #[derive(Clone, Debug, Default)]
@@ -400,38 +398,72 @@ impl ContactSet {
         }
     }
 
-    /// Stage 2a: evaluate every slot (narrow phase, force law, lifecycle) in parallel and
-    /// record this step's appearances and disappearances.
-    pub(crate) fn compute_forces(&mut self, ctx: &ForceContext<'_>) {
+    /// Stage 2a: evaluate every slot (narrow phase, force law, lifecycle) in parallel, and
+    /// record this step's appearances and disappearances. Work is split by particles: each
+    /// particle evaluates its run of slots as first body (contiguous, since slots are
+    /// sorted by pair) and sums their loads on itself into `force` and `torque`, in slot
+    /// order. [`ContactSet::add_second_body_loads`] then adds the other side.
+    pub(crate) fn compute_forces(
+        &mut self,
+        ctx: &ForceContext<'_>,
+        force: &mut [DVec2],
+        torque: &mut [f64],
+    ) {
         let n = self.particle_count;
+        debug_assert_eq!(force.len(), n);
         self.normal_stiffness = ctx.contact.normal_stiffness;
-        let events: Vec<(Vec<u32>, Vec<u32>)> = self
-            .states
-            .par_chunks_mut(SLOT_CHUNK)
-            .zip(self.geometry.par_chunks_mut(SLOT_CHUNK))
-            .zip(self.loads.par_chunks_mut(SLOT_CHUNK))
-            .zip(self.pairs.par_chunks(SLOT_CHUNK))
+        // Disjoint pieces of the slot arrays, one per block of particles.
+        let mut pieces = Vec::with_capacity(n / BODY_CHUNK + 1);
+        let (mut states, mut geometry, mut loads, mut pairs) = (
+            &mut self.states[..],
+            &mut self.geometry[..],
+            &mut self.loads[..],
+            &self.pairs[..],
+        );
+        let first_start = &self.first_start;
+        for (block, (force, torque)) in force
+            .chunks_mut(BODY_CHUNK)
+            .zip(torque.chunks_mut(BODY_CHUNK))
             .enumerate()
-            .map(|(chunk, (((states, geometry), loads), pairs))| {
-                let base = (chunk * SLOT_CHUNK) as u32;
+        {
+            let p0 = block * BODY_CHUNK;
+            let p1 = p0 + force.len();
+            let count = (first_start[p1] - first_start[p0]) as usize;
+            let (s, s_rest) = std::mem::take(&mut states).split_at_mut(count);
+            let (g, g_rest) = std::mem::take(&mut geometry).split_at_mut(count);
+            let (l, l_rest) = std::mem::take(&mut loads).split_at_mut(count);
+            let (q, q_rest) = pairs.split_at(count);
+            (states, geometry, loads, pairs) = (s_rest, g_rest, l_rest, q_rest);
+            pieces.push((p0, force, torque, s, g, l, q));
+        }
+        let events: Vec<(Vec<u32>, Vec<u32>)> = pieces
+            .into_par_iter()
+            .map(|(p0, force, torque, states, geometry, loads, pairs)| {
+                let base = first_start[p0] as usize;
                 let mut appeared = Vec::new();
                 let mut vanished = Vec::new();
-                for (k, (((state, geometry), load), &pair)) in states
-                    .iter_mut()
-                    .zip(geometry.iter_mut())
-                    .zip(loads.iter_mut())
-                    .zip(pairs)
-                    .enumerate()
-                {
-                    let was_active = state.active;
-                    evaluate_slot(pair, n, state, geometry, load, ctx);
-                    if state.active != was_active {
-                        if state.active {
-                            appeared.push(base + k as u32);
-                        } else {
-                            vanished.push(base + k as u32);
+                for (offset, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
+                    let body = p0 + offset;
+                    let run = (first_start[body] as usize - base)..(first_start[body + 1] as usize - base);
+                    let mut sum_force = DVec2::ZERO;
+                    let mut sum_torque = 0.0;
+                    for k in run {
+                        let (state, load) = (&mut states[k], &mut loads[k]);
+                        let was_active = state.active;
+                        evaluate_slot(pairs[k], n, state, &mut geometry[k], load, ctx);
+                        if state.active != was_active {
+                            let slot = (base + k) as u32;
+                            if state.active {
+                                appeared.push(slot);
+                            } else {
+                                vanished.push(slot);
+                            }
                         }
+                        sum_force -= load.force;
+                        sum_torque += load.torque_a;
                     }
+                    *f = sum_force;
+                    *t = sum_torque;
                 }
                 (appeared, vanished)
             })
@@ -451,10 +483,10 @@ impl ContactSet {
         self.active_count = active as usize;
     }
 
-    /// Stage 2b: each particle sums its slots' forces and moments, in a fixed order: the
-    /// slots where it is the first body (a contiguous run), then those where it is the
-    /// second, each in increasing slot order. No branch on the side, no shared writes.
-    pub(crate) fn gather_particle_loads(&self, force: &mut [DVec2], torque: &mut [f64]) {
+    /// Stage 2b: each particle adds the loads of the slots where it is the second body, in
+    /// increasing slot order, to the first-body sums of [`ContactSet::compute_forces`].
+    /// No shared writes, so any number of threads gives the same bits.
+    pub(crate) fn add_second_body_loads(&self, force: &mut [DVec2], torque: &mut [f64]) {
         debug_assert_eq!(force.len(), self.particle_count);
         force
             .par_iter_mut()
@@ -462,16 +494,10 @@ impl ContactSet {
             .enumerate()
             .with_min_len(BODY_CHUNK)
             .for_each(|(body, (f, t))| {
-                let first = &self.loads
-                    [self.first_start[body] as usize..self.first_start[body + 1] as usize];
-                let mut sum_force = DVec2::ZERO;
-                let mut sum_torque = 0.0;
-                for load in first {
-                    sum_force -= load.force;
-                    sum_torque += load.torque_a;
-                }
                 let second = &self.second_slots
                     [self.second_start[body] as usize..self.second_start[body + 1] as usize];
+                let mut sum_force = *f;
+                let mut sum_torque = *t;
                 for &slot in second {
                     let load = &self.loads[slot as usize];
                     sum_force += load.force;

@@ -766,7 +766,8 @@ impl<B: Boundary> Simulation<B> {
             contact: self.params.contact,
             time_step: self.time_step,
         };
-        self.contacts.compute_forces(&ctx);
+        self.contacts
+            .compute_forces(&ctx, &mut self.net_force, &mut self.net_torque);
     }
 
     fn refresh_forms(&mut self) {
@@ -785,7 +786,7 @@ impl<B: Boundary> Simulation<B> {
     /// Stage 2b. Returns `Σ f ⊗ (x_c − origin)` over wall contacts.
     fn stage_sums(&mut self, origin: DVec2) -> Tensor2 {
         self.contacts
-            .gather_particle_loads(&mut self.net_force, &mut self.net_torque);
+            .add_second_body_loads(&mut self.net_force, &mut self.net_torque);
         self.contacts
             .gather_wall_loads(&mut self.wall_force, origin)
     }
