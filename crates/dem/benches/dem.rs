@@ -63,6 +63,8 @@ fn lammps_params() -> DemParameters {
 
 struct LammpsRun {
     label: String,
+    ranks: f64,
+    cpu_share: f64,
     particle_steps: f64,
     contact_updates: f64,
     mean_z: f64,
@@ -108,7 +110,19 @@ fn run_lammps(steps: u64) -> (Vec<LammpsRun>, Option<PathBuf>) {
     for line in text.lines() {
         for label in ["np1:", "np2:"] {
             if let Some(rest) = line.split(label).nth(1) {
+                let log = work.join(format!("work/bench_{}.log", &label[..3]));
+                let cpu_share = std::fs::read_to_string(&log)
+                    .ok()
+                    .and_then(|text| {
+                        text.lines()
+                            .find(|l| l.contains("% CPU use"))
+                            .and_then(|l| l.split('%').next())
+                            .and_then(|v| v.trim().parse::<f64>().ok())
+                    })
+                    .map_or(f64::NAN, |percent| percent / 100.0);
                 runs.push(LammpsRun {
+                    ranks: if label == "np1:" { 1.0 } else { 2.0 },
+                    cpu_share,
                     label: format!(
                         "LAMMPS {} rank{}",
                         &label[2..3],
@@ -210,6 +224,14 @@ fn seat(sim: &mut Simulation<Ring>, stress: f64, inertial_number: f64, steps: u6
     sim.run(steps).unwrap();
 }
 
+/// The 1-minute load average of the machine (other processes compete for the cores).
+fn load_average() -> f64 {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|t| t.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(f64::NAN)
+}
+
 /// CPU time of this process so far (user + system, s), from `/proc/self/stat`; `None`
 /// where that file does not exist.
 fn process_cpu_seconds() -> Option<f64> {
@@ -225,6 +247,7 @@ struct Measurement {
     label: String,
     seconds: f64,
     cpu_seconds: f64,
+    load: f64,
     steps: u64,
     particles: usize,
     mean_contacts: f64,
@@ -259,6 +282,7 @@ fn measure(sim: &Simulation<Ring>, steps: u64, threads: usize, label: &str) -> M
         z += sim.coordination().gamma;
     }
     let cpu_seconds = process_cpu_seconds().unwrap_or(f64::NAN) - cpu_start;
+    let load = load_average();
     let timers = *sim.timers();
     let split = Stage::ALL
         .iter()
@@ -275,6 +299,7 @@ fn measure(sim: &Simulation<Ring>, steps: u64, threads: usize, label: &str) -> M
         label: label.to_string(),
         seconds,
         cpu_seconds,
+        load,
         steps: (steps / chunks) * chunks,
         particles: sim.particles().len(),
         mean_contacts: contacts / chunks as f64,
@@ -308,7 +333,13 @@ fn shape_sample(count: usize, aspect_ratio: f64, steps: u64) -> Simulation<Ring>
     let mut settings = CompactionSettings::for_sample(&sim, stress, 3e-2).unwrap();
     settings.affine_until = 0.5;
     let approach = affine_approach(&mut sim, &settings, "bench approach").unwrap();
-    seat(&mut sim, stress, 3e-2, steps);
+    // Servo until packed like the LAMMPS state (Z ≥ 3.5), at most 4 × `steps`.
+    let mut servo_steps = 0;
+    while servo_steps < 4 * steps && (servo_steps == 0 || sim.coordination().gamma < 3.5) {
+        seat(&mut sim, stress, 3e-2, 1000);
+        servo_steps += 1000;
+    }
+    let steps = servo_steps;
     println!(
         "    {} particles, aspect {aspect_ratio}: approach {approach} steps + {steps} servo steps, Z {:.3}, e {:.3}, {} broad-phase rebuilds",
         sim.particles().len(),
@@ -324,7 +355,11 @@ fn main() {
     let steps: u64 = env_or("POREDEM_BENCH_STEPS", 10_000);
     let parts =
         std::env::var("POREDEM_BENCH_PARTS").unwrap_or_else(|_| "lammps,ring,shapes".into());
-    println!("dem benchmark: {steps} timed steps per measurement");
+    println!(
+        "dem benchmark: {steps} timed steps per measurement; load average {:.1} on {} cores",
+        load_average(),
+        std::thread::available_parallelism().map_or(0, |n| n.get())
+    );
 
     let (lammps, csv) = if parts.contains("lammps") {
         run_lammps(steps)
@@ -343,10 +378,14 @@ fn main() {
             run.particle_steps,
             run.contact_updates,
             run.mean_z,
-            &format!("loop {:.1} s", run.loop_s),
+            &format!(
+                "loop {:.1} s, {:.0} % CPU per rank (per CPU-second: {:.3e})",
+                run.loop_s,
+                100.0 * run.cpu_share,
+                run.particle_steps / (run.cpu_share * run.ranks)
+            ),
         );
     }
-    let mut ours = Vec::new();
     if parts.contains("ring") {
         let Some(csv) = csv.clone().or_else(|| {
             let p = PathBuf::from("/tmp/poredem-bench/lammps/work/packed_particles.csv");
@@ -358,23 +397,15 @@ fn main() {
         let start = Instant::now();
         let mut sim = lammps_system(&csv);
         let seat_steps: u64 = env_or("POREDEM_BENCH_SEAT_STEPS", 4000);
-        for _ in 0..env_or("POREDEM_BENCH_SEAT_CHUNKS", 1u64) {
-            seat(&mut sim, LAMMPS_PRESSURE, 1e-2, seat_steps);
-            let b = sim.boundary_stress();
-            let c = sim.contact_stress();
-            let co = sim.coordination();
-            println!(
-                "    seated: boundary σ ({:.3e}, {:.3e}) contact σ ({:.3e}, {:.3e}) N/m, Z {:.3}, wall contacts {}, KE {:.2e} J, servo rate {:?}",
-                b.xx,
-                b.yy,
-                c.xx,
-                c.yy,
-                co.gamma,
-                co.wall_contacts,
-                sim.kinetic_energy(),
-                sim.boundary().strain_rates()
-            );
-        }
+        seat(&mut sim, LAMMPS_PRESSURE, 1e-2, seat_steps);
+        let (b, c) = (sim.boundary_stress(), sim.contact_stress());
+        println!(
+            "    ring system seated ({seat_steps} servo steps): boundary σ {:.3e} N/m, contact σ {:.3e} N/m, Z {:.3}, {} wall contacts",
+            b.mean(),
+            c.mean(),
+            sim.coordination().gamma,
+            sim.coordination().wall_contacts,
+        );
         let prep = start.elapsed().as_secs_f64();
         let one = measure(&sim, steps, 1, "poredem 1 thread");
         let two = measure(&sim, steps, 2, "poredem 2 threads");
@@ -388,8 +419,12 @@ fn main() {
                 cu,
                 m.z,
                 &format!(
-                    "loop {:.1} s (CPU {:.1} s), {:.0} candidates",
-                    m.seconds, m.cpu_seconds, m.mean_candidates
+                    "loop {:.1} s, CPU {:.1} s (per CPU-second: {:.3e}), {:.0} candidates, load {:.1}",
+                    m.seconds,
+                    m.cpu_seconds,
+                    m.particles as f64 * m.steps as f64 / m.cpu_seconds,
+                    m.mean_candidates,
+                    m.load
                 ),
             );
         }
@@ -410,7 +445,6 @@ fn main() {
                 ps / base.particle_steps
             );
         }
-        ours.push((one, two));
     }
     if parts.contains("shapes") {
         let count: usize = env_or("POREDEM_BENCH_SHAPE_PARTICLES", 10_000);

@@ -444,7 +444,8 @@ impl ContactSet {
                 let mut vanished = Vec::new();
                 for (offset, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
                     let body = p0 + offset;
-                    let run = (first_start[body] as usize - base)..(first_start[body + 1] as usize - base);
+                    let run = (first_start[body] as usize - base)
+                        ..(first_start[body + 1] as usize - base);
                     let mut sum_force = DVec2::ZERO;
                     let mut sum_torque = 0.0;
                     for k in run {
