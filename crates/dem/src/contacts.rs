@@ -200,7 +200,9 @@ impl ContactSet {
         self.pairs.len()
     }
 
-    /// Contacts that became active in the last step.
+    /// Contacts that became active in the last step. Lists run from the start of a step to
+    /// the start of the next, so changes made between steps (e.g.
+    /// [`crate::Simulation::reset_contacts`]) show until the next step begins.
     #[inline]
     pub fn appeared(&self) -> &[ContactPair] {
         &self.appeared
@@ -294,8 +296,12 @@ impl ContactSet {
         for pair in &pairs {
             while old < self.pairs.len() && self.pairs[old] < *pair {
                 // An active contact can only be dropped if its bodies are beyond the reach
-                // of the broad phase, which the skin rules out.
+                // of the broad phase, which the skin rules out; were it to happen, it is
+                // still reported.
                 debug_assert!(!self.states[old].active, "active contact dropped");
+                if self.states[old].active {
+                    self.vanished.push(self.pair_of(old));
+                }
                 old += 1;
             }
             if old < self.pairs.len() && self.pairs[old] == *pair {
@@ -309,12 +315,24 @@ impl ContactSet {
                 loads.push(SlotLoad::default());
             }
         }
+        for tail in old..self.pairs.len() {
+            debug_assert!(!self.states[tail].active, "active contact dropped");
+            if self.states[tail].active {
+                self.vanished.push(self.pair_of(tail));
+            }
+        }
         self.pairs = pairs;
         self.states = states;
         self.geometry = geometry;
         self.loads = loads;
         self.active_count = self.states.iter().filter(|s| s.active).count();
         self.rebuild_adjacency();
+    }
+
+    /// Start a step: forget the previous step's appearances and disappearances.
+    pub(crate) fn begin_step(&mut self) {
+        self.appeared.clear();
+        self.vanished.clear();
     }
 
     /// Renumber bodies after particles were removed (`particle_map[old] = new`), with
@@ -469,8 +487,6 @@ impl ContactSet {
                 (appeared, vanished)
             })
             .collect();
-        self.appeared.clear();
-        self.vanished.clear();
         let mut active = self.active_count as isize;
         for (appeared, vanished) in &events {
             active += appeared.len() as isize - vanished.len() as isize;

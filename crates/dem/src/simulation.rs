@@ -661,6 +661,7 @@ impl<B: Boundary> Simulation<B> {
     }
 
     fn step_stages(&mut self) -> Result<(), DemError> {
+        self.contacts.begin_step();
         let start = Instant::now();
         self.stage_broad_phase();
         self.timers.add(Stage::BroadPhase, start);
