@@ -354,3 +354,74 @@ fn an_eccentric_normal_force_turns_a_tilted_ellipse_flat_with_the_lever_arm_torq
         "{height}"
     );
 }
+
+/// Linear and angular momentum `Σ m v`, `Σ (m x × v + I ω)` (about the origin).
+fn momenta(sim: &Simulation<FixedWalls>) -> (DVec2, f64) {
+    let p = sim.particles();
+    let mut linear = DVec2::ZERO;
+    let mut angular = 0.0;
+    for i in 0..p.len() {
+        let momentum = p.masses()[i] * p.velocities()[i];
+        linear += momentum;
+        angular += p.centres()[i].perp_dot(momentum) + p.inertias()[i] * p.angular_velocities()[i];
+    }
+    (linear, angular)
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(16))]
+
+    /// With forces ±F at a common contact point and moments l × F, every contact conserves
+    /// linear and angular momentum — for ellipses too, whose normal forces have lever arms
+    /// — with friction and contact damping on. (Leap-frog: the change of
+    /// Σ m x_N × v_{N+½} + I ω over a step is Δt Σ (x × F + l × F) = 0.)
+    #[test]
+    fn collisions_of_discs_and_ellipses_conserve_linear_and_angular_momentum(
+        bodies in proptest::collection::vec(
+            (0.0..1.0f64, 1.0..1.8f64, -3.0..3.0f64, -0.5..0.5f64, -0.5..0.5f64, -200.0..200.0f64),
+            2..12,
+        ),
+        seed_angle in 0.0..6.0f64,
+    ) {
+        let mut p = params(0.05);
+        p.contact.damping = ContactDamping::StiffnessProportional { beta: 1e-6 };
+        let mut set = ParticleSet::new();
+        // A cluster on a lattice just wider than the largest body, converging on its
+        // centre, so the bodies collide many times within the run.
+        let spacing = 2.0 * RADIUS * 1.8f64.sqrt() * 1.02;
+        let lattice = |k: usize| DVec2::new((k % 4) as f64, (k / 4) as f64) * spacing;
+        let centre = (0..bodies.len()).map(lattice).sum::<DVec2>() / bodies.len() as f64;
+        for (k, &(size, aspect, angle, vx, vy, w)) in bodies.iter().enumerate() {
+            let r = RADIUS * (0.6 + 0.4 * size);
+            let (a, b) = if k % 2 == 0 { (r, r) } else { (r * aspect.sqrt(), r / aspect.sqrt()) };
+            let x = lattice(k);
+            let shape = Ellipse::new(x, angle + seed_angle, a, b).unwrap();
+            let i = set.push(shape, p.density, p.thickness, 0.5).unwrap();
+            let inward = (centre - x) * 4000.0;
+            set.set_velocity(i, DVec2::new(vx, vy) + inward, w).unwrap();
+        }
+        let mut sim = Simulation::new(p, set, FixedWalls::none()).unwrap();
+        let (linear0, angular0) = momenta(&sim);
+        let scale = sim.particles().masses().iter().sum::<f64>() * 0.5;
+        let mut contact_steps = 0;
+        let mut ellipse_contacts = 0;
+        for _ in 0..400 {
+            sim.step().unwrap();
+            contact_steps += usize::from(!sim.contacts().is_empty());
+            ellipse_contacts += sim
+                .contacts()
+                .iter()
+                .filter(|c| {
+                    [c.pair.a, c.pair.b]
+                        .iter()
+                        .any(|b| matches!(b, poredem_dem::Body::Particle(i) if i % 2 == 1))
+                })
+                .count();
+        }
+        proptest::prop_assert!(contact_steps >= 10, "only {contact_steps} steps with contacts");
+        proptest::prop_assert!(ellipse_contacts > 0, "no ellipse was hit");
+        let (linear, angular) = momenta(&sim);
+        proptest::prop_assert!((linear - linear0).length() <= 1e-12 * scale, "{linear} vs {linear0}");
+        proptest::prop_assert!((angular - angular0).abs() <= 1e-12 * scale * 10.0 * RADIUS, "{angular} vs {angular0}");
+    }
+}
