@@ -159,6 +159,11 @@ struct ExternalLoads {
     torque: Vec<f64>,
     wall_force: Vec<DVec2>,
     wall_torque: Vec<f64>,
+    /// The particle arrays were handed out (may be non-zero); otherwise the stage skips
+    /// its pass over the particles.
+    particles_used: bool,
+    /// The wall arrays were handed out.
+    walls_used: bool,
 }
 
 /// Equilibrium measures of the current state (SPEC §3).
@@ -259,6 +264,8 @@ impl<B: Boundary> Simulation<B> {
                 torque: vec![0.0; n],
                 wall_force: vec![DVec2::ZERO; walls],
                 wall_torque: vec![0.0; walls],
+                particles_used: false,
+                walls_used: false,
             },
             extra_stiffness: vec![0.0; n],
             net_force: vec![DVec2::ZERO; n],
@@ -408,22 +415,26 @@ impl<B: Boundary> Simulation<B> {
 
     /// External force on each particle (N), applied every step until changed.
     pub fn external_forces_mut(&mut self) -> &mut [DVec2] {
+        self.external.particles_used = true;
         &mut self.external.force
     }
 
     /// External torque on each particle (N·m, counter-clockwise), every step until changed.
     pub fn external_torques_mut(&mut self) -> &mut [f64] {
+        self.external.particles_used = true;
         &mut self.external.torque
     }
 
     /// External force on each wall segment (N): enters the total boundary stress.
     pub fn wall_external_forces_mut(&mut self) -> &mut [DVec2] {
+        self.external.walls_used = true;
         &mut self.external.wall_force
     }
 
     /// External torque on each wall segment about its midpoint (N·m): with the force, the
     /// first moment of a normal line load (e.g. from `arc_pressure_load` on the segment).
     pub fn wall_external_torques_mut(&mut self) -> &mut [f64] {
+        self.external.walls_used = true;
         &mut self.external.wall_torque
     }
 
@@ -433,6 +444,8 @@ impl<B: Boundary> Simulation<B> {
         self.external.torque.fill(0.0);
         self.external.wall_force.fill(DVec2::ZERO);
         self.external.wall_torque.fill(0.0);
+        self.external.particles_used = false;
+        self.external.walls_used = false;
     }
 
     /// Net force on each particle at the last step (contacts, dashpots, external), N.
@@ -795,17 +808,22 @@ impl<B: Boundary> Simulation<B> {
     /// Stage 3. Returns the first moment of the external wall loads about `origin`.
     fn stage_external_loads(&mut self, origin: DVec2) -> Tensor2 {
         let ext = &self.external;
-        self.net_force
-            .par_iter_mut()
-            .zip(self.net_torque.par_iter_mut())
-            .zip(ext.force.par_iter().zip(ext.torque.par_iter()))
-            .with_min_len(2048)
-            .for_each(|((f, t), (ef, et))| {
-                *f += *ef;
-                *t += *et;
-            });
+        if ext.particles_used {
+            self.net_force
+                .par_iter_mut()
+                .zip(self.net_torque.par_iter_mut())
+                .zip(ext.force.par_iter().zip(ext.torque.par_iter()))
+                .with_min_len(2048)
+                .for_each(|((f, t), (ef, et))| {
+                    *f += *ef;
+                    *t += *et;
+                });
+        }
         let walls = self.boundary.walls();
         let mut moment = Tensor2::ZERO;
+        if !ext.walls_used {
+            return moment;
+        }
         for k in 0..walls.segment_count() {
             let (force, torque) = (ext.wall_force[k], ext.wall_torque[k]);
             if force == DVec2::ZERO && torque == 0.0 {
@@ -813,7 +831,8 @@ impl<B: Boundary> Simulation<B> {
             }
             self.wall_force[k] += force;
             let shape = walls.shape(k);
-            let (along, inward) = shape.axes();
+            let along = walls.direction(k);
+            let inward = along.perp();
             // A line load q(s)·ν normal to the segment (ν = e⊥, s from the midpoint m)
             // has resultant `force` and moment `torque` = ∫ s q ds about m, so
             // ∫ t ⊗ (x − o) ds = force ⊗ (m − o) + torque · (ν ⊗ e).
