@@ -145,9 +145,6 @@ pub(crate) struct ForceContext<'a> {
 /// and each step starts afresh from the last normal, so the error does not accumulate.
 const WARM_TOLERANCE: f64 = 1e-4;
 
-/// Particles per parallel work item (fixed, so event lists come out in slot order).
-const BODY_CHUNK: usize = 256;
-
 /// The set of candidate pairs and active contacts with their history. See the module docs.
 #[derive(Clone, Debug, Default)]
 pub struct ContactSet {
@@ -430,22 +427,35 @@ impl ContactSet {
         let n = self.particle_count;
         debug_assert_eq!(force.len(), n);
         self.normal_stiffness = ctx.contact.normal_stiffness;
-        // Disjoint pieces of the slot arrays, one per block of particles.
-        let mut pieces = Vec::with_capacity(n / BODY_CHUNK + 1);
+        // Disjoint pieces of the slot arrays: one contiguous block of particles per thread
+        // (balanced by slot count), so each thread keeps working on the same particles from
+        // stage to stage and step to step, in its own cache. The block boundaries do not
+        // change any result: each particle's sums run over its own slots only.
+        let first_start = &self.first_start;
+        let blocks = rayon::current_num_threads().clamp(1, n.max(1));
+        let total = first_start[n] as usize;
+        let mut bounds = Vec::with_capacity(blocks + 1);
+        bounds.push(0usize);
+        for b in 1..blocks {
+            let target = (total * b / blocks) as u32;
+            let at = first_start.partition_point(|&start| start < target).min(n);
+            bounds.push(at.max(*bounds.last().unwrap_or(&0)));
+        }
+        bounds.push(n);
+        let mut pieces = Vec::with_capacity(blocks);
         let (mut states, mut geometry, mut loads, mut pairs) = (
             &mut self.states[..],
             &mut self.geometry[..],
             &mut self.loads[..],
             &self.pairs[..],
         );
-        let first_start = &self.first_start;
-        for (block, (force, torque)) in force
-            .chunks_mut(BODY_CHUNK)
-            .zip(torque.chunks_mut(BODY_CHUNK))
-            .enumerate()
-        {
-            let p0 = block * BODY_CHUNK;
-            let p1 = p0 + force.len();
+        let (mut force, mut torque) = (force, torque);
+        for window in bounds.windows(2) {
+            let (p0, p1) = (window[0], window[1]);
+            let (f, f_rest) = std::mem::take(&mut force).split_at_mut(p1 - p0);
+            let (t, t_rest) = std::mem::take(&mut torque).split_at_mut(p1 - p0);
+            (force, torque) = (f_rest, t_rest);
+            let (force, torque) = (f, t);
             let count = (first_start[p1] - first_start[p0]) as usize;
             let (s, s_rest) = std::mem::take(&mut states).split_at_mut(count);
             let (g, g_rest) = std::mem::take(&mut geometry).split_at_mut(count);
@@ -509,7 +519,11 @@ impl ContactSet {
             .par_iter_mut()
             .zip(torque.par_iter_mut())
             .enumerate()
-            .with_min_len(BODY_CHUNK)
+            .with_min_len(
+                self.particle_count
+                    .div_ceil(rayon::current_num_threads())
+                    .max(1),
+            )
             .for_each(|(body, (f, t))| {
                 let second = &self.second_slots
                     [self.second_start[body] as usize..self.second_start[body + 1] as usize];

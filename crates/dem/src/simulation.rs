@@ -867,6 +867,8 @@ impl<B: Boundary> Simulation<B> {
         let force = &self.net_force;
         let torque = &self.net_torque;
         let have_references = references.len() >= centre.len();
+        // One contiguous share per thread, as in the force stage (same particles, same core).
+        let per_thread = centre.len().div_ceil(rayon::current_num_threads()).max(1);
         let (finite, moved_far) = centre
             .par_iter_mut()
             .zip(angle.par_iter_mut())
@@ -874,7 +876,7 @@ impl<B: Boundary> Simulation<B> {
             .zip(omega.par_iter_mut())
             .zip(forms.par_iter_mut().zip(axes.par_iter_mut()))
             .enumerate()
-            .with_min_len(1024)
+            .with_min_len(per_thread)
             .map(|(i, ((((x, theta), v), w), (form, axis)))| {
                 // Eqs 3.31–3.32 as corrected in SPEC §3.
                 *v = (*v * keep + force[i] * (dt * inverse_mass[i])) * scale;
