@@ -28,6 +28,11 @@ impl FixedWalls {
         Self::new(WallSet::empty())
     }
 
+    /// The walls (also [`Boundary::walls`]).
+    pub fn walls(&self) -> &WallSet {
+        &self.walls
+    }
+
     /// Force each segment carried in the last step (N), from particles and external loads.
     pub fn segment_forces(&self) -> &[glam::DVec2] {
         &self.last_segment_forces

@@ -355,6 +355,11 @@ impl Ring {
         self.stretch
     }
 
+    /// The ring's segments as a wall set (also [`Boundary::walls`]).
+    pub fn walls(&self) -> &WallSet {
+        &self.walls
+    }
+
     /// Exact vertices, counter-clockwise; segment `k` joins vertex `k` to `k + 1` (mod n).
     pub fn vertices(&self) -> &[DVec2] {
         self.walls.vertices()
