@@ -9,9 +9,9 @@ use std::sync::OnceLock;
 
 use glam::DVec2;
 use poredem_dem::{
-    Boundary, CompactionSettings, ContactPair, DemError, DemParameters, EquilibriumReport,
-    FixedWalls, FloaterRemoval, Gradation, MoistTampingSettings, ParticleSet, Ring, RingControl,
-    SampleSpec, Simulation, generate_sample, isotropic_compaction, moist_tamping,
+    CompactionSettings, ContactPair, DemError, DemParameters, EquilibriumReport, FixedWalls,
+    FloaterRemoval, Gradation, MoistTampingSettings, ParticleSet, Ring, RingControl, SampleSpec,
+    Simulation, generate_sample, isotropic_compaction, moist_tamping,
 };
 use poredem_geometry::Ellipse;
 
