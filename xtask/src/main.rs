@@ -5,6 +5,9 @@
 //! - `cargo xtask bench [CRATE...]` — the benchmarks of every crate (or of the named ones),
 //!   printed with the machine line; each benchmark reports its own medians and ratios.
 //! - `cargo xtask doc` — `cargo doc --workspace --no-deps` with warnings as errors.
+//! - `cargo xtask package [--allow-dirty] [CRATE...]` — `cargo package --no-verify` of every
+//!   published crate (or of the named ones), which checks each manifest's metadata and the
+//!   files it ships (README included), then `cargo xtask doc`.
 //!
 //! It shells out to `cargo` only, so it needs nothing beyond the toolchain.
 
@@ -16,19 +19,26 @@ const TEST_COMMAND: &[&str] = &["test", "--workspace", "--release"];
 /// Crates with a criterion benchmark target named after the crate.
 const BENCH_CRATES: &[&str] = &["geometry", "dem", "pores", "fluid", "micro", "driver"];
 
+/// Crates published to crates.io (folder names under `crates/`), dependencies first.
+const PUBLISHED_CRATES: &[&str] = &["geometry", "micro", "pores", "fluid", "dem", "driver"];
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("ci") => ci(),
         Some("bench") => bench(&args[1..]),
         Some("doc") => doc(),
+        Some("package") => package(&args[1..]),
         _ => {
             eprintln!(
-                "usage: cargo xtask <ci | bench [CRATE...] | doc>\n\
-                 \n  ci     fmt check, clippy -D warnings, and the test command\
-                 \n  bench  every crate's benchmarks (or the named crates': {})\
-                 \n  doc    rustdoc of the workspace with warnings as errors",
-                BENCH_CRATES.join(", ")
+                "usage: cargo xtask <ci | bench [CRATE...] | doc | package [--allow-dirty] [CRATE...]>\n\
+                 \n  ci       fmt check, clippy -D warnings, and the test command\
+                 \n  bench    every crate's benchmarks (or the named crates': {})\
+                 \n  doc      rustdoc of the workspace with warnings as errors\
+                 \n  package  `cargo package --no-verify` of every published crate (or the\
+                 \n           named ones: {}), then `doc`",
+                BENCH_CRATES.join(", "),
+                PUBLISHED_CRATES.join(", ")
             );
             Err("no command given".to_string())
         }
@@ -82,6 +92,51 @@ fn doc() -> Result<(), String> {
     }
 }
 
+/// `cargo package --no-verify` of the selected published crates (all by default), then
+/// [`doc`]. One `cargo package` call takes every `-p`, so a crate whose poredem
+/// dependencies are not on crates.io yet resolves them against the packages of the same
+/// call; packaging it alone would look for them on crates.io and fail.
+fn package(args: &[String]) -> Result<(), String> {
+    let allow_dirty = args.iter().any(|a| a == "--allow-dirty");
+    let selected: Vec<&str> = args
+        .iter()
+        .map(String::as_str)
+        .filter(|a| *a != "--allow-dirty")
+        .collect();
+    for name in &selected {
+        if !PUBLISHED_CRATES.contains(name) {
+            return Err(format!(
+                "unknown crate `{name}`; choose from: {}",
+                PUBLISHED_CRATES.join(", ")
+            ));
+        }
+    }
+    let crates = if selected.is_empty() {
+        PUBLISHED_CRATES.to_vec()
+    } else {
+        selected
+    };
+    let packages: Vec<String> = crates.iter().map(|name| package_name(name)).collect();
+    let mut command = vec!["package", "--no-verify"];
+    if allow_dirty {
+        command.push("--allow-dirty");
+    }
+    for package in &packages {
+        command.extend(["-p", package.as_str()]);
+    }
+    cargo(&command)?;
+    doc()
+}
+
+/// The package name of the crate in `crates/<name>`.
+fn package_name(name: &str) -> String {
+    if name == "driver" {
+        "poredem".to_string()
+    } else {
+        format!("poredem-{name}")
+    }
+}
+
 fn bench(selected: &[String]) -> Result<(), String> {
     for name in selected {
         if !BENCH_CRATES.contains(&name.as_str()) {
@@ -103,12 +158,7 @@ fn bench(selected: &[String]) -> Result<(), String> {
             println!("{name}: no benchmark yet ({bench_file} is missing)");
             continue;
         }
-        let package = if name == "driver" {
-            "poredem".to_string()
-        } else {
-            format!("poredem-{name}")
-        };
-        cargo(&["bench", "--package", &package, "--bench", name])?;
+        cargo(&["bench", "--package", &package_name(name), "--bench", name])?;
     }
     Ok(())
 }
