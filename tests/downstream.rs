@@ -95,6 +95,11 @@ fn fluid_alone_gives_darcy_permeability_proportional_to_d4_and_exact_relaxation(
     run_downstream("fluid-only");
 }
 
+#[test]
+fn pores_alone_gives_exact_pore_areas_closed_walls_and_mass_conserving_merges() {
+    run_downstream("pores-only");
+}
+
 /// The members of `tests/downstream/Cargo.toml` (one binary each, named as the package).
 fn downstream_members() -> Vec<String> {
     let manifest = std::fs::read_to_string(downstream_manifest()).expect("readable manifest");
