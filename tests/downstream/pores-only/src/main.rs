@@ -158,7 +158,9 @@ fn run() -> Result<(), Box<dyn Error>> {
     match PoreNetwork::build(&particles, &ring, &[[p(1), p(1)]]) {
         Err(error @ PoreError::SelfContact { .. }) => println!("ok   a self contact: {error}"),
         other => {
-            return Err(format!("self contact: expected SelfContact, got {:?}", other.err()).into());
+            return Err(
+                format!("self contact: expected SelfContact, got {:?}", other.err()).into(),
+            );
         }
     }
     Ok(())
