@@ -58,6 +58,9 @@ fn run_downstream(binary: &str) {
         .arg(downstream_manifest())
         .args(["--bin", binary])
         .env("CARGO_TARGET_DIR", downstream_target_dir())
+        // A configured build directory (`build.build-dir`) would be shared with the outer
+        // build and its lock: keep the intermediate artifacts in the same separate place.
+        .env("CARGO_BUILD_BUILD_DIR", downstream_target_dir())
         .current_dir(workspace_root().join("tests/downstream"))
         .output()
         .unwrap_or_else(|e| panic!("could not start {}: {e}", cargo.to_string_lossy()));
