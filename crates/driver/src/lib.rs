@@ -5,6 +5,7 @@
 
 #![warn(missing_docs)]
 
+pub mod checkpoint;
 pub mod config;
 mod error;
 pub mod output;

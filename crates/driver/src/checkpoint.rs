@@ -1,0 +1,162 @@
+//! Checkpoint files: a versioned, checksummed container around the serialized run state.
+//!
+//! Layout (little endian): the magic `POREDEM-CKPT\n`, the format version (u32), the
+//! length and bytes of the state kind (e.g. `undrained`), the payload length (u64), the
+//! CRC-32 of the payload (u32), then the payload (`postcard`, which stores every `f64`
+//! bit for bit — the basis of bitwise-exact resume).
+//!
+//! Invariants: a checkpoint on disk is complete (written atomically); one from another
+//! format version, of another kind, truncated or corrupted is refused with a message
+//! saying which, never half-loaded.
+
+use std::path::Path;
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::DriverError;
+use crate::output::atomic::write_atomic;
+
+const MAGIC: &[u8] = b"POREDEM-CKPT\n";
+
+/// Version of the checkpoint format this build writes and reads. Bump it whenever a
+/// checkpointed type changes shape.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Write `state` of kind `kind` to `path` atomically.
+///
+/// # Errors
+/// [`DriverError::Checkpoint`] if the state cannot be serialized, [`DriverError::Io`] on
+/// write failure (the previous checkpoint, if any, is then kept).
+pub fn write_checkpoint<T: Serialize>(
+    path: &Path,
+    kind: &str,
+    state: &T,
+) -> Result<(), DriverError> {
+    let payload = postcard::to_stdvec(state).map_err(|e| DriverError::Checkpoint {
+        path: path.to_path_buf(),
+        reason: format!("cannot serialize the state: {e}"),
+    })?;
+    let mut bytes = Vec::with_capacity(payload.len() + 64);
+    bytes.extend_from_slice(MAGIC);
+    bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    bytes.extend_from_slice(&(kind.len() as u32).to_le_bytes());
+    bytes.extend_from_slice(kind.as_bytes());
+    bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+    bytes.extend_from_slice(&payload);
+    write_atomic(path, &bytes).map_err(|e| DriverError::io(path, e))
+}
+
+/// Read a state of kind `kind` from `path`.
+///
+/// # Errors
+/// [`DriverError::Checkpoint`] naming the reason: not a checkpoint, another format version,
+/// another kind, truncated, checksum mismatch, or a payload that does not decode.
+pub fn read_checkpoint<T: DeserializeOwned>(path: &Path, kind: &str) -> Result<T, DriverError> {
+    let bytes = std::fs::read(path).map_err(|e| DriverError::io(path, e))?;
+    decode(&bytes, kind).map_err(|reason| DriverError::Checkpoint {
+        path: path.to_path_buf(),
+        reason,
+    })
+}
+
+fn decode<T: DeserializeOwned>(bytes: &[u8], kind: &str) -> Result<T, String> {
+    let mut rest = bytes
+        .strip_prefix(MAGIC)
+        .ok_or_else(|| "not a poredem checkpoint (wrong magic bytes)".to_string())?;
+    let mut take = |n: usize, what: &str| -> Result<&[u8], String> {
+        if rest.len() < n {
+            return Err(format!("truncated: file ends inside the {what}"));
+        }
+        let (head, tail) = rest.split_at(n);
+        rest = tail;
+        Ok(head)
+    };
+    let version = u32::from_le_bytes(take(4, "format version")?.try_into().unwrap());
+    if version != FORMAT_VERSION {
+        return Err(format!(
+            "format version {version}, but this build reads version {FORMAT_VERSION}; \
+             resume it with the poredem version that wrote it"
+        ));
+    }
+    let kind_len = u32::from_le_bytes(take(4, "kind length")?.try_into().unwrap()) as usize;
+    if kind_len > 256 {
+        return Err(format!("corrupt header (kind length {kind_len})"));
+    }
+    let found = String::from_utf8_lossy(take(kind_len, "kind")?).into_owned();
+    if found != kind {
+        return Err(format!("holds a `{found}` state, expected `{kind}`"));
+    }
+    let length = u64::from_le_bytes(take(8, "payload length")?.try_into().unwrap());
+    let checksum = u32::from_le_bytes(take(4, "checksum")?.try_into().unwrap());
+    let payload = take(
+        usize::try_from(length).map_err(|_| "corrupt header (payload length)".to_string())?,
+        "payload",
+    )?;
+    if crc32fast::hash(payload) != checksum {
+        return Err("corrupt: payload checksum does not match".to_string());
+    }
+    postcard::from_bytes(payload).map_err(|e| format!("payload does not decode: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Serialize, serde::Deserialize, PartialEq, Debug)]
+    struct State {
+        step: u64,
+        values: Vec<f64>,
+    }
+
+    fn state() -> State {
+        State {
+            step: 42,
+            values: vec![0.1 + 0.2, f64::MIN_POSITIVE, -0.0, 1.0 / 3.0],
+        }
+    }
+
+    #[test]
+    fn a_state_round_trips_bit_for_bit() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("state.ckpt");
+        write_checkpoint(&path, "undrained", &state()).unwrap();
+        let back: State = read_checkpoint(&path, "undrained").unwrap();
+        for (a, b) in back.values.iter().zip(state().values) {
+            assert_eq!(a.to_bits(), b.to_bits());
+        }
+        assert_eq!(back.step, 42);
+    }
+
+    #[test]
+    fn wrong_kind_version_truncation_and_corruption_are_refused_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("state.ckpt");
+        write_checkpoint(&path, "undrained", &state()).unwrap();
+        let good = std::fs::read(&path).unwrap();
+        let message = |bytes: &[u8]| {
+            std::fs::write(&path, bytes).unwrap();
+            read_checkpoint::<State>(&path, "undrained")
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(message(b"hello").contains("not a poredem checkpoint"));
+        let mut version = good.clone();
+        version[MAGIC.len()] = 9;
+        assert!(message(&version).contains("format version 9"));
+        assert!(message(&good[..good.len() - 3]).contains("truncated"));
+        let mut flipped = good.clone();
+        let last = flipped.len() - 1;
+        flipped[last] ^= 0x40;
+        assert!(message(&flipped).contains("checksum"));
+        std::fs::write(&path, &good).unwrap();
+        let other = read_checkpoint::<State>(&path, "drained")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            other.contains("`undrained` state, expected `drained`"),
+            "{other}"
+        );
+    }
+}
