@@ -6,5 +6,6 @@
 
 pub mod atomic;
 pub mod plots;
+pub mod progress;
 pub mod timeseries;
 pub mod vtk;
