@@ -9,8 +9,13 @@
 //! than `skin/2`, which triggers a rebuild. Pairs are `[i, j]` with `i < j`, sorted, so
 //! the output does not depend on the order bodies sit in cells.
 //!
-//! Why a grid and not parry2d's BVH: the benchmark `cargo xtask bench geometry` builds both
-//! on the same 10⁴ bodies; see `docs/geometry.md` for the measured figures.
+//! Why a grid and not parry2d's BVH: `cargo xtask bench geometry` runs the same candidate
+//! search both ways on 10⁴ discs (D ~ U[0.3, 0.6] mm on a jittered lattice, skin 0.1·D50,
+//! 14 565 pairs; both give identical lists). Medians of thread CPU time, one core of a
+//! 2-core Intel Xeon: grid rebuild 0.80 ms; parry2d BVH build + self-traversal 4.0 ms
+//! (binned) or 10.1 ms (PLOC); refitting an existing BVH + traversal 1.4 ms; the per-step
+//! staleness check 18 µs. The grid is 5× faster to rebuild than a new BVH and 1.8× faster
+//! than a refit. See `docs/geometry.md`.
 
 use glam::DVec2;
 
@@ -88,7 +93,40 @@ impl BroadPhase {
         }
     }
 
-    /// Rebuild the candidate list now.
+    /// [`BroadPhase::rebuild`] after checking the input: one finite centre and one finite,
+    /// non-negative bounding radius per body.
+    ///
+    /// # Errors
+    /// [`GeometryError::InvalidBroadPhase`] for a radius count that differs from the centre
+    /// count or a bad radius, [`GeometryError::NonFinite`] for a non-finite centre; the
+    /// candidates are then left as they were.
+    pub fn try_rebuild(&mut self, centres: &[DVec2], radii: &[f64]) -> Result<(), GeometryError> {
+        if radii.len() != centres.len() {
+            return Err(GeometryError::InvalidBroadPhase {
+                parameter: "number of bounding radii",
+                allowed: "equal to the number of centres",
+                value: radii.len() as f64,
+            });
+        }
+        for c in centres {
+            crate::ellipse::check_point("broad-phase centre", *c)?;
+        }
+        if let Some(&r) = radii.iter().find(|r| !(r.is_finite() && **r >= 0.0)) {
+            return Err(GeometryError::InvalidBroadPhase {
+                parameter: "bounding radius",
+                allowed: "finite and >= 0",
+                value: r,
+            });
+        }
+        self.rebuild(centres, radii);
+        Ok(())
+    }
+
+    /// Rebuild the candidate list now. Bodies with a non-finite centre or radius get no
+    /// candidates (use [`BroadPhase::try_rebuild`] to have them reported instead).
+    ///
+    /// # Panics
+    /// If `radii` and `centres` differ in length.
     pub fn rebuild(&mut self, centres: &[DVec2], radii: &[f64]) {
         assert_eq!(centres.len(), radii.len(), "one bounding radius per body");
         self.rebuilds += 1;
@@ -102,10 +140,16 @@ impl BroadPhase {
             return;
         }
         let max_radius = radii.iter().copied().fold(0.0_f64, f64::max);
-        let (mut lo, mut hi) = (centres[0], centres[0]);
-        for c in centres {
+        // The grid spans the finite centres only: a non-finite body lands in a clamped
+        // cell and pairs with nothing (its distance test is false), instead of blowing up
+        // the cell count.
+        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+        for c in centres.iter().filter(|c| c.is_finite()) {
             lo = lo.min(*c);
             hi = hi.max(*c);
+        }
+        if lo.x > hi.x {
+            (lo, hi) = (DVec2::ZERO, DVec2::ZERO);
         }
         // Cells at least one interaction range wide, so only neighbouring cells can pair;
         // widened if needed so the grid holds at most ~4 cells per body.

@@ -46,6 +46,7 @@
 
 #![warn(missing_docs)]
 
+mod angle;
 mod broad_phase;
 mod contact;
 mod crossings;
@@ -68,3 +69,8 @@ pub use sector::{
     unit_disc_polygon_area,
 };
 pub use segment_body::{SegmentCrossings, segment_crossings};
+
+/// The README's example, compiled and run as a doctest so it cannot go stale.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctest;
