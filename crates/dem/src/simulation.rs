@@ -673,7 +673,43 @@ impl<B: Boundary> Simulation<B> {
         self.steps += 1;
     }
 
+    /// Advance one time step like [`Simulation::step`], calling `between` once the step's
+    /// contacts and contact forces are known (after [`Stage::Sums`]) and before the external
+    /// loads are added and the particles integrated.
+    ///
+    /// This is the coupling point for a driver whose loads depend on this step's contacts
+    /// and positions (pore pressures): inside `between`, [`Simulation::contacts`] (with
+    /// [`ContactSet::appeared`] and [`ContactSet::vanished`]), [`Simulation::particles`]
+    /// and [`Simulation::boundary`] describe the state `x_N` the forces were computed at,
+    /// and whatever `between` writes through [`Simulation::external_forces_mut`] and its
+    /// siblings acts in this very step. `between` must not move particles or walls.
+    /// Its time is counted in [`Stage::ExternalLoads`].
+    ///
+    /// # Errors
+    /// As [`Simulation::step`] (converted into `E`), or the error `between` returns; after
+    /// an error from `between` the step is abandoned before integration (positions are
+    /// those at which the forces were computed, the clock is not advanced).
+    pub fn step_with<E: From<DemError>>(
+        &mut self,
+        between: impl FnOnce(&mut Self) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let (origin, moment) = self.force_stages();
+        let start = Instant::now();
+        between(self)?;
+        self.timers.add(Stage::ExternalLoads, start);
+        self.finish_stages(origin, moment)?;
+        self.advance_clock();
+        Ok(())
+    }
+
     fn step_stages(&mut self) -> Result<(), DemError> {
+        let (origin, moment) = self.force_stages();
+        self.finish_stages(origin, moment)
+    }
+
+    /// Stages 1–2: broad phase, forces, sums. Returns the wall-load origin and the first
+    /// moment of the wall contact forces about it.
+    fn force_stages(&mut self) -> (DVec2, Tensor2) {
         self.contacts.begin_step();
         let start = Instant::now();
         self.stage_broad_phase();
@@ -685,9 +721,13 @@ impl<B: Boundary> Simulation<B> {
 
         let start = Instant::now();
         let origin = self.boundary.walls().centroid();
-        let mut moment = self.stage_sums(origin);
+        let moment = self.stage_sums(origin);
         self.timers.add(Stage::Sums, start);
+        (origin, moment)
+    }
 
+    /// Stages 3–5: external loads, integration, boundary.
+    fn finish_stages(&mut self, origin: DVec2, mut moment: Tensor2) -> Result<(), DemError> {
         let start = Instant::now();
         moment += self.stage_external_loads(origin);
         self.timers.add(Stage::ExternalLoads, start);

@@ -425,3 +425,59 @@ proptest::proptest! {
         proptest::prop_assert!((angular - angular0).abs() <= 1e-12 * scale * 10.0 * RADIUS, "{angular} vs {angular0}");
     }
 }
+
+/// `step_with` with a hook that does nothing is `step`, bit for bit; a force the hook writes
+/// acts in the same step, with the contacts of that step visible to the hook.
+#[test]
+fn a_load_written_between_forces_and_integration_acts_in_the_same_step() {
+    let build = || {
+        let p = params(0.1);
+        let mut set = ParticleSet::new();
+        for x in [-0.999 * RADIUS, 0.999 * RADIUS] {
+            set.push(
+                Ellipse::disc(DVec2::new(x, 0.0), RADIUS).unwrap(),
+                p.density,
+                p.thickness,
+                0.5,
+            )
+            .unwrap();
+        }
+        Simulation::new(p, set, FixedWalls::none()).unwrap()
+    };
+    let (mut plain, mut hooked) = (build(), build());
+    for _ in 0..20 {
+        plain.step().unwrap();
+        hooked
+            .step_with(|_| Ok::<(), poredem_dem::DemError>(()))
+            .unwrap();
+    }
+    assert_eq!(plain.particles().centres(), hooked.particles().centres());
+    assert_eq!(
+        plain.particles().velocities(),
+        hooked.particles().velocities()
+    );
+    assert_eq!(plain.step_count(), hooked.step_count());
+
+    // A hook that applies minus the
+    // contact force of this very step to the two overlapping discs leaves both at rest
+    // (no damping, no other load).
+    let mut balanced = build();
+    let mut seen = 0;
+    for _ in 0..5 {
+        balanced
+            .step_with(|sim| {
+                let contacts: Vec<_> = sim.contacts().iter().collect();
+                seen = contacts.len();
+                let f = contacts[0].force; // on body B = particle 1
+                let ext = sim.external_forces_mut();
+                ext[0] = f;
+                ext[1] = -f;
+                Ok::<(), poredem_dem::DemError>(())
+            })
+            .unwrap();
+    }
+    assert_eq!(seen, 1);
+    for v in balanced.particles().velocities() {
+        assert!(v.length() < 1e-15, "velocity {v} of a balanced disc");
+    }
+}
