@@ -141,6 +141,12 @@ pub struct MaterialConfig {
     /// Young's modulus E of the grains [Pa]; the normal contact stiffness is k_n = E·t.
     /// (0, 1e12].
     pub young_modulus: f64,
+    /// Stiffness number κ = k_n/(σ_c·t) to run at [-]: 0 means the physical k_n = E·t;
+    /// otherwise [10, 1e7]. A smaller κ softens the skeleton by S = E·t/k_n and runs faster
+    /// (steps per unit strain ∝ sqrt(κ)); the fluid bulk modulus is divided by S and the
+    /// viscosity by X·S so that Skempton's B and the loading-to-drainage ratio stay the
+    /// physical ones (see `scaling`).
+    pub stiffness_number: f64,
     /// Tangential to normal stiffness ratio k_s/k_n [-]; (0, 1].
     pub stiffness_ratio: f64,
     /// Inter-particle friction coefficient μ [-]; [0, 10].
@@ -161,11 +167,12 @@ impl Default for MaterialConfig {
     fn default() -> Self {
         Self {
             young_modulus: 80e9,
+            stiffness_number: 0.0,
             stiffness_ratio: 0.5,
             friction: 0.5,
             density: 2650.0,
             contact_damping: 0.0,
-            global_damping: 0.0,
+            global_damping: 0.76e5,
             rotational_damping_factor: 1.0,
             time_step_fraction: 0.1,
         }
@@ -270,6 +277,10 @@ pub struct NumericsConfig {
     pub check_every_steps: u64,
     /// Largest overlap allowed, as a fraction of the smaller particle radius [-]; (0, 1].
     pub max_overlap_ratio: f64,
+    /// DEM steps per implicit flow step of the pore fluid [-]; 1 to 1e6. Between flow
+    /// steps each pore is locally undrained (its pressure follows its volume); the fluid
+    /// mass balance is exact either way.
+    pub flow_interval: u32,
 }
 
 impl Default for NumericsConfig {
@@ -278,6 +289,7 @@ impl Default for NumericsConfig {
             threads: 0,
             check_every_steps: 1000,
             max_overlap_ratio: 0.2,
+            flow_interval: 1,
         }
     }
 }
@@ -328,6 +340,17 @@ impl RunConfig {
             output: OutputConfig::default(),
             numerics: NumericsConfig::default(),
         }
+    }
+
+    /// The built-in default run of `poredem` with no arguments: a small undrained biaxial
+    /// test (600 moist-tamped discs, sample A, σ_c = 100 kPa) sheared to 5 % axial strain
+    /// at stiffness number κ = 1000, writing its plots to `runs/default`. Minutes on one core.
+    pub fn builtin() -> Self {
+        let mut config = Self::default_for(ExperimentKind::Undrained);
+        config.sample.particles = 600;
+        config.material.stiffness_number = 1000.0;
+        config.output.directory = PathBuf::from("runs/default");
+        config
     }
 
     /// Read and validate the config file at `path`.
@@ -398,6 +421,15 @@ impl RunConfig {
         }
         let m = &self.material;
         v.open_closed("material.young_modulus", m.young_modulus, 0.0, 1e12, "Pa");
+        if m.stiffness_number != 0.0 {
+            v.closed(
+                "material.stiffness_number",
+                m.stiffness_number,
+                10.0,
+                1e7,
+                "-",
+            );
+        }
         v.open_closed("material.stiffness_ratio", m.stiffness_ratio, 0.0, 1.0, "-");
         v.closed("material.friction", m.friction, 0.0, 10.0, "-");
         v.open_closed("material.density", m.density, 0.0, 1e5, "kg/m³");
@@ -462,6 +494,7 @@ impl RunConfig {
             1.0,
             1e9,
         );
+        v.count("numerics.flow_interval", n.flow_interval as f64, 1.0, 1e6);
         v.open_closed(
             "numerics.max_overlap_ratio",
             n.max_overlap_ratio,
@@ -540,53 +573,53 @@ fn parse_error(error: &toml::de::Error, text: &str, file: &str) -> DriverError {
         let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
         (line, table_at(text, span.start))
     });
-    if let Some(rest) = message.strip_prefix("unknown variant `") {
-        if let Some((value, expected)) = rest.split_once('`') {
-            let allowed = backquoted(expected);
-            let (line, table) = location.clone().unwrap_or((0, String::new()));
-            let hint = closest(value, &allowed)
-                .map(|c| format!(" — did you mean `{c}`?"))
-                .unwrap_or_default();
-            let place = if table.is_empty() {
-                format!("line {line}")
-            } else {
-                format!("line {line} (in [{table}])")
-            };
-            return DriverError::ConfigSyntax {
-                file: file.to_string(),
-                message: format!(
-                    "{place}: unknown value `{value}`{hint} Allowed: {}.",
-                    allowed.join(", ")
-                ),
-            };
-        }
+    if let Some(rest) = message.strip_prefix("unknown variant `")
+        && let Some((value, expected)) = rest.split_once('`')
+    {
+        let allowed = backquoted(expected);
+        let (line, table) = location.clone().unwrap_or((0, String::new()));
+        let hint = closest(value, &allowed)
+            .map(|c| format!(" — did you mean `{c}`?"))
+            .unwrap_or_default();
+        let place = if table.is_empty() {
+            format!("line {line}")
+        } else {
+            format!("line {line} (in [{table}])")
+        };
+        return DriverError::ConfigSyntax {
+            file: file.to_string(),
+            message: format!(
+                "{place}: unknown value `{value}`{hint} Allowed: {}.",
+                allowed.join(", ")
+            ),
+        };
     }
-    if let Some(rest) = message.strip_prefix("unknown field `") {
-        if let Some((key, expected)) = rest.split_once('`') {
-            let allowed = backquoted(expected);
-            let best = closest(key, &allowed);
-            let (line, table) = location.clone().unwrap_or((0, String::new()));
-            let full_key = if table.is_empty() {
-                key.to_string()
-            } else {
-                format!("{table}.{key}")
-            };
-            let mut suggestion = String::new();
-            if line > 0 {
-                suggestion.push_str(&format!(" (line {line})"));
-            }
-            if let Some(candidate) = best {
-                suggestion.push_str(&format!(" — did you mean `{candidate}`?"));
-            }
-            if !allowed.is_empty() {
-                suggestion.push_str(&format!(" Allowed here: {}.", allowed.join(", ")));
-            }
-            return DriverError::UnknownKey {
-                file: file.to_string(),
-                key: full_key,
-                suggestion,
-            };
+    if let Some(rest) = message.strip_prefix("unknown field `")
+        && let Some((key, expected)) = rest.split_once('`')
+    {
+        let allowed = backquoted(expected);
+        let best = closest(key, &allowed);
+        let (line, table) = location.clone().unwrap_or((0, String::new()));
+        let full_key = if table.is_empty() {
+            key.to_string()
+        } else {
+            format!("{table}.{key}")
+        };
+        let mut suggestion = String::new();
+        if line > 0 {
+            suggestion.push_str(&format!(" (line {line})"));
         }
+        if let Some(candidate) = best {
+            suggestion.push_str(&format!(" — did you mean `{candidate}`?"));
+        }
+        if !allowed.is_empty() {
+            suggestion.push_str(&format!(" Allowed here: {}.", allowed.join(", ")));
+        }
+        return DriverError::UnknownKey {
+            file: file.to_string(),
+            key: full_key,
+            suggestion,
+        };
     }
     let place = location
         .map(|(line, table)| {

@@ -63,6 +63,15 @@ pub enum DriverError {
         /// VTK snapshot of the failing state.
         snapshot: Option<PathBuf>,
     },
+    /// The mechanics failed (bad parameter, divergence of the particle state, …).
+    #[error("mechanics: {0}")]
+    Dem(#[from] poredem_dem::DemError),
+    /// The pore network could not be built or updated.
+    #[error("pore network: {0}")]
+    Pores(#[from] poredem_pores::PoreError),
+    /// The pore fluid could not be set up or advanced.
+    #[error("pore fluid: {0}")]
+    Fluid(#[from] poredem_fluid::FluidError),
     /// A failure inside one of the simulation crates.
     #[error("{stage}: {message}")]
     Simulation {

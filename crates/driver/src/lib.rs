@@ -7,7 +7,12 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod coupling;
 mod error;
+pub mod experiment;
+pub mod guard;
 pub mod output;
+pub mod run;
+pub mod scaling;
 
 pub use error::DriverError;

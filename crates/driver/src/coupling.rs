@@ -1,0 +1,433 @@
+//! The particle–fluid coupling of one step (thesis 3.5 fig 3.9, SPEC §5, §7, §9).
+//!
+//! Owns the pore network and the pore fluid of a running DEM simulation and the schedule
+//! that ties them to it. Called inside [`Simulation::step_with`], i.e. after the step's
+//! contact forces are known and before the particles are integrated, it does, in order:
+//!
+//! 1. **pores** — the DEM contacts that appeared and vanished this step (overlap > 0 is
+//!    a contact in both crates) go to [`PoreNetwork::update`] with the particle poses and
+//!    ring vertices `x_N`;
+//! 2. **fluid transfer** — on a topology change the fluid contents `w` move to the new
+//!    pores through the pore groups ([`PoreNetwork::transfer_fluid`], Σw conserved to
+//!    rounding) and the fluid takes the new network ([`Fluid::replace_network`], symbolic
+//!    factorisation kept when the pattern is unchanged); otherwise only the pore volumes
+//!    and conduit lengths change ([`Fluid::update_geometry`]), so squeezing a pore raises
+//!    its pressure at once;
+//! 3. **flow** — every `flow_interval` steps one implicit step of the accumulated time
+//!    (sub-cycling amortises the factorisation; between flow steps each pore is locally
+//!    undrained, which is exact for w);
+//! 4. **loads** — pressure forces and torques on every particle (closed outlines: the
+//!    lens arcs inside contacts carry the mean of the two pores' pressures, so a uniform
+//!    pressure gives no net force) and every ring segment, written into the DEM's external
+//!    inputs; the ring therefore reads the *total* stress and its servo controls it;
+//! 5. **stiffness** — on a topology change (and every [`STIFFNESS_REFRESH_STEPS`]) the
+//!    fluid stiffness `k_f = Σ B_f ℓ² t / A` per particle becomes the DEM's extra
+//!    stiffness and Δt is recomputed (SPEC §9), so the coupled run is stable by
+//!    construction.
+//!
+//! Invariants: after every call, `Σ w (undrained pores) + outflow` equals its initial
+//! value to rounding ([`PoreFluidCoupling::fluid_balance_error`]); the fluid network is
+//! the pore network of the DEM state the forces were computed at; the loads written are
+//! those of the pressures after this step's flow.
+
+use std::time::{Duration, Instant};
+
+use glam::DVec2;
+use poredem_dem::{Body as DemBody, ContactPair, Ring, Simulation};
+use poredem_fluid::{
+    Conduit, ExposedArc, Fluid, FluidParams, FluidStiffness, Network, SolverOptions,
+};
+use poredem_geometry::Ellipse;
+use poredem_pores::{Body, Churn, DrainedBoundary, PoreNetwork};
+use serde::{Deserialize, Serialize};
+
+use crate::DriverError;
+
+/// Steps between refreshes of the fluid stiffness while the topology does not change
+/// (pore areas drift slowly, so k_f ∝ 1/A does too).
+pub const STIFFNESS_REFRESH_STEPS: u64 = 200;
+
+/// Shortest conduit length used, as a fraction of the mean particle radius: two pore
+/// centroids can come arbitrarily close in a degenerate pore pair, and a zero length
+/// would make an infinite conductance.
+pub const MIN_CONDUIT_LENGTH_FRACTION: f64 = 1e-3;
+
+/// Wall-clock time of each coupling stage since the last reset.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CouplingTimers {
+    /// Pore topology and areas ([`PoreNetwork::update`]).
+    pub pores: Duration,
+    /// Fluid transfer and network replacement or geometry update.
+    pub transfer: Duration,
+    /// Implicit flow solves.
+    pub flow: Duration,
+    /// Pressure forces and torques, and the fluid stiffness.
+    pub loads: Duration,
+}
+
+impl CouplingTimers {
+    /// Sum of all stages.
+    pub fn total(&self) -> Duration {
+        self.pores + self.transfer + self.flow + self.loads
+    }
+}
+
+/// Counters of what the coupling did since it was created.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CouplingCounts {
+    /// Steps coupled.
+    pub steps: u64,
+    /// Steps on which the pore topology changed.
+    pub topology_changes: u64,
+    /// Topology changes that also changed the solver's sparsity pattern.
+    pub pattern_rebuilds: u64,
+    /// Implicit flow solves.
+    pub flow_solves: u64,
+    /// Pore-group counts accumulated over all steps.
+    pub churn: Churn,
+}
+
+/// Where the fluid may leave the sample.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DrainageCondition {
+    /// Closed: truly undrained.
+    Undrained,
+    /// u = 0 in the pores whose walk visits one of these ring segments.
+    Segments(Vec<u32>),
+}
+
+/// The pore network and pore fluid of a running simulation, and the coupling schedule.
+/// See the module docs.
+pub struct PoreFluidCoupling {
+    network: PoreNetwork,
+    fluid: Fluid,
+    drainage: Vec<DrainedBoundary>,
+    flow_interval: u32,
+    steps_since_flow: u32,
+    pending_flow_time: f64,
+    min_conduit_length: f64,
+    initial_fluid: f64,
+    stiffness: FluidStiffness,
+    steps_since_stiffness: u64,
+    counts: CouplingCounts,
+    timers: CouplingTimers,
+    // Scratch, reused every step.
+    shapes: Vec<Ellipse>,
+    appeared: Vec<[Body; 2]>,
+    vanished: Vec<[Body; 2]>,
+    arcs: Vec<ExposedArc>,
+    reference_points: Vec<DVec2>,
+    closed_outline: Vec<bool>,
+    new_content: Vec<f64>,
+    lengths: Vec<f64>,
+}
+
+fn pores_body(body: DemBody) -> Body {
+    match body {
+        DemBody::Particle(i) => Body::particle(i),
+        DemBody::Wall(k) => Body::segment(k),
+    }
+}
+
+fn pores_pair(pair: &ContactPair) -> [Body; 2] {
+    [pores_body(pair.a), pores_body(pair.b)]
+}
+
+fn particle_shapes(simulation: &Simulation<Ring>, shapes: &mut Vec<Ellipse>) {
+    let particles = simulation.particles();
+    shapes.clear();
+    shapes.extend((0..particles.len()).map(|i| particles.shape(i)));
+}
+
+impl PoreFluidCoupling {
+    /// The pore network of the simulation's current state (from its complete contact
+    /// list, so call it after at least one step) filled with fluid at zero excess
+    /// pressure, with `flow_interval` DEM steps per implicit flow step (1 = every step).
+    /// Sets the DEM's extra stiffness and time step from the fluid stiffness.
+    ///
+    /// # Errors
+    /// [`DriverError::Pores`] if the contact graph cannot be traced (e.g. a triple
+    /// overlap), [`DriverError::Fluid`] for invalid fluid parameters,
+    /// [`DriverError::InvalidConfig`] for `flow_interval = 0`.
+    pub fn new(
+        simulation: &mut Simulation<Ring>,
+        params: FluidParams,
+        options: SolverOptions,
+        drainage: DrainageCondition,
+        flow_interval: u32,
+    ) -> Result<Self, DriverError> {
+        if flow_interval == 0 {
+            return Err(DriverError::InvalidConfig {
+                file: "coupling".into(),
+                problems: vec![
+                    "flow_interval = 0: allowed 1 to 1e6 DEM steps per flow step".into(),
+                ],
+            });
+        }
+        let mut shapes = Vec::new();
+        particle_shapes(simulation, &mut shapes);
+        let contacts: Vec<[Body; 2]> = simulation
+            .contacts()
+            .iter()
+            .map(|c| pores_pair(&c.pair))
+            .collect();
+        let ring = simulation.boundary().walls().vertices().to_vec();
+        let network = PoreNetwork::build(&shapes, &ring, &contacts)?;
+        let drainage = match drainage {
+            DrainageCondition::Undrained => Vec::new(),
+            DrainageCondition::Segments(s) => vec![DrainedBoundary::Segments(s)],
+        };
+        let mean_radius =
+            shapes.iter().map(|e| (e.a() * e.b()).sqrt()).sum::<f64>() / shapes.len().max(1) as f64;
+        let min_conduit_length = MIN_CONDUIT_LENGTH_FRACTION * mean_radius;
+        let mut lengths = Vec::new();
+        let fluid_network = fluid_network(&network, &drainage, min_conduit_length, &mut lengths)?;
+        let fluid = Fluid::new(fluid_network, params, options)?;
+        let initial_fluid = fluid.total_fluid();
+        let mut coupling = Self {
+            network,
+            fluid,
+            drainage,
+            flow_interval,
+            steps_since_flow: 0,
+            pending_flow_time: 0.0,
+            min_conduit_length,
+            initial_fluid,
+            stiffness: FluidStiffness {
+                per_body: Vec::new(),
+                smallest_pore: None,
+            },
+            steps_since_stiffness: 0,
+            counts: CouplingCounts::default(),
+            timers: CouplingTimers::default(),
+            shapes,
+            appeared: Vec::new(),
+            vanished: Vec::new(),
+            arcs: Vec::new(),
+            reference_points: Vec::new(),
+            closed_outline: Vec::new(),
+            new_content: Vec::new(),
+            lengths,
+        };
+        coupling.gather_arcs(simulation);
+        coupling.refresh_stiffness(simulation)?;
+        Ok(coupling)
+    }
+
+    /// Couple one step: call it inside [`Simulation::step_with`] (see the module docs).
+    ///
+    /// # Errors
+    /// [`DriverError::Pores`] when the network cannot follow the contacts (the message
+    /// names the bodies), [`DriverError::Fluid`] when the flow step fails, and
+    /// [`DriverError::Dem`] for an invalid extra stiffness.
+    pub fn couple(&mut self, simulation: &mut Simulation<Ring>) -> Result<(), DriverError> {
+        let start = Instant::now();
+        particle_shapes(simulation, &mut self.shapes);
+        let contacts = simulation.contacts();
+        self.appeared.clear();
+        self.appeared
+            .extend(contacts.appeared().iter().map(pores_pair));
+        self.vanished.clear();
+        self.vanished
+            .extend(contacts.vanished().iter().map(pores_pair));
+        let ring = simulation.boundary().walls().vertices();
+        let churn = self
+            .network
+            .update(&self.shapes, ring, &self.appeared, &self.vanished)?;
+        self.counts.churn.accumulate(&churn);
+        self.timers.pores += start.elapsed();
+
+        let start = Instant::now();
+        let topology_changed = !self.appeared.is_empty()
+            || !self.vanished.is_empty()
+            || !self.network.transition().is_identity();
+        if topology_changed {
+            self.network
+                .transfer_fluid(self.fluid.fluid_content(), &mut self.new_content)?;
+            let network = fluid_network(
+                &self.network,
+                &self.drainage,
+                self.min_conduit_length,
+                &mut self.lengths,
+            )?;
+            let change =
+                self.fluid
+                    .replace_network(network, std::mem::take(&mut self.new_content), None)?;
+            self.counts.topology_changes += 1;
+            if change == poredem_fluid::PatternChange::Rebuilt {
+                self.counts.pattern_rebuilds += 1;
+            }
+        } else {
+            self.lengths.clear();
+            self.lengths.extend(
+                self.network
+                    .conduits()
+                    .map(|c| c.length.max(self.min_conduit_length)),
+            );
+            self.fluid
+                .update_geometry(self.network.pore_areas(), Some(&self.lengths))?;
+        }
+        self.timers.transfer += start.elapsed();
+
+        let start = Instant::now();
+        self.pending_flow_time += simulation.time_step();
+        self.steps_since_flow += 1;
+        if self.steps_since_flow >= self.flow_interval {
+            self.fluid.step(self.pending_flow_time)?;
+            self.counts.flow_solves += 1;
+            self.pending_flow_time = 0.0;
+            self.steps_since_flow = 0;
+        }
+        self.timers.flow += start.elapsed();
+
+        let start = Instant::now();
+        self.gather_arcs(simulation);
+        self.apply_loads(simulation)?;
+        self.steps_since_stiffness += 1;
+        if topology_changed || self.steps_since_stiffness >= STIFFNESS_REFRESH_STEPS {
+            self.refresh_stiffness(simulation)?;
+        }
+        self.counts.steps += 1;
+        self.timers.loads += start.elapsed();
+        Ok(())
+    }
+
+    fn gather_arcs(&mut self, simulation: &Simulation<Ring>) {
+        let n = self.shapes.len();
+        self.arcs.clear();
+        self.arcs
+            .extend(self.network.exposed_arcs().map(|a| ExposedArc {
+                body: match a.body {
+                    Body::Particle(i) => i as usize,
+                    Body::Segment(k) => n + k as usize,
+                },
+                pore: a.pore as usize,
+                start: a.start,
+                end: a.end,
+            }));
+        let walls = simulation.boundary().walls();
+        self.reference_points.clear();
+        self.reference_points
+            .extend(self.shapes.iter().map(|e| e.centre()));
+        self.reference_points
+            .extend((0..walls.segment_count()).map(|k| walls.shape(k).centre()));
+        self.closed_outline.clear();
+        self.closed_outline.resize(n, true);
+        self.closed_outline.resize(n + walls.segment_count(), false);
+    }
+
+    fn apply_loads(&mut self, simulation: &mut Simulation<Ring>) -> Result<(), DriverError> {
+        let loads = self.fluid.pressure_loads_closed(
+            &self.arcs,
+            &self.reference_points,
+            &self.closed_outline,
+        )?;
+        let n = self.shapes.len();
+        let (particles, walls) = loads.split_at(n);
+        for (f, l) in simulation.external_forces_mut().iter_mut().zip(particles) {
+            *f = l.force;
+        }
+        for (t, l) in simulation.external_torques_mut().iter_mut().zip(particles) {
+            *t = l.torque;
+        }
+        for (f, l) in simulation.wall_external_forces_mut().iter_mut().zip(walls) {
+            *f = l.force;
+        }
+        for (t, l) in simulation.wall_external_torques_mut().iter_mut().zip(walls) {
+            *t = l.torque;
+        }
+        Ok(())
+    }
+
+    fn refresh_stiffness(&mut self, simulation: &mut Simulation<Ring>) -> Result<(), DriverError> {
+        self.stiffness = self
+            .fluid
+            .fluid_stiffness(&self.arcs, self.reference_points.len())?;
+        let n = self.shapes.len();
+        simulation
+            .extra_stiffness_mut()
+            .copy_from_slice(&self.stiffness.per_body[..n]);
+        simulation.check_extra_stiffness()?;
+        simulation.update_time_step();
+        self.steps_since_stiffness = 0;
+        Ok(())
+    }
+
+    /// The pore network of the last coupled step.
+    pub fn network(&self) -> &PoreNetwork {
+        &self.network
+    }
+
+    /// The pore fluid.
+    pub fn fluid(&self) -> &Fluid {
+        &self.fluid
+    }
+
+    /// Area-weighted mean excess pore pressure ū (thesis eq 3.52), Pa.
+    pub fn mean_pressure(&self) -> f64 {
+        self.fluid.mean_pressure()
+    }
+
+    /// `|Σw + outflow − initial| / initial`: the fluid mass balance, rounding-level.
+    pub fn fluid_balance_error(&self) -> f64 {
+        let now = self.fluid.total_fluid() + self.fluid.boundary_outflow();
+        (now - self.initial_fluid).abs() / self.initial_fluid.max(f64::MIN_POSITIVE)
+    }
+
+    /// The last fluid stiffness (per body, smallest pore).
+    pub fn stiffness(&self) -> &FluidStiffness {
+        &self.stiffness
+    }
+
+    /// What the coupling did so far.
+    pub fn counts(&self) -> &CouplingCounts {
+        &self.counts
+    }
+
+    /// Time spent per coupling stage.
+    pub fn timers(&self) -> &CouplingTimers {
+        &self.timers
+    }
+
+    /// Zero the stage timers.
+    pub fn reset_timers(&mut self) {
+        self.timers = CouplingTimers::default();
+    }
+}
+
+/// The fluid's view of a pore network: areas, centroids, conduits (lengths floored at
+/// `min_length`), drained labels. Leaves the conduit lengths in `lengths`.
+fn fluid_network(
+    network: &PoreNetwork,
+    drainage: &[DrainedBoundary],
+    min_length: f64,
+    lengths: &mut Vec<f64>,
+) -> Result<Network, DriverError> {
+    lengths.clear();
+    let conduits: Vec<Conduit> = network
+        .conduits()
+        .map(|c| {
+            let length = c.length.max(min_length);
+            lengths.push(length);
+            Conduit {
+                pores: [c.pores[0] as usize, c.pores[1] as usize],
+                length,
+            }
+        })
+        .collect();
+    let mut fluid_network = Network::new(
+        network.pore_areas().to_vec(),
+        network.pore_centroids().to_vec(),
+        conduits,
+    )?;
+    if !drainage.is_empty() {
+        let drained: Vec<usize> = network
+            .drained_pores(drainage)
+            .iter()
+            .enumerate()
+            .filter_map(|(j, &d)| d.then_some(j))
+            .collect();
+        fluid_network.set_drained(&drained)?;
+    }
+    Ok(fluid_network)
+}

@@ -1,0 +1,599 @@
+//! Experiments: sample preparation and the shearing tests (undrained with the pore fluid,
+//! constant-volume, drained), recorded as time series (SPEC §7).
+//!
+//! Owns the translation of a validated [`RunConfig`] into the crates' settings and the
+//! shearing loop: which boundary mode, when the fluid is coupled, when a row is recorded.
+//! Invariants: strains count from the start of shearing; each row's stresses are averages
+//! over the steps since the previous row (the boundary stress of a single step is noisy);
+//! every row's values are finite, or the run stops with a diagnosis ([`crate::guard`]).
+
+use glam::DVec2;
+use poredem_dem::{
+    BiaxialSettings, CompactionSettings, ContactDamping, DemParameters, FloaterRemoval, Gradation,
+    MoistTampingSettings, PluviationSettings, Ring, RingControl, SampleSpec, Simulation, Tensor2,
+    generate_sample, isotropic_compaction, moist_tamping, pluviation,
+};
+use poredem_fluid::{ConduitLaw, FluidParams, SolverOptions};
+use poredem_micro::{AnalysisConfig, Analyzer, Assembly, ContactRecord, Descriptors};
+use serde::{Deserialize, Serialize};
+
+use crate::DriverError;
+use crate::config::{
+    ConduitLawKind, Drainage, ExperimentKind, FloaterRemoval as ConfigRemoval, Preparation,
+    RunConfig,
+};
+use crate::coupling::{DrainageCondition, PoreFluidCoupling};
+use crate::scaling::Scaling;
+
+/// What the preparation produced.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PreparedSample {
+    /// Particles after floater removal.
+    pub particles: usize,
+    /// Floaters removed by moist tamping.
+    pub floaters_removed: usize,
+    /// Void ratio e at the end.
+    pub void_ratio: f64,
+    /// Coordination number γ at the end.
+    pub gamma: f64,
+    /// Floaters n_f at the end.
+    pub floaters: usize,
+    /// Mean boundary stress at the end (Pa).
+    pub mean_stress: f64,
+    /// DEM steps the preparation took.
+    pub steps: u64,
+}
+
+/// The DEM parameters of a config under its scaling.
+pub fn dem_parameters(config: &RunConfig, scaling: &Scaling) -> Result<DemParameters, DriverError> {
+    let m = &config.material;
+    let mut params = DemParameters::from_youngs_modulus(m.young_modulus, scaling.thickness)?;
+    params.contact.normal_stiffness = scaling.normal_stiffness;
+    params.contact.stiffness_ratio = m.stiffness_ratio;
+    params.contact.damping = ContactDamping::StiffnessProportional {
+        beta: m.contact_damping,
+    };
+    params.global_damping = m.global_damping;
+    params.rotational_damping_factor = m.rotational_damping_factor;
+    params.time_step_fraction = m.time_step_fraction;
+    params.density = m.density;
+    params.friction = m.friction;
+    params.validate()?;
+    Ok(params)
+}
+
+/// The gradation of a config: uniform by number with median D50 and uniformity Cu
+/// (D60/D10 of a uniform distribution on [d_min, d_min + w]).
+pub fn gradation(config: &RunConfig) -> Gradation {
+    let (d50, cu) = (config.sample.d50, config.sample.uniformity);
+    if cu <= 1.0 {
+        return Gradation::Single { diameter: d50 };
+    }
+    // D60/D10 = (d_min + 0.6 w)/(d_min + 0.1 w) = cu with d_min = k w, and d_min + w/2 = d50.
+    let k = (0.6 - 0.1 * cu) / (cu - 1.0);
+    let w = d50 / (k + 0.5);
+    Gradation::Uniform {
+        min_diameter: k * w,
+        max_diameter: (k + 1.0) * w,
+    }
+}
+
+/// Generate and prepare the sample of `config` (thesis 4.2.3, 6.2.2).
+///
+/// # Errors
+/// [`DriverError::Dem`] when generation or an equilibrium stage fails.
+pub fn prepare(
+    config: &RunConfig,
+    scaling: &Scaling,
+) -> Result<(Simulation<Ring>, PreparedSample), DriverError> {
+    let params = dem_parameters(config, scaling)?;
+    let s = &config.sample;
+    let spec = SampleSpec {
+        particle_count: s.particles,
+        gradation: gradation(config),
+        aspect_ratio: s.aspect_ratio,
+        ellipse_fraction: if s.aspect_ratio > 1.0 { 1.0 } else { 0.0 },
+        seed: config.seed,
+        ..SampleSpec::default()
+    };
+    let mut simulation = generate_sample(&spec, &params)?;
+    let sigma = s.confining_stress;
+    let compaction = CompactionSettings::for_sample(&simulation, sigma, scaling.inertial_number)?;
+    let start = simulation.step_count();
+    let mut removed = 0;
+    let report = match s.preparation {
+        Preparation::MoistTamped => {
+            let removal = match s.floater_removal {
+                ConfigRemoval::All => FloaterRemoval::All,
+                ConfigRemoval::TwoPerPore => FloaterRemoval::PerPore { count: 2 },
+                ConfigRemoval::OnePerPore => FloaterRemoval::PerPore { count: 1 },
+                ConfigRemoval::None => FloaterRemoval::None,
+            };
+            let mut settings = MoistTampingSettings::thesis(compaction, removal);
+            settings.cycles = s.tamping_cycles as usize;
+            let report = moist_tamping(&mut simulation, &settings)?;
+            removed = report.removed;
+            report.sample
+        }
+        Preparation::Pluviated => {
+            let settings = PluviationSettings::thesis(compaction, 1000);
+            pluviation(&mut simulation, &settings)?.sample
+        }
+        Preparation::Compacted => isotropic_compaction(&mut simulation, &compaction)?,
+    };
+    simulation.boundary_mut().reset_strain_reference();
+    let sample = PreparedSample {
+        particles: simulation.particles().len(),
+        floaters_removed: removed,
+        void_ratio: report.void_ratio,
+        gamma: report.gamma,
+        floaters: report.floaters,
+        mean_stress: report.stress.mean(),
+        steps: simulation.step_count() - start,
+    };
+    Ok((simulation, sample))
+}
+
+/// The fluid parameters of a config under its scaling.
+pub fn fluid_parameters(config: &RunConfig, scaling: &Scaling) -> FluidParams {
+    let f = &config.fluid;
+    FluidParams {
+        bulk_modulus: scaling.bulk_modulus,
+        viscosity: scaling.viscosity,
+        thickness: scaling.thickness,
+        conduit_law: match f.conduit_law {
+            ConduitLawKind::HagenPoiseuille => ConduitLaw::pipe(f.conduit_diameter),
+            ConduitLawKind::Slit => ConduitLaw::slit(f.conduit_diameter, scaling.thickness),
+        },
+    }
+}
+
+/// The ring segments whose pores drain for `drainage`: those whose midpoint lies in the
+/// top or bottom quarter of the ring's height.
+pub fn drained_segments(simulation: &Simulation<Ring>, drainage: Drainage) -> DrainageCondition {
+    match drainage {
+        Drainage::None => DrainageCondition::Undrained,
+        Drainage::TopBottom => {
+            let ring = simulation.boundary();
+            let walls = ring.walls();
+            let centre = ring.centre();
+            let half_height = walls
+                .vertices()
+                .iter()
+                .map(|v| (v.y - centre.y).abs())
+                .fold(0.0, f64::max);
+            let segments = (0..walls.segment_count())
+                .filter(|&k| (walls.shape(k).centre().y - centre.y).abs() > 0.7 * half_height)
+                .map(|k| k as u32)
+                .collect();
+            DrainageCondition::Segments(segments)
+        }
+    }
+}
+
+/// One row of a shearing test's time series.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// Step number since the start of the simulation.
+    pub step: f64,
+    /// Simulated time since the start of shearing (s).
+    pub time: f64,
+    /// Physical-equivalent time X·t (s).
+    pub physical_time: f64,
+    /// Axial strain ε_a (compression positive).
+    pub axial_strain: f64,
+    /// Volumetric strain ε_v (contraction positive).
+    pub volumetric_strain: f64,
+    /// Vertical total stress σ1 (Pa).
+    pub vertical_stress: f64,
+    /// Lateral total stress σ2 (Pa).
+    pub lateral_stress: f64,
+    /// Deviator q = (σ1 − σ2)/2 from the total boundary stress (Pa).
+    pub deviator_stress: f64,
+    /// Mean total stress p = (σ1 + σ2)/2 (Pa).
+    pub mean_total_stress: f64,
+    /// Mean effective stress p' from the contacts (Pa).
+    pub mean_effective_stress: f64,
+    /// Deviator q' from the contacts (Pa).
+    pub effective_deviator_stress: f64,
+    /// Area-weighted mean excess pore pressure ū (Pa).
+    pub pore_pressure: f64,
+    /// Void ratio e.
+    pub void_ratio: f64,
+    /// Coordination number γ.
+    pub gamma: f64,
+    /// γ without floaters.
+    pub gamma_without_floaters: f64,
+    /// Floaters n_f.
+    pub floaters: f64,
+    /// Fabric anisotropy a_n.
+    pub fabric_anisotropy: f64,
+    /// Fabric direction θ_a (rad).
+    pub fabric_direction: f64,
+    /// Normal-force anisotropy a_f.
+    pub normal_force_anisotropy: f64,
+    /// Tangential-force anisotropy a_t.
+    pub tangential_force_anisotropy: f64,
+    /// sin φ measured from the contact stress.
+    pub sin_phi: f64,
+    /// sin φ predicted by the stress–force–fabric relation (eq 2.26).
+    pub sin_phi_predicted: f64,
+    /// Kinetic energy (J).
+    pub kinetic_energy: f64,
+    /// Unbalanced-force ratio.
+    pub unbalanced_force_ratio: f64,
+    /// Relative fluid mass balance error |Σw + outflow − Σw₀|/Σw₀.
+    pub fluid_balance_error: f64,
+    /// Time step Δt (s).
+    pub time_step: f64,
+}
+
+/// The columns of [`Row`], in order, with units.
+pub const COLUMNS: [crate::output::timeseries::Column; 26] = {
+    use crate::output::timeseries::Column as C;
+    [
+        C {
+            name: "step",
+            unit: "-",
+        },
+        C {
+            name: "time",
+            unit: "s",
+        },
+        C {
+            name: "physical_time",
+            unit: "s",
+        },
+        C {
+            name: "axial_strain",
+            unit: "-",
+        },
+        C {
+            name: "volumetric_strain",
+            unit: "-",
+        },
+        C {
+            name: "vertical_stress",
+            unit: "Pa",
+        },
+        C {
+            name: "lateral_stress",
+            unit: "Pa",
+        },
+        C {
+            name: "q",
+            unit: "Pa",
+        },
+        C {
+            name: "p",
+            unit: "Pa",
+        },
+        C {
+            name: "p_effective",
+            unit: "Pa",
+        },
+        C {
+            name: "q_effective",
+            unit: "Pa",
+        },
+        C {
+            name: "pore_pressure",
+            unit: "Pa",
+        },
+        C {
+            name: "void_ratio",
+            unit: "-",
+        },
+        C {
+            name: "gamma",
+            unit: "-",
+        },
+        C {
+            name: "gamma_without_floaters",
+            unit: "-",
+        },
+        C {
+            name: "floaters",
+            unit: "-",
+        },
+        C {
+            name: "a_n",
+            unit: "-",
+        },
+        C {
+            name: "theta_a",
+            unit: "rad",
+        },
+        C {
+            name: "a_f",
+            unit: "-",
+        },
+        C {
+            name: "a_t",
+            unit: "-",
+        },
+        C {
+            name: "sin_phi",
+            unit: "-",
+        },
+        C {
+            name: "sin_phi_predicted",
+            unit: "-",
+        },
+        C {
+            name: "kinetic_energy",
+            unit: "J",
+        },
+        C {
+            name: "unbalanced_force_ratio",
+            unit: "-",
+        },
+        C {
+            name: "fluid_balance_error",
+            unit: "-",
+        },
+        C {
+            name: "time_step",
+            unit: "s",
+        },
+    ]
+};
+
+impl Row {
+    /// The values in [`COLUMNS`] order.
+    pub fn values(&self) -> [f64; 26] {
+        [
+            self.step,
+            self.time,
+            self.physical_time,
+            self.axial_strain,
+            self.volumetric_strain,
+            self.vertical_stress,
+            self.lateral_stress,
+            self.deviator_stress,
+            self.mean_total_stress,
+            self.mean_effective_stress,
+            self.effective_deviator_stress,
+            self.pore_pressure,
+            self.void_ratio,
+            self.gamma,
+            self.gamma_without_floaters,
+            self.floaters,
+            self.fabric_anisotropy,
+            self.fabric_direction,
+            self.normal_force_anisotropy,
+            self.tangential_force_anisotropy,
+            self.sin_phi,
+            self.sin_phi_predicted,
+            self.kinetic_energy,
+            self.unbalanced_force_ratio,
+            self.fluid_balance_error,
+            self.time_step,
+        ]
+    }
+}
+
+/// The contacts of a simulation as `micro` records (branch vectors centre to centre, or
+/// centre to contact point for a wall).
+pub fn contact_records(simulation: &Simulation<Ring>) -> Vec<ContactRecord> {
+    let centres = simulation.particles().centres();
+    simulation
+        .contacts()
+        .iter()
+        .map(|c| {
+            let a = match c.pair.a {
+                poredem_dem::Body::Particle(i) => i,
+                poredem_dem::Body::Wall(_) => unreachable!("body a of a contact is a particle"),
+            };
+            match c.pair.b {
+                poredem_dem::Body::Particle(b) => ContactRecord::from_force_vector(
+                    a,
+                    Some(b),
+                    c.normal,
+                    centres[b] - centres[a],
+                    c.force,
+                ),
+                poredem_dem::Body::Wall(_) => ContactRecord::from_force_vector(
+                    a,
+                    None,
+                    c.normal,
+                    c.point - centres[a],
+                    c.force,
+                ),
+            }
+        })
+        .collect()
+}
+
+/// Micromechanical descriptors of the current state.
+///
+/// # Errors
+/// [`DriverError::Simulation`] if the analysis rejects the contacts.
+pub fn descriptors(
+    simulation: &Simulation<Ring>,
+    analyzer: &mut Analyzer,
+) -> Result<Descriptors, DriverError> {
+    let records = contact_records(simulation);
+    let assembly = Assembly::new(simulation.particles().len(), simulation.boundary().area())
+        .with_thickness(simulation.params().thickness);
+    analyzer
+        .analyze(&records, &assembly)
+        .map_err(|e| DriverError::Simulation {
+            stage: "micromechanics",
+            message: e.to_string(),
+        })
+}
+
+/// The shearing test of a prepared sample: boundary mode, optional fluid, and the rows.
+pub struct ShearTest {
+    /// The simulation being sheared.
+    pub simulation: Simulation<Ring>,
+    /// The pore fluid (undrained experiments only).
+    pub coupling: Option<PoreFluidCoupling>,
+    /// Scaling of the run.
+    pub scaling: Scaling,
+    /// Stop at this axial strain.
+    pub final_axial_strain: f64,
+    /// Record a row every this much axial strain.
+    pub row_interval: f64,
+    analyzer: Analyzer,
+    start_time: f64,
+    next_row: f64,
+    stress_sum: Tensor2,
+    stress_count: u32,
+}
+
+impl ShearTest {
+    /// Set the boundary mode of `config.experiment` and, for `undrained`, couple the pore
+    /// fluid (zero excess pressure at the start).
+    ///
+    /// # Errors
+    /// Invalid settings; the pore network or fluid cannot be set up.
+    pub fn new(
+        config: &RunConfig,
+        scaling: Scaling,
+        mut simulation: Simulation<Ring>,
+    ) -> Result<Self, DriverError> {
+        let sigma = config.sample.confining_stress;
+        let settings = BiaxialSettings::quasi_static(
+            &simulation,
+            sigma,
+            scaling.inertial_number,
+            config.loading.axial_strain,
+        )?;
+        let mut servo = settings.servo;
+        if config.loading.servo_gain > 0.0 {
+            servo.gain = config.loading.servo_gain;
+        }
+        let rate = scaling.strain_rate;
+        let control = match config.experiment {
+            ExperimentKind::ConstantVolume => RingControl::constant_volume(rate),
+            _ => RingControl::Biaxial {
+                vertical_rate: rate,
+                lateral_stress: sigma,
+                servo,
+            },
+        };
+        simulation.boundary_mut().reset_strain_reference();
+        simulation.boundary_mut().set_control(control)?;
+        let coupling = if config.experiment == ExperimentKind::Undrained {
+            let drainage = drained_segments(&simulation, config.fluid.drainage);
+            Some(PoreFluidCoupling::new(
+                &mut simulation,
+                fluid_parameters(config, &scaling),
+                SolverOptions::default(),
+                drainage,
+                config.numerics.flow_interval,
+            )?)
+        } else {
+            None
+        };
+        let start_time = simulation.time();
+        let row_interval = 0.01 / f64::from(config.output.rows_per_percent);
+        Ok(Self {
+            simulation,
+            coupling,
+            scaling,
+            final_axial_strain: config.loading.axial_strain,
+            row_interval,
+            analyzer: Analyzer::new(AnalysisConfig::default()).map_err(|e| {
+                DriverError::Simulation {
+                    stage: "micromechanics",
+                    message: e.to_string(),
+                }
+            })?,
+            start_time,
+            next_row: 0.0,
+            stress_sum: Tensor2::ZERO,
+            stress_count: 0,
+        })
+    }
+
+    /// Axial strain since the start of shearing.
+    pub fn axial_strain(&self) -> f64 {
+        self.simulation.boundary().strain().vertical
+    }
+
+    /// `true` once the final axial strain is reached.
+    pub fn is_done(&self) -> bool {
+        self.axial_strain() >= self.final_axial_strain
+    }
+
+    /// Advance one step (coupled when there is a fluid); returns a row when one is due.
+    ///
+    /// # Errors
+    /// As [`Simulation::step`] and [`PoreFluidCoupling::couple`].
+    pub fn step(&mut self) -> Result<Option<Row>, DriverError> {
+        if self.stress_count == 0 && self.next_row == 0.0 {
+            // The first row: the state at the start of shearing.
+            self.next_row = self.row_interval;
+            let stress = self.simulation.boundary_stress();
+            return self.row(stress).map(Some);
+        }
+        match &mut self.coupling {
+            Some(coupling) => self
+                .simulation
+                .step_with(|simulation| coupling.couple(simulation))?,
+            None => self.simulation.step()?,
+        }
+        self.stress_sum += self.simulation.boundary_stress();
+        self.stress_count += 1;
+        if self.axial_strain() >= self.next_row || self.is_done() {
+            let mean = self.stress_sum.scaled(1.0 / f64::from(self.stress_count));
+            self.stress_sum = Tensor2::ZERO;
+            self.stress_count = 0;
+            while self.next_row <= self.axial_strain() {
+                self.next_row += self.row_interval;
+            }
+            return self.row(mean).map(Some);
+        }
+        Ok(None)
+    }
+
+    fn row(&mut self, stress: Tensor2) -> Result<Row, DriverError> {
+        let simulation = &self.simulation;
+        let strain = simulation.boundary().strain();
+        let coordination = simulation.coordination();
+        let equilibrium = simulation.equilibrium();
+        let d = descriptors(simulation, &mut self.analyzer)?;
+        let fit = &d.moment_fit;
+        let forces = fit.forces;
+        let time = simulation.time() - self.start_time;
+        Ok(Row {
+            step: simulation.step_count() as f64,
+            time,
+            physical_time: self.scaling.physical_time(time),
+            axial_strain: strain.vertical,
+            volumetric_strain: strain.volumetric,
+            vertical_stress: stress.yy,
+            lateral_stress: stress.xx,
+            deviator_stress: 0.5 * (stress.yy - stress.xx),
+            mean_total_stress: 0.5 * (stress.yy + stress.xx),
+            mean_effective_stress: d.stress.mean_effective_stress,
+            effective_deviator_stress: d.stress.deviatoric_stress,
+            pore_pressure: self.coupling.as_ref().map_or(0.0, |c| c.mean_pressure()),
+            void_ratio: simulation.void_ratio().unwrap_or(f64::NAN),
+            gamma: coordination.gamma,
+            gamma_without_floaters: coordination.gamma_without_floaters,
+            floaters: coordination.floaters as f64,
+            fabric_anisotropy: fit.fabric.a_n,
+            fabric_direction: fit.fabric.theta_a,
+            normal_force_anisotropy: forces.map_or(f64::NAN, |f| f.a_f),
+            tangential_force_anisotropy: forces.map_or(f64::NAN, |f| f.a_t),
+            sin_phi: d.stress_force_fabric.sin_phi_measured.unwrap_or(f64::NAN),
+            sin_phi_predicted: d.stress_force_fabric.sin_phi_coaxial.unwrap_or(f64::NAN),
+            kinetic_energy: equilibrium.kinetic_energy,
+            unbalanced_force_ratio: equilibrium.unbalanced_force_ratio,
+            fluid_balance_error: self
+                .coupling
+                .as_ref()
+                .map_or(0.0, |c| c.fluid_balance_error()),
+            time_step: simulation.time_step(),
+        })
+    }
+
+    /// Particle centres (for pictures and snapshots).
+    pub fn centres(&self) -> &[DVec2] {
+        self.simulation.particles().centres()
+    }
+}

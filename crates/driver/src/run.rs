@@ -1,0 +1,507 @@
+//! One run of a config, end to end: preparation, shearing, outputs.
+//!
+//! Owns the run directory's layout and the order in which files appear:
+//! - `run.json` — the resolved config, the scaling (X, I, κ, S, simulated B_f and μ), the
+//!   prepared sample, counts and timings; rewritten atomically at the start and the end;
+//! - `timeseries.csv` — one [`Row`] per `1 %/rows_per_percent` of axial strain, header
+//!   `name [unit]`, appended and made durable every `checkpoint_every_rows` rows, so a
+//!   killed run loses at most that many rows and never leaves a half-written line;
+//! - `snapshots/state_NNNN.vtp` and `snapshots/states.pvd` — ParaView snapshots (particles
+//!   and pores as polygons, contacts as lines with their normal force, pores with u);
+//! - `plots/` — q–ε_a, ū–ε_a, the stress path q–p′, descriptors against ε_a, the rose
+//!   diagram of the final fabric and a picture of the final assembly coloured by pore
+//!   pressure with its force chains (PNG and SVG).
+//!
+//! Invariants: the run directory is checked for writability before any simulation work;
+//! every file is written through a temporary file and a rename; a failed check stops the
+//! run with a [`DriverError::Diverged`] naming the quantity, after writing the failing
+//! state as a snapshot.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use glam::DVec2;
+use serde::Serialize;
+
+use crate::DriverError;
+use crate::config::{ExperimentKind, RunConfig};
+use crate::coupling::CouplingCounts;
+use crate::experiment::{COLUMNS, PreparedSample, Row, ShearTest, descriptors, prepare};
+use crate::output::atomic::{ensure_writable_dir, write_atomic};
+use crate::output::plots::{AssemblyPicture, Chart, Rose, Series};
+use crate::output::progress::RunProgress;
+use crate::output::timeseries::TimeSeriesWriter;
+use crate::output::vtk::{PolyData, write_collection};
+use crate::scaling::Scaling;
+
+/// What a finished run reports (also the body of `run.json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct RunSummary {
+    /// Program version.
+    pub version: &'static str,
+    /// The resolved config.
+    pub config: RunConfig,
+    /// Derived scaling.
+    pub scaling: Scaling,
+    /// The prepared sample.
+    pub sample: Option<PreparedSample>,
+    /// Rows written.
+    pub rows: u64,
+    /// Shearing steps taken.
+    pub steps: u64,
+    /// Wall time of the preparation (s).
+    pub preparation_seconds: f64,
+    /// Wall time of the shearing (s).
+    pub shearing_seconds: f64,
+    /// Coupling counters (undrained runs).
+    pub coupling: Option<CouplingCounts>,
+    /// The last row.
+    pub last_row: Option<Row>,
+    /// Largest |ū − (p − p′)| / p over the rows after the first 1 % of strain: how well
+    /// total = effective + pore pressure holds (undrained runs).
+    pub effective_stress_residual: Option<f64>,
+    /// Files written, relative to the run directory.
+    pub files: Vec<String>,
+}
+
+/// Run `config` into `dir`; `progress` shows a bar on the terminal.
+///
+/// # Errors
+/// Unwritable directory (before any work), preparation or shearing failures, divergence,
+/// I/O errors.
+pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary, DriverError> {
+    ensure_writable_dir(dir).map_err(|e| DriverError::io(dir, e))?;
+    let scaling = Scaling::of(config);
+    let mut summary = RunSummary {
+        version: env!("CARGO_PKG_VERSION"),
+        config: config.clone(),
+        scaling: scaling.clone(),
+        sample: None,
+        rows: 0,
+        steps: 0,
+        preparation_seconds: 0.0,
+        shearing_seconds: 0.0,
+        coupling: None,
+        last_row: None,
+        effective_stress_residual: None,
+        files: vec!["run.json".into()],
+    };
+    write_summary(dir, &summary)?;
+    let bar = RunProgress::new("preparing", 1.0, false);
+    if scaling.is_inertial() {
+        bar.println(format!(
+            "warning: inertial number {:.1e} exceeds the quasi-static bound {:.0e}; results may depend on the rate",
+            scaling.inertial_number,
+            crate::scaling::QUASI_STATIC_INERTIAL_NUMBER
+        ));
+    }
+    if progress {
+        eprintln!(
+            "poredem {}: {} test, {} particles, σ_c = {:.0} kPa; κ = {:.3e}, I = {:.1e}, \
+             ε̇ = {:.3e}/s (X = {:.3e}), B_f = {:.3e} Pa, μ = {:.3e} Pa·s",
+            summary.version,
+            config.experiment.name(),
+            config.sample.particles,
+            config.sample.confining_stress / 1e3,
+            scaling.stiffness_number,
+            scaling.inertial_number,
+            scaling.strain_rate,
+            scaling.time_scale,
+            scaling.bulk_modulus,
+            scaling.viscosity
+        );
+    }
+    let started = Instant::now();
+    let (simulation, sample) = prepare(config, &scaling)?;
+    summary.preparation_seconds = started.elapsed().as_secs_f64();
+    if progress {
+        eprintln!(
+            "prepared in {:.1} s: {} particles ({} floaters removed), e = {:.3}, γ = {:.2}",
+            summary.preparation_seconds,
+            sample.particles,
+            sample.floaters_removed,
+            sample.void_ratio,
+            sample.gamma
+        );
+    }
+    summary.sample = Some(sample);
+    if config.experiment == ExperimentKind::Prepare {
+        write_summary(dir, &summary)?;
+        return Ok(summary);
+    }
+
+    let started = Instant::now();
+    let mut test = ShearTest::new(config, scaling.clone(), simulation)?;
+    let first_step = test.simulation.step_count();
+    let series_path = dir.join("timeseries.csv");
+    let mut series = TimeSeriesWriter::create(&series_path, &COLUMNS)
+        .map_err(|e| DriverError::io(&series_path, e))?;
+    summary.files.push("timeseries.csv".into());
+    let bar = RunProgress::new(config.experiment.name(), test.final_axial_strain, progress);
+    let snapshot_dir = dir.join("snapshots");
+    let snapshot_interval = if config.output.snapshots > 0 {
+        test.final_axial_strain / f64::from(config.output.snapshots)
+    } else {
+        f64::INFINITY
+    };
+    let mut next_snapshot = 0.0;
+    let mut snapshots: Vec<(f64, String)> = Vec::new();
+    let mut contact_snapshots: Vec<(f64, String)> = Vec::new();
+    let mut rows: Vec<Row> = Vec::new();
+    let guard = crate::guard::Guard::new(config);
+    while !test.is_done() {
+        let row = test.step();
+        let row = match row {
+            Ok(row) => row,
+            Err(error) => {
+                return Err(diverged(&test, &snapshot_dir, error.to_string()));
+            }
+        };
+        if test.simulation.step_count() % config.numerics.check_every_steps == 0
+            && let Err(diagnosis) = guard.check(&test)
+        {
+            return Err(diverged(&test, &snapshot_dir, diagnosis));
+        }
+        if let Some(row) = row {
+            if let Err(diagnosis) = guard.check_row(&row) {
+                return Err(diverged(&test, &snapshot_dir, diagnosis));
+            }
+            series
+                .append(&row.values())
+                .map_err(|e| DriverError::io(&series_path, e))?;
+            if series.rows() % u64::from(config.output.checkpoint_every_rows) == 0 {
+                series
+                    .commit()
+                    .map_err(|e| DriverError::io(&series_path, e))?;
+            }
+            bar.update(
+                row.axial_strain,
+                format!(
+                    "q {:.1} kPa  p' {:.1} kPa  u {:.1} kPa  γ {:.2}",
+                    row.deviator_stress / 1e3,
+                    row.mean_effective_stress / 1e3,
+                    row.pore_pressure / 1e3,
+                    row.gamma
+                ),
+            );
+            if row.axial_strain >= next_snapshot || test.is_done() {
+                std::fs::create_dir_all(&snapshot_dir)
+                    .map_err(|e| DriverError::io(&snapshot_dir, e))?;
+                let stem = format!("state_{:04}", snapshots.len());
+                write_snapshot(&test, &snapshot_dir, &stem)?;
+                snapshots.push((row.axial_strain, format!("{stem}.vtp")));
+                contact_snapshots.push((row.axial_strain, format!("{stem}_contacts.vtp")));
+                let pvd = snapshot_dir.join("states.pvd");
+                write_collection(&pvd, &snapshots).map_err(|e| DriverError::io(&pvd, e))?;
+                let pvd = snapshot_dir.join("contacts.pvd");
+                write_collection(&pvd, &contact_snapshots).map_err(|e| DriverError::io(&pvd, e))?;
+                next_snapshot += snapshot_interval;
+            }
+            rows.push(row);
+        }
+    }
+    series
+        .commit()
+        .map_err(|e| DriverError::io(&series_path, e))?;
+    bar.finish(format!(
+        "done: {} rows, {} steps",
+        series.rows(),
+        test.simulation.step_count() - first_step
+    ));
+    summary.shearing_seconds = started.elapsed().as_secs_f64();
+    summary.rows = series.rows();
+    summary.steps = test.simulation.step_count() - first_step;
+    summary.coupling = test.coupling.as_ref().map(|c| *c.counts());
+    summary.last_row = rows.last().copied();
+    summary.effective_stress_residual = test.coupling.as_ref().map(|_| {
+        rows.iter()
+            .filter(|r| r.axial_strain > 0.01)
+            .map(|r| {
+                (r.pore_pressure - (r.mean_total_stress - r.mean_effective_stress)).abs()
+                    / r.mean_total_stress.abs().max(f64::MIN_POSITIVE)
+            })
+            .fold(0.0, f64::max)
+    });
+    for (_, name) in snapshots.iter().chain(&contact_snapshots) {
+        summary.files.push(format!("snapshots/{name}"));
+    }
+    if !snapshots.is_empty() {
+        summary.files.push("snapshots/states.pvd".into());
+        summary.files.push("snapshots/contacts.pvd".into());
+    }
+    if config.output.plots {
+        let plot_dir = dir.join("plots");
+        summary
+            .files
+            .extend(write_plots(&plot_dir, &rows, &mut test)?);
+    }
+    write_summary(dir, &summary)?;
+    Ok(summary)
+}
+
+fn write_summary(dir: &Path, summary: &RunSummary) -> Result<(), DriverError> {
+    let path = dir.join("run.json");
+    let text = serde_json::to_string_pretty(summary).map_err(|e| DriverError::Simulation {
+        stage: "run.json",
+        message: e.to_string(),
+    })?;
+    write_atomic(&path, text.as_bytes()).map_err(|e| DriverError::io(&path, e))
+}
+
+/// Write the failing state as a snapshot and build the divergence error.
+fn diverged(test: &ShearTest, snapshot_dir: &Path, diagnosis: String) -> DriverError {
+    let snapshot = std::fs::create_dir_all(snapshot_dir)
+        .map_err(|e| DriverError::io(snapshot_dir, e))
+        .and_then(|()| write_snapshot(test, snapshot_dir, "failing_state"))
+        .ok()
+        .map(|()| snapshot_dir.join("failing_state.vtp"));
+    DriverError::Diverged {
+        step: test.simulation.step_count(),
+        diagnosis,
+        checkpoint: None,
+        snapshot,
+    }
+}
+
+/// Polygon outlines of the particles and (if coupled) the pores, with the pore pressure.
+/// Closed outlines, and pore outlines with their pressure (Pa).
+type Outlines = (Vec<Vec<DVec2>>, Vec<(Vec<DVec2>, f64)>);
+
+fn outlines(test: &ShearTest) -> Outlines {
+    let particles = test.simulation.particles();
+    let shapes: Vec<Vec<DVec2>> = (0..particles.len())
+        .map(|i| particles.shape(i).polygonise(24))
+        .collect();
+    let mut pores = Vec::new();
+    if let Some(coupling) = &test.coupling {
+        let u = coupling.fluid().pressures();
+        for pore in coupling.network().pores() {
+            let outline: Vec<DVec2> = pore.boundary().crossing_points().collect();
+            if outline.len() >= 3 {
+                pores.push((outline, u[pore.index()]));
+            }
+        }
+    }
+    (shapes, pores)
+}
+
+/// A ParaView snapshot of the current state: bodies and pores as polygons, force chains
+/// as lines (VTK pieces carry one or the other).
+fn snapshot(test: &ShearTest) -> (PolyData, PolyData) {
+    let (shapes, pores) = outlines(test);
+    let mut data = PolyData::new();
+    let mut kind = Vec::new();
+    let mut pressure = Vec::new();
+    for outline in &shapes {
+        data.add_polygon(outline);
+        kind.push(0.0);
+        pressure.push(0.0);
+    }
+    for (outline, u) in &pores {
+        data.add_polygon(outline);
+        kind.push(1.0);
+        pressure.push(*u);
+    }
+    let ring = test.simulation.boundary().walls().vertices();
+    data.add_polygon(ring);
+    kind.push(2.0);
+    pressure.push(0.0);
+    data.polygon_data("kind (0 particle, 1 pore, 2 ring)", kind);
+    data.polygon_data("pore_pressure [Pa]", pressure);
+    let centres = test.simulation.particles().centres();
+    let mut chains = PolyData::new();
+    let mut forces = Vec::new();
+    for c in test.simulation.contacts().iter() {
+        if let (poredem_dem::Body::Particle(a), poredem_dem::Body::Particle(b)) =
+            (c.pair.a, c.pair.b)
+        {
+            chains.add_line(centres[a], centres[b]);
+            forces.push(c.normal_force);
+        }
+    }
+    chains.line_data("normal_force [N]", forces);
+    (data, chains)
+}
+
+/// Write the snapshot pair `<stem>.vtp` (particles, pores, ring) and
+/// `<stem>_contacts.vtp` (force chains) in `dir`.
+fn write_snapshot(test: &ShearTest, dir: &Path, stem: &str) -> Result<(), DriverError> {
+    let (bodies, chains) = snapshot(test);
+    let path = dir.join(format!("{stem}.vtp"));
+    bodies.write(&path).map_err(|e| DriverError::io(&path, e))?;
+    let path = dir.join(format!("{stem}_contacts.vtp"));
+    chains.write(&path).map_err(|e| DriverError::io(&path, e))
+}
+
+fn column(rows: &[Row], f: impl Fn(&Row) -> (f64, f64)) -> Vec<(f64, f64)> {
+    rows.iter()
+        .map(f)
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .collect()
+}
+
+fn write_plots(dir: &Path, rows: &[Row], test: &mut ShearTest) -> Result<Vec<String>, DriverError> {
+    std::fs::create_dir_all(dir).map_err(|e| DriverError::io(dir, e))?;
+    let pct = 100.0;
+    let kpa = 1e-3;
+    let mut charts = vec![
+        (
+            "q_axial_strain",
+            Chart {
+                title: "Deviator stress".into(),
+                x_label: "axial strain ε_a [%]".into(),
+                y_label: "q = (σ1 − σ2)/2 [kPa]".into(),
+                series: vec![Series::line(
+                    "q",
+                    column(rows, |r| (pct * r.axial_strain, kpa * r.deviator_stress)),
+                )],
+            },
+        ),
+        (
+            "stress_path",
+            Chart {
+                title: "Effective stress path".into(),
+                x_label: "p′ [kPa]".into(),
+                y_label: "q [kPa]".into(),
+                series: vec![Series::line(
+                    "q–p′",
+                    column(rows, |r| {
+                        (
+                            kpa * r.mean_effective_stress,
+                            kpa * r.effective_deviator_stress,
+                        )
+                    }),
+                )],
+            },
+        ),
+        (
+            "descriptors_axial_strain",
+            Chart {
+                title: "Micromechanical descriptors".into(),
+                x_label: "axial strain ε_a [%]".into(),
+                y_label: "[-]".into(),
+                series: vec![
+                    Series::line("γ", column(rows, |r| (pct * r.axial_strain, r.gamma))),
+                    Series::line(
+                        "a_n",
+                        column(rows, |r| (pct * r.axial_strain, r.fabric_anisotropy)),
+                    ),
+                    Series::line(
+                        "a_f",
+                        column(rows, |r| (pct * r.axial_strain, r.normal_force_anisotropy)),
+                    ),
+                    Series::line("sin φ", column(rows, |r| (pct * r.axial_strain, r.sin_phi))),
+                    Series::line(
+                        "sin φ (a_n + a_f)/2",
+                        column(rows, |r| (pct * r.axial_strain, r.sin_phi_predicted)),
+                    ),
+                ],
+            },
+        ),
+        (
+            "void_ratio_axial_strain",
+            Chart {
+                title: "Void ratio and floaters".into(),
+                x_label: "axial strain ε_a [%]".into(),
+                y_label: "e [-]".into(),
+                series: vec![Series::line(
+                    "e",
+                    column(rows, |r| (pct * r.axial_strain, r.void_ratio)),
+                )],
+            },
+        ),
+    ];
+    if test.coupling.is_some() {
+        charts.push((
+            "pore_pressure_axial_strain",
+            Chart {
+                title: "Excess pore pressure".into(),
+                x_label: "axial strain ε_a [%]".into(),
+                y_label: "ū [kPa]".into(),
+                series: vec![
+                    Series::line(
+                        "ū",
+                        column(rows, |r| (pct * r.axial_strain, kpa * r.pore_pressure)),
+                    ),
+                    Series::line(
+                        "p − p′",
+                        column(rows, |r| {
+                            (
+                                pct * r.axial_strain,
+                                kpa * (r.mean_total_stress - r.mean_effective_stress),
+                            )
+                        }),
+                    ),
+                ],
+            },
+        ));
+    }
+    let mut files = Vec::new();
+    for (stem, chart) in &charts {
+        chart
+            .write(dir, stem)
+            .map_err(|e| DriverError::io(dir, e))?;
+        files.push(format!("plots/{stem}.png"));
+        files.push(format!("plots/{stem}.svg"));
+    }
+    let mut analyzer = poredem_micro::Analyzer::new(poredem_micro::AnalysisConfig::default())
+        .map_err(|e| DriverError::Simulation {
+            stage: "micromechanics",
+            message: e.to_string(),
+        })?;
+    let d = descriptors(&test.simulation, &mut analyzer)?;
+    let half: Vec<f64> = d
+        .histogram
+        .bin_centres
+        .iter()
+        .zip(&d.histogram.density)
+        .filter(|(c, _)| **c < std::f64::consts::PI)
+        .map(|(_, v)| *v)
+        .collect();
+    let fabric = d.moment_fit.fabric;
+    let rose = Rose {
+        title: format!("Contact normals at the end (a_n = {:.3})", fabric.a_n),
+        density: half,
+        fit: Some(
+            (0..360)
+                .map(|k| fabric.density(k as f64 * std::f64::consts::TAU / 360.0))
+                .collect(),
+        ),
+    };
+    rose.write(dir, "rose_final")
+        .map_err(|e| DriverError::io(dir, e))?;
+    files.push("plots/rose_final.png".into());
+    files.push("plots/rose_final.svg".into());
+    let (mut shapes, pores) = outlines(test);
+    shapes.push(test.simulation.boundary().walls().vertices().to_vec());
+    let centres = test.simulation.particles().centres();
+    let chains = test
+        .simulation
+        .contacts()
+        .iter()
+        .filter_map(|c| match (c.pair.a, c.pair.b) {
+            (poredem_dem::Body::Particle(a), poredem_dem::Body::Particle(b)) => {
+                Some((centres[a], centres[b], c.normal_force))
+            }
+            _ => None,
+        })
+        .collect();
+    let picture = AssemblyPicture {
+        title: format!("Final state at ε_a = {:.2} %", 100.0 * test.axial_strain()),
+        outlines: shapes,
+        pores,
+        chains,
+        value_label: "pore pressure u [Pa]".into(),
+    };
+    picture
+        .write(dir, "assembly_final")
+        .map_err(|e| DriverError::io(dir, e))?;
+    files.push("plots/assembly_final.png".into());
+    files.push("plots/assembly_final.svg".into());
+    Ok(files)
+}
+
+/// The default run directory of a config when none is given on the command line.
+pub fn default_directory(config: &RunConfig) -> PathBuf {
+    config.run_directory()
+}
