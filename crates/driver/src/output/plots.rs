@@ -358,6 +358,10 @@ pub struct AssemblyPicture {
     pub value_label: String,
 }
 
+/// Outlines with at most this many points are particles (filled); longer ones (the ring)
+/// are drawn as lines only.
+pub const PARTICLE_OUTLINE_MAX_POINTS: usize = 64;
+
 /// Blue (low) → white → red (high) diverging colour scale on [−1, 1].
 fn diverging(t: f64) -> RGBColor {
     let t = t.clamp(-1.0, 1.0);
@@ -395,17 +399,29 @@ impl AssemblyPicture {
         }
         let half = 0.5 * (hi - lo).max_element() * 1.03;
         let mid = 0.5 * (lo + hi);
-        let scale = self
+        // Colours show the deviation from the area-free mean of the pore values, so
+        // that small differences stay visible when the pressure is nearly uniform.
+        let finite: Vec<f64> = self
             .pores
             .iter()
-            .map(|(_, u)| u.abs())
+            .map(|(_, u)| *u)
             .filter(|u| u.is_finite())
+            .collect();
+        let mean = if finite.is_empty() {
+            0.0
+        } else {
+            finite.iter().sum::<f64>() / finite.len() as f64
+        };
+        let scale = finite
+            .iter()
+            .map(|u| (u - mean).abs())
             .fold(0.0_f64, f64::max)
             .max(1e-300);
         let caption = format!(
-            "{}  ({}: ±{})",
+            "{}  ({}: {} ± {})",
             self.title,
             self.value_label,
+            format_tick(mean),
             format_tick(scale)
         );
         let mut chart = ChartBuilder::on(root)
@@ -415,10 +431,18 @@ impl AssemblyPicture {
             .map_err(draw_error)?;
         let to_points = |poly: &[DVec2]| poly.iter().map(|p| (p.x, p.y)).collect::<Vec<_>>();
         chart
+            .draw_series(self.pores.iter().map(|(poly, u)| {
+                Polygon::new(to_points(poly), diverging((u - mean) / scale).filled())
+            }))
+            .map_err(draw_error)?;
+        // Particles are filled over the pore polygons (which run through the crossing
+        // points, so they reach under the particles' caps): what stays coloured is the void.
+        chart
             .draw_series(
-                self.pores
+                self.outlines
                     .iter()
-                    .map(|(poly, u)| Polygon::new(to_points(poly), diverging(u / scale).filled())),
+                    .filter(|o| o.len() <= PARTICLE_OUTLINE_MAX_POINTS)
+                    .map(|o| Polygon::new(to_points(o), RGBColor(225, 225, 225).filled())),
             )
             .map_err(draw_error)?;
         for outline in &self.outlines {

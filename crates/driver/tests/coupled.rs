@@ -1,0 +1,219 @@
+//! The coupled undrained test against the physics it must obey: exact fluid mass balance
+//! while contacts form and break, Terzaghi's effective stress principle (p = p′ + ū), the
+//! volume change of a closed sample equal to the fluid's compression, flow sub-cycling
+//! that does not change the result, and a run directory with every promised file.
+
+use std::sync::OnceLock;
+
+use poredem::config::{ExperimentKind, Preparation, RunConfig};
+use poredem::experiment::{Row, ShearTest, prepare};
+use poredem::scaling::Scaling;
+use poredem_dem::{Ring, Simulation};
+
+fn small_config(experiment: ExperimentKind) -> RunConfig {
+    let mut config = RunConfig::default_for(experiment);
+    config.sample.particles = 250;
+    config.sample.preparation = Preparation::Compacted;
+    config.material.stiffness_number = 1000.0;
+    config.loading.axial_strain = 0.01;
+    config.output.rows_per_percent = 20;
+    config.output.progress = false;
+    config
+}
+
+/// One prepared sample shared by the tests (preparation is the slow part).
+fn prepared() -> &'static Simulation<Ring> {
+    static SAMPLE: OnceLock<Simulation<Ring>> = OnceLock::new();
+    SAMPLE.get_or_init(|| {
+        let config = small_config(ExperimentKind::Undrained);
+        prepare(&config, &Scaling::of(&config)).unwrap().0
+    })
+}
+
+fn shear(config: &RunConfig) -> (ShearTest, Vec<Row>) {
+    let mut test = ShearTest::new(config, Scaling::of(config), prepared().clone()).unwrap();
+    let mut rows = Vec::new();
+    while !test.is_done() {
+        if let Some(row) = test.step().unwrap() {
+            rows.push(row);
+        }
+    }
+    (test, rows)
+}
+
+#[test]
+fn undrained_shear_keeps_the_fluid_mass_exactly_while_contacts_form_and_break() {
+    let config = small_config(ExperimentKind::Undrained);
+    let (test, rows) = shear(&config);
+    let coupling = test.coupling.as_ref().unwrap();
+    let counts = coupling.counts();
+    // The topology really changed many times (otherwise the test proves nothing).
+    assert!(counts.topology_changes > 50, "{counts:?}");
+    assert!(counts.churn.split + counts.churn.merged > 20, "{counts:?}");
+    for row in &rows {
+        assert!(row.fluid_balance_error < 1e-12, "{row:?}");
+    }
+    // A loose sample compressed undrained builds up excess pore pressure.
+    let last = rows.last().unwrap();
+    assert!(
+        last.pore_pressure > 0.02 * config.sample.confining_stress,
+        "{last:?}"
+    );
+}
+
+#[test]
+fn total_stress_is_effective_stress_plus_pore_pressure() {
+    let config = small_config(ExperimentKind::Undrained);
+    let (_, rows) = shear(&config);
+    // Terzaghi: p = p′ + ū, with p from the forces on the ring (contacts and fluid), p′
+    // from the contacts and ū the area mean of the pore pressures — three independent
+    // measurements. Rows average the boundary stress over their interval, the others are
+    // instantaneous, so allow a few per cent of p.
+    let late: Vec<&Row> = rows.iter().filter(|r| r.axial_strain > 0.3e-2).collect();
+    assert!(late.len() > 5);
+    let worst = late
+        .iter()
+        .map(|r| {
+            (r.mean_total_stress - r.mean_effective_stress - r.pore_pressure).abs()
+                / r.mean_total_stress
+        })
+        .fold(0.0, f64::max);
+    assert!(worst < 0.05, "largest |p − p′ − ū|/p = {worst}");
+    let u = late.last().unwrap().pore_pressure;
+    assert!(u > 0.0);
+}
+
+#[test]
+fn the_volume_change_of_the_closed_sample_is_the_compression_of_its_fluid() {
+    let config = small_config(ExperimentKind::Undrained);
+    let (test, rows) = shear(&config);
+    let coupling = test.coupling.as_ref().unwrap();
+    let fluid = coupling.fluid();
+    let b_f = fluid.params().bulk_modulus;
+    let t = fluid.params().thickness;
+    // Σw is the pore volume at zero excess pressure, i.e. the initial pore volume; the
+    // pores now hold V_i = w_i B_f/(B_f + u_i), so they lost Σ w_i u_i/(B_f + u_i).
+    let u = fluid.pressures();
+    let lost: f64 = fluid
+        .fluid_content()
+        .iter()
+        .zip(&u)
+        .map(|(w, u)| w * u / (b_f + u))
+        .sum::<f64>()
+        / t;
+    let initial_area =
+        test.simulation.boundary().area() / (1.0 - rows.last().unwrap().volumetric_strain);
+    let measured = rows.last().unwrap().volumetric_strain * initial_area;
+    // The ring area also changes with the particle overlaps (solids are rigid apart from
+    // them); that part is small against the fluid's compression here.
+    assert!(
+        (measured - lost).abs() < 0.1 * lost.abs(),
+        "ring area change {measured:.4e} m² against fluid compression {lost:.4e} m²"
+    );
+}
+
+#[test]
+fn flow_sub_cycling_does_not_change_the_undrained_response() {
+    let every = small_config(ExperimentKind::Undrained);
+    let mut sub = every.clone();
+    sub.numerics.flow_interval = 10;
+    let (_, a) = shear(&every);
+    let (_, b) = shear(&sub);
+    let (ua, ub) = (
+        a.last().unwrap().pore_pressure,
+        b.last().unwrap().pore_pressure,
+    );
+    assert!(ua > 0.0);
+    assert!(
+        (ua - ub).abs() < 0.05 * ua,
+        "ū: every step {ua}, every 10 steps {ub}"
+    );
+    let (qa, qb) = (
+        a.last().unwrap().deviator_stress,
+        b.last().unwrap().deviator_stress,
+    );
+    assert!(
+        (qa - qb).abs() < 0.1 * qa.abs().max(1e3),
+        "q: {qa} against {qb}"
+    );
+}
+
+#[test]
+fn drained_and_constant_volume_tests_carry_no_fluid() {
+    for kind in [ExperimentKind::Drained, ExperimentKind::ConstantVolume] {
+        let mut config = small_config(kind);
+        config.loading.axial_strain = 0.003;
+        let (test, rows) = shear(&config);
+        assert!(test.coupling.is_none());
+        assert!(rows.iter().all(|r| r.pore_pressure == 0.0));
+        if kind == ExperimentKind::ConstantVolume {
+            // Mode 2 with ε̇11 = −ε̇22: the area is constant to second order in strain.
+            let last = rows.last().unwrap();
+            assert!(
+                last.volumetric_strain.abs() < 2.0 * last.axial_strain.powi(2),
+                "{last:?}"
+            );
+        } else {
+            // The servo holds the lateral total stress at σ_c.
+            let late = &rows[rows.len() / 2..];
+            let mean = late.iter().map(|r| r.lateral_stress).sum::<f64>() / late.len() as f64;
+            assert!(
+                (mean / config.sample.confining_stress - 1.0).abs() < 0.05,
+                "{mean}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_run_writes_its_series_summary_snapshots_and_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = small_config(ExperimentKind::Undrained);
+    config.sample.particles = 120;
+    config.loading.axial_strain = 0.004;
+    config.output.snapshots = 2;
+    let summary = poredem::run::run(&config, dir.path(), false).unwrap();
+    for file in &summary.files {
+        let path = dir.path().join(file);
+        assert!(path.is_file(), "{} listed but missing", path.display());
+        assert!(std::fs::metadata(&path).unwrap().len() > 0);
+    }
+    for needed in [
+        "run.json",
+        "timeseries.csv",
+        "plots/q_axial_strain.png",
+        "plots/pore_pressure_axial_strain.svg",
+        "plots/stress_path.png",
+        "plots/rose_final.png",
+        "plots/assembly_final.png",
+        "snapshots/states.pvd",
+    ] {
+        assert!(
+            summary.files.iter().any(|f| f == needed),
+            "{needed} not written"
+        );
+    }
+    let (header, rows) =
+        poredem::output::timeseries::read_series(&dir.path().join("timeseries.csv")).unwrap();
+    assert_eq!(header[3], "axial_strain [-]");
+    assert_eq!(rows.len() as u64, summary.rows);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("run.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["config"]["experiment"], "undrained");
+    assert!(json["scaling"]["time_scale"].as_f64().unwrap() > 1.0);
+}
+
+#[test]
+fn an_unwritable_run_directory_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("not-a-directory");
+    std::fs::write(&file, b"x").unwrap();
+    let config = small_config(ExperimentKind::Undrained);
+    let started = std::time::Instant::now();
+    let error = poredem::run::run(&config, &file.join("run"), false).unwrap_err();
+    assert!(matches!(error, poredem::DriverError::Io { .. }), "{error}");
+    assert!(error.to_string().contains("not-a-directory"), "{error}");
+    // No preparation happened (it takes seconds).
+    assert!(started.elapsed().as_secs_f64() < 0.5);
+}
