@@ -113,8 +113,6 @@ pub struct SampleConfig {
     pub confining_stress: f64,
     /// Out-of-plane thickness t [m]; 0 means "one D50", else (0, 1].
     pub thickness: f64,
-    /// Reuse a sample written by a `prepare` run (its `sample.ckpt`) instead of preparing one.
-    pub from: Option<PathBuf>,
 }
 
 impl Default for SampleConfig {
@@ -129,7 +127,6 @@ impl Default for SampleConfig {
             tamping_cycles: 3,
             confining_stress: 100e3,
             thickness: 0.0,
-            from: None,
         }
     }
 }
