@@ -110,7 +110,14 @@
 //!   positions), rather than hand-splitting lines.
 //!
 //! Development only: `proptest` (mass-balance property tests on random networks),
-//! `criterion` (benchmarks), `serde_json` (reading OpenPNM's `summary.json`).
+//! `criterion` (benchmarks), `serde_json` (reading OpenPNM's `summary.json`);
+//! `poredem-dem` and `poredem-pores` (the examples and `tests/rectangular_assembly.rs`
+//! prepare a disc assembly and trace its pores), `clap` (the examples' command line),
+//! `rand` + `rand_chacha` (seeded random initial pressures of the equalization).
+//!
+//! ## Examples
+//! `consolidation`, `equalization` and `permeability` run the thesis' 3.8 checks on a
+//! fixed square assembly of 10,000 discs; see the README and `docs/fluid.md`.
 
 mod conduit;
 mod error;
