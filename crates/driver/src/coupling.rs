@@ -13,17 +13,17 @@
 //!    factorisation kept when the pattern is unchanged); otherwise only the pore volumes
 //!    and conduit lengths change ([`Fluid::update_geometry`]), so squeezing a pore raises
 //!    its pressure at once;
-//! 3. **flow** — every `flow_interval` steps one implicit step of the accumulated time
-//!    (sub-cycling amortises the factorisation; between flow steps each pore is locally
-//!    undrained, which is exact for w);
-//! 4. **loads** — pressure forces and torques on every particle (closed outlines: the
-//!    lens arcs inside contacts carry the mean of the two pores' pressures, so a uniform
-//!    pressure gives no net force) and every ring segment, written into the DEM's external
-//!    inputs; the ring therefore reads the *total* stress and its servo controls it;
-//! 5. **stiffness** — on a topology change (and every [`STIFFNESS_REFRESH_STEPS`]) the
+//! 3. **stiffness** — on a topology change (and every [`STIFFNESS_REFRESH_STEPS`]) the
 //!    fluid stiffness `k_f = Σ B_f ℓ² t / A` per particle becomes the DEM's extra
 //!    stiffness and Δt is recomputed (SPEC §9), so the coupled run is stable by
-//!    construction.
+//!    construction; this comes before the flow so that fluid and DEM advance by the same Δt;
+//! 4. **flow** — every `flow_interval` steps one implicit step of the accumulated time
+//!    (sub-cycling amortises the factorisation; between flow steps each pore is locally
+//!    undrained, which is exact for w);
+//! 5. **loads** — pressure forces and torques on every particle (closed outlines: the
+//!    lens arcs inside contacts carry the mean of the two pores' pressures, so a uniform
+//!    pressure gives no net force) and every ring segment, written into the DEM's external
+//!    inputs; the ring therefore reads the *total* stress and its servo controls it.
 //!
 //! Invariants: after every call, `Σ w (undrained pores) + outflow` equals its initial
 //! value to rounding ([`PoreFluidCoupling::fluid_balance_error`]); the fluid network is
@@ -61,7 +61,7 @@ pub struct CouplingTimers {
     pub transfer: Duration,
     /// Implicit flow solves.
     pub flow: Duration,
-    /// Pressure forces and torques, and the fluid stiffness.
+    /// Exposed arcs, the fluid stiffness, and the pressure forces and torques.
     pub loads: Duration,
 }
 
@@ -269,6 +269,16 @@ impl PoreFluidCoupling {
         }
         self.timers.transfer += start.elapsed();
 
+        // The stiffness (and with it Δt) is refreshed before the flow step, so the flow
+        // advances by the Δt this DEM step integrates with and the two clocks agree.
+        let start = Instant::now();
+        self.gather_arcs(simulation);
+        self.steps_since_stiffness += 1;
+        if topology_changed || self.steps_since_stiffness >= STIFFNESS_REFRESH_STEPS {
+            self.refresh_stiffness(simulation)?;
+        }
+        self.timers.loads += start.elapsed();
+
         let start = Instant::now();
         self.pending_flow_time += simulation.time_step();
         self.steps_since_flow += 1;
@@ -281,12 +291,7 @@ impl PoreFluidCoupling {
         self.timers.flow += start.elapsed();
 
         let start = Instant::now();
-        self.gather_arcs(simulation);
         self.apply_loads(simulation)?;
-        self.steps_since_stiffness += 1;
-        if topology_changed || self.steps_since_stiffness >= STIFFNESS_REFRESH_STEPS {
-            self.refresh_stiffness(simulation)?;
-        }
         self.counts.steps += 1;
         self.timers.loads += start.elapsed();
         Ok(())

@@ -149,7 +149,7 @@ pub fn fluid_parameters(config: &RunConfig, scaling: &Scaling) -> FluidParams {
 }
 
 /// The ring segments whose pores drain for `drainage`: those whose midpoint lies in the
-/// top or bottom quarter of the ring's height.
+/// top or bottom 15 % of the ring's height (|y − y_c| > 0.7 of the half-height).
 pub fn drained_segments(simulation: &Simulation<Ring>, drainage: Drainage) -> DrainageCondition {
     match drainage {
         Drainage::None => DrainageCondition::Undrained,
@@ -194,7 +194,7 @@ pub struct Row {
     pub mean_total_stress: f64,
     /// Mean effective stress p' from the contacts (Pa).
     pub mean_effective_stress: f64,
-    /// Deviator q' from the contacts (Pa).
+    /// Deviator q' = (σ'_yy − σ'_xx)/2 from the contacts (Pa), signed like q.
     pub effective_deviator_stress: f64,
     /// Area-weighted mean excess pore pressure ū (Pa).
     pub pore_pressure: f64,
@@ -340,6 +340,40 @@ pub const COLUMNS: [crate::output::timeseries::Column; 26] = {
 };
 
 impl Row {
+    /// A row from values in [`COLUMNS`] order (as read back from `timeseries.csv`);
+    /// `None` unless there are exactly as many values as columns.
+    pub fn from_values(v: &[f64]) -> Option<Self> {
+        let v: &[f64; 26] = v.try_into().ok()?;
+        Some(Self {
+            step: v[0],
+            time: v[1],
+            physical_time: v[2],
+            axial_strain: v[3],
+            volumetric_strain: v[4],
+            vertical_stress: v[5],
+            lateral_stress: v[6],
+            deviator_stress: v[7],
+            mean_total_stress: v[8],
+            mean_effective_stress: v[9],
+            effective_deviator_stress: v[10],
+            pore_pressure: v[11],
+            void_ratio: v[12],
+            gamma: v[13],
+            gamma_without_floaters: v[14],
+            floaters: v[15],
+            fabric_anisotropy: v[16],
+            fabric_direction: v[17],
+            normal_force_anisotropy: v[18],
+            tangential_force_anisotropy: v[19],
+            sin_phi: v[20],
+            sin_phi_predicted: v[21],
+            kinetic_energy: v[22],
+            unbalanced_force_ratio: v[23],
+            fluid_balance_error: v[24],
+            time_step: v[25],
+        })
+    }
+
     /// The values in [`COLUMNS`] order.
     pub fn values(&self) -> [f64; 26] {
         [
@@ -570,7 +604,8 @@ impl ShearTest {
             deviator_stress: 0.5 * (stress.yy - stress.xx),
             mean_total_stress: 0.5 * (stress.yy + stress.xx),
             mean_effective_stress: d.stress.mean_effective_stress,
-            effective_deviator_stress: d.stress.deviatoric_stress,
+            // Signed like q: vertical minus lateral.
+            effective_deviator_stress: 0.5 * (d.stress.tensor.yy - d.stress.tensor.xx),
             pore_pressure: self.coupling.as_ref().map_or(0.0, |c| c.mean_pressure()),
             void_ratio: simulation.void_ratio().unwrap_or(f64::NAN),
             gamma: coordination.gamma,

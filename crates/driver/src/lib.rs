@@ -14,5 +14,6 @@ pub mod guard;
 pub mod output;
 pub mod run;
 pub mod scaling;
+pub mod suite;
 
 pub use error::DriverError;

@@ -8,6 +8,41 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use poredem::DriverError;
 use poredem::config::{ExperimentKind, RunConfig};
+use poredem::suite::SuiteScale;
+
+fn parse_scale(text: &str) -> Result<SuiteScale, String> {
+    let (particles, strain) = text
+        .split_once(',')
+        .ok_or_else(|| format!("`{text}`: expected PARTICLES,STRAIN, e.g. 10000,0.1"))?;
+    let particles: usize = particles
+        .trim()
+        .parse()
+        .map_err(|e| format!("particles `{particles}`: {e}"))?;
+    let axial_strain: f64 = strain
+        .trim()
+        .parse()
+        .map_err(|e| format!("strain `{strain}`: {e}"))?;
+    if !(50..=200_000).contains(&particles) {
+        return Err(format!("particles = {particles}: allowed 50 to 200000"));
+    }
+    if !(axial_strain > 0.0 && axial_strain <= 0.5) {
+        return Err(format!("strain = {axial_strain}: allowed (0, 0.5]"));
+    }
+    Ok(SuiteScale {
+        particles,
+        axial_strain,
+    })
+}
+
+/// Size rayon's pool from `numerics.threads` (0 = all cores); results do not depend on it.
+fn set_threads(threads: usize) {
+    if threads > 0 {
+        // Fails only if the pool was built already, which leaves the earlier size.
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_global();
+    }
+}
 
 /// Fluid-coupled DEM of saturated granular media in 2D.
 #[derive(Parser, Debug)]
@@ -29,6 +64,24 @@ enum Command {
         /// Run directory (default: the config's `output.directory`, else runs/<experiment>).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// Run one of the thesis' test programs: void-ratio (samples A–D), confining (B, E, F,
+    /// G), cv-vs-coupled, permeability (I–V), state-lines. Cases run in parallel.
+    Suite {
+        /// Suite name.
+        name: String,
+        /// Particles and final axial strain of every case, e.g. `10000,0.1` for the
+        /// thesis' size (default `400,0.05`: minutes).
+        #[arg(long, value_parser = parse_scale)]
+        scale: Option<SuiteScale>,
+        /// Output directory (default runs/suite-<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Redraw the time-series figures of a run directory from its timeseries.csv.
+    Plot {
+        /// The run directory.
+        dir: PathBuf,
     },
     /// Validate a config without running it.
     Check {
@@ -55,6 +108,7 @@ fn main() -> ExitCode {
 }
 
 fn run(config: &RunConfig, dir: PathBuf, quiet: bool) -> Result<(), DriverError> {
+    set_threads(config.numerics.threads);
     let summary = poredem::run::run(config, &dir, !quiet)?;
     println!("run directory: {}", dir.display());
     if let Some(row) = &summary.last_row {
@@ -89,6 +143,43 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
             let config = RunConfig::load(&config)?;
             let dir = out.unwrap_or_else(|| config.run_directory());
             run(&config, dir, cli.quiet)
+        }
+        Some(Command::Suite { name, scale, out }) => {
+            let scale = scale.unwrap_or_default();
+            let dir = out.unwrap_or_else(|| PathBuf::from(format!("runs/suite-{name}")));
+            if !cli.quiet {
+                eprintln!(
+                    "suite {name}: {} particles to {:.1} % axial strain per case, into {}",
+                    scale.particles,
+                    100.0 * scale.axial_strain,
+                    dir.display()
+                );
+            }
+            let result = poredem::suite::run_suite(&name, scale, &dir)?;
+            for (case, outcome) in &result.cases {
+                match outcome {
+                    Ok(rows) => {
+                        if let Some(last) = rows.last() {
+                            println!(
+                                "{case}: ε_a = {:.2} %, q = {:.1} kPa, p' = {:.1} kPa, ū = {:.1} kPa, e = {:.3}",
+                                100.0 * last.axial_strain,
+                                last.deviator_stress / 1e3,
+                                last.mean_effective_stress / 1e3,
+                                last.pore_pressure / 1e3,
+                                last.void_ratio
+                            );
+                        }
+                    }
+                    Err(e) => println!("{case}: failed: {e}"),
+                }
+            }
+            println!("comparison plots: {}", result.files.join(", "));
+            Ok(())
+        }
+        Some(Command::Plot { dir }) => {
+            let files = poredem::run::plot_directory(&dir)?;
+            println!("{}: {}", dir.display(), files.join(", "));
+            Ok(())
         }
         Some(Command::Check { config: path }) => {
             let config = RunConfig::load(&path)?;

@@ -60,6 +60,8 @@ pub struct RunSummary {
     /// Largest |ū − (p − p′)| / p over the rows after the first 1 % of strain: how well
     /// total = effective + pore pressure holds (undrained runs).
     pub effective_stress_residual: Option<f64>,
+    /// The smallest pore at the end and the stiffness it adds (undrained runs).
+    pub smallest_pore: Option<poredem_fluid::SmallestPore>,
     /// Files written, relative to the run directory.
     pub files: Vec<String>,
 }
@@ -84,6 +86,7 @@ pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary,
         coupling: None,
         last_row: None,
         effective_stress_residual: None,
+        smallest_pore: None,
         files: vec!["run.json".into()],
     };
     write_summary(dir, &summary)?;
@@ -212,6 +215,10 @@ pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary,
     summary.rows = series.rows();
     summary.steps = test.simulation.step_count() - first_step;
     summary.coupling = test.coupling.as_ref().map(|c| *c.counts());
+    summary.smallest_pore = test
+        .coupling
+        .as_ref()
+        .and_then(|c| c.stiffness().smallest_pore);
     summary.last_row = rows.last().copied();
     summary.effective_stress_residual = test.coupling.as_ref().map(|_| {
         rows.iter()
@@ -231,9 +238,7 @@ pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary,
     }
     if config.output.plots {
         let plot_dir = dir.join("plots");
-        summary
-            .files
-            .extend(write_plots(&plot_dir, &rows, &mut test)?);
+        summary.files.extend(write_plots(&plot_dir, &rows, &test)?);
     }
     write_summary(dir, &summary)?;
     Ok(summary)
@@ -340,7 +345,49 @@ fn column(rows: &[Row], f: impl Fn(&Row) -> (f64, f64)) -> Vec<(f64, f64)> {
         .collect()
 }
 
-fn write_plots(dir: &Path, rows: &[Row], test: &mut ShearTest) -> Result<Vec<String>, DriverError> {
+/// The rows of a `timeseries.csv` written by a run.
+///
+/// # Errors
+/// I/O errors; a header that is not this version's columns ([`io::ErrorKind::InvalidData`]).
+pub fn read_rows(path: &Path) -> std::io::Result<Vec<Row>> {
+    let (header, values) = crate::output::timeseries::read_series(path)?;
+    let expected: Vec<String> = COLUMNS
+        .iter()
+        .map(|c| format!("{} [{}]", c.name, c.unit))
+        .collect();
+    if header != expected {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "{}: the columns are not those this version writes ({} columns, expected {})",
+                path.display(),
+                header.len(),
+                expected.len()
+            ),
+        ));
+    }
+    Ok(values.iter().filter_map(|v| Row::from_values(v)).collect())
+}
+
+/// `poredem plot DIR`: redraw the time-series figures of a run directory from its
+/// `timeseries.csv` into `DIR/plots/` (the final-state figures need the run itself).
+///
+/// # Errors
+/// A directory without a readable time series; drawing or I/O errors.
+pub fn plot_directory(dir: &Path) -> Result<Vec<String>, DriverError> {
+    let series = dir.join("timeseries.csv");
+    let rows = read_rows(&series).map_err(|e| DriverError::io(&series, e))?;
+    let coupled = rows.iter().any(|r| r.pore_pressure != 0.0);
+    write_series_plots(&dir.join("plots"), &rows, coupled)
+}
+
+fn write_plots(dir: &Path, rows: &[Row], test: &ShearTest) -> Result<Vec<String>, DriverError> {
+    let mut files = write_series_plots(dir, rows, test.coupling.is_some())?;
+    files.extend(write_state_plots(dir, test)?);
+    Ok(files)
+}
+
+fn write_series_plots(dir: &Path, rows: &[Row], coupled: bool) -> Result<Vec<String>, DriverError> {
     std::fs::create_dir_all(dir).map_err(|e| DriverError::io(dir, e))?;
     let pct = 100.0;
     let kpa = 1e-3;
@@ -411,7 +458,7 @@ fn write_plots(dir: &Path, rows: &[Row], test: &mut ShearTest) -> Result<Vec<Str
             },
         ),
     ];
-    if test.coupling.is_some() {
+    if coupled {
         charts.push((
             "pore_pressure_axial_strain",
             Chart {
@@ -444,6 +491,11 @@ fn write_plots(dir: &Path, rows: &[Row], test: &mut ShearTest) -> Result<Vec<Str
         files.push(format!("plots/{stem}.png"));
         files.push(format!("plots/{stem}.svg"));
     }
+    Ok(files)
+}
+
+fn write_state_plots(dir: &Path, test: &ShearTest) -> Result<Vec<String>, DriverError> {
+    let mut files = Vec::new();
     let mut analyzer = poredem_micro::Analyzer::new(poredem_micro::AnalysisConfig::default())
         .map_err(|e| DriverError::Simulation {
             stage: "micromechanics",

@@ -1,0 +1,327 @@
+//! The thesis' test programs as suites of runs (thesis ch. 4–6, SPEC §7).
+//!
+//! Owns the list of cases of each suite (which config fields vary), running them in
+//! parallel into `<dir>/<case>/`, and the comparison figures in `<dir>/plots/`. A suite's
+//! `--scale` sets the particle count and the final strain, so that it runs in minutes at
+//! small scale or at the thesis' 10,000 particles. Invariant: every case is an ordinary
+//! run ([`crate::run::run`]) of a config that passed validation, so each case directory is
+//! complete on its own and can be re-plotted with `poredem plot`.
+
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+
+use crate::DriverError;
+use crate::config::{ExperimentKind, FloaterRemoval, Preparation, RunConfig};
+use crate::experiment::Row;
+use crate::output::plots::{Chart, Series};
+
+/// The suites, by name.
+pub const SUITES: [&str; 5] = [
+    "void-ratio",
+    "confining",
+    "cv-vs-coupled",
+    "permeability",
+    "state-lines",
+];
+
+/// How big the cases of a suite are.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SuiteScale {
+    /// Particles before floater removal.
+    pub particles: usize,
+    /// Final axial strain.
+    pub axial_strain: f64,
+}
+
+impl Default for SuiteScale {
+    /// Minutes on this machine: 400 particles to 5 %.
+    fn default() -> Self {
+        Self {
+            particles: 400,
+            axial_strain: 0.05,
+        }
+    }
+}
+
+/// One case: its name (the sub-directory) and config.
+#[derive(Clone, Debug)]
+pub struct Case {
+    /// Label in plots and the directory name.
+    pub name: String,
+    /// The config of the run.
+    pub config: RunConfig,
+}
+
+fn base(scale: SuiteScale, experiment: ExperimentKind) -> RunConfig {
+    let mut config = RunConfig::builtin();
+    config.experiment = experiment;
+    config.sample.particles = scale.particles;
+    config.loading.axial_strain = scale.axial_strain;
+    config.output.progress = false;
+    config.output.snapshots = 1;
+    config
+}
+
+/// The cases of suite `name`.
+///
+/// # Errors
+/// [`DriverError::InvalidConfig`] for an unknown suite (listing the known ones) or a
+/// case config out of range.
+pub fn cases(name: &str, scale: SuiteScale) -> Result<Vec<Case>, DriverError> {
+    let undrained = || base(scale, ExperimentKind::Undrained);
+    let mut cases = Vec::new();
+    match name {
+        // Samples A–D: floaters all / two per pore / one per pore / none removed
+        // (thesis 4.2, figs 4.2–4.8).
+        "void-ratio" => {
+            for (label, removal) in [
+                ("A", FloaterRemoval::All),
+                ("B", FloaterRemoval::TwoPerPore),
+                ("C", FloaterRemoval::OnePerPore),
+                ("D", FloaterRemoval::None),
+            ] {
+                let mut config = undrained();
+                config.sample.floater_removal = removal;
+                cases.push(Case {
+                    name: label.into(),
+                    config,
+                });
+            }
+        }
+        // Sample B at σ_c = 100/200/300/400 kPa (B, E, F, G; figs 4.9–4.15).
+        "confining" => {
+            for (label, kpa) in [("B", 100.0), ("E", 200.0), ("F", 300.0), ("G", 400.0)] {
+                let mut config = undrained();
+                config.sample.floater_removal = FloaterRemoval::TwoPerPore;
+                config.sample.confining_stress = kpa * 1e3;
+                cases.push(Case {
+                    name: label.into(),
+                    config,
+                });
+            }
+        }
+        // Constant volume without fluid against the coupled undrained test on the same
+        // sample (figs 4.24–4.29).
+        "cv-vs-coupled" => {
+            cases.push(Case {
+                name: "coupled".into(),
+                config: undrained(),
+            });
+            cases.push(Case {
+                name: "constant-volume".into(),
+                config: base(scale, ExperimentKind::ConstantVolume),
+            });
+        }
+        // Conduit diameters I–V = 320/160/80/32/16 µm (figs 5.1–5.7), drained top and
+        // bottom so that the permeability matters.
+        "permeability" => {
+            for (label, microns) in [
+                ("I", 320.0),
+                ("II", 160.0),
+                ("III", 80.0),
+                ("IV", 32.0),
+                ("V", 16.0),
+            ] {
+                let mut config = undrained();
+                config.fluid.conduit_diameter = microns * 1e-6;
+                config.fluid.drainage = crate::config::Drainage::TopBottom;
+                cases.push(Case {
+                    name: label.into(),
+                    config,
+                });
+            }
+        }
+        // Drained (CSL) and undrained (SSL) tests of dense pluviated and loose tamped
+        // samples at several confining stresses (figs 6.17, 6.19).
+        "state-lines" => {
+            for kpa in [50.0, 100.0, 200.0, 400.0] {
+                for (kind, tag) in [
+                    (ExperimentKind::Drained, "drained"),
+                    (ExperimentKind::Undrained, "undrained"),
+                ] {
+                    let mut config = base(scale, kind);
+                    config.sample.preparation = Preparation::Pluviated;
+                    config.sample.confining_stress = kpa * 1e3;
+                    cases.push(Case {
+                        name: format!("{tag}-{kpa:.0}kPa"),
+                        config,
+                    });
+                }
+            }
+        }
+        other => {
+            return Err(DriverError::InvalidConfig {
+                file: "command line".into(),
+                problems: vec![format!(
+                    "unknown suite `{other}`; allowed: {}",
+                    SUITES.join(", ")
+                )],
+            });
+        }
+    }
+    for case in &mut cases {
+        case.config.output.directory = PathBuf::from(&case.name);
+        case.config
+            .validate(&format!("suite {name}, case {}", case.name))?;
+    }
+    Ok(cases)
+}
+
+/// What a suite produced: per case, its rows (or the error that stopped it).
+pub struct SuiteResult {
+    /// Case name and its rows.
+    pub cases: Vec<(String, Result<Vec<Row>, String>)>,
+    /// Comparison figures written.
+    pub files: Vec<String>,
+}
+
+/// Run suite `name` at `scale` into `dir`, cases in parallel.
+///
+/// # Errors
+/// Unknown suite, unwritable directory; a failing case is reported in the result (the
+/// others still run) and makes the whole call an error only when every case failed.
+pub fn run_suite(name: &str, scale: SuiteScale, dir: &Path) -> Result<SuiteResult, DriverError> {
+    let cases = cases(name, scale)?;
+    crate::output::atomic::ensure_writable_dir(dir).map_err(|e| DriverError::io(dir, e))?;
+    let outcomes: Vec<(String, Result<Vec<Row>, String>)> = cases
+        .par_iter()
+        .map(|case| {
+            let case_dir = dir.join(&case.name);
+            let result = crate::run::run(&case.config, &case_dir, false)
+                .map_err(|e| e.to_string())
+                .and_then(|_| {
+                    crate::run::read_rows(&case_dir.join("timeseries.csv"))
+                        .map_err(|e| e.to_string())
+                });
+            (case.name.clone(), result)
+        })
+        .collect();
+    if outcomes.iter().all(|(_, r)| r.is_err()) {
+        let problems = outcomes
+            .iter()
+            .map(|(n, r)| {
+                format!(
+                    "case {n}: {}",
+                    r.as_ref().err().cloned().unwrap_or_default()
+                )
+            })
+            .collect();
+        return Err(DriverError::InvalidConfig {
+            file: format!("suite {name}"),
+            problems,
+        });
+    }
+    let plot_dir = dir.join("plots");
+    std::fs::create_dir_all(&plot_dir).map_err(|e| DriverError::io(&plot_dir, e))?;
+    let ok: Vec<(&str, &[Row])> = outcomes
+        .iter()
+        .filter_map(|(n, r)| r.as_ref().ok().map(|rows| (n.as_str(), rows.as_slice())))
+        .collect();
+    let files = write_comparison(&plot_dir, name, &ok)?;
+    Ok(SuiteResult {
+        cases: outcomes,
+        files,
+    })
+}
+
+fn curve(rows: &[Row], f: impl Fn(&Row) -> (f64, f64)) -> Vec<(f64, f64)> {
+    rows.iter()
+        .map(f)
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .collect()
+}
+
+/// Overlay of every case: q–ε_a, ū–ε_a, stress path, γ–ε_a.
+fn write_comparison(
+    dir: &Path,
+    suite: &str,
+    cases: &[(&str, &[Row])],
+) -> Result<Vec<String>, DriverError> {
+    type Pick = fn(&Row) -> (f64, f64);
+    let figures: [(&str, &str, &str, &str, Pick); 4] = [
+        (
+            "q_axial_strain",
+            "Deviator stress",
+            "axial strain ε_a [%]",
+            "q [kPa]",
+            |r| (100.0 * r.axial_strain, 1e-3 * r.deviator_stress),
+        ),
+        (
+            "pore_pressure_axial_strain",
+            "Excess pore pressure",
+            "axial strain ε_a [%]",
+            "ū [kPa]",
+            |r| (100.0 * r.axial_strain, 1e-3 * r.pore_pressure),
+        ),
+        (
+            "stress_path",
+            "Effective stress path",
+            "p′ [kPa]",
+            "q′ [kPa]",
+            |r| {
+                (
+                    1e-3 * r.mean_effective_stress,
+                    1e-3 * r.effective_deviator_stress,
+                )
+            },
+        ),
+        (
+            "gamma_axial_strain",
+            "Coordination number",
+            "axial strain ε_a [%]",
+            "γ [-]",
+            |r| (100.0 * r.axial_strain, r.gamma),
+        ),
+    ];
+    let mut files = Vec::new();
+    for (stem, title, x, y, pick) in figures {
+        let chart = Chart {
+            title: format!("{title} — suite {suite}"),
+            x_label: x.into(),
+            y_label: y.into(),
+            series: cases
+                .iter()
+                .map(|(name, rows)| Series::line(*name, curve(rows, pick)))
+                .collect(),
+        };
+        chart
+            .write(dir, stem)
+            .map_err(|e| DriverError::io(dir, e))?;
+        files.push(format!("plots/{stem}.png"));
+        files.push(format!("plots/{stem}.svg"));
+    }
+    Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_suite_has_valid_distinct_cases_and_an_unknown_one_is_named() {
+        for name in SUITES {
+            let cases = cases(name, SuiteScale::default()).unwrap();
+            assert!(cases.len() >= 2, "{name}");
+            let mut names: Vec<&str> = cases.iter().map(|c| c.name.as_str()).collect();
+            names.sort_unstable();
+            names.dedup();
+            assert_eq!(names.len(), cases.len(), "{name}: duplicate case names");
+        }
+        let diameters: Vec<f64> = cases("permeability", SuiteScale::default())
+            .unwrap()
+            .iter()
+            .map(|c| c.config.fluid.conduit_diameter)
+            .collect();
+        for (d, expected) in diameters.iter().zip([320e-6, 160e-6, 80e-6, 32e-6, 16e-6]) {
+            assert!((d / expected - 1.0).abs() < 1e-12, "{d} against {expected}");
+        }
+        let error = cases("void-ratios", SuiteScale::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains("void-ratio") && error.contains("void-ratios"),
+            "{error}"
+        );
+    }
+}
