@@ -33,7 +33,7 @@
 use std::time::{Duration, Instant};
 
 use glam::DVec2;
-use poredem_dem::{Body as DemBody, ContactPair, Ring, Simulation};
+use poredem_dem::{Body as DemBody, Boundary, ContactPair, Simulation};
 use poredem_fluid::{
     Conduit, ExposedArc, Fluid, FluidParams, FluidStiffness, Network, SolverOptions,
 };
@@ -97,7 +97,8 @@ pub enum DrainageCondition {
 }
 
 /// The pore network and pore fluid of a running simulation, and the coupling schedule.
-/// See the module docs.
+/// Works with any closed boundary polygon (the ring, an oedometer, fixed walls): its
+/// segments are the pore network's ring, counter-clockwise. See the module docs.
 pub struct PoreFluidCoupling {
     network: PoreNetwork,
     fluid: Fluid,
@@ -133,7 +134,7 @@ fn pores_pair(pair: &ContactPair) -> [Body; 2] {
     [pores_body(pair.a), pores_body(pair.b)]
 }
 
-fn particle_shapes(simulation: &Simulation<Ring>, shapes: &mut Vec<Ellipse>) {
+fn particle_shapes<B: Boundary>(simulation: &Simulation<B>, shapes: &mut Vec<Ellipse>) {
     let particles = simulation.particles();
     shapes.clear();
     shapes.extend((0..particles.len()).map(|i| particles.shape(i)));
@@ -149,8 +150,8 @@ impl PoreFluidCoupling {
     /// [`DriverError::Pores`] if the contact graph cannot be traced (e.g. a triple
     /// overlap), [`DriverError::Fluid`] for invalid fluid parameters,
     /// [`DriverError::InvalidConfig`] for `flow_interval = 0`.
-    pub fn new(
-        simulation: &mut Simulation<Ring>,
+    pub fn new<B: Boundary>(
+        simulation: &mut Simulation<B>,
         params: FluidParams,
         options: SolverOptions,
         drainage: DrainageCondition,
@@ -220,7 +221,7 @@ impl PoreFluidCoupling {
     /// [`DriverError::Pores`] when the network cannot follow the contacts (the message
     /// names the bodies), [`DriverError::Fluid`] when the flow step fails, and
     /// [`DriverError::Dem`] for an invalid extra stiffness.
-    pub fn couple(&mut self, simulation: &mut Simulation<Ring>) -> Result<(), DriverError> {
+    pub fn couple<B: Boundary>(&mut self, simulation: &mut Simulation<B>) -> Result<(), DriverError> {
         let start = Instant::now();
         particle_shapes(simulation, &mut self.shapes);
         let contacts = simulation.contacts();
@@ -297,7 +298,7 @@ impl PoreFluidCoupling {
         Ok(())
     }
 
-    fn gather_arcs(&mut self, simulation: &Simulation<Ring>) {
+    fn gather_arcs<B: Boundary>(&mut self, simulation: &Simulation<B>) {
         let n = self.shapes.len();
         self.arcs.clear();
         self.arcs
@@ -321,7 +322,7 @@ impl PoreFluidCoupling {
         self.closed_outline.resize(n + walls.segment_count(), false);
     }
 
-    fn apply_loads(&mut self, simulation: &mut Simulation<Ring>) -> Result<(), DriverError> {
+    fn apply_loads<B: Boundary>(&mut self, simulation: &mut Simulation<B>) -> Result<(), DriverError> {
         let loads = self.fluid.pressure_loads_closed(
             &self.arcs,
             &self.reference_points,
@@ -344,7 +345,7 @@ impl PoreFluidCoupling {
         Ok(())
     }
 
-    fn refresh_stiffness(&mut self, simulation: &mut Simulation<Ring>) -> Result<(), DriverError> {
+    fn refresh_stiffness<B: Boundary>(&mut self, simulation: &mut Simulation<B>) -> Result<(), DriverError> {
         self.stiffness = self
             .fluid
             .fluid_stiffness(&self.arcs, self.reference_points.len())?;
