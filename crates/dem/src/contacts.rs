@@ -30,6 +30,16 @@
 //!
 //! Internal body indices: `0..N` are particles, `N..N + S` wall segments; a slot's first
 //! body is always a particle. The public API speaks [`Body`].
+//!
+//! Bonded mode ([`ContactSet::is_bonded`], entered through
+//! [`crate::Simulation::bond_contacts`]): the slot list is cut to the contacts active at
+//! that moment and frozen, and every slot becomes a permanent linear spring — the normal
+//! spring `k_n δ` acts for δ of either sign (tension when the bodies separate), the
+//! tangential spring has no Coulomb cap (a contact with friction exactly 0, e.g. against a
+//! smooth wall, carries no shear at all, bonded or not), nothing vanishes and nothing
+//! appears. The tangential spring still turns with the contact frame. The unbonded kernel
+//! is a separate instance of the same generic code (`BONDED = false`), so the usual path
+//! has no extra branch per contact.
 
 use glam::DVec2;
 use poredem_geometry::{Ellipse, SupportForm, contact, segment_contact, warm_contact};
@@ -69,9 +79,10 @@ pub struct ContactView {
     pub normal: DVec2,
     /// Contact point (midpoint of the two support points), m.
     pub point: DVec2,
-    /// Overlap δ > 0 (m).
+    /// Overlap δ > 0 (m); a bond may have δ ≤ 0 (a gap, carried in tension).
     pub overlap: f64,
-    /// Spring normal force `k_n δ` (N), ≥ 0.
+    /// Spring normal force `k_n δ` (N), ≥ 0 — except for a bond in tension (bonded mode),
+    /// where δ and the force are negative.
     pub normal_force: f64,
     /// Tangential spring force `F_s` along `t = n⊥` on B (N).
     pub tangential_force: f64,
@@ -165,6 +176,8 @@ pub struct ContactSet {
     appeared: Vec<ContactPair>,
     vanished: Vec<ContactPair>,
     active_count: usize,
+    /// Every slot is a permanent bond (see the module docs).
+    bonded: bool,
 }
 
 impl ContactSet {
@@ -189,6 +202,36 @@ impl ContactSet {
     #[inline]
     pub fn is_empty(&self) -> bool {
         self.active_count == 0
+    }
+
+    /// `true` in bonded mode: the contacts are permanent linear springs, no contact
+    /// appears or vanishes (see [`crate::Simulation::bond_contacts`]).
+    #[inline]
+    pub fn is_bonded(&self) -> bool {
+        self.bonded
+    }
+
+    /// Cut the slot list to the active contacts and make each a permanent bond. Returns
+    /// the number of bonds.
+    pub(crate) fn bond(&mut self) -> usize {
+        let keep: Vec<bool> = self.states.iter().map(|s| s.active).collect();
+        retain_by(&mut self.pairs, &keep);
+        retain_by(&mut self.states, &keep);
+        retain_by(&mut self.geometry, &keep);
+        retain_by(&mut self.loads, &keep);
+        for state in &mut self.states {
+            state.sliding = false;
+        }
+        self.active_count = self.pairs.len();
+        self.bonded = true;
+        self.rebuild_adjacency();
+        self.active_count
+    }
+
+    /// Leave bonded mode: from the next step contacts follow the usual law again (those
+    /// in tension vanish, the Coulomb cap applies, the broad phase resumes).
+    pub(crate) fn release_bonds(&mut self) {
+        self.bonded = false;
     }
 
     /// Number of broad-phase candidate pairs evaluated each step.
@@ -385,6 +428,7 @@ impl ContactSet {
         }
         self.loads.fill(SlotLoad::default());
         self.active_count = 0;
+        self.bonded = false;
     }
 
     fn rebuild_adjacency(&mut self) {
@@ -464,37 +508,24 @@ impl ContactSet {
             (states, geometry, loads, pairs) = (s_rest, g_rest, l_rest, q_rest);
             pieces.push((p0, force, torque, s, g, l, q));
         }
+        let bonded = self.bonded;
         let events: Vec<(Vec<u32>, Vec<u32>)> = pieces
             .into_par_iter()
             .map(|(p0, force, torque, states, geometry, loads, pairs)| {
-                let base = first_start[p0] as usize;
-                let mut appeared = Vec::new();
-                let mut vanished = Vec::new();
-                for (offset, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
-                    let body = p0 + offset;
-                    let run = (first_start[body] as usize - base)
-                        ..(first_start[body + 1] as usize - base);
-                    let mut sum_force = DVec2::ZERO;
-                    let mut sum_torque = 0.0;
-                    for k in run {
-                        let (state, load) = (&mut states[k], &mut loads[k]);
-                        let was_active = state.active;
-                        evaluate_slot(pairs[k], n, state, &mut geometry[k], load, ctx);
-                        if state.active != was_active {
-                            let slot = (base + k) as u32;
-                            if state.active {
-                                appeared.push(slot);
-                            } else {
-                                vanished.push(slot);
-                            }
-                        }
-                        sum_force -= load.force;
-                        sum_torque += load.torque_a;
-                    }
-                    *f = sum_force;
-                    *t = sum_torque;
+                let block = Block {
+                    first_body: p0,
+                    force,
+                    torque,
+                    states,
+                    geometry,
+                    loads,
+                    pairs,
+                };
+                if bonded {
+                    evaluate_block::<true>(block, first_start, n, ctx)
+                } else {
+                    evaluate_block::<false>(block, first_start, n, ctx)
                 }
-                (appeared, vanished)
             })
             .collect();
         let mut active = self.active_count as isize;
@@ -614,6 +645,73 @@ impl ContactSet {
     }
 }
 
+/// One thread's share of the force stage: a contiguous run of particles and their slots.
+struct Block<'s> {
+    first_body: usize,
+    force: &'s mut [DVec2],
+    torque: &'s mut [f64],
+    states: &'s mut [SlotState],
+    geometry: &'s mut [SlotGeometry],
+    loads: &'s mut [SlotLoad],
+    pairs: &'s [[u32; 2]],
+}
+
+/// Evaluate a block's slots and sum each particle's first-body loads in slot order;
+/// returns the slots (global indices) that appeared and vanished. `BONDED` selects the
+/// bond law at compile time, so the usual kernel carries no test for it.
+fn evaluate_block<const BONDED: bool>(
+    block: Block<'_>,
+    first_start: &[u32],
+    n: usize,
+    ctx: &ForceContext<'_>,
+) -> (Vec<u32>, Vec<u32>) {
+    let Block {
+        first_body: p0,
+        force,
+        torque,
+        states,
+        geometry,
+        loads,
+        pairs,
+    } = block;
+    let base = first_start[p0] as usize;
+    let mut appeared = Vec::new();
+    let mut vanished = Vec::new();
+    for (offset, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
+        let body = p0 + offset;
+        let run = (first_start[body] as usize - base)..(first_start[body + 1] as usize - base);
+        let mut sum_force = DVec2::ZERO;
+        let mut sum_torque = 0.0;
+        for k in run {
+            let (state, load) = (&mut states[k], &mut loads[k]);
+            let was_active = state.active;
+            evaluate_slot::<BONDED>(pairs[k], n, state, &mut geometry[k], load, ctx);
+            if state.active != was_active {
+                let slot = (base + k) as u32;
+                if state.active {
+                    appeared.push(slot);
+                } else {
+                    vanished.push(slot);
+                }
+            }
+            sum_force -= load.force;
+            sum_torque += load.torque_a;
+        }
+        *f = sum_force;
+        *t = sum_torque;
+    }
+    (appeared, vanished)
+}
+
+/// Keep `values[i]` where `keep[i]`, in order.
+fn retain_by<T>(values: &mut Vec<T>, keep: &[bool]) {
+    let mut k = 0;
+    values.retain(|_| {
+        k += 1;
+        keep[k - 1]
+    });
+}
+
 /// Geometry and kinematics of one pair at the contact point.
 struct PairKinematics {
     normal: DVec2,
@@ -634,9 +732,10 @@ fn particle_shape(p: &ParticleKinematics<'_>, i: usize) -> Ellipse {
 }
 
 /// Narrow phase of one slot; `None` when the bodies do not overlap (the slot's warm start
-/// is still updated when the exact solver ran).
+/// is still updated when the exact solver ran). With `BONDED` the pair is evaluated at
+/// any distance and a gap comes back as a negative overlap.
 #[inline]
-fn pair_kinematics(
+fn pair_kinematics<const BONDED: bool>(
     pair: [u32; 2],
     particle_count: usize,
     state: &mut SlotState,
@@ -651,7 +750,7 @@ fn pair_kinematics(
         let d = cj - ci;
         let dist2 = d.length_squared();
         let reach = p.a[i] + p.a[j];
-        if dist2 >= reach * reach {
+        if !BONDED && dist2 >= reach * reach {
             return None;
         }
         let (normal, overlap, lever_a, lever_b) = if p.a[i] == p.b[i] && p.a[j] == p.b[j] {
@@ -678,12 +777,12 @@ fn pair_kinematics(
                 }
             };
             state.normal_hint = normal;
-            if overlap <= 0.0 {
+            if !BONDED && overlap <= 0.0 {
                 return None;
             }
             (normal, overlap, point - ci, point - cj)
         };
-        if overlap <= 0.0 {
+        if !BONDED && overlap <= 0.0 {
             return None;
         }
         let (mi, mj) = (p.mass[i], p.mass[j]);
@@ -703,7 +802,7 @@ fn pair_kinematics(
         let k = j - particle_count;
         let wall = ctx.walls.shape(k);
         let reach = p.a[i] + wall.a();
-        if ci.distance_squared(wall.centre()) >= reach * reach {
+        if !BONDED && ci.distance_squared(wall.centre()) >= reach * reach {
             return None;
         }
         // Closed-form faces and trigonometry-free vertex solves; the safeguarded general
@@ -727,7 +826,7 @@ fn pair_kinematics(
             }
         };
         state.normal_hint = normal;
-        if overlap <= 0.0 {
+        if !BONDED && overlap <= 0.0 {
             return None;
         }
         let lever_a = point - ci;
@@ -746,9 +845,10 @@ fn pair_kinematics(
     }
 }
 
-/// Evaluate one slot: narrow phase, lifecycle, force law. See the module docs.
+/// Evaluate one slot: narrow phase, lifecycle, force law. See the module docs; `BONDED`
+/// is the bond law (no cap, no separation).
 #[inline]
-fn evaluate_slot(
+fn evaluate_slot<const BONDED: bool>(
     pair: [u32; 2],
     particle_count: usize,
     state: &mut SlotState,
@@ -756,7 +856,7 @@ fn evaluate_slot(
     load: &mut SlotLoad,
     ctx: &ForceContext<'_>,
 ) {
-    let Some(k) = pair_kinematics(pair, particle_count, state, ctx) else {
+    let Some(k) = pair_kinematics::<BONDED>(pair, particle_count, state, ctx) else {
         if state.active {
             state.active = false;
             state.sliding = false;
@@ -780,11 +880,21 @@ fn evaluate_slot(
         0.0
     };
     let mut tangential_force = previous - ks * tangential_velocity * ctx.time_step;
-    let cap = k.friction * normal_force;
-    let sliding = tangential_force.abs() > cap;
-    if sliding {
-        tangential_force = cap.copysign(tangential_force);
-    }
+    let sliding = if BONDED {
+        // A bond never slides; a frictionless one (a smooth wall) carries no shear, as
+        // it would unbonded. `sliding` doubles as "no tangential dashpot" below.
+        if k.friction == 0.0 {
+            tangential_force = 0.0;
+        }
+        k.friction == 0.0
+    } else {
+        let cap = k.friction * normal_force;
+        let sliding = tangential_force.abs() > cap;
+        if sliding {
+            tangential_force = cap.copysign(tangential_force);
+        }
+        sliding
+    };
     let (normal_dashpot, tangential_dashpot) = match law.damping {
         ContactDamping::StiffnessProportional { beta } => (beta * kn, beta * ks),
         ContactDamping::MassProportional {
@@ -807,7 +917,7 @@ fn evaluate_slot(
         tangential_force,
         normal_hint: state.normal_hint,
         active: true,
-        sliding,
+        sliding: !BONDED && sliding,
     };
     *geometry = SlotGeometry {
         normal: k.normal,

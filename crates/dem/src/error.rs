@@ -79,6 +79,14 @@ pub enum DemError {
         /// Number of particles.
         len: usize,
     },
+    /// A procedure that needs a bonded (linear elastic) skeleton ran on an unbonded one.
+    #[error(
+        "{procedure} needs a bonded sample (fixed contacts, linear springs); call Simulation::bond_contacts first"
+    )]
+    NotBonded {
+        /// The procedure.
+        procedure: &'static str,
+    },
     /// A procedure did not reach equilibrium in its step budget.
     #[error(
         "{procedure}: no equilibrium after {steps} steps (unbalanced-force ratio {unbalanced_force_ratio:.3e}, kinetic-energy ratio {kinetic_energy_ratio:.3e}, stress error {stress_error:.3e}); raise the step budget or loosen the equilibrium tolerances"

@@ -77,6 +77,7 @@
 mod biaxial;
 pub mod boundary;
 mod contacts;
+mod elastic;
 mod error;
 mod gradation;
 mod params;
@@ -88,10 +89,12 @@ mod voids;
 
 pub use biaxial::{BiaxialRecord, BiaxialSettings, drained_biaxial};
 pub use boundary::{
-    Boundary, BoundaryReading, FixedWalls, Ring, RingControl, RingStrain, ServoSettings,
+    Boundary, BoundaryReading, FixedWalls, OEDOMETER_BOTTOM, OEDOMETER_LEFT, OEDOMETER_PLATEN,
+    OEDOMETER_RIGHT, Oedometer, PlatenControl, Ring, RingControl, RingStrain, ServoSettings,
     THESIS_RING_SEGMENTS, WallSet,
 };
 pub use contacts::{Body, ContactPair, ContactSet, ContactView};
+pub use elastic::{BulkModulusReport, BulkModulusSettings, measure_bulk_modulus};
 pub use error::DemError;
 pub use gradation::Gradation;
 pub use params::{

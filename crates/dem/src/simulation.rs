@@ -600,8 +600,39 @@ impl<B: Boundary> Simulation<B> {
         Ok(map)
     }
 
+    /// Bonded mode: make the contacts active now (those of the last step's force stage)
+    /// permanent linear springs, and form no new ones. Returns the number of bonds.
+    ///
+    /// Every bond, particle–particle and particle–wall alike: the normal spring `k_n δ`
+    /// acts in compression and in tension (δ < 0 is a gap, not a separation); the
+    /// tangential spring `F_s ← F_s − k_s v_s Δt` keeps turning with the contact frame but
+    /// has no Coulomb cap, so nothing slides; a bond whose friction `min(μ_A, μ_B)` is
+    /// exactly 0 (a particle on a smooth wall) carries no shear. No bond breaks and no
+    /// contact forms: the broad phase stops and the force stage evaluates the bonds only,
+    /// so [`ContactSet::len`] stays constant and the event lists stay empty. The skeleton
+    /// is then linear elastic for displacements small against the grain size; a
+    /// particle that was not touching a wall when bonded does not see it afterwards.
+    /// Forces are continuous: a bond starts from the contact's current spring forces.
+    /// [`Simulation::release_bonds`] returns to the usual law.
+    pub fn bond_contacts(&mut self) -> usize {
+        self.contacts.bond()
+    }
+
+    /// Leave bonded mode: bonds become ordinary contacts again (those in tension vanish
+    /// at the next step, the Coulomb cap applies) and the broad phase resumes.
+    pub fn release_bonds(&mut self) {
+        self.contacts.release_bonds();
+        self.rebuild_pending = true;
+    }
+
+    /// `true` in bonded mode ([`Simulation::bond_contacts`]).
+    pub fn is_bonded(&self) -> bool {
+        self.contacts.is_bonded()
+    }
+
     /// Forget all contact history (tangential springs, warm starts); contacts re-form on
-    /// the next step from the overlaps. Used after instantaneous size changes.
+    /// the next step from the overlaps. Used after instantaneous size changes. Ends
+    /// bonded mode.
     pub fn reset_contacts(&mut self) {
         self.contacts.clear_history();
         self.rebuild_pending = true;
@@ -709,8 +740,11 @@ impl<B: Boundary> Simulation<B> {
         result
     }
 
-    /// Stage 1.
+    /// Stage 1. Bonded mode keeps its slots: no candidates to find.
     fn stage_broad_phase(&mut self) {
+        if self.contacts.is_bonded() {
+            return;
+        }
         let n = self.particles.len();
         let walls = self.boundary.walls();
         let limit = 0.5 * self.params.verlet_skin;
@@ -918,6 +952,7 @@ impl<B: Boundary> Simulation<B> {
             total_stress: self.total_stress,
             segment_forces: &self.wall_force,
             area,
+            thickness: self.params.thickness,
         };
         self.boundary.advance(&reading, self.time_step)
     }

@@ -5,8 +5,8 @@
 //! vertex pairs, one friction coefficient — and decides how it moves from the
 //! [`BoundaryReading`] the step hands it (total stress, force on each segment). The step
 //! itself knows nothing of servo modes: a new kind of boundary (a rectangle with fixed
-//! side walls and a loaded platen, an oedometer) is a new type implementing [`Boundary`],
-//! not a new branch in the step.
+//! side walls and a loaded platen, the [`Oedometer`]) is a new type implementing
+//! [`Boundary`], not a new branch in the step.
 //!
 //! Invariants of a [`WallSet`]: segments have positive length; for a closed polygon the
 //! vertices run counter-clockwise, segment `k` goes from vertex `k` to vertex `k + 1`
@@ -15,9 +15,13 @@
 //! linearly along a segment between its two vertices.
 
 mod fixed;
+mod oedometer;
 mod ring;
 
 pub use fixed::FixedWalls;
+pub use oedometer::{
+    OEDOMETER_BOTTOM, OEDOMETER_LEFT, OEDOMETER_PLATEN, OEDOMETER_RIGHT, Oedometer, PlatenControl,
+};
 pub use ring::{Ring, RingControl, RingStrain, ServoSettings, THESIS_RING_SEGMENTS};
 
 use glam::DVec2;
@@ -99,7 +103,10 @@ impl WallSet {
         Self::from_parts(vertices, pairs, false, friction)
     }
 
-    fn from_parts(
+    /// Vertices and explicit segments (vertex pairs); `closed` makes the vertex list,
+    /// in order, a polygon for the area and centroid (coincident consecutive vertices add
+    /// nothing), whether or not every consecutive pair is a segment.
+    pub(crate) fn from_parts(
         vertices: Vec<DVec2>,
         segments: Vec<[u32; 2]>,
         closed: bool,
@@ -312,6 +319,8 @@ pub struct BoundaryReading<'a> {
     pub segment_forces: &'a [DVec2],
     /// Enclosed area (m²), 0 for open walls.
     pub area: f64,
+    /// Slice thickness `t` (m): a stress on a wall is its force / (length · t).
+    pub thickness: f64,
 }
 
 /// A boundary: walls plus the rule that moves them.

@@ -451,6 +451,7 @@ mod tests {
             total_stress: stress,
             segment_forces: &[],
             area: 0.0,
+            thickness: 1.0,
         }
     }
 

@@ -40,7 +40,8 @@ impl RunProgress {
 
     /// Move to `value` (same unit as the target) and show `message` (e.g. `q=… ū=… γ=…`).
     pub fn update(&self, value: f64, message: String) {
-        self.bar.set_position((value.max(0.0) * TICKS_PER_UNIT) as u64);
+        self.bar
+            .set_position((value.max(0.0) * TICKS_PER_UNIT) as u64);
         self.bar.set_message(message);
     }
 
