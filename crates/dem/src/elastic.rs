@@ -8,7 +8,7 @@
 //!   ([`measure_bulk_modulus`]), `p = (σ11 + σ22)/2`, `ε_v = −ΔA/A` — the `K_s` of the
 //!   Skempton coefficient `B = (B_f/n) / (K_s + B_f/n)`;
 //! - the constrained modulus `M = Δσ_v / Δε_v` of the oedometer
-//!   ([`crate::measure_constrained_modulus`]), for Terzaghi's `c_v`.
+//!   ([`measure_constrained_modulus`]), for Terzaghi's `c_v`.
 //!
 //! Both read the stress the boundary measured (the total boundary stress, averaged over
 //! the last check interval of an equilibrium run), not the servo's target, and the
@@ -18,8 +18,12 @@
 use serde::{Deserialize, Serialize};
 
 use crate::params::check_positive;
-use crate::preparation::{CompactionSettings, quasi_static_servo, settle};
-use crate::{DemError, EquilibriumCriterion, Ring, ServoSettings, Simulation};
+use crate::preparation::{
+    CompactionSettings, oedometer_servo, quasi_static_servo, settle, settle_oedometer,
+};
+use crate::{
+    DemError, EquilibriumCriterion, ObserverAction, Oedometer, Ring, ServoSettings, Simulation,
+};
 
 /// Settings of [`measure_bulk_modulus`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -158,6 +162,153 @@ pub fn measure_bulk_modulus(
         area_before,
         area_after,
         volumetric_strain,
+        bonds: simulation.contacts().len(),
+        steps: before.steps + after.steps,
+    })
+}
+
+/// Settings of [`measure_constrained_modulus`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConstrainedModulusSettings {
+    /// Platen stress before the step (Pa), > 0.
+    pub base_stress: f64,
+    /// Stress step Δσ (Pa), non-zero (negative: unloading), `|Δσ| < base_stress`.
+    pub stress_step: f64,
+    /// Platen servo for both levels.
+    pub servo: ServoSettings,
+    /// Equilibrium at each level.
+    pub equilibrium: EquilibriumCriterion,
+}
+
+impl ConstrainedModulusSettings {
+    /// Settings for `simulation`: the platen servo of [`oedometer_servo`] at
+    /// `base_stress` (inertial number 1e-2) and the tight equilibrium of
+    /// [`BulkModulusSettings::for_sample`].
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] naming `base_stress` or `stress_step`.
+    pub fn for_sample(
+        simulation: &Simulation<Oedometer>,
+        base_stress: f64,
+        stress_step: f64,
+    ) -> Result<Self, DemError> {
+        check_positive("base_stress", base_stress)?;
+        let settings = Self {
+            base_stress,
+            stress_step,
+            servo: oedometer_servo(simulation, base_stress, 1e-2)?,
+            equilibrium: tight_equilibrium(stress_step / base_stress),
+        };
+        settings.validate()?;
+        Ok(settings)
+    }
+
+    /// Check every field.
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] naming the field.
+    pub fn validate(&self) -> Result<(), DemError> {
+        check_positive("base_stress", self.base_stress)?;
+        check_step("stress_step", self.stress_step, self.base_stress)?;
+        self.servo.validate()?;
+        self.equilibrium.validate()
+    }
+}
+
+/// What [`measure_constrained_modulus`] measured.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ConstrainedModulusReport {
+    /// `M = Δσ_p / ε` (Pa): platen stress step over vertical strain.
+    pub constrained_modulus: f64,
+    /// Platen stress at equilibrium before the step, averaged over the last check
+    /// interval (Pa).
+    pub platen_stress_before: f64,
+    /// Platen stress at equilibrium after the step (Pa).
+    pub platen_stress_after: f64,
+    /// Side-wall stress before the step, averaged likewise (Pa).
+    pub lateral_stress_before: f64,
+    /// Side-wall stress after the step (Pa).
+    pub lateral_stress_after: f64,
+    /// Height before the step, averaged likewise (m).
+    pub height_before: f64,
+    /// Height after the step (m).
+    pub height_after: f64,
+    /// Settlement `H_before − H_after` (m).
+    pub settlement: f64,
+    /// Vertical strain `settlement / H_before`.
+    pub vertical_strain: f64,
+    /// Bonds (constant through the measurement).
+    pub bonds: usize,
+    /// Steps run (both equilibria).
+    pub steps: u64,
+}
+
+/// Platen stress, side-wall stress and height averaged over one more check interval at
+/// equilibrium (the servo holds the target; what is left is a small oscillation).
+fn average_platen_state(
+    simulation: &mut Simulation<Oedometer>,
+    criterion: EquilibriumCriterion,
+) -> Result<(f64, f64, f64), DemError> {
+    let (mut platen, mut lateral, mut height, mut count) = (0.0, 0.0, 0.0, 0u64);
+    let mut average = |sim: &Simulation<Oedometer>| {
+        platen += sim.boundary().platen_stress();
+        lateral += sim.boundary().lateral_stress();
+        height += sim.boundary().height();
+        count += 1;
+        Ok(ObserverAction::Continue)
+    };
+    simulation.run_with(criterion.check_interval, &mut [&mut average])?;
+    let scale = 1.0 / count.max(1) as f64;
+    Ok((platen * scale, lateral * scale, height * scale))
+}
+
+/// Drained constrained modulus of a bonded sample in the oedometer: the platen servoed
+/// to `base_stress`, then to `base_stress + stress_step`, each to equilibrium;
+/// `M = Δσ_p / ε` from the platen stresses averaged over the last check interval and the
+/// exact platen heights. The sample is left at the second level.
+///
+/// # Errors
+/// [`DemError::NotBonded`] unless [`Simulation::is_bonded`]; validation errors naming the
+/// field; [`DemError::NotInEquilibrium`]; [`DemError::Diverged`].
+pub fn measure_constrained_modulus(
+    simulation: &mut Simulation<Oedometer>,
+    settings: &ConstrainedModulusSettings,
+) -> Result<ConstrainedModulusReport, DemError> {
+    const PROCEDURE: &str = "measure_constrained_modulus";
+    if !simulation.is_bonded() {
+        return Err(DemError::NotBonded {
+            procedure: PROCEDURE,
+        });
+    }
+    settings.validate()?;
+    let level = |stress: f64| CompactionSettings {
+        stress,
+        servo: settings.servo,
+        equilibrium: settings.equilibrium,
+        affine_until: 0.0,
+    };
+    let before = settle_oedometer(simulation, &level(settings.base_stress), PROCEDURE)?;
+    let (stress0, lateral0, height_before) =
+        average_platen_state(simulation, settings.equilibrium)?;
+    let after = settle_oedometer(
+        simulation,
+        &level(settings.base_stress + settings.stress_step),
+        PROCEDURE,
+    )?;
+    let (stress1, lateral1, height_after) = average_platen_state(simulation, settings.equilibrium)?;
+    let settlement = height_before - height_after;
+    let vertical_strain = settlement / height_before;
+    Ok(ConstrainedModulusReport {
+        constrained_modulus: (stress1 - stress0) / vertical_strain,
+        platen_stress_before: stress0,
+        platen_stress_after: stress1,
+        lateral_stress_before: lateral0,
+        lateral_stress_after: lateral1,
+        height_before,
+        height_after,
+        settlement,
+        vertical_strain,
         bonds: simulation.contacts().len(),
         steps: before.steps + after.steps,
     })

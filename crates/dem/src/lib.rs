@@ -94,7 +94,10 @@ pub use boundary::{
     THESIS_RING_SEGMENTS, WallSet,
 };
 pub use contacts::{Body, ContactPair, ContactSet, ContactView};
-pub use elastic::{BulkModulusReport, BulkModulusSettings, measure_bulk_modulus};
+pub use elastic::{
+    BulkModulusReport, BulkModulusSettings, ConstrainedModulusReport, ConstrainedModulusSettings,
+    measure_bulk_modulus, measure_constrained_modulus,
+};
 pub use error::DemError;
 pub use gradation::Gradation;
 pub use params::{
@@ -105,7 +108,8 @@ pub use particles::ParticleSet;
 pub use preparation::{
     CompactionSettings, EquilibriumCriterion, EquilibriumReport, FloaterRemoval,
     MoistTampingReport, MoistTampingSettings, PluviationReport, PluviationSettings, SampleSpec,
-    generate_sample, isotropic_compaction, moist_tamping, pluviation, settle,
+    generate_oedometer_sample, generate_sample, isotropic_compaction, moist_tamping,
+    oedometer_compaction, pluviation, settle, settle_oedometer,
 };
 pub use simulation::{
     Coordination, EquilibriumMeasures, Observer, ObserverAction, Simulation, Stage, StageTimers,

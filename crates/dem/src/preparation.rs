@@ -1,5 +1,7 @@
 //! Sample preparation procedures (thesis 4.2.3, 6.2.2; SPEC §3), each a reusable function
-//! on a [`Simulation`] inside a [`Ring`]:
+//! on a [`Simulation`] inside a [`Ring`] — and, for the oedometer, inside an
+//! [`Oedometer`] box ([`generate_oedometer_sample`], [`oedometer_compaction`],
+//! [`settle_oedometer`], [`oedometer_servo`]):
 //! - [`generate_sample`]: random non-overlapping placement from a [`Gradation`] in a ring
 //!   sized for a requested packing fraction;
 //! - [`isotropic_compaction`]: mode 1 to an isotropic stress σ_c, until equilibrium;
@@ -24,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use crate::params::{check_non_negative, check_positive, check_unit_open};
 use crate::{
     ContactDamping, DemError, DemParameters, EquilibriumMeasures, Gradation, ObserverAction,
-    ParticleSet, Ring, RingControl, ServoSettings, Simulation, Tensor2,
+    Oedometer, ParticleSet, PlatenControl, Ring, RingControl, ServoSettings, Simulation, Tensor2,
 };
 
 /// What to generate: count, sizes, shapes, how densely, where.
@@ -131,6 +133,47 @@ pub fn generate_sample(
     spec.validate()?;
     params.validate()?;
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let grains = draw_grains(spec, &mut rng);
+    let solid = solid_area(&grains);
+    let n = spec.ring_segments as f64;
+    let sector = (std::f64::consts::TAU / n).sin();
+    let ring_radius = (2.0 * solid / spec.packing_fraction / (n * sector)).sqrt();
+    // Grains must lie inside the polygon: within the inscribed circle, less their reach.
+    let inscribed = ring_radius * (std::f64::consts::PI / n).cos();
+    let placed = place_grains(
+        &grains,
+        &mut rng,
+        DVec2::splat(-inscribed),
+        DVec2::splat(inscribed),
+        spec.attempts_per_particle,
+        |rng, a| {
+            let limit = inscribed - a;
+            let r = limit * rng.random::<f64>().sqrt();
+            let phi = rng.random::<f64>() * std::f64::consts::TAU;
+            r * DVec2::from_angle(phi)
+        },
+    )
+    .map_err(|placed| DemError::CannotGenerate {
+        placed,
+        requested: spec.particle_count,
+        ring_radius,
+        packing_fraction: spec.packing_fraction,
+    })?;
+    let mut particles = ParticleSet::new();
+    for shape in placed {
+        particles.push(shape, params.density, params.thickness, params.friction)?;
+    }
+    let ring = Ring::new(
+        DVec2::ZERO,
+        ring_radius,
+        spec.ring_segments,
+        params.friction,
+    )?;
+    Simulation::new(*params, particles, ring)
+}
+
+/// Draw the grains of `spec` as `(a, b, angle)`, largest first.
+fn draw_grains(spec: &SampleSpec, rng: &mut ChaCha8Rng) -> Vec<(f64, f64, f64)> {
     let root = spec.aspect_ratio.sqrt();
     let mut grains: Vec<(f64, f64, f64)> = (0..spec.particle_count)
         .map(|_| {
@@ -145,38 +188,51 @@ pub fn generate_sample(
         })
         .collect();
     grains.sort_by(|x, y| y.0.total_cmp(&x.0));
-    let solid: f64 = grains
+    grains
+}
+
+/// `Σ π a b` of the grains (m²).
+fn solid_area(grains: &[(f64, f64, f64)]) -> f64 {
+    grains
         .iter()
         .map(|g| std::f64::consts::PI * g.0 * g.1)
-        .sum();
-    let n = spec.ring_segments as f64;
-    let sector = (std::f64::consts::TAU / n).sin();
-    let ring_radius = (2.0 * solid / spec.packing_fraction / (n * sector)).sqrt();
-    // Grains must lie inside the polygon: within the inscribed circle, less their reach.
-    let inscribed = ring_radius * (std::f64::consts::PI / n).cos();
-    let max_reach = grains[0].0;
+        .sum()
+}
+
+/// Place `grains` in order without overlap, each at the first free centre of up to
+/// `attempts` drawn by `draw(rng, a)` (which keeps the grain inside its region, a subset
+/// of `[lo, hi]`); the result is numbered row-major over the placement grid. `Err` holds
+/// how many were placed before one found no spot.
+fn place_grains(
+    grains: &[(f64, f64, f64)],
+    rng: &mut ChaCha8Rng,
+    lo: DVec2,
+    hi: DVec2,
+    attempts: usize,
+    mut draw: impl FnMut(&mut ChaCha8Rng, f64) -> DVec2,
+) -> Result<Vec<Ellipse>, usize> {
+    let max_reach = grains.first().map_or(0.0, |g| g.0);
     let cell = 2.0 * max_reach;
-    let side = ((2.0 * inscribed) / cell).ceil() as usize + 1;
+    let extent = hi - lo;
+    let nx = (extent.x / cell).ceil() as usize + 1;
+    let ny = (extent.y / cell).ceil() as usize + 1;
     let cell_of = |p: DVec2| {
-        let x = (((p.x + inscribed) / cell).floor().max(0.0) as usize).min(side - 1);
-        let y = (((p.y + inscribed) / cell).floor().max(0.0) as usize).min(side - 1);
+        let x = (((p.x - lo.x) / cell).floor().max(0.0) as usize).min(nx - 1);
+        let y = (((p.y - lo.y) / cell).floor().max(0.0) as usize).min(ny - 1);
         (x, y)
     };
-    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); side * side];
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
     let mut placed: Vec<Ellipse> = Vec::with_capacity(grains.len());
-    for &(a, b, angle) in &grains {
-        let limit = inscribed - a;
+    for &(a, b, angle) in grains {
         let mut done = false;
-        for _ in 0..spec.attempts_per_particle {
-            let r = limit * rng.random::<f64>().sqrt();
-            let phi = rng.random::<f64>() * std::f64::consts::TAU;
-            let centre = r * DVec2::from_angle(phi);
+        for _ in 0..attempts {
+            let centre = draw(rng, a);
             let candidate = Ellipse::from_parts_unchecked(centre, angle, a, b);
             let (cx, cy) = cell_of(centre);
             let mut free = true;
-            'search: for y in cy.saturating_sub(1)..=(cy + 1).min(side - 1) {
-                for x in cx.saturating_sub(1)..=(cx + 1).min(side - 1) {
-                    for &j in &grid[y * side + x] {
+            'search: for y in cy.saturating_sub(1)..=(cy + 1).min(ny - 1) {
+                for x in cx.saturating_sub(1)..=(cx + 1).min(nx - 1) {
+                    for &j in &grid[y * nx + x] {
                         let other = &placed[j as usize];
                         let reach = a + other.a();
                         if centre.distance_squared(other.centre()) >= reach * reach {
@@ -195,19 +251,14 @@ pub fn generate_sample(
                 }
             }
             if free {
-                grid[cy * side + cx].push(placed.len() as u32);
+                grid[cy * nx + cx].push(placed.len() as u32);
                 placed.push(candidate);
                 done = true;
                 break;
             }
         }
         if !done {
-            return Err(DemError::CannotGenerate {
-                placed: placed.len(),
-                requested: spec.particle_count,
-                ring_radius,
-                packing_fraction: spec.packing_fraction,
-            });
+            return Err(placed.len());
         }
     }
     // Spatial numbering: row-major over the placement grid.
@@ -215,17 +266,7 @@ pub fn generate_sample(
         let (x, y) = cell_of(e.centre());
         (y, x)
     });
-    let mut particles = ParticleSet::new();
-    for shape in placed {
-        particles.push(shape, params.density, params.thickness, params.friction)?;
-    }
-    let ring = Ring::new(
-        DVec2::ZERO,
-        ring_radius,
-        spec.ring_segments,
-        params.friction,
-    )?;
-    Simulation::new(*params, particles, ring)
+    Ok(placed)
 }
 
 /// When a state counts as equilibrium, and how long to wait for it.
@@ -840,5 +881,217 @@ pub fn pluviation(
     }
     report.sample = settle(simulation, compaction, "pluviation (final)")?;
     simulation.boundary_mut().reset_strain_reference();
+    Ok(report)
+}
+
+/// Draw `spec.particle_count` grains (as [`generate_sample`]; `spec.ring_segments` is
+/// not used) and place them at random, without overlap, in an [`Oedometer`] box of
+/// height / width `height_to_width` whose area makes the solid fraction
+/// `spec.packing_fraction`. The box has its lower-left corner at `(−W/2, 0)` and smooth
+/// walls (friction 0: the ideal oedometer, whose side walls carry no shear); the
+/// particles get `params.friction`.
+///
+/// # Errors
+/// Validation errors naming the field (`height_to_width` must be finite and > 0);
+/// [`DemError::CannotGenerate`] when a grain finds no free spot.
+pub fn generate_oedometer_sample(
+    spec: &SampleSpec,
+    params: &DemParameters,
+    height_to_width: f64,
+) -> Result<Simulation<Oedometer>, DemError> {
+    spec.validate()?;
+    params.validate()?;
+    check_positive("height_to_width", height_to_width)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let grains = draw_grains(spec, &mut rng);
+    let area = solid_area(&grains) / spec.packing_fraction;
+    let width = (area / height_to_width).sqrt();
+    let height = height_to_width * width;
+    let lower_left = DVec2::new(-0.5 * width, 0.0);
+    let upper_right = lower_left + DVec2::new(width, height);
+    let placed = place_grains(
+        &grains,
+        &mut rng,
+        lower_left,
+        upper_right,
+        spec.attempts_per_particle,
+        |rng, a| {
+            let span = DVec2::new(width, height) - DVec2::splat(2.0 * a);
+            let unit = DVec2::new(rng.random::<f64>(), rng.random::<f64>());
+            lower_left + DVec2::splat(a) + unit * span.max(DVec2::ZERO)
+        },
+    )
+    .map_err(|placed| DemError::CannotGenerate {
+        placed,
+        requested: spec.particle_count,
+        ring_radius: (area / std::f64::consts::PI).sqrt(),
+        packing_fraction: spec.packing_fraction,
+    })?;
+    let mut particles = ParticleSet::new();
+    for shape in placed {
+        particles.push(shape, params.density, params.thickness, params.friction)?;
+    }
+    let box_ = Oedometer::new(lower_left, width, height, 0.0)?;
+    Simulation::new(*params, particles, box_)
+}
+
+/// A platen servo that loads quasi-statically at stress `stress` (Pa), derived as
+/// [`quasi_static_servo`] is for the ring:
+/// - rate cap `ε̇_max = I / (D50 sqrt(ρ/σ))` from the inertial number `I`;
+/// - gain from the stability of the platen: `W/D50` grains under it each compressed by
+///   `ε̇ H Δt` change its stress by `κ ε̇ H Δt / D50` relative; one step may change it by
+///   30 % of the error, so `g = 0.3 D50 / (κ H Δt)`, `κ = (k_n + c_n/Δt)/(σ t)`;
+/// - integral time `T_i = 4 H / c`, twice the time of a wave's round trip between platen
+///   and bottom, `c = sqrt(K/ρ_A)`, `K ≈ k_n/2`.
+///
+/// # Errors
+/// [`DemError::InvalidParameter`] naming `stress` or `inertial_number`.
+pub fn oedometer_servo(
+    simulation: &Simulation<Oedometer>,
+    stress: f64,
+    inertial_number: f64,
+) -> Result<ServoSettings, DemError> {
+    check_positive("stress", stress)?;
+    check_positive("inertial_number", inertial_number)?;
+    let particles = simulation.particles();
+    let params = simulation.params();
+    let box_ = simulation.boundary();
+    let mass: f64 = particles.masses().iter().sum();
+    let solid = particles.total_area().max(f64::MIN_POSITIVE);
+    let d50 = median_equivalent_diameter(particles);
+    let grain_density = mass / (solid * params.thickness);
+    let max_strain_rate = inertial_number / (d50 * (grain_density / stress).sqrt());
+    let step_stiffness = params.contact.normal_stiffness
+        + normal_dashpot(simulation.particles(), params) / simulation.time_step();
+    let kappa = step_stiffness / (stress * params.thickness);
+    let height = box_.height();
+    let gain = 0.3 * d50 / (kappa * height * simulation.time_step());
+    let bulk = 0.5 * params.contact.normal_stiffness;
+    let areal_density = mass / box_.area().max(f64::MIN_POSITIVE);
+    let crossing = height / (bulk / areal_density).sqrt();
+    ServoSettings::new(gain, 4.0 * crossing, max_strain_rate)
+}
+
+/// Normal dashpot coefficient of a median particle's contact (N·s/m).
+fn normal_dashpot(particles: &ParticleSet, params: &DemParameters) -> f64 {
+    match params.contact.damping {
+        ContactDamping::StiffnessProportional { beta } => beta * params.contact.normal_stiffness,
+        ContactDamping::MassProportional { normal_rate, .. } => {
+            let mut masses = particles.masses().to_vec();
+            masses.sort_by(f64::total_cmp);
+            normal_rate * masses.get(masses.len() / 2).copied().unwrap_or(0.0)
+        }
+    }
+}
+
+/// Servo the platen to `settings.stress` until the equilibrium criterion holds (the
+/// platen stress averaged over a check interval within the tolerance of the target).
+/// The report's `stress` is the averaged total boundary stress of the box (σ_yy there is
+/// the area-weighted vertical stress, not the platen's alone).
+///
+/// # Errors
+/// Validation errors; [`DemError::NotInEquilibrium`] naming `procedure` when the budget
+/// runs out; [`DemError::Diverged`].
+pub fn settle_oedometer(
+    simulation: &mut Simulation<Oedometer>,
+    settings: &CompactionSettings,
+    procedure: &'static str,
+) -> Result<EquilibriumReport, DemError> {
+    settings.validate()?;
+    simulation
+        .boundary_mut()
+        .set_control(PlatenControl::StressServo {
+            stress: settings.stress,
+            servo: settings.servo,
+        })?;
+    let criterion = settings.equilibrium;
+    let target = settings.stress;
+    let mut steps = 0u64;
+    loop {
+        let mut sum = Tensor2::ZERO;
+        let mut platen = 0.0;
+        let mut count = 0u32;
+        let mut average = |sim: &Simulation<Oedometer>| {
+            sum += sim.boundary_stress();
+            platen += sim.boundary().platen_stress();
+            count += 1;
+            Ok(ObserverAction::Continue)
+        };
+        let interval = criterion.check_interval.min(criterion.max_steps - steps);
+        steps += simulation.run_with(interval, &mut [&mut average])?;
+        let scale = 1.0 / f64::from(count.max(1));
+        let stress_error = (platen * scale - target).abs() / target;
+        let measures = simulation.equilibrium();
+        if measures.unbalanced_force_ratio <= criterion.max_unbalanced_force_ratio
+            && measures.kinetic_energy_ratio <= criterion.max_kinetic_energy_ratio
+            && stress_error <= criterion.stress_tolerance
+        {
+            let coordination = simulation.coordination();
+            return Ok(EquilibriumReport {
+                steps,
+                measures,
+                stress: sum.scaled(scale),
+                stress_error,
+                void_ratio: simulation.void_ratio().unwrap_or(f64::NAN),
+                floaters: coordination.floaters,
+                gamma: coordination.gamma,
+            });
+        }
+        if steps >= criterion.max_steps {
+            return Err(DemError::NotInEquilibrium {
+                procedure,
+                steps,
+                unbalanced_force_ratio: measures.unbalanced_force_ratio,
+                kinetic_energy_ratio: measures.kinetic_energy_ratio,
+                stress_error,
+            });
+        }
+    }
+}
+
+/// One-dimensional compaction in the oedometer to the platen stress `settings.stress`:
+/// an affine approach (the platen descends at the servo's rate cap and the particle
+/// heights are remapped with it, until the platen carries `affine_until · σ`), then the
+/// platen servo until equilibrium ([`settle_oedometer`]). The settlement reference is
+/// reset at the end.
+///
+/// # Errors
+/// As [`settle_oedometer`].
+pub fn oedometer_compaction(
+    simulation: &mut Simulation<Oedometer>,
+    settings: &CompactionSettings,
+) -> Result<EquilibriumReport, DemError> {
+    const PROCEDURE: &str = "oedometer_compaction";
+    settings.validate()?;
+    let threshold = settings.affine_until * settings.stress;
+    let mut approach = 0u64;
+    if threshold > 0.0 {
+        let rate = settings.servo.max_strain_rate;
+        simulation
+            .boundary_mut()
+            .set_control(PlatenControl::StrainRate { rate })?;
+        let bottom = simulation.boundary().lower_left();
+        while simulation.boundary().platen_stress() < threshold {
+            if approach >= settings.equilibrium.max_steps {
+                return Err(DemError::NotInEquilibrium {
+                    procedure: PROCEDURE,
+                    steps: approach,
+                    unbalanced_force_ratio: f64::NAN,
+                    kinetic_energy_ratio: f64::NAN,
+                    stress_error: 1.0 - simulation.boundary().platen_stress() / settings.stress,
+                });
+            }
+            let before = simulation.boundary().height();
+            simulation.step()?;
+            let ratio = simulation.boundary().height() / before;
+            simulation
+                .particles_mut()
+                .scale_positions(bottom, DVec2::new(1.0, ratio))?;
+            approach += 1;
+        }
+    }
+    let mut report = settle_oedometer(simulation, settings, PROCEDURE)?;
+    report.steps += approach;
+    simulation.boundary_mut().reset_settlement_reference();
     Ok(report)
 }
