@@ -202,6 +202,11 @@ pub struct Simulation<B: Boundary> {
     broad_phase: BroadPhase,
     reference_centres: Vec<DVec2>,
     reference_radii: Vec<f64>,
+    /// Walls much longer than a grain, tested against the particles directly at each
+    /// rebuild instead of through the grid (see [`Simulation::stage_broad_phase`]).
+    long_walls: Vec<usize>,
+    /// End points of the long walls at the last rebuild.
+    reference_wall_ends: Vec<(DVec2, DVec2)>,
     rebuild_pending: bool,
     /// Particles may have changed outside the step (sizes, poses): the next broad phase
     /// checks every particle instead of trusting the integrator's displacement flag.
@@ -228,6 +233,9 @@ pub struct Simulation<B: Boundary> {
     axes: Vec<DVec2>,
 }
 
+/// A wall segment whose half-length exceeds this many times the largest grain's
+/// semi-major axis is paired with the particles directly, not through the cell grid.
+const LONG_WALL_FACTOR: f64 = 4.0;
 /// Steps between exact re-synchronisations of the tracked particle axes from their angles.
 const AXIS_RESYNC_STEPS: u64 = 256;
 /// Rotations per step (rad) above which the axis is recomputed from the angle.
@@ -256,6 +264,8 @@ impl<B: Boundary> Simulation<B> {
             broad_phase,
             reference_centres: Vec::new(),
             reference_radii: Vec::new(),
+            long_walls: Vec::new(),
+            reference_wall_ends: Vec::new(),
             rebuild_pending: true,
             particles_touched: true,
             particle_moved_far: false,
@@ -741,6 +751,14 @@ impl<B: Boundary> Simulation<B> {
     }
 
     /// Stage 1. Bonded mode keeps its slots: no candidates to find.
+    ///
+    /// Walls longer than [`LONG_WALL_FACTOR`] times the largest grain (the sides of an
+    /// oedometer box) would make the grid's cells as large as the box and every rebuild
+    /// test all pairs; they are kept out of the grid, and each is paired with the
+    /// particles within `a_i + skin` of the segment itself. The invariant is the grid's:
+    /// a pair left out was at least a skin apart, so a rebuild is due when a particle or
+    /// one of the wall's end points (every point of a segment moves by at most the larger
+    /// of its ends' displacements) has moved by half the skin.
     fn stage_broad_phase(&mut self) {
         if self.contacts.is_bonded() {
             return;
@@ -771,11 +789,35 @@ impl<B: Boundary> Simulation<B> {
                     .iter()
                     .enumerate()
                     .any(|(k, s)| moved(s.centre(), s.a(), refs[n + k], ref_radii[n + k]))
+                    || self.long_walls.iter().zip(&self.reference_wall_ends).any(
+                        |(&k, &(p0, p1))| {
+                            let (q0, q1) = walls.segment_end_points(k);
+                            q0.distance(p0) > limit || q1.distance(p1) > limit
+                        },
+                    )
             };
         self.particles_touched = false;
         self.particle_moved_far = false;
         if !stale {
             return;
+        }
+        let largest_grain = self
+            .particles
+            .semi_major()
+            .iter()
+            .copied()
+            .fold(0.0_f64, f64::max);
+        self.long_walls.clear();
+        self.reference_wall_ends.clear();
+        // Grid bodies: the particles, then the short walls in order.
+        let mut short_walls = Vec::new();
+        for (k, s) in walls.shapes().iter().enumerate() {
+            if s.a() > LONG_WALL_FACTOR * largest_grain {
+                self.long_walls.push(k);
+                self.reference_wall_ends.push(walls.segment_end_points(k));
+            } else {
+                short_walls.push(k as u32);
+            }
         }
         self.scratch_centres.clear();
         self.scratch_centres
@@ -783,20 +825,56 @@ impl<B: Boundary> Simulation<B> {
         self.scratch_radii.clear();
         self.scratch_radii
             .extend_from_slice(self.particles.semi_major());
-        for s in walls.shapes() {
+        for &k in &short_walls {
+            let s = walls.shape(k as usize);
             self.scratch_centres.push(s.centre());
             self.scratch_radii.push(s.a());
         }
         self.broad_phase
             .rebuild(&self.scratch_centres, &self.scratch_radii);
-        let pairs: Vec<[u32; 2]> = self
+        let n32 = n as u32;
+        let mut pairs: Vec<[u32; 2]> = self
             .broad_phase
             .candidate_pairs()
             .iter()
             .copied()
-            .filter(|&[i, _]| (i as usize) < n)
+            .filter(|&[i, _]| i < n32)
+            .map(|[i, j]| {
+                if j < n32 {
+                    [i, j]
+                } else {
+                    // Short walls keep their order, so the list stays sorted.
+                    [i, n32 + short_walls[(j - n32) as usize]]
+                }
+            })
             .collect();
+        if !self.long_walls.is_empty() {
+            let skin = self.params.verlet_skin;
+            let centres = self.particles.centres();
+            let radii = self.particles.semi_major();
+            for &k in &self.long_walls {
+                let (p0, p1) = walls.segment_end_points(k);
+                let along = p1 - p0;
+                let length_squared = along.length_squared();
+                for i in 0..n {
+                    let s = ((centres[i] - p0).dot(along) / length_squared).clamp(0.0, 1.0);
+                    let reach = radii[i] + skin;
+                    if centres[i].distance_squared(p0 + s * along) < reach * reach {
+                        pairs.push([i as u32, n32 + k as u32]);
+                    }
+                }
+            }
+            pairs.sort_unstable();
+        }
         self.contacts.set_candidates(pairs);
+        // References for the staleness check: every body, long walls included (their
+        // end points are checked as well).
+        self.scratch_centres.truncate(n);
+        self.scratch_radii.truncate(n);
+        for s in walls.shapes() {
+            self.scratch_centres.push(s.centre());
+            self.scratch_radii.push(s.a());
+        }
         std::mem::swap(&mut self.reference_centres, &mut self.scratch_centres);
         std::mem::swap(&mut self.reference_radii, &mut self.scratch_radii);
         self.rebuild_pending = false;

@@ -7,11 +7,12 @@ use std::sync::OnceLock;
 
 use glam::DVec2;
 use poredem_dem::{
-    Body, CompactionSettings, ConstrainedModulusSettings, DemError, DemParameters,
+    Body, CompactionSettings, ConstrainedModulusSettings, ContactPair, DemError, DemParameters,
     EquilibriumCriterion, OEDOMETER_PLATEN, Oedometer, PlatenControl, SampleSpec, Simulation,
     generate_oedometer_sample, measure_constrained_modulus, oedometer_compaction,
     preparation::oedometer_servo,
 };
+use poredem_geometry::contact;
 
 const STRESS: f64 = 1e5;
 const KAPPA: f64 = 1000.0;
@@ -92,6 +93,34 @@ fn the_platen_stress_is_the_sum_of_its_contact_forces_over_width_and_thickness()
         let [right, left] = sim.boundary().side_forces();
         assert!((right.x / left.x + 1.0).abs() < 1e-2);
     }
+}
+
+#[test]
+fn every_overlap_with_a_long_wall_is_a_contact_after_compaction() {
+    // The box's walls bypass the cell grid (they are far longer than a grain); the
+    // contact set must still hold exactly the overlapping particle–wall pairs.
+    let sim = compacted();
+    let walls = sim.boundary().walls();
+    let mut checked = 0;
+    for i in 0..sim.particles().len() {
+        let shape = sim.particles().shape(i);
+        for k in 0..walls.segment_count() {
+            let overlap = contact(&shape, walls.shape(k), None).unwrap().overlap;
+            let pair = ContactPair {
+                a: Body::Particle(i),
+                b: Body::Wall(k),
+            };
+            let active = sim.contacts().get(pair).is_some();
+            // Positions moved by one step since the contacts were evaluated.
+            if overlap > 1e-9 {
+                assert!(active, "particle {i} overlaps wall {k} by {overlap}");
+                checked += 1;
+            } else if overlap < -1e-9 {
+                assert!(!active, "particle {i} is {overlap} from wall {k}");
+            }
+        }
+    }
+    assert!(checked > 20, "{checked} wall contacts");
 }
 
 #[test]
