@@ -15,12 +15,17 @@
 //!   (tangential spring, warm-start normal) keyed by the body pair; the contacts that
 //!   [appeared](ContactSet::appeared) and [vanished](ContactSet::vanished) in the last step.
 //! - [`Boundary`]: walls made of segments ([`WallSet`], exact vertices) and the rule that
-//!   moves them — the [`Ring`] of the thesis with its [`RingControl`] modes, or
-//!   [`FixedWalls`]. A new boundary (a rectangle with a loaded platen) is a new type
-//!   implementing the trait, not an edit to the step.
+//!   moves them — the [`Ring`] of the thesis with its [`RingControl`] modes, the
+//!   [`Oedometer`] (a rectangle with fixed bottom and sides and a servo-loaded platen,
+//!   [`PlatenControl`]), or [`FixedWalls`]. A new boundary is a new type implementing the
+//!   trait, not an edit to the step.
 //! - [`Simulation`]: the state above plus the step, an ordered list of timed [`Stage`]s:
 //!   broad phase (when the Verlet skin is exceeded) · contacts and forces · per-body sums ·
 //!   external loads · integration · boundary · end-of-step observers.
+//! - Bonded mode ([`Simulation::bond_contacts`]): the contacts of a moment become
+//!   permanent linear springs (tension and compression, no sliding, no breakage, no new
+//!   contacts), a linear elastic skeleton; [`measure_bulk_modulus`] (2D `K_s`, ring) and
+//!   [`measure_constrained_modulus`] (`M`, oedometer) measure it by small drained steps.
 //! - [`preparation`]: random generation from a [`Gradation`], isotropic compaction,
 //!   moist tamping with floater removal, pluviation, and the equilibrium criterion;
 //!   [`drained_biaxial`]: mode-3 shearing recorded as a time series.
