@@ -15,12 +15,17 @@
 //!   (tangential spring, warm-start normal) keyed by the body pair; the contacts that
 //!   [appeared](ContactSet::appeared) and [vanished](ContactSet::vanished) in the last step.
 //! - [`Boundary`]: walls made of segments ([`WallSet`], exact vertices) and the rule that
-//!   moves them — the [`Ring`] of the thesis with its [`RingControl`] modes, or
-//!   [`FixedWalls`]. A new boundary (a rectangle with a loaded platen) is a new type
-//!   implementing the trait, not an edit to the step.
+//!   moves them — the [`Ring`] of the thesis with its [`RingControl`] modes, the
+//!   [`Oedometer`] (a rectangle with fixed bottom and sides and a servo-loaded platen,
+//!   [`PlatenControl`]), or [`FixedWalls`]. A new boundary is a new type implementing the
+//!   trait, not an edit to the step.
 //! - [`Simulation`]: the state above plus the step, an ordered list of timed [`Stage`]s:
 //!   broad phase (when the Verlet skin is exceeded) · contacts and forces · per-body sums ·
 //!   external loads · integration · boundary · end-of-step observers.
+//! - Bonded mode ([`Simulation::bond_contacts`]): the contacts of a moment become
+//!   permanent linear springs (tension and compression, no sliding, no breakage, no new
+//!   contacts), a linear elastic skeleton; [`measure_bulk_modulus`] (2D `K_s`, ring) and
+//!   [`measure_constrained_modulus`] (`M`, oedometer) measure it by small drained steps.
 //! - [`preparation`]: random generation from a [`Gradation`], isotropic compaction,
 //!   moist tamping with floater removal, pluviation, and the equilibrium criterion;
 //!   [`drained_biaxial`]: mode-3 shearing recorded as a time series.
@@ -77,6 +82,7 @@
 mod biaxial;
 pub mod boundary;
 mod contacts;
+mod elastic;
 mod error;
 mod gradation;
 mod params;
@@ -88,10 +94,15 @@ mod voids;
 
 pub use biaxial::{BiaxialRecord, BiaxialSettings, drained_biaxial};
 pub use boundary::{
-    Boundary, BoundaryReading, FixedWalls, Ring, RingControl, RingStrain, ServoSettings,
+    Boundary, BoundaryReading, FixedWalls, OEDOMETER_BOTTOM, OEDOMETER_LEFT, OEDOMETER_PLATEN,
+    OEDOMETER_RIGHT, Oedometer, PlatenControl, Ring, RingControl, RingStrain, ServoSettings,
     THESIS_RING_SEGMENTS, WallSet,
 };
 pub use contacts::{Body, ContactPair, ContactSet, ContactView};
+pub use elastic::{
+    BulkModulusReport, BulkModulusSettings, ConstrainedModulusReport, ConstrainedModulusSettings,
+    measure_bulk_modulus, measure_constrained_modulus,
+};
 pub use error::DemError;
 pub use gradation::Gradation;
 pub use params::{
@@ -102,7 +113,8 @@ pub use particles::ParticleSet;
 pub use preparation::{
     CompactionSettings, EquilibriumCriterion, EquilibriumReport, FloaterRemoval,
     MoistTampingReport, MoistTampingSettings, PluviationReport, PluviationSettings, SampleSpec,
-    generate_sample, isotropic_compaction, moist_tamping, pluviation, settle,
+    generate_oedometer_sample, generate_sample, isotropic_compaction, moist_tamping,
+    oedometer_compaction, pluviation, settle, settle_oedometer,
 };
 pub use simulation::{
     Coordination, EquilibriumMeasures, Observer, ObserverAction, Simulation, Stage, StageTimers,
