@@ -221,7 +221,10 @@ impl PoreFluidCoupling {
     /// [`DriverError::Pores`] when the network cannot follow the contacts (the message
     /// names the bodies), [`DriverError::Fluid`] when the flow step fails, and
     /// [`DriverError::Dem`] for an invalid extra stiffness.
-    pub fn couple<B: Boundary>(&mut self, simulation: &mut Simulation<B>) -> Result<(), DriverError> {
+    pub fn couple<B: Boundary>(
+        &mut self,
+        simulation: &mut Simulation<B>,
+    ) -> Result<(), DriverError> {
         let start = Instant::now();
         particle_shapes(simulation, &mut self.shapes);
         let contacts = simulation.contacts();
@@ -322,7 +325,10 @@ impl PoreFluidCoupling {
         self.closed_outline.resize(n + walls.segment_count(), false);
     }
 
-    fn apply_loads<B: Boundary>(&mut self, simulation: &mut Simulation<B>) -> Result<(), DriverError> {
+    fn apply_loads<B: Boundary>(
+        &mut self,
+        simulation: &mut Simulation<B>,
+    ) -> Result<(), DriverError> {
         let loads = self.fluid.pressure_loads_closed(
             &self.arcs,
             &self.reference_points,
@@ -345,7 +351,10 @@ impl PoreFluidCoupling {
         Ok(())
     }
 
-    fn refresh_stiffness<B: Boundary>(&mut self, simulation: &mut Simulation<B>) -> Result<(), DriverError> {
+    fn refresh_stiffness<B: Boundary>(
+        &mut self,
+        simulation: &mut Simulation<B>,
+    ) -> Result<(), DriverError> {
         self.stiffness = self
             .fluid
             .fluid_stiffness(&self.arcs, self.reference_points.len())?;
