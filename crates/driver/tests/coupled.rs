@@ -202,6 +202,51 @@ fn a_run_writes_its_series_summary_snapshots_and_plots() {
             .unwrap();
     assert_eq!(json["config"]["experiment"], "undrained");
     assert!(json["scaling"]["time_scale"].as_f64().unwrap() > 1.0);
+    // Every VTK file is well-formed XML of the right type, every PNG decodes.
+    for file in &summary.files {
+        let path = dir.path().join(file);
+        if file.ends_with(".vtp") || file.ends_with(".pvd") || file.ends_with(".svg") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let doc = roxmltree::Document::parse(&text)
+                .unwrap_or_else(|e| panic!("{file} is not well-formed XML: {e}"));
+            let root = doc.root_element().tag_name().name();
+            let expected = if file.ends_with(".svg") {
+                "svg"
+            } else {
+                "VTKFile"
+            };
+            assert_eq!(root, expected, "{file}");
+        }
+        if file.ends_with(".png") {
+            let bytes = std::fs::read(&path).unwrap();
+            let mut reader = png::Decoder::new(std::io::Cursor::new(bytes))
+                .read_info()
+                .unwrap_or_else(|e| panic!("{file} does not decode: {e}"));
+            let mut buffer = vec![0; reader.output_buffer_size().unwrap()];
+            reader.next_frame(&mut buffer).unwrap();
+        }
+    }
+}
+
+#[test]
+fn a_stiff_fluid_keeps_the_undrained_void_ratio_constant() {
+    // B_f/S = 1.25e8 Pa against a skeleton bulk modulus of about 2.5e7 Pa: the closed
+    // sample can hardly change volume, so e stays put while ū builds up.
+    let mut config = small_config(ExperimentKind::Undrained);
+    config.fluid.bulk_modulus = 1e11;
+    let (_, rows) = shear(&config);
+    let (first, last) = (rows.first().unwrap(), rows.last().unwrap());
+    let change = (last.void_ratio - first.void_ratio).abs() / first.void_ratio;
+    assert!(
+        change < 0.005,
+        "void ratio {} → {}",
+        first.void_ratio,
+        last.void_ratio
+    );
+    assert!(
+        last.pore_pressure > 0.02 * config.sample.confining_stress,
+        "{last:?}"
+    );
 }
 
 #[test]
