@@ -540,66 +540,83 @@ fn parse_error(error: &toml::de::Error, text: &str, file: &str) -> DriverError {
         let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
         (line, table_at(text, span.start))
     });
-    if let Some(rest) = message.strip_prefix("unknown variant `") {
-        if let Some((value, expected)) = rest.split_once('`') {
-            let allowed = backquoted(expected);
-            let (line, table) = location.clone().unwrap_or((0, String::new()));
-            let hint = closest(value, &allowed)
-                .map(|c| format!(" — did you mean `{c}`?"))
-                .unwrap_or_default();
-            let place = if table.is_empty() {
+    if let Some(rest) = message.strip_prefix("unknown variant `")
+        && let Some((value, expected)) = rest.split_once('`')
+    {
+        let allowed = backquoted(expected);
+        let (line, table) = location.clone().unwrap_or((0, String::new()));
+        let hint = closest(value, &allowed)
+            .map(|c| format!(" — did you mean `{c}`?"))
+            .unwrap_or_default();
+        let mut place = if table.is_empty() {
+            format!("line {line}")
+        } else {
+            format!("line {line} (in [{table}])")
+        };
+        if let Some(key) = error.span().and_then(|span| key_at(text, span.start)) {
+            place.push_str(&format!(", key `{key}`"));
+        }
+        return DriverError::ConfigSyntax {
+            file: file.to_string(),
+            message: format!(
+                "{place}: unknown value `{value}`{hint} Allowed: {}.",
+                allowed.join(", ")
+            ),
+        };
+    }
+    if let Some(rest) = message.strip_prefix("unknown field `")
+        && let Some((key, expected)) = rest.split_once('`')
+    {
+        let allowed = backquoted(expected);
+        let best = closest(key, &allowed);
+        let (line, table) = location.clone().unwrap_or((0, String::new()));
+        let full_key = if table.is_empty() {
+            key.to_string()
+        } else {
+            format!("{table}.{key}")
+        };
+        let mut suggestion = String::new();
+        if line > 0 {
+            suggestion.push_str(&format!(" (line {line})"));
+        }
+        if let Some(candidate) = best {
+            suggestion.push_str(&format!(" — did you mean `{candidate}`?"));
+        }
+        if !allowed.is_empty() {
+            suggestion.push_str(&format!(" Allowed here: {}.", allowed.join(", ")));
+        }
+        return DriverError::UnknownKey {
+            file: file.to_string(),
+            key: full_key,
+            suggestion,
+        };
+    }
+    let key = error.span().and_then(|span| key_at(text, span.start));
+    let place = location
+        .map(|(line, table)| {
+            let mut place = if table.is_empty() {
                 format!("line {line}")
             } else {
                 format!("line {line} (in [{table}])")
             };
-            return DriverError::ConfigSyntax {
-                file: file.to_string(),
-                message: format!(
-                    "{place}: unknown value `{value}`{hint} Allowed: {}.",
-                    allowed.join(", ")
-                ),
-            };
-        }
-    }
-    if let Some(rest) = message.strip_prefix("unknown field `") {
-        if let Some((key, expected)) = rest.split_once('`') {
-            let allowed = backquoted(expected);
-            let best = closest(key, &allowed);
-            let (line, table) = location.clone().unwrap_or((0, String::new()));
-            let full_key = if table.is_empty() {
-                key.to_string()
-            } else {
-                format!("{table}.{key}")
-            };
-            let mut suggestion = String::new();
-            if line > 0 {
-                suggestion.push_str(&format!(" (line {line})"));
+            if let Some(key) = &key {
+                place.push_str(&format!(", key `{key}`"));
             }
-            if let Some(candidate) = best {
-                suggestion.push_str(&format!(" — did you mean `{candidate}`?"));
-            }
-            if !allowed.is_empty() {
-                suggestion.push_str(&format!(" Allowed here: {}.", allowed.join(", ")));
-            }
-            return DriverError::UnknownKey {
-                file: file.to_string(),
-                key: full_key,
-                suggestion,
-            };
-        }
-    }
-    let place = location
-        .map(|(line, table)| {
-            if table.is_empty() {
-                format!("line {line}: ")
-            } else {
-                format!("line {line} (in [{table}]): ")
-            }
+            place.push_str(": ");
+            place
         })
+        .unwrap_or_default();
+    // Quote the value as written when the message does not already show it.
+    let found = error
+        .span()
+        .and_then(|span| text.get(span))
+        .map(str::trim)
+        .filter(|v| !v.is_empty() && v.len() <= 60 && !v.contains('\n') && !message.contains(v))
+        .map(|v| format!(" (found `{v}`)"))
         .unwrap_or_default();
     DriverError::ConfigSyntax {
         file: file.to_string(),
-        message: format!("{place}{message}"),
+        message: format!("{place}{message}{found}"),
     }
 }
 
@@ -620,6 +637,44 @@ fn closest<'a>(word: &str, allowed: &[&'a str]) -> Option<&'a str> {
         .filter(|(score, _)| *score > 0.75)
         .max_by(|a, b| a.0.total_cmp(&b.0))
         .map(|(_, c)| c)
+}
+
+/// The full key (`table.key`) of the value at byte offset `at`: for `key = value` on one
+/// line the key before the `=`, with the key of an enclosing inline table and the
+/// `[table]` in force in front; for a `[header]` line (a table given where a value
+/// belongs) the header's name. `None` anywhere else (an array element, a key itself).
+fn key_at(text: &str, at: usize) -> Option<String> {
+    let before = text.get(..at.min(text.len()))?;
+    let line_start = before.rfind('\n').map_or(0, |k| k + 1);
+    let is_key_char = |c: char| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '"');
+    let clean = |key: &str| {
+        let key: String = key.trim().chars().filter(|&c| c != '"').collect();
+        (!key.is_empty() && key.chars().all(is_key_char)).then_some(key)
+    };
+    let line = text[line_start..].lines().next().unwrap_or("").trim();
+    if let Some(header) = line.strip_prefix('[').and_then(|l| l.split(']').next()) {
+        return clean(header.trim_matches('['));
+    }
+    let before = &before[line_start..];
+    // The key right before this value's `=`.
+    let head = before.trim_end().strip_suffix('=')?.trim_end();
+    let start = head
+        .char_indices()
+        .rev()
+        .find(|&(_, c)| !is_key_char(c))
+        .map_or(0, |(k, c)| k + c.len_utf8());
+    let inner = clean(&head[start..])?;
+    // The key of the line, if this value sits in an inline table.
+    let key = match before.split_once('=').and_then(|(k, _)| clean(k)) {
+        Some(outer) if outer != inner => format!("{outer}.{inner}"),
+        _ => inner,
+    };
+    let table = table_at(text, line_start);
+    Some(if table.is_empty() {
+        key
+    } else {
+        format!("{table}.{key}")
+    })
 }
 
 /// The `[table]` header in force at byte offset `at`, or "" at top level.
@@ -696,5 +751,49 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(message.contains("line 3"), "{message}");
+        assert!(message.contains("key `sample.particles`"), "{message}");
+        assert!(message.contains("\"many\""), "{message}");
+    }
+
+    #[test]
+    fn an_error_after_multibyte_characters_is_reported_without_panicking() {
+        for text in [
+            "\u{e9}=]",
+            "'''\u{e9}=",
+            "experiment = \"undrained\"\n\u{1F600} = 1\n",
+        ] {
+            let e = RunConfig::from_toml_str(text, "x.toml").unwrap_err();
+            assert!(e.to_string().starts_with("x.toml: "), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_table_or_integer_given_for_a_word_names_the_key_and_the_value() {
+        let text = "experiment = \"undrained\"\n[sample]\npreparation = 0\n";
+        let message = RunConfig::from_toml_str(text, "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("key `sample.preparation`"), "{message}");
+        assert!(message.contains("(found `0`)"), "{message}");
+        let text = "[experiment]\na = 1\n";
+        let message = RunConfig::from_toml_str(text, "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("[experiment]"), "{message}");
+    }
+
+    #[test]
+    fn type_and_value_errors_name_the_key_even_inside_an_inline_table() {
+        let text = "experiment = \"undrained\"\nsample = { d50 = \"q\" }\n";
+        let message = RunConfig::from_toml_str(text, "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("key `sample.d50`"), "{message}");
+        let text = "experiment = \"undrained\"\n[fluid]\ndrainage = \"sides\"\n";
+        let message = RunConfig::from_toml_str(text, "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("key `fluid.drainage`"), "{message}");
+        assert!(message.contains("`sides`"), "{message}");
     }
 }
