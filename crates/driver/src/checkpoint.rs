@@ -19,6 +19,9 @@ use crate::output::atomic::write_atomic;
 
 const MAGIC: &[u8] = b"POREDEM-CKPT\n";
 
+/// Longest state kind the header holds [bytes]; a longer length field is corruption.
+const MAX_KIND_LEN: usize = 256;
+
 /// Version of the checkpoint format this build writes and reads. Bump it whenever a
 /// checkpointed type changes shape.
 pub const FORMAT_VERSION: u32 = 1;
@@ -26,13 +29,23 @@ pub const FORMAT_VERSION: u32 = 1;
 /// Write `state` of kind `kind` to `path` atomically.
 ///
 /// # Errors
-/// [`DriverError::Checkpoint`] if the state cannot be serialized, [`DriverError::Io`] on
+/// [`DriverError::Checkpoint`] if `kind` is longer than 256 bytes or the state cannot be
+/// serialized, [`DriverError::Io`] on
 /// write failure (the previous checkpoint, if any, is then kept).
 pub fn write_checkpoint<T: Serialize>(
     path: &Path,
     kind: &str,
     state: &T,
 ) -> Result<(), DriverError> {
+    if kind.len() > MAX_KIND_LEN {
+        return Err(DriverError::Checkpoint {
+            path: path.to_path_buf(),
+            reason: format!(
+                "state kind `{kind}` is {} bytes long; at most {MAX_KIND_LEN} are allowed",
+                kind.len()
+            ),
+        });
+    }
     let payload = postcard::to_stdvec(state).map_err(|e| DriverError::Checkpoint {
         path: path.to_path_buf(),
         reason: format!("cannot serialize the state: {e}"),
@@ -52,7 +65,9 @@ pub fn write_checkpoint<T: Serialize>(
 ///
 /// # Errors
 /// [`DriverError::Checkpoint`] naming the reason: not a checkpoint, another format version,
-/// another kind, truncated, checksum mismatch, or a payload that does not decode.
+/// another kind, truncated, bytes after the payload, checksum mismatch, or a payload that
+/// does not decode (or leaves bytes over). Nothing is allocated beyond the file's bytes:
+/// length fields are checked against what the file holds.
 pub fn read_checkpoint<T: DeserializeOwned>(path: &Path, kind: &str) -> Result<T, DriverError> {
     let bytes = std::fs::read(path).map_err(|e| DriverError::io(path, e))?;
     decode(&bytes, kind).map_err(|reason| DriverError::Checkpoint {
@@ -81,7 +96,7 @@ fn decode<T: DeserializeOwned>(bytes: &[u8], kind: &str) -> Result<T, String> {
         ));
     }
     let kind_len = u32::from_le_bytes(take(4, "kind length")?.try_into().unwrap()) as usize;
-    if kind_len > 256 {
+    if kind_len > MAX_KIND_LEN {
         return Err(format!("corrupt header (kind length {kind_len})"));
     }
     let found = String::from_utf8_lossy(take(kind_len, "kind")?).into_owned();
@@ -94,10 +109,24 @@ fn decode<T: DeserializeOwned>(bytes: &[u8], kind: &str) -> Result<T, String> {
         usize::try_from(length).map_err(|_| "corrupt header (payload length)".to_string())?,
         "payload",
     )?;
+    if !rest.is_empty() {
+        return Err(format!(
+            "corrupt: {} bytes after the payload (the header says {length})",
+            rest.len()
+        ));
+    }
     if crc32fast::hash(payload) != checksum {
         return Err("corrupt: payload checksum does not match".to_string());
     }
-    postcard::from_bytes(payload).map_err(|e| format!("payload does not decode: {e}"))
+    let (state, unread) =
+        postcard::take_from_bytes(payload).map_err(|e| format!("payload does not decode: {e}"))?;
+    if !unread.is_empty() {
+        return Err(format!(
+            "payload does not decode: {} bytes left over (a state of another shape)",
+            unread.len()
+        ));
+    }
+    Ok(state)
 }
 
 #[cfg(test)]
@@ -127,6 +156,41 @@ mod tests {
             assert_eq!(a.to_bits(), b.to_bits());
         }
         assert_eq!(back.step, 42);
+    }
+
+    #[test]
+    fn bytes_after_the_payload_or_left_over_by_decoding_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("state.ckpt");
+        write_checkpoint(&path, "undrained", &state()).unwrap();
+        let mut bytes = std::fs::read(&path).unwrap();
+        bytes.push(0);
+        std::fs::write(&path, &bytes).unwrap();
+        let message = read_checkpoint::<State>(&path, "undrained")
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("1 bytes after the payload"), "{message}");
+        // A state that is a prefix of the written one (same kind, another shape).
+        write_checkpoint(&path, "undrained", &state()).unwrap();
+        let message = read_checkpoint::<u64>(&path, "undrained")
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("bytes left over"), "{message}");
+    }
+
+    #[test]
+    fn a_kind_too_long_for_the_reader_is_refused_at_write() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("state.ckpt");
+        let kind = "k".repeat(MAX_KIND_LEN + 1);
+        let message = write_checkpoint(&path, &kind, &state())
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("at most 256"), "{message}");
+        assert!(!path.exists());
+        let kind = "k".repeat(MAX_KIND_LEN);
+        write_checkpoint(&path, &kind, &state()).unwrap();
+        assert_eq!(read_checkpoint::<State>(&path, &kind).unwrap(), state());
     }
 
     #[test]
