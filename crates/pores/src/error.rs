@@ -21,9 +21,11 @@ pub enum RingDefect {
 /// Errors from building or updating a pore network, and from transferring fluid.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PoreError {
-    /// A particle with a NaN or infinite centre, angle or semi-axis, or semi-axes outside
-    /// `a ≥ b > 0`.
-    #[error("particle {particle}: {field} must be finite (and semi-axes a >= b > 0); got {value}")]
+    /// A particle with a NaN or infinite centre, angle or semi-axis, semi-axes outside
+    /// `a ≥ b > 0`, or semi-axes so large that the area `π a b` is not finite.
+    #[error(
+        "particle {particle}: {field} must be finite (and semi-axes a >= b > 0 with a finite area π a b); got {value}"
+    )]
     InvalidParticle {
         /// Index of the particle.
         particle: u32,
@@ -133,8 +135,10 @@ pub enum PoreError {
         c: Body,
     },
     /// A floater or floating cluster lies in no pore (it overlaps bodies it has no contact
-    /// with, or lies outside the ring).
-    #[error("{body} floats but lies in no pore (missing contacts, or outside the ring)")]
+    /// with, lies inside another particle, or lies outside the ring).
+    #[error(
+        "{body} floats but lies in no pore (missing contacts, inside another particle, or outside the ring)"
+    )]
     Unlocated {
         /// The floater, or a particle of the floating cluster.
         body: Body,

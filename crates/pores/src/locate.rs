@@ -194,12 +194,34 @@ impl PoreNetwork {
     fn locate_floater(&mut self, p: u32, nearby: bool) -> Result<u32, PoreError> {
         let point = self.particles[p as usize].centre();
         if nearby && let Some(f) = self.locate_nearby(point, NONE, self.floater_host[p as usize]) {
+            self.check_not_enclosed(p, f)?;
             return Ok(f);
         }
         self.prepare_locate();
-        self.locate(point, NONE).ok_or(PoreError::Unlocated {
+        let host = self.locate(point, NONE).ok_or(PoreError::Unlocated {
             body: self.space.body_of(p),
-        })
+        })?;
+        self.check_not_enclosed(p, host)?;
+        Ok(host)
+    }
+
+    /// A floater whose centre is inside a particle of its host's boundary lies inside that
+    /// particle, not in the pore (its outline crosses no other, so it has no contacts):
+    /// the pore construction is not defined there, and its area would go negative.
+    fn check_not_enclosed(&self, p: u32, host: u32) -> Result<(), PoreError> {
+        let point = self.particles[p as usize].centre();
+        let (_, tails, _) = self.faces.walk_tails_points(host);
+        for &node in tails {
+            if !self.space.is_segment(node)
+                && node != p
+                && self.particles[node as usize].contains(point)
+            {
+                return Err(PoreError::Unlocated {
+                    body: self.space.body_of(p),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Host of hole `hole`: nearby first (update), then every pore.

@@ -271,7 +271,7 @@ pub(crate) fn check_particles(particles: &[Ellipse]) -> Result<(), PoreError> {
     for p in particles {
         let c = p.centre();
         let sum = c.x + c.y + p.angle() + p.a() + p.b();
-        all_valid &= sum.is_finite() & (p.b() > 0.0) & (p.b() <= p.a());
+        all_valid &= sum.is_finite() & p.area().is_finite() & (p.b() > 0.0) & (p.b() <= p.a());
     }
     if all_valid {
         return Ok(());
@@ -297,6 +297,10 @@ pub(crate) fn check_particles(particles: &[Ellipse]) -> Result<(), PoreError> {
         }
         if !(p.b().is_finite() && p.b() > 0.0 && p.b() <= p.a()) {
             return Err(bad("b", p.b()));
+        }
+        if !p.area().is_finite() {
+            // Semi-axes so large that the area π a b overflows.
+            return Err(bad("a", p.a()));
         }
     }
     Ok(())
