@@ -390,13 +390,72 @@ proptest! {
     }
 }
 
+/// Arbitrary ellipses in the square ring of half-width 4.
+fn arbitrary_ellipses(
+    shapes: &[(f64, f64, f64, f64, f64)],
+) -> (Vec<Ellipse>, Vec<DVec2>, Vec<[Body; 2]>) {
+    let particles: Vec<Ellipse> = shapes
+        .iter()
+        .map(|&(x, y, angle, a, ratio)| {
+            Ellipse::new(DVec2::new(x, y), angle, a, ratio * a).unwrap()
+        })
+        .collect();
+    let ring = vec![
+        DVec2::new(-4.0, -4.0),
+        DVec2::new(4.0, -4.0),
+        DVec2::new(4.0, 4.0),
+        DVec2::new(-4.0, 4.0),
+    ];
+    let contacts = common::find_contacts(&particles, &ring);
+    (particles, ring, contacts)
+}
+
+/// Whether every contact's overlap is within the geometry's documented range (at most
+/// 0.1 of the smaller semi-minor axis of the pair).
+fn overlaps_within_range(particles: &[Ellipse], ring: &[DVec2], contacts: &[[Body; 2]]) -> bool {
+    let n = ring.len();
+    let body = |b: Body| match b {
+        Body::Particle(i) => particles[i as usize],
+        Body::Segment(k) => Ellipse::segment(ring[k as usize], ring[(k as usize + 1) % n]).unwrap(),
+    };
+    contacts.iter().all(|c| {
+        let (x, y) = (body(c[0]), body(c[1]));
+        let b_min = [x.b(), y.b()]
+            .into_iter()
+            .filter(|b| *b > 0.0)
+            .fold(f64::INFINITY, f64::min);
+        matches!(poredem_geometry::contact(&x, &y, None), Ok(k) if k.overlap <= 0.1 * b_min)
+    })
+}
+
+proptest! {
+    #![proptest_config(config(4000))]
+
+    /// Arbitrary ellipses whose overlaps all lie within the geometry's documented range
+    /// (about a quarter of the cases; the rest are skipped): a network built from their
+    /// complete contact list satisfies Euler's formula with non-negative pore areas.
+    #[test]
+    fn a_network_built_from_overlaps_within_the_documented_range_is_consistent(
+        shapes in prop::collection::vec((-3.5f64..3.5, -3.5f64..3.5, 0.0f64..3.2, 0.1f64..1.5, 0.3f64..=1.0), 1..14),
+    ) {
+        let (particles, ring, contacts) = arbitrary_ellipses(&shapes);
+        if !overlaps_within_range(&particles, &ring, &contacts) {
+            return Ok(());
+        }
+        match PoreNetwork::build(&particles, &ring, &contacts) {
+            Ok(net) => check_network(&net)?,
+            Err(e) => check_error(&e, particles.len(), ring.len())?,
+        }
+    }
+}
+
 proptest! {
     #![proptest_config(config(2000))]
 
-    /// Open (see docs/reliability.md): deep overlaps of arbitrary ellipses with the
-    /// complete contact list sometimes build "successfully" into a network that breaks
-    /// Euler's formula or has a negative pore area, where a typed error is due. Opt-in
-    /// until fixed: `cargo test -p poredem-pores --release --test fuzz_tracer -- --ignored`.
+    /// Open (see docs/reliability.md): overlaps of arbitrary ellipses beyond the
+    /// geometry's documented range (0.1 b), with the complete contact list, sometimes
+    /// build "successfully" into a network that breaks Euler's formula or has a negative
+    /// pore area, where a typed error is due. Opt-in until fixed: `cargo test -p poredem-pores --release --test fuzz_tracer -- --ignored`.
     #[test]
     #[ignore]
     fn a_network_built_from_arbitrary_overlaps_is_consistent(
