@@ -196,8 +196,8 @@ fn main() {
             .clone()
     };
     let (dry1, coupled1, coupled2) = (find(1, false), find(1, true), find(2, true));
-    let projected = 0.1 / coupled2.strain_per_step.max(f64::MIN_POSITIVE) / coupled2.steps_per_second
-        / 60.0;
+    let projected =
+        0.1 / coupled2.strain_per_step.max(f64::MIN_POSITIVE) / coupled2.steps_per_second / 60.0;
     let report = Report {
         machine: format!(
             "{} cores, {}",
@@ -218,8 +218,18 @@ fn main() {
     );
     println!(
         "{:<8} {:>7} {:>10} {:>16} | {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6}",
-        "run", "threads", "steps/s", "particle-steps/s", "broad", "forces", "integr", "pores",
-        "transf", "solve", "loads", "other"
+        "run",
+        "threads",
+        "steps/s",
+        "particle-steps/s",
+        "broad",
+        "forces",
+        "integr",
+        "pores",
+        "transf",
+        "solve",
+        "loads",
+        "other"
     );
     for m in &report.measurements {
         let s = &m.split;

@@ -25,11 +25,21 @@
 //!    pressure gives no net force) and every ring segment, written into the DEM's external
 //!    inputs; the ring therefore reads the *total* stress and its servo controls it.
 //!
+//! Bonded samples ([`Simulation::bond_contacts`]): a bond is a permanent spring that
+//! carries tension, so a bonded pair may stand a few nanometres apart while the DEM still
+//! lists it. The pore network needs outlines that cross, so it holds the bonds with
+//! overlap > 0; a bond that goes into tension leaves it (its two pores merge, their fluid
+//! combined exactly) and rejoins it when compressed again. The DEM's appeared/vanished
+//! lists stay empty in bonded mode, so the coupling derives these changes itself from the
+//! sign of each bond's overlap. The simulation must be bonded (or not) for the whole life
+//! of the coupling.
+//!
 //! Invariants: after every call, `Σ w (undrained pores) + outflow` equals its initial
 //! value to rounding ([`PoreFluidCoupling::fluid_balance_error`]); the fluid network is
 //! the pore network of the DEM state the forces were computed at; the loads written are
 //! those of the pressures after this step's flow.
 
+use std::collections::HashSet;
 use std::time::{Duration, Instant};
 
 use glam::DVec2;
@@ -51,6 +61,13 @@ pub const STIFFNESS_REFRESH_STEPS: u64 = 200;
 /// centroids can come arbitrarily close in a degenerate pore pair, and a zero length
 /// would make an infinite conductance.
 pub const MIN_CONDUIT_LENGTH_FRACTION: f64 = 1e-3;
+
+/// Bonded mode: a bond leaves the pore network when its overlap falls below this fraction
+/// of the mean particle radius and rejoins it above twice that. Outlines that barely
+/// overlap may not cross in floating point (the two crates compute the overlap and the
+/// crossing points differently), and the hysteresis keeps a bond hovering at the limit
+/// from changing the topology every step.
+pub const BOND_OVERLAP_FRACTION: f64 = 1e-6;
 
 /// Wall-clock time of each coupling stage since the last reset.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -112,6 +129,9 @@ pub struct PoreFluidCoupling {
     steps_since_stiffness: u64,
     counts: CouplingCounts,
     timers: CouplingTimers,
+    /// Bonded mode: the bonds now in the pore network (those with overlap > 0); `None`
+    /// for an unbonded simulation.
+    bonds_in_network: Option<HashSet<ContactPair>>,
     // Scratch, reused every step.
     shapes: Vec<Ellipse>,
     appeared: Vec<[Body; 2]>,
@@ -167,19 +187,34 @@ impl PoreFluidCoupling {
         }
         let mut shapes = Vec::new();
         particle_shapes(simulation, &mut shapes);
+        let mean_radius =
+            shapes.iter().map(|e| (e.a() * e.b()).sqrt()).sum::<f64>() / shapes.len().max(1) as f64;
+        let bond_overlap = if simulation.is_bonded() {
+            2.0 * BOND_OVERLAP_FRACTION * mean_radius
+        } else {
+            0.0
+        };
+        // Only crossing outlines make pores: in bonded mode a bond in tension is left out.
         let contacts: Vec<[Body; 2]> = simulation
             .contacts()
             .iter()
+            .filter(|c| c.overlap > bond_overlap)
             .map(|c| pores_pair(&c.pair))
             .collect();
+        let bonds_in_network = simulation.is_bonded().then(|| {
+            simulation
+                .contacts()
+                .iter()
+                .filter(|c| c.overlap > bond_overlap)
+                .map(|c| c.pair)
+                .collect()
+        });
         let ring = simulation.boundary().walls().vertices().to_vec();
         let network = PoreNetwork::build(&shapes, &ring, &contacts)?;
         let drainage = match drainage {
             DrainageCondition::Undrained => Vec::new(),
             DrainageCondition::Segments(s) => vec![DrainedBoundary::Segments(s)],
         };
-        let mean_radius =
-            shapes.iter().map(|e| (e.a() * e.b()).sqrt()).sum::<f64>() / shapes.len().max(1) as f64;
         let min_conduit_length = MIN_CONDUIT_LENGTH_FRACTION * mean_radius;
         let mut lengths = Vec::new();
         let fluid_network = fluid_network(&network, &drainage, min_conduit_length, &mut lengths)?;
@@ -201,6 +236,7 @@ impl PoreFluidCoupling {
             steps_since_stiffness: 0,
             counts: CouplingCounts::default(),
             timers: CouplingTimers::default(),
+            bonds_in_network,
             shapes,
             appeared: Vec::new(),
             vanished: Vec::new(),
@@ -220,8 +256,12 @@ impl PoreFluidCoupling {
     /// # Errors
     /// [`DriverError::Pores`] when the network cannot follow the contacts (the message
     /// names the bodies), [`DriverError::Fluid`] when the flow step fails, and
-    /// [`DriverError::Dem`] for an invalid extra stiffness.
-    pub fn couple<B: Boundary>(&mut self, simulation: &mut Simulation<B>) -> Result<(), DriverError> {
+    /// [`DriverError::Dem`] for an invalid extra stiffness; [`DriverError::InvalidConfig`]
+    /// when the simulation was bonded or released since the coupling was created.
+    pub fn couple<B: Boundary>(
+        &mut self,
+        simulation: &mut Simulation<B>,
+    ) -> Result<(), DriverError> {
         let start = Instant::now();
         particle_shapes(simulation, &mut self.shapes);
         let contacts = simulation.contacts();
@@ -231,6 +271,30 @@ impl PoreFluidCoupling {
         self.vanished.clear();
         self.vanished
             .extend(contacts.vanished().iter().map(pores_pair));
+        if simulation.is_bonded() != self.bonds_in_network.is_some() {
+            return Err(DriverError::InvalidConfig {
+                file: "coupling".into(),
+                problems: vec![format!(
+                    "bonded = {}: the coupling was created with bonded = {}; bond or release \
+                     the contacts before creating it",
+                    simulation.is_bonded(),
+                    self.bonds_in_network.is_some()
+                )],
+            });
+        }
+        if let Some(in_network) = &mut self.bonds_in_network {
+            let leave =
+                self.min_conduit_length / MIN_CONDUIT_LENGTH_FRACTION * BOND_OVERLAP_FRACTION;
+            for c in contacts.iter() {
+                if c.overlap > 2.0 * leave {
+                    if in_network.insert(c.pair) {
+                        self.appeared.push(pores_pair(&c.pair));
+                    }
+                } else if c.overlap < leave && in_network.remove(&c.pair) {
+                    self.vanished.push(pores_pair(&c.pair));
+                }
+            }
+        }
         let ring = simulation.boundary().walls().vertices();
         let churn = self
             .network
@@ -322,7 +386,10 @@ impl PoreFluidCoupling {
         self.closed_outline.resize(n + walls.segment_count(), false);
     }
 
-    fn apply_loads<B: Boundary>(&mut self, simulation: &mut Simulation<B>) -> Result<(), DriverError> {
+    fn apply_loads<B: Boundary>(
+        &mut self,
+        simulation: &mut Simulation<B>,
+    ) -> Result<(), DriverError> {
         let loads = self.fluid.pressure_loads_closed(
             &self.arcs,
             &self.reference_points,
@@ -345,7 +412,10 @@ impl PoreFluidCoupling {
         Ok(())
     }
 
-    fn refresh_stiffness<B: Boundary>(&mut self, simulation: &mut Simulation<B>) -> Result<(), DriverError> {
+    fn refresh_stiffness<B: Boundary>(
+        &mut self,
+        simulation: &mut Simulation<B>,
+    ) -> Result<(), DriverError> {
         self.stiffness = self
             .fluid
             .fluid_stiffness(&self.arcs, self.reference_points.len())?;

@@ -12,6 +12,7 @@ mod error;
 pub mod experiment;
 pub mod guard;
 pub mod output;
+pub mod poroelastic;
 pub mod run;
 pub mod scaling;
 pub mod suite;

@@ -1,0 +1,65 @@
+//! The coupled particle–fluid system on a bonded (linear elastic, fixed topology) skeleton
+//! behaves as a Biot–Terzaghi continuum: Skempton's B of an undrained isotropic step
+//! matches the 2D prediction built from the measured drained bulk modulus and porosity,
+//! and the consolidation of the bonded oedometer follows Terzaghi's series with the
+//! measured constrained modulus, storage and network permeability.
+
+use std::sync::OnceLock;
+
+use poredem::poroelastic::{
+    BondedSampleSpec, bonded_ring_sample, drained_bulk_modulus, fluid_bulk_modulus_for,
+    ring_porosity, skempton_point,
+};
+use poredem_dem::{Ring, Simulation};
+
+/// Relative stress step of the Skempton checks.
+const STEP: f64 = 0.01;
+
+/// The bonded 400-disc ring sample with its K_s and n.
+fn ring() -> &'static (Simulation<Ring>, f64, f64) {
+    static SAMPLE: OnceLock<(Simulation<Ring>, f64, f64)> = OnceLock::new();
+    SAMPLE.get_or_init(|| {
+        let spec = BondedSampleSpec::default();
+        let sim = bonded_ring_sample(&spec).unwrap();
+        let bulk = drained_bulk_modulus(&sim, spec.stress, STEP).unwrap();
+        let porosity = ring_porosity(&sim).unwrap();
+        (sim, bulk, porosity)
+    })
+}
+
+#[test]
+fn skempton_b_matches_the_2d_poroelastic_prediction_from_0_2_to_0_99() {
+    let (sample, bulk, porosity) = ring();
+    let stress = BondedSampleSpec::default().stress;
+    // Measured K_s of this sample (docs/dem.md: 25.53 MPa).
+    assert!((bulk / 25.53e6 - 1.0).abs() < 0.01, "K_s = {bulk}");
+    for target in [0.2, 0.5, 0.9, 0.99] {
+        let b_f = fluid_bulk_modulus_for(target, *bulk, *porosity);
+        let point = skempton_point(sample, stress, *bulk, b_f, STEP).unwrap();
+        println!("{point:?}");
+        // n is re-measured after 200 more steps on the clone: equal to ~1e-6.
+        assert!((point.predicted / target - 1.0).abs() < 1e-4);
+        // The continuum prediction holds to within the two discrete effects, which
+        // measure 1.7 % (low B: pores lose 3 % less area than the ring as the grain
+        // overlaps grow) to 3.9 % (B → 1: 3.9 % of the ring lies under grain overlaps and
+        // carries no fluid load); 5 % bounds both with room for another sample.
+        assert!(
+            point.relative_error().abs() < 0.05,
+            "B_f {b_f}: measured {} predicted {}",
+            point.measured,
+            point.predicted
+        );
+        // With both effects measured (β wetted fraction, λ pore/ring area change) the
+        // prediction λ(B_f/n)/(K_s + βλ B_f/n) is met to 2e-4 (measured); the residual is
+        // the equilibrium tolerance, 1e-3 of the step.
+        assert!(
+            point.relative_error_discrete().abs() < 2e-3,
+            "B_f {b_f}: measured {} discrete prediction {}",
+            point.measured,
+            point.predicted_discrete
+        );
+        assert!(point.wetted_fraction > 0.9 && point.wetted_fraction < 1.0);
+        assert!(point.pore_area_ratio > 0.9 && point.pore_area_ratio < 1.0);
+        assert!(point.fluid_balance_error < 1e-12, "{point:?}");
+    }
+}
