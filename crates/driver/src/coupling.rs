@@ -133,6 +133,7 @@ pub struct PoreFluidCoupling {
     /// for an unbonded simulation.
     bonds_in_network: Option<HashSet<ContactPair>>,
     // Scratch, reused every step.
+    ring: Vec<DVec2>,
     shapes: Vec<Ellipse>,
     appeared: Vec<[Body; 2]>,
     vanished: Vec<[Body; 2]>,
@@ -209,7 +210,8 @@ impl PoreFluidCoupling {
                 .map(|c| c.pair)
                 .collect()
         });
-        let ring = simulation.boundary().walls().vertices().to_vec();
+        let mut ring = Vec::new();
+        ring_points(simulation.boundary().walls(), &mut ring)?;
         let network = PoreNetwork::build(&shapes, &ring, &contacts)?;
         let drainage = match drainage {
             DrainageCondition::Undrained => Vec::new(),
@@ -237,6 +239,7 @@ impl PoreFluidCoupling {
             counts: CouplingCounts::default(),
             timers: CouplingTimers::default(),
             bonds_in_network,
+            ring,
             shapes,
             appeared: Vec::new(),
             vanished: Vec::new(),
@@ -295,7 +298,8 @@ impl PoreFluidCoupling {
                 }
             }
         }
-        let ring = simulation.boundary().walls().vertices();
+        ring_points(simulation.boundary().walls(), &mut self.ring)?;
+        let ring = &self.ring;
         let churn = self
             .network
             .update(&self.shapes, ring, &self.appeared, &self.vanished)?;
@@ -469,6 +473,38 @@ impl PoreFluidCoupling {
     pub fn reset_timers(&mut self) {
         self.timers = CouplingTimers::default();
     }
+}
+
+/// The pore network's ring: the start point of each wall segment in segment order, so
+/// the network's segment k is the DEM's wall k. A boundary may repeat a point as two
+/// vertices (the oedometer's platen ends coincide with the side walls' top ends, so the
+/// platen slides along them); the segments skip such pairs, and so does this ring.
+///
+/// # Errors
+/// [`DriverError::InvalidConfig`] unless the segments form a closed chain (each ends
+/// where the next starts).
+fn ring_points(walls: &poredem_dem::WallSet, ring: &mut Vec<DVec2>) -> Result<(), DriverError> {
+    let vertices = walls.vertices();
+    let segments = walls.segments();
+    ring.clear();
+    ring.extend(segments.iter().map(|s| vertices[s[0] as usize]));
+    let n = segments.len();
+    for (k, s) in segments.iter().enumerate() {
+        let end = vertices[s[1] as usize];
+        let next = vertices[segments[(k + 1) % n][0] as usize];
+        let scale = end.length().max(next.length()).max(f64::MIN_POSITIVE);
+        if !walls.is_closed() || end.distance(next) > 1e-12 * scale {
+            return Err(DriverError::InvalidConfig {
+                file: "coupling".into(),
+                problems: vec![format!(
+                    "boundary segment {k} ends at {end} but segment {} starts at {next}: \
+                     the pore fluid needs a closed chain of wall segments",
+                    (k + 1) % n
+                )],
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The fluid's view of a pore network: areas, centroids, conduits (lengths floored at

@@ -63,3 +63,56 @@ fn skempton_b_matches_the_2d_poroelastic_prediction_from_0_2_to_0_99() {
         assert!(point.fluid_balance_error < 1e-12, "{point:?}");
     }
 }
+
+#[test]
+fn bonded_oedometer_consolidation_follows_terzaghi() {
+    use poredem::poroelastic::{ConsolidationSettings, bonded_oedometer_sample, consolidation};
+    let spec = BondedSampleSpec {
+        seed: 5,
+        ..BondedSampleSpec::default()
+    };
+    let sample = bonded_oedometer_sample(&spec, 1.5).unwrap();
+    // H_d²/c_v = 10 ms keeps the run to ~1e5 steps; the servo ramp then lasts T_v ≈ 8e-3,
+    // small against the first time factor compared (0.1). The example uses 50 ms.
+    let settings = ConsolidationSettings {
+        consolidation_time: 0.01,
+        time_factors: vec![0.1, 0.2, 0.5, 1.0],
+        ..ConsolidationSettings::default()
+    };
+    let result = consolidation(&sample, &settings).unwrap();
+    println!("{:?}", result.scale);
+    println!("ramp T_v {}", result.ramp_time_factor);
+    assert!(
+        result.ramp_time_factor < 0.02,
+        "{}",
+        result.ramp_time_factor
+    );
+    assert!(result.fluid_balance_error < 1e-12);
+    let s = &result.scale;
+    // The drained M of this sample (docs/dem.md: 37.2 MPa).
+    assert!((s.constrained_modulus / 37.2e6 - 1.0).abs() < 0.01);
+    for p in &result.profiles {
+        println!(
+            "T_v {:.3}: worst |ū − u_T|/u0 {:.4}, settlement {:.4e} / {:.4e}",
+            p.time_factor,
+            p.worst_pressure_error(),
+            p.settlement,
+            p.terzaghi_settlement
+        );
+        // Measured with H_d²/c_v = 50 ms: 0.045 at T_v = 0.1 falling to 0.004 at 1.0
+        // (the pores' u0 is ~3 % below the continuum's: they lose ~3 % less area than the
+        // box, as in the Skempton test); 0.07 bounds it.
+        assert!(p.worst_pressure_error() < 0.07, "{p:?}");
+        assert!(
+            (p.settlement / p.terzaghi_settlement - 1.0).abs() < 0.06,
+            "{p:?}"
+        );
+        // Pressure decreases with depth towards the drained platen.
+        assert!(p.measured.windows(2).all(|w| w[1] >= w[0] - 0.01), "{p:?}");
+    }
+    // Pressures dissipate monotonically.
+    for w in result.profiles.windows(2) {
+        let (a, b) = (&w[0].measured, &w[1].measured);
+        assert!(a.iter().zip(b).all(|(x, y)| y < x), "{a:?} {b:?}");
+    }
+}
