@@ -471,7 +471,7 @@ pub struct ConsolidationSettings {
 }
 
 impl Default for ConsolidationSettings {
-    /// 100 kPa, a 1 % step, `B_f = 3 n M`-ish fluid chosen by the caller (here 2e7 Pa),
+    /// 100 kPa, a 1 % step, B_f = 20 MPa (about 2.5 n M on the 400-disc box: u0 ≈ 0.72 Δσ),
     /// `H_d²/c_v = 0.05 s`, 6 bins, T_v = 0.05, 0.1, 0.2, 0.5, 1.0, 2.0.
     fn default() -> Self {
         Self {
