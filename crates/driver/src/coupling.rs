@@ -25,11 +25,21 @@
 //!    pressure gives no net force) and every ring segment, written into the DEM's external
 //!    inputs; the ring therefore reads the *total* stress and its servo controls it.
 //!
+//! Bonded samples ([`Simulation::bond_contacts`]): a bond is a permanent spring that
+//! carries tension, so a bonded pair may stand a few nanometres apart while the DEM still
+//! lists it. The pore network needs outlines that cross, so it holds the bonds with
+//! overlap > 0; a bond that goes into tension leaves it (its two pores merge, their fluid
+//! combined exactly) and rejoins it when compressed again. The DEM's appeared/vanished
+//! lists stay empty in bonded mode, so the coupling derives these changes itself from the
+//! sign of each bond's overlap. The simulation must be bonded (or not) for the whole life
+//! of the coupling.
+//!
 //! Invariants: after every call, `Σ w (undrained pores) + outflow` equals its initial
 //! value to rounding ([`PoreFluidCoupling::fluid_balance_error`]); the fluid network is
 //! the pore network of the DEM state the forces were computed at; the loads written are
 //! those of the pressures after this step's flow.
 
+use std::collections::HashSet;
 use std::time::{Duration, Instant};
 
 use glam::DVec2;
@@ -51,6 +61,13 @@ pub const STIFFNESS_REFRESH_STEPS: u64 = 200;
 /// centroids can come arbitrarily close in a degenerate pore pair, and a zero length
 /// would make an infinite conductance.
 pub const MIN_CONDUIT_LENGTH_FRACTION: f64 = 1e-3;
+
+/// Bonded mode: a bond leaves the pore network when its overlap falls below this fraction
+/// of the mean particle radius and rejoins it above twice that. Outlines that barely
+/// overlap may not cross in floating point (the two crates compute the overlap and the
+/// crossing points differently), and the hysteresis keeps a bond hovering at the limit
+/// from changing the topology every step.
+pub const BOND_OVERLAP_FRACTION: f64 = 1e-6;
 
 /// Wall-clock time of each coupling stage since the last reset.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -112,7 +129,11 @@ pub struct PoreFluidCoupling {
     steps_since_stiffness: u64,
     counts: CouplingCounts,
     timers: CouplingTimers,
+    /// Bonded mode: the bonds now in the pore network (those with overlap > 0); `None`
+    /// for an unbonded simulation.
+    bonds_in_network: Option<HashSet<ContactPair>>,
     // Scratch, reused every step.
+    ring: Vec<DVec2>,
     shapes: Vec<Ellipse>,
     appeared: Vec<[Body; 2]>,
     vanished: Vec<[Body; 2]>,
@@ -167,19 +188,35 @@ impl PoreFluidCoupling {
         }
         let mut shapes = Vec::new();
         particle_shapes(simulation, &mut shapes);
+        let mean_radius =
+            shapes.iter().map(|e| (e.a() * e.b()).sqrt()).sum::<f64>() / shapes.len().max(1) as f64;
+        let bond_overlap = if simulation.is_bonded() {
+            2.0 * BOND_OVERLAP_FRACTION * mean_radius
+        } else {
+            0.0
+        };
+        // Only crossing outlines make pores: in bonded mode a bond in tension is left out.
         let contacts: Vec<[Body; 2]> = simulation
             .contacts()
             .iter()
+            .filter(|c| c.overlap > bond_overlap)
             .map(|c| pores_pair(&c.pair))
             .collect();
-        let ring = simulation.boundary().walls().vertices().to_vec();
+        let bonds_in_network = simulation.is_bonded().then(|| {
+            simulation
+                .contacts()
+                .iter()
+                .filter(|c| c.overlap > bond_overlap)
+                .map(|c| c.pair)
+                .collect()
+        });
+        let mut ring = Vec::new();
+        ring_points(simulation.boundary().walls(), &mut ring)?;
         let network = PoreNetwork::build(&shapes, &ring, &contacts)?;
         let drainage = match drainage {
             DrainageCondition::Undrained => Vec::new(),
             DrainageCondition::Segments(s) => vec![DrainedBoundary::Segments(s)],
         };
-        let mean_radius =
-            shapes.iter().map(|e| (e.a() * e.b()).sqrt()).sum::<f64>() / shapes.len().max(1) as f64;
         let min_conduit_length = MIN_CONDUIT_LENGTH_FRACTION * mean_radius;
         let mut lengths = Vec::new();
         let fluid_network = fluid_network(&network, &drainage, min_conduit_length, &mut lengths)?;
@@ -201,6 +238,8 @@ impl PoreFluidCoupling {
             steps_since_stiffness: 0,
             counts: CouplingCounts::default(),
             timers: CouplingTimers::default(),
+            bonds_in_network,
+            ring,
             shapes,
             appeared: Vec::new(),
             vanished: Vec::new(),
@@ -220,7 +259,8 @@ impl PoreFluidCoupling {
     /// # Errors
     /// [`DriverError::Pores`] when the network cannot follow the contacts (the message
     /// names the bodies), [`DriverError::Fluid`] when the flow step fails, and
-    /// [`DriverError::Dem`] for an invalid extra stiffness.
+    /// [`DriverError::Dem`] for an invalid extra stiffness; [`DriverError::InvalidConfig`]
+    /// when the simulation was bonded or released since the coupling was created.
     pub fn couple<B: Boundary>(
         &mut self,
         simulation: &mut Simulation<B>,
@@ -234,7 +274,32 @@ impl PoreFluidCoupling {
         self.vanished.clear();
         self.vanished
             .extend(contacts.vanished().iter().map(pores_pair));
-        let ring = simulation.boundary().walls().vertices();
+        if simulation.is_bonded() != self.bonds_in_network.is_some() {
+            return Err(DriverError::InvalidConfig {
+                file: "coupling".into(),
+                problems: vec![format!(
+                    "bonded = {}: the coupling was created with bonded = {}; bond or release \
+                     the contacts before creating it",
+                    simulation.is_bonded(),
+                    self.bonds_in_network.is_some()
+                )],
+            });
+        }
+        if let Some(in_network) = &mut self.bonds_in_network {
+            let leave =
+                self.min_conduit_length / MIN_CONDUIT_LENGTH_FRACTION * BOND_OVERLAP_FRACTION;
+            for c in contacts.iter() {
+                if c.overlap > 2.0 * leave {
+                    if in_network.insert(c.pair) {
+                        self.appeared.push(pores_pair(&c.pair));
+                    }
+                } else if c.overlap < leave && in_network.remove(&c.pair) {
+                    self.vanished.push(pores_pair(&c.pair));
+                }
+            }
+        }
+        ring_points(simulation.boundary().walls(), &mut self.ring)?;
+        let ring = &self.ring;
         let churn = self
             .network
             .update(&self.shapes, ring, &self.appeared, &self.vanished)?;
@@ -408,6 +473,38 @@ impl PoreFluidCoupling {
     pub fn reset_timers(&mut self) {
         self.timers = CouplingTimers::default();
     }
+}
+
+/// The pore network's ring: the start point of each wall segment in segment order, so
+/// the network's segment k is the DEM's wall k. A boundary may repeat a point as two
+/// vertices (the oedometer's platen ends coincide with the side walls' top ends, so the
+/// platen slides along them); the segments skip such pairs, and so does this ring.
+///
+/// # Errors
+/// [`DriverError::InvalidConfig`] unless the segments form a closed chain (each ends
+/// where the next starts).
+fn ring_points(walls: &poredem_dem::WallSet, ring: &mut Vec<DVec2>) -> Result<(), DriverError> {
+    let vertices = walls.vertices();
+    let segments = walls.segments();
+    ring.clear();
+    ring.extend(segments.iter().map(|s| vertices[s[0] as usize]));
+    let n = segments.len();
+    for (k, s) in segments.iter().enumerate() {
+        let end = vertices[s[1] as usize];
+        let next = vertices[segments[(k + 1) % n][0] as usize];
+        let scale = end.length().max(next.length()).max(f64::MIN_POSITIVE);
+        if !walls.is_closed() || end.distance(next) > 1e-12 * scale {
+            return Err(DriverError::InvalidConfig {
+                file: "coupling".into(),
+                problems: vec![format!(
+                    "boundary segment {k} ends at {end} but segment {} starts at {next}: \
+                     the pore fluid needs a closed chain of wall segments",
+                    (k + 1) % n
+                )],
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The fluid's view of a pore network: areas, centroids, conduits (lengths floored at
