@@ -95,23 +95,23 @@ pub enum Drainage {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SampleConfig {
-    /// Number of internal particles before floater removal [-]; 50 to 200,000.
+    /// Number of internal particles before floater removal (-); 50 to 200,000.
     pub particles: usize,
-    /// Median particle diameter D50 [m]; (0, 1].
+    /// Median particle diameter D50 (m); (0, 1].
     pub d50: f64,
-    /// Uniformity coefficient Cu = D60/D10 of the uniform-by-number gradation [-]; [1, 3].
+    /// Uniformity coefficient Cu = D60/D10 of the uniform-by-number gradation (-); [1, 3].
     pub uniformity: f64,
-    /// Aspect ratio a/b of the particles [-]; 1 (discs) to 3.
+    /// Aspect ratio a/b of the particles (-); 1 (discs) to 3.
     pub aspect_ratio: f64,
     /// Preparation method.
     pub preparation: Preparation,
     /// Floater removal after moist tamping (samples A–D).
     pub floater_removal: FloaterRemoval,
-    /// Expand/shrink cycles of moist tamping [-]; 1 to 50.
+    /// Expand/shrink cycles of moist tamping (-); 1 to 50.
     pub tamping_cycles: u32,
-    /// Isotropic confining stress σ_c the sample is consolidated to [Pa]; (0, 1e9].
+    /// Isotropic confining stress σ_c the sample is consolidated to (Pa); (0, 1e9].
     pub confining_stress: f64,
-    /// Out-of-plane thickness t [m]; 0 means "one D50", else (0, 1].
+    /// Out-of-plane thickness t (m); 0 means "one D50", else (0, 1].
     pub thickness: f64,
 }
 
@@ -135,28 +135,28 @@ impl Default for SampleConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MaterialConfig {
-    /// Young's modulus E of the grains [Pa]; the normal contact stiffness is k_n = E·t.
+    /// Young's modulus E of the grains (Pa); the normal contact stiffness is k_n = E·t.
     /// (0, 1e12].
     pub young_modulus: f64,
-    /// Stiffness number κ = k_n/(σ_c·t) to run at [-]: 0 means the physical k_n = E·t;
+    /// Stiffness number κ = k_n/(σ_c·t) to run at (-): 0 means the physical k_n = E·t;
     /// otherwise [10, 1e7]. A smaller κ softens the skeleton by S = E·t/k_n and runs faster
     /// (steps per unit strain ∝ sqrt(κ)); the fluid bulk modulus is divided by S and the
     /// viscosity by X·S so that Skempton's B and the loading-to-drainage ratio stay the
     /// physical ones (see `scaling`).
     pub stiffness_number: f64,
-    /// Tangential to normal stiffness ratio k_s/k_n [-]; (0, 1].
+    /// Tangential to normal stiffness ratio k_s/k_n (-); (0, 1].
     pub stiffness_ratio: f64,
-    /// Inter-particle friction coefficient μ [-]; [0, 10].
+    /// Inter-particle friction coefficient μ (-); [0, 10].
     pub friction: f64,
-    /// Grain density ρ [kg/m³]; (0, 1e5].
+    /// Grain density ρ (kg/m³); (0, 1e5].
     pub density: f64,
-    /// Contact damping β (D = β k v) [s]; [0, 1e-3].
+    /// Contact damping β (D = β k v) (s); [0, 1e-3].
     pub contact_damping: f64,
-    /// Global (mass-proportional) damping α [1/s]; [0, 1e9].
+    /// Global (mass-proportional) damping α (1/s); [0, 1e9].
     pub global_damping: f64,
-    /// Factor ω applied to α for rotations [-]; [0, 100].
+    /// Factor ω applied to α for rotations (-); [0, 100].
     pub rotational_damping_factor: f64,
-    /// FRAC of the time step Δt = FRAC·2·sqrt(m/k) [-]; (0, 1).
+    /// FRAC of the time step Δt = FRAC·2·sqrt(m/k) (-); (0, 1).
     pub time_step_fraction: f64,
 }
 
@@ -180,12 +180,12 @@ impl Default for MaterialConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FluidConfig {
-    /// Fluid bulk modulus B_f [Pa]; (0, 1e11].
+    /// Fluid bulk modulus B_f (Pa); (0, 1e11].
     pub bulk_modulus: f64,
-    /// Physical dynamic viscosity μ [Pa·s]; (0, 1e3]. The run divides it by the time-scale
+    /// Physical dynamic viscosity μ (Pa·s); (0, 1e3]. The run divides it by the time-scale
     /// factor X so that the loading-to-drainage ratio is the physical one (SPEC §9).
     pub viscosity: f64,
-    /// Conduit diameter d (pipe) or aperture (slit) [m]; (0, 1e-2].
+    /// Conduit diameter d (pipe) or aperture (slit) (m); (0, 1e-2].
     pub conduit_diameter: f64,
     /// Conduit law.
     pub conduit_law: ConduitLawKind,
@@ -209,12 +209,12 @@ impl Default for FluidConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LoadingConfig {
-    /// Axial strain to stop at [-]; (0, 0.5].
+    /// Axial strain to stop at (-); (0, 0.5].
     pub axial_strain: f64,
-    /// Physical axial strain rate of the experiment being modelled [1/s]; (0, 1e3].
+    /// Physical axial strain rate of the experiment being modelled (1/s); (0, 1e3].
     /// (The thesis: 0.01/s.)
     pub physical_strain_rate: f64,
-    /// Target inertial number I = ε̇·D50·sqrt(ρ/p′) of the simulation [-]; (0, 0.1].
+    /// Target inertial number I = ε̇·D50·sqrt(ρ/p′) of the simulation (-); (0, 0.1].
     /// The simulated strain rate follows from it; a value above 1e-3 is warned about.
     pub inertial_number: f64,
     /// Servo gain g of the stress-controlled directions [1/s·(relative error)]; (0, 1e6].
@@ -239,11 +239,11 @@ impl Default for LoadingConfig {
 pub struct OutputConfig {
     /// Run directory; empty means `runs/<experiment>`.
     pub directory: PathBuf,
-    /// Time-series rows per 1 % of axial strain [-]; 1 to 10,000.
+    /// Time-series rows per 1 % of axial strain (-); 1 to 10,000.
     pub rows_per_percent: u32,
-    /// VTK snapshots over the whole test [-]; 0 to 1,000.
+    /// VTK snapshots over the whole test (-); 0 to 1,000.
     pub snapshots: u32,
-    /// Checkpoint every this many rows of the time series [-]; 1 to 1,000,000.
+    /// Checkpoint every this many rows of the time series (-); 1 to 1,000,000.
     pub checkpoint_every_rows: u32,
     /// Write PNG/SVG figures at the end.
     pub plots: bool,
@@ -268,13 +268,13 @@ impl Default for OutputConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NumericsConfig {
-    /// Worker threads; 0 means all cores [-]; 0 to 1024. Results do not depend on it.
+    /// Worker threads; 0 means all cores (-); 0 to 1024. Results do not depend on it.
     pub threads: usize,
-    /// Check for divergence every this many steps [-]; 1 to 1e9.
+    /// Check for divergence every this many steps (-); 1 to 1e9.
     pub check_every_steps: u64,
-    /// Largest overlap allowed, as a fraction of the smaller particle radius [-]; (0, 1].
+    /// Largest overlap allowed, as a fraction of the smaller particle radius (-); (0, 1].
     pub max_overlap_ratio: f64,
-    /// DEM steps per implicit flow step of the pore fluid [-]; 1 to 1e6. Between flow
+    /// DEM steps per implicit flow step of the pore fluid (-); 1 to 1e6. Between flow
     /// steps each pore is locally undrained (its pressure follows its volume); the fluid
     /// mass balance is exact either way.
     pub flow_interval: u32,
@@ -297,7 +297,7 @@ impl Default for NumericsConfig {
 pub struct RunConfig {
     /// Which experiment.
     pub experiment: ExperimentKind,
-    /// Seed of every random choice (particle sizes and positions) [-].
+    /// Seed of every random choice (particle sizes and positions) (-).
     #[serde(default = "default_seed")]
     pub seed: u64,
     /// Sample.
@@ -376,7 +376,7 @@ impl RunConfig {
         toml::to_string_pretty(self).expect("a validated config serialises")
     }
 
-    /// Thickness t actually used [m]: `sample.thickness`, or D50 when that is 0.
+    /// Thickness t actually used (m): `sample.thickness`, or D50 when that is 0.
     pub fn thickness(&self) -> f64 {
         if self.sample.thickness > 0.0 {
             self.sample.thickness
@@ -671,7 +671,7 @@ fn closest<'a>(word: &str, allowed: &[&'a str]) -> Option<&'a str> {
 
 /// The full key (`table.key`) of the value at byte offset `at`: for `key = value` on one
 /// line the key before the `=`, with the key of an enclosing inline table and the
-/// `[table]` in force in front; for a `[header]` line (a table given where a value
+/// `(table)` in force in front; for a `(header)` line (a table given where a value
 /// belongs) the header's name. `None` anywhere else (an array element, a key itself).
 fn key_at(text: &str, at: usize) -> Option<String> {
     let before = text.get(..at.min(text.len()))?;
@@ -707,7 +707,7 @@ fn key_at(text: &str, at: usize) -> Option<String> {
     })
 }
 
-/// The `[table]` header in force at byte offset `at`, or "" at top level.
+/// The `(table)` header in force at byte offset `at`, or "" at top level.
 fn table_at(text: &str, at: usize) -> String {
     let mut table = String::new();
     for line in text[..at.min(text.len())].lines() {

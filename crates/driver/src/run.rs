@@ -348,7 +348,7 @@ fn column(rows: &[Row], f: impl Fn(&Row) -> (f64, f64)) -> Vec<(f64, f64)> {
 /// The rows of a `timeseries.csv` written by a run.
 ///
 /// # Errors
-/// I/O errors; a header that is not this version's columns ([`io::ErrorKind::InvalidData`]).
+/// I/O errors; a header that is not this version's columns ([`std::io::ErrorKind::InvalidData`]).
 pub fn read_rows(path: &Path) -> std::io::Result<Vec<Row>> {
     let (header, values) = crate::output::timeseries::read_series(path)?;
     let expected: Vec<String> = COLUMNS
