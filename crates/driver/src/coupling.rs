@@ -163,8 +163,13 @@ fn particle_shapes<B: Boundary>(simulation: &Simulation<B>, shapes: &mut Vec<Ell
 
 impl PoreFluidCoupling {
     /// The pore network of the simulation's current state (from its complete contact
-    /// list, so call it after at least one step) filled with fluid at zero excess
-    /// pressure, with `flow_interval` DEM steps per implicit flow step (1 = every step).
+    /// list). Call it inside [`Simulation::step_with`], where contacts and positions belong
+    /// to one state: between steps the particles have already moved on from the positions
+    /// the contacts were found at, and a contact that just opened no longer overlaps
+    /// ([`DriverError::Pores`] with `NoOverlap`). Bonded samples, whose contacts do not
+    /// change, may also call it between steps. The pores are filled with fluid at zero
+    /// excess pressure; `flow_interval` DEM steps make one implicit flow step (1 = every
+    /// step).
     /// Sets the DEM's extra stiffness and time step from the fluid stiffness.
     ///
     /// # Errors

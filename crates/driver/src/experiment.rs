@@ -512,13 +512,23 @@ impl ShearTest {
         simulation.boundary_mut().set_control(control)?;
         let coupling = if config.experiment == ExperimentKind::Undrained {
             let drainage = drained_segments(&simulation, config.fluid.drainage);
-            Some(PoreFluidCoupling::new(
-                &mut simulation,
-                fluid_parameters(config, &scaling),
-                SolverOptions::default(),
-                drainage,
-                config.numerics.flow_interval,
-            )?)
+            // The network is built inside a step, where the contact list and the positions
+            // are those of one state (after a step the particles have moved on from the
+            // positions the contacts were found at, and a contact that just opened would
+            // not overlap). That first step carries no fluid load.
+            let mut built = None;
+            simulation.step_with(|sim| {
+                built = Some(PoreFluidCoupling::new(
+                    sim,
+                    fluid_parameters(config, &scaling),
+                    SolverOptions::default(),
+                    drainage,
+                    config.numerics.flow_interval,
+                )?);
+                Ok::<(), DriverError>(())
+            })?;
+            simulation.boundary_mut().reset_strain_reference();
+            built
         } else {
             None
         };
