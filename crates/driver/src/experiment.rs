@@ -7,7 +7,6 @@
 //! over the steps since the previous row (the boundary stress of a single step is noisy);
 //! every row's values are finite, or the run stops with a diagnosis ([`crate::guard`]).
 
-use glam::DVec2;
 use poredem_dem::{
     BiaxialSettings, CompactionSettings, ContactDamping, DemParameters, FloaterRemoval, Gradation,
     MoistTampingSettings, PluviationSettings, Ring, RingControl, SampleSpec, Simulation, Tensor2,
@@ -635,10 +634,5 @@ impl ShearTest {
                 .map_or(0.0, |c| c.fluid_balance_error()),
             time_step: simulation.time_step(),
         })
-    }
-
-    /// Particle centres (for pictures and snapshots).
-    pub fn centres(&self) -> &[DVec2] {
-        self.simulation.particles().centres()
     }
 }

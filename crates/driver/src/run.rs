@@ -17,7 +17,7 @@
 //! run with a [`DriverError::Diverged`] naming the quantity, after writing the failing
 //! state as a snapshot.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use glam::DVec2;
@@ -90,13 +90,12 @@ pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary,
         files: vec!["run.json".into()],
     };
     write_summary(dir, &summary)?;
-    let bar = RunProgress::new("preparing", 1.0, false);
     if scaling.is_inertial() {
-        bar.println(format!(
+        eprintln!(
             "warning: inertial number {:.1e} exceeds the quasi-static bound {:.0e}; results may depend on the rate",
             scaling.inertial_number,
             crate::scaling::QUASI_STATIC_INERTIAL_NUMBER
-        ));
+        );
     }
     if progress {
         eprintln!(
@@ -551,9 +550,4 @@ fn write_state_plots(dir: &Path, test: &ShearTest) -> Result<Vec<String>, Driver
     files.push("plots/assembly_final.png".into());
     files.push("plots/assembly_final.svg".into());
     Ok(files)
-}
-
-/// The default run directory of a config when none is given on the command line.
-pub fn default_directory(config: &RunConfig) -> PathBuf {
-    config.run_directory()
 }
