@@ -162,6 +162,10 @@ proptest! {
             let mut fluid = Fluid::new(network.clone(), FluidParams::default(), options(scheme)).unwrap();
             fluid.set_pressures(&u0).unwrap();
             let total0 = fluid.total_fluid();
+            // Σw runs over undrained pores only: when every pore is drained it is exactly 0
+            // and stays 0, so the drift is measured against the total pore volume instead.
+            let scale = if total0 != 0.0 { total0.abs() } else { fluid.volumes().iter().sum() };
+            let drift = |conserved: f64| (conserved - total0).abs() / scale;
             // Explicit sub-cycling adds about one rounding per sub-step (see the next test),
             // so its step is capped at 100 sub-steps (1,000 over the 10 steps) to stay
             // within the 1e-12 bound; the implicit step is not capped.
@@ -175,7 +179,7 @@ proptest! {
                 fluid.update_geometry(&areas, None).unwrap();
                 fluid.step(dt).unwrap();
                 let conserved = fluid.total_fluid() + fluid.boundary_outflow();
-                prop_assert!(rel(conserved, total0) <= 1e-12, "{:?}: drift {:e}", scheme, rel(conserved, total0));
+                prop_assert!(drift(conserved) <= 1e-12, "{:?}: drift {:e}", scheme, drift(conserved));
                 prop_assert!(fluid.pressures().iter().all(|u| u.is_finite()));
             }
         }
