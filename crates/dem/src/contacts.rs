@@ -93,7 +93,7 @@ pub struct ContactView {
 }
 
 /// Per-slot state read and written every step: the contact's history and status.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub(crate) struct SlotState {
     tangential_force: f64,
     /// Unit normal of the last exact evaluation (the warm start), zero if none.
@@ -115,7 +115,7 @@ impl Default for SlotState {
 
 /// Per-slot geometry of an active contact, written each step it is active (reporting,
 /// boundary stress); kept apart from [`SlotState`] so the hot loop reads less.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub(crate) struct SlotGeometry {
     normal: DVec2,
     point: DVec2,
@@ -132,7 +132,7 @@ impl Default for SlotGeometry {
     }
 }
 
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct SlotLoad {
     force: DVec2,
     torque_a: f64,
@@ -157,7 +157,7 @@ pub(crate) struct ForceContext<'a> {
 const WARM_TOLERANCE: f64 = 1e-4;
 
 /// The set of candidate pairs and active contacts with their history. See the module docs.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct ContactSet {
     particle_count: usize,
     wall_count: usize,

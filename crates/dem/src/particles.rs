@@ -15,7 +15,7 @@ use crate::DemError;
 use crate::params::{check_non_negative, check_positive};
 
 /// Struct-of-arrays store of particles (discs and ellipses mixed).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct ParticleSet {
     centre: Vec<DVec2>,
     angle: Vec<f64>,

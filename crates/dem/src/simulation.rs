@@ -153,7 +153,7 @@ where
 }
 
 /// Caller-supplied loads, applied at every step until changed.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct ExternalLoads {
     force: Vec<DVec2>,
     torque: Vec<f64>,
@@ -193,7 +193,7 @@ pub struct Coordination {
 }
 
 /// A DEM simulation: particles, contacts and a boundary, stepped by [`Simulation::step`].
-#[derive(Clone)]
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
 pub struct Simulation<B: Boundary> {
     params: DemParameters,
     particles: ParticleSet,
@@ -222,8 +222,12 @@ pub struct Simulation<B: Boundary> {
     time_step: f64,
     time: f64,
     steps: u64,
+    /// Wall-clock timings: not part of the physical state, restarted on deserialisation.
+    #[serde(skip)]
     timers: StageTimers,
+    #[serde(skip)]
     scratch_centres: Vec<DVec2>,
+    #[serde(skip)]
     scratch_radii: Vec<f64>,
     /// Support forms of the particles (ellipse solver input), kept current by the
     /// integrator and rebuilt when particles were touched from outside.

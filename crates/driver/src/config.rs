@@ -111,8 +111,19 @@ pub struct SampleConfig {
     pub tamping_cycles: u32,
     /// Isotropic confining stress σ_c the sample is consolidated to (Pa); (0, 1e9].
     pub confining_stress: f64,
+    /// Isotropic stress σ_p the sample is prepared at (Pa); 0 means σ_c, else (0, 1e9].
+    /// With σ_p < σ_c the prepared sample is then consolidated to σ_c by the stress servo
+    /// (mode 1), which lowers its void ratio: the thesis' samples U1–U7 are sample A
+    /// prepared at 100 kPa and consolidated to 350–4,900 kPa (table 6.2).
+    pub preparation_stress: f64,
     /// Out-of-plane thickness t (m); 0 means "one D50", else (0, 1].
     pub thickness: f64,
+    /// A prepared sample to start from instead of preparing one: the `sample.bin` a
+    /// `prepare` run writes in its run directory (a path relative to the working
+    /// directory). Empty means "prepare". The file records the config it was prepared
+    /// with; its `[sample]` keys (all but `file`), `[material]` and `seed` must equal this
+    /// config's, or the run is refused naming each key that differs.
+    pub file: PathBuf,
 }
 
 impl Default for SampleConfig {
@@ -126,7 +137,9 @@ impl Default for SampleConfig {
             floater_removal: FloaterRemoval::All,
             tamping_cycles: 3,
             confining_stress: 100e3,
+            preparation_stress: 0.0,
             thickness: 0.0,
+            file: PathBuf::new(),
         }
     }
 }
@@ -413,6 +426,15 @@ impl RunConfig {
             1e9,
             "Pa",
         );
+        if s.preparation_stress != 0.0 {
+            v.open_closed(
+                "sample.preparation_stress",
+                s.preparation_stress,
+                0.0,
+                1e9,
+                "Pa",
+            );
+        }
         if s.thickness != 0.0 {
             v.open_closed("sample.thickness", s.thickness, 0.0, 1.0, "m");
         }

@@ -116,6 +116,7 @@ pub enum DrainageCondition {
 /// The pore network and pore fluid of a running simulation, and the coupling schedule.
 /// Works with any closed boundary polygon (the ring, an oedometer, fixed walls): its
 /// segments are the pore network's ring, counter-clockwise. See the module docs.
+#[derive(Serialize, Deserialize)]
 pub struct PoreFluidCoupling {
     network: PoreNetwork,
     fluid: Fluid,
@@ -128,6 +129,8 @@ pub struct PoreFluidCoupling {
     stiffness: FluidStiffness,
     steps_since_stiffness: u64,
     counts: CouplingCounts,
+    /// Wall-clock timings: not part of the state, restarted on deserialisation.
+    #[serde(skip)]
     timers: CouplingTimers,
     /// Bonded mode: the bonds now in the pore network (those with overlap > 0); `None`
     /// for an unbonded simulation.

@@ -47,6 +47,12 @@ pub enum DriverError {
         /// Why it was refused.
         reason: String,
     },
+    /// `resume` on a run directory whose run is already finished.
+    #[error("{}: the run is finished (run.json says so); nothing to resume", dir.display())]
+    NothingToResume {
+        /// The run directory.
+        dir: PathBuf,
+    },
     /// The simulation became unphysical; the run stopped with a diagnosis.
     #[error(
         "run diverged at step {step}: {diagnosis}\n  last good checkpoint: {}\n  failing state written to: {}",

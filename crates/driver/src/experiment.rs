@@ -96,7 +96,11 @@ pub fn prepare(
         ..SampleSpec::default()
     };
     let mut simulation = generate_sample(&spec, &params)?;
-    let sigma = s.confining_stress;
+    let sigma = if s.preparation_stress > 0.0 {
+        s.preparation_stress
+    } else {
+        s.confining_stress
+    };
     let compaction = CompactionSettings::for_sample(&simulation, sigma, scaling.inertial_number)?;
     let start = simulation.step_count();
     let mut removed = 0;
@@ -120,6 +124,20 @@ pub fn prepare(
         }
         Preparation::Compacted => isotropic_compaction(&mut simulation, &compaction)?,
     };
+    let report = if sigma == s.confining_stress {
+        report
+    } else {
+        // Consolidation (or unloading) of the prepared sample to σ_c under the stress
+        // servo, as the thesis makes U1–U7 from sample A. The sample is already jammed,
+        // so there is no affine approach phase.
+        let mut consolidation = CompactionSettings::for_sample(
+            &simulation,
+            s.confining_stress,
+            scaling.inertial_number,
+        )?;
+        consolidation.affine_until = 0.0;
+        isotropic_compaction(&mut simulation, &consolidation)?
+    };
     simulation.boundary_mut().reset_strain_reference();
     let sample = PreparedSample {
         particles: simulation.particles().len(),
@@ -131,6 +149,120 @@ pub fn prepare(
         steps: simulation.step_count() - start,
     };
     Ok((simulation, sample))
+}
+
+/// File name of the prepared sample a `prepare` run writes in its run directory.
+pub const SAMPLE_FILE: &str = "sample.bin";
+/// State kind of a prepared-sample file (see [`crate::checkpoint`]).
+const SAMPLE_KIND: &str = "sample";
+
+/// A prepared-sample file: the sample, its summary and the config it was prepared with.
+/// Generic over the simulation so a borrowed one is written and an owned one read.
+#[derive(Serialize, Deserialize)]
+struct SampleFile<S> {
+    config: RunConfig,
+    sample: PreparedSample,
+    simulation: S,
+}
+
+/// Write the prepared `simulation` of `config` to `path` (atomically, in the checkpoint
+/// container, so every value is kept bit for bit).
+///
+/// # Errors
+/// As [`crate::checkpoint::write_checkpoint`].
+pub fn write_sample_file(
+    path: &std::path::Path,
+    config: &RunConfig,
+    sample: &PreparedSample,
+    simulation: &Simulation<Ring>,
+) -> Result<(), DriverError> {
+    let mut config = config.clone();
+    config.sample.file = std::path::PathBuf::new();
+    crate::checkpoint::write_checkpoint(
+        path,
+        SAMPLE_KIND,
+        &SampleFile {
+            config,
+            sample: sample.clone(),
+            simulation,
+        },
+    )
+}
+
+/// The prepared sample of `config`: read from `sample.file` when it is set, else prepared
+/// ([`prepare`]).
+///
+/// # Errors
+/// [`DriverError::Checkpoint`] for an unreadable or corrupt file;
+/// [`DriverError::InvalidConfig`] naming every `[sample]`/`[material]` key (and `seed`) whose
+/// value differs from the one the file was prepared with; the errors of [`prepare`].
+pub fn prepare_or_load(
+    config: &RunConfig,
+    scaling: &Scaling,
+) -> Result<(Simulation<Ring>, PreparedSample), DriverError> {
+    if config.sample.file.as_os_str().is_empty() {
+        return prepare(config, scaling);
+    }
+    let path = &config.sample.file;
+    let file: SampleFile<Simulation<Ring>> = crate::checkpoint::read_checkpoint(path, SAMPLE_KIND)?;
+    let mut wanted = config.clone();
+    wanted.sample.file = std::path::PathBuf::new();
+    let mut problems = Vec::new();
+    if file.config.seed != wanted.seed {
+        problems.push(format!(
+            "seed = {}: the sample in {} was prepared with seed = {}",
+            wanted.seed,
+            path.display(),
+            file.config.seed
+        ));
+    }
+    let value = |v: serde_json::Result<serde_json::Value>| v.unwrap_or_default();
+    for (table, ours, theirs) in [
+        (
+            "sample",
+            value(serde_json::to_value(&wanted.sample)),
+            value(serde_json::to_value(&file.config.sample)),
+        ),
+        (
+            "material",
+            value(serde_json::to_value(&wanted.material)),
+            value(serde_json::to_value(&file.config.material)),
+        ),
+    ] {
+        differing_keys(table, &ours, &theirs, &mut |key, ours, theirs| {
+            problems.push(format!(
+                "{key} = {ours}: the sample in {} was prepared with {key} = {theirs}",
+                path.display()
+            ));
+        });
+    }
+    if !problems.is_empty() {
+        return Err(DriverError::InvalidConfig {
+            file: "sample.file".into(),
+            problems,
+        });
+    }
+    Ok((file.simulation, file.sample))
+}
+
+/// Call `report(key, ours, theirs)` for every leaf key under `prefix` whose values differ.
+fn differing_keys(
+    prefix: &str,
+    ours: &serde_json::Value,
+    theirs: &serde_json::Value,
+    report: &mut dyn FnMut(&str, &serde_json::Value, &serde_json::Value),
+) {
+    match (ours, theirs) {
+        (serde_json::Value::Object(a), serde_json::Value::Object(b)) => {
+            for (key, value) in a {
+                let nested = format!("{prefix}.{key}");
+                let other = b.get(key).unwrap_or(&serde_json::Value::Null);
+                differing_keys(&nested, value, other, report);
+            }
+        }
+        _ if ours != theirs => report(prefix, ours, theirs),
+        _ => {}
+    }
 }
 
 /// The fluid parameters of a config under its scaling.
@@ -458,6 +590,10 @@ pub fn descriptors(
 }
 
 /// The shearing test of a prepared sample: boundary mode, optional fluid, and the rows.
+///
+/// Serializable for checkpoints: everything that determines the following steps and rows
+/// is kept (the micromechanics analyzer holds scratch only and is rebuilt).
+#[derive(Serialize, Deserialize)]
 pub struct ShearTest {
     /// The simulation being sheared.
     pub simulation: Simulation<Ring>,
@@ -469,11 +605,17 @@ pub struct ShearTest {
     pub final_axial_strain: f64,
     /// Record a row every this much axial strain.
     pub row_interval: f64,
+    #[serde(skip, default = "default_analyzer")]
     analyzer: Analyzer,
     start_time: f64,
     next_row: f64,
     stress_sum: Tensor2,
     stress_count: u32,
+}
+
+fn default_analyzer() -> Analyzer {
+    // The default analysis settings are valid by construction.
+    Analyzer::new(AnalysisConfig::default()).expect("default analysis settings are valid")
 }
 
 impl ShearTest {
@@ -539,12 +681,7 @@ impl ShearTest {
             scaling,
             final_axial_strain: config.loading.axial_strain,
             row_interval,
-            analyzer: Analyzer::new(AnalysisConfig::default()).map_err(|e| {
-                DriverError::Simulation {
-                    stage: "micromechanics",
-                    message: e.to_string(),
-                }
-            })?,
+            analyzer: default_analyzer(),
             start_time,
             next_row: 0.0,
             stress_sum: Tensor2::ZERO,

@@ -2,7 +2,7 @@
 //! a diagnosis naming the particle, pore or quantity instead of writing NaNs.
 //!
 //! Checks every `numerics.check_every_steps` steps: finite positions and velocities,
-//! the largest overlap against `numerics.max_overlap_ratio` of the smaller radius, every
+//! kinetic energy below [`MAX_KINETIC_ENERGY_FRACTION`] of σ_c·V, the largest overlap against `numerics.max_overlap_ratio` of the smaller radius, every
 //! pore area positive and the fluid mass balance at rounding level (undrained runs); and
 //! for every recorded row, that all values are finite (NaN-valued descriptors that are
 //! undefined for the state, such as a force fit with too few contacts, are allowed).
@@ -14,10 +14,18 @@ use crate::experiment::{Row, ShearTest};
 /// times 1e-16 at most; anything near 1e-9 means a transfer lost fluid).
 pub const MAX_FLUID_BALANCE_ERROR: f64 = 1e-9;
 
+/// Largest kinetic energy tolerated, as a fraction of σ_c·V (the work the confining
+/// stress does on a volumetric strain of 1, V = boundary area × thickness). A
+/// quasi-static test moves its grains at about the boundary's speed, ε̇_sim·H, which is
+/// ~1e-4 of this even at the inertial-number bound I = 1e-3; a blow-up turns the stored
+/// contact energy into motion and passes it within a few hundred steps.
+pub const MAX_KINETIC_ENERGY_FRACTION: f64 = 1e-2;
+
 /// Limits of one run.
 #[derive(Clone, Copy, Debug)]
 pub struct Guard {
     max_overlap_ratio: f64,
+    confining_stress: f64,
 }
 
 impl Guard {
@@ -25,6 +33,7 @@ impl Guard {
     pub fn new(config: &RunConfig) -> Self {
         Self {
             max_overlap_ratio: config.numerics.max_overlap_ratio,
+            confining_stress: config.sample.confining_stress,
         }
     }
 
@@ -42,6 +51,24 @@ impl Guard {
                     "particle {i}: position {x} or velocity {v} is not finite"
                 ));
             }
+        }
+        let simulation = &test.simulation;
+        let volume = simulation.boundary().area() * simulation.params().thickness;
+        let limit = MAX_KINETIC_ENERGY_FRACTION * self.confining_stress * volume;
+        let kinetic = simulation.equilibrium().kinetic_energy;
+        if kinetic.is_nan() || kinetic > limit {
+            let (fastest, speed) = particles
+                .velocities()
+                .iter()
+                .map(|v| v.length())
+                .enumerate()
+                .fold(
+                    (0, 0.0),
+                    |best, (i, s)| if s > best.1 { (i, s) } else { best },
+                );
+            return Err(format!(
+                "kinetic energy {kinetic:.3e} J exceeds {MAX_KINETIC_ENERGY_FRACTION} σ_c·V =                  {limit:.3e} J (fastest: particle {fastest} at {speed:.3e} m/s): the motion is                  no longer quasi-static"
+            ));
         }
         let minor = particles.semi_minor();
         for c in test.simulation.contacts().iter() {

@@ -1,6 +1,7 @@
 //! `poredem`: the command line. With no argument it runs the built-in default (a small
 //! undrained biaxial test that writes its plots); `run CONFIG` runs a TOML experiment,
-//! `check CONFIG` validates one without running, `template KIND` prints a complete config.
+//! `check CONFIG` validates one without running, `template KIND` prints a complete config,
+//! `resume DIR` continues a stopped run from its last checkpoint.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -46,7 +47,20 @@ fn set_threads(threads: usize) {
 
 /// Fluid-coupled DEM of saturated granular media in 2D.
 #[derive(Parser, Debug)]
-#[command(name = "poredem", version, about, long_about = None)]
+#[command(
+    name = "poredem",
+    version,
+    about,
+    long_about = None,
+    after_help = "Examples:\n  \
+    poredem                                   the built-in default: a small loose sample, undrained to 5 %\n  \
+    poredem template undrained > my.toml      a complete config with every default\n  \
+    poredem check my.toml                     validate it without running\n  \
+    poredem run my.toml --out runs/my         run it (timeseries.csv, run.json, snapshots/, plots/)\n  \
+    poredem resume runs/my                    continue it after a kill, bit for bit\n  \
+    poredem suite void-ratio --scale 400,0.05 a thesis programme at small scale\n  \
+    poredem plot runs/my                      redraw the figures from timeseries.csv"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -77,6 +91,12 @@ enum Command {
         /// Output directory (default runs/suite-<name>).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// Continue a stopped run (killed, crashed, out of time) from its last checkpoint;
+    /// the time series comes out bit for bit as an uninterrupted run's.
+    Resume {
+        /// The run directory.
+        dir: PathBuf,
     },
     /// Redraw the time-series figures of a run directory from its timeseries.csv.
     Plot {
@@ -110,6 +130,11 @@ fn main() -> ExitCode {
 fn run(config: &RunConfig, dir: PathBuf, quiet: bool) -> Result<(), DriverError> {
     set_threads(config.numerics.threads);
     let summary = poredem::run::run(config, &dir, !quiet)?;
+    report(&dir, &summary);
+    Ok(())
+}
+
+fn report(dir: &std::path::Path, summary: &poredem::run::RunSummary) {
     println!("run directory: {}", dir.display());
     if let Some(row) = &summary.last_row {
         println!(
@@ -129,7 +154,6 @@ fn run(config: &RunConfig, dir: PathBuf, quiet: bool) -> Result<(), DriverError>
         summary.steps,
         summary.files.join(", ")
     );
-    Ok(())
 }
 
 fn execute(cli: Cli) -> Result<(), DriverError> {
@@ -174,6 +198,12 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
                 }
             }
             println!("comparison plots: {}", result.files.join(", "));
+            Ok(())
+        }
+        Some(Command::Resume { dir }) => {
+            // The thread count does not change the results; take the recorded one.
+            let summary = poredem::run::resume(&dir, !cli.quiet)?;
+            report(&dir, &summary);
             Ok(())
         }
         Some(Command::Plot { dir }) => {

@@ -24,10 +24,14 @@ use glam::DVec2;
 use serde::Serialize;
 
 use crate::DriverError;
+use crate::checkpoint::{read_checkpoint, write_checkpoint};
 use crate::config::{ExperimentKind, RunConfig};
 use crate::coupling::CouplingCounts;
-use crate::experiment::{COLUMNS, PreparedSample, Row, ShearTest, descriptors, prepare};
-use crate::output::atomic::{ensure_writable_dir, write_atomic};
+use crate::experiment::{
+    COLUMNS, PreparedSample, Row, SAMPLE_FILE, ShearTest, descriptors, prepare_or_load,
+    write_sample_file,
+};
+use crate::output::atomic::{ensure_writable_dir, remove_stale_temporaries, write_atomic};
 use crate::output::plots::{AssemblyPicture, Chart, Rose, Series};
 use crate::output::progress::RunProgress;
 use crate::output::timeseries::TimeSeriesWriter;
@@ -39,6 +43,9 @@ use crate::scaling::Scaling;
 pub struct RunSummary {
     /// Program version.
     pub version: &'static str,
+    /// `true` once the run reached its final strain (a run directory whose `run.json` says
+    /// `false` was stopped and can be resumed).
+    pub finished: bool,
     /// The resolved config.
     pub config: RunConfig,
     /// Derived scaling.
@@ -51,8 +58,10 @@ pub struct RunSummary {
     pub steps: u64,
     /// Wall time of the preparation (s).
     pub preparation_seconds: f64,
-    /// Wall time of the shearing (s).
+    /// Wall time of the shearing (s), summed over the sessions of a resumed run.
     pub shearing_seconds: f64,
+    /// Times the run was resumed from a checkpoint.
+    pub resumed: u32,
     /// Coupling counters (undrained runs).
     pub coupling: Option<CouplingCounts>,
     /// The last row.
@@ -66,16 +75,50 @@ pub struct RunSummary {
     pub files: Vec<String>,
 }
 
-/// Run `config` into `dir`; `progress` shows a bar on the terminal.
-///
-/// # Errors
-/// Unwritable directory (before any work), preparation or shearing failures, divergence,
-/// I/O errors.
-pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary, DriverError> {
-    ensure_writable_dir(dir).map_err(|e| DriverError::io(dir, e))?;
-    let scaling = Scaling::of(config);
-    let mut summary = RunSummary {
+/// File name of the run's checkpoint inside the run directory.
+pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
+/// State kind of a shearing checkpoint (see [`crate::checkpoint`]).
+const CHECKPOINT_KIND: &str = "shear";
+
+/// A shearing checkpoint: the shear test and the run loop's own state, taken right after
+/// the time series was made durable, so the two always agree on the rows written.
+/// Generic over the test so a borrowed one is written and an owned one read, with the same
+/// bytes.
+#[derive(Serialize, serde::Deserialize)]
+struct RunCheckpoint<T> {
+    config: RunConfig,
+    sample: PreparedSample,
+    preparation_seconds: f64,
+    shearing_seconds: f64,
+    resumed: u32,
+    first_step: u64,
+    rows: u64,
+    next_snapshot: f64,
+    snapshots: Vec<(f64, String)>,
+    contact_snapshots: Vec<(f64, String)>,
+    test: T,
+}
+
+/// The shearing in progress: the test, its outputs so far and the bookkeeping of the run
+/// loop (everything a checkpoint holds besides the config).
+struct Shearing {
+    test: ShearTest,
+    series: TimeSeriesWriter,
+    rows: Vec<Row>,
+    first_step: u64,
+    next_snapshot: f64,
+    snapshots: Vec<(f64, String)>,
+    contact_snapshots: Vec<(f64, String)>,
+    /// Shearing wall time of earlier sessions (resumed runs), s.
+    earlier_seconds: f64,
+    /// The last checkpoint written (or resumed from).
+    checkpoint: Option<std::path::PathBuf>,
+}
+
+fn new_summary(config: &RunConfig, scaling: &Scaling) -> RunSummary {
+    RunSummary {
         version: env!("CARGO_PKG_VERSION"),
+        finished: false,
         config: config.clone(),
         scaling: scaling.clone(),
         sample: None,
@@ -83,12 +126,28 @@ pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary,
         steps: 0,
         preparation_seconds: 0.0,
         shearing_seconds: 0.0,
+        resumed: 0,
         coupling: None,
         last_row: None,
         effective_stress_residual: None,
         smallest_pore: None,
         files: vec!["run.json".into()],
-    };
+    }
+}
+
+/// Run `config` into `dir`; `progress` shows a bar on the terminal. A checkpoint is
+/// written to `dir/checkpoint.bin` every `output.checkpoint_every_rows` rows; see
+/// [`resume`].
+///
+/// # Errors
+/// Unwritable directory (before any work), preparation or shearing failures, divergence,
+/// I/O errors.
+pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary, DriverError> {
+    ensure_writable_dir(dir).map_err(|e| DriverError::io(dir, e))?;
+    let scaling = Scaling::of(config);
+    let mut summary = new_summary(config, &scaling);
+    // A checkpoint left by an earlier run in this directory belongs to other results.
+    remove_if_present(&dir.join(CHECKPOINT_FILE))?;
     write_summary(dir, &summary)?;
     if scaling.is_inertial() {
         eprintln!(
@@ -114,7 +173,7 @@ pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary,
         );
     }
     let started = Instant::now();
-    let (simulation, sample) = prepare(config, &scaling)?;
+    let (simulation, sample) = prepare_or_load(config, &scaling)?;
     summary.preparation_seconds = started.elapsed().as_secs_f64();
     if progress {
         eprintln!(
@@ -126,82 +185,290 @@ pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary,
             sample.gamma
         );
     }
-    summary.sample = Some(sample);
     if config.experiment == ExperimentKind::Prepare {
+        write_sample_file(&dir.join(SAMPLE_FILE), config, &sample, &simulation)?;
+        summary.files.push(SAMPLE_FILE.into());
+        summary.sample = Some(sample);
+        summary.finished = true;
         write_summary(dir, &summary)?;
         return Ok(summary);
     }
+    summary.sample = Some(sample);
 
-    let started = Instant::now();
-    let mut test = ShearTest::new(config, scaling.clone(), simulation)?;
-    let first_step = test.simulation.step_count();
+    let test = ShearTest::new(config, scaling, simulation)?;
     let series_path = dir.join("timeseries.csv");
-    let mut series = TimeSeriesWriter::create(&series_path, &COLUMNS)
+    let series = TimeSeriesWriter::create(&series_path, &COLUMNS)
         .map_err(|e| DriverError::io(&series_path, e))?;
+    let shearing = Shearing {
+        first_step: test.simulation.step_count(),
+        test,
+        series,
+        rows: Vec::new(),
+        next_snapshot: 0.0,
+        snapshots: Vec::new(),
+        contact_snapshots: Vec::new(),
+        earlier_seconds: 0.0,
+        checkpoint: None,
+    };
+    shear(config, dir, summary, shearing, progress)
+}
+
+/// `poredem resume DIR`: continue the run in `dir` from its last checkpoint. The time
+/// series is cut back to the rows the checkpoint covers and continued; the result is bit
+/// for bit the series of an uninterrupted run. A run stopped before its first checkpoint
+/// starts again from its config (preparation is deterministic); a finished run is
+/// reported as it is.
+///
+/// # Errors
+/// [`DriverError::Checkpoint`] for a checkpoint that is corrupt, of another version, or
+/// does not match the run directory's time series; a directory without `run.json`;
+/// the errors of [`run`].
+pub fn resume(dir: &Path, progress: bool) -> Result<RunSummary, DriverError> {
+    let summary_path = dir.join("run.json");
+    let text = std::fs::read_to_string(&summary_path).map_err(|e| {
+        DriverError::io(
+            &summary_path,
+            std::io::Error::new(e.kind(), format!("not a run directory ({e})")),
+        )
+    })?;
+    let recorded: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| DriverError::Checkpoint {
+            path: summary_path.clone(),
+            reason: format!("run.json does not parse: {e}"),
+        })?;
+    let config: RunConfig = serde_json::from_value(recorded["config"].clone()).map_err(|e| {
+        DriverError::Checkpoint {
+            path: summary_path.clone(),
+            reason: format!("run.json has no usable `config`: {e}"),
+        }
+    })?;
+    config.validate(&summary_path.display().to_string())?;
+    // Temporaries of writes a kill interrupted were never renamed into place.
+    for place in [dir.to_path_buf(), dir.join("snapshots"), dir.join("plots")] {
+        remove_stale_temporaries(&place).map_err(|e| DriverError::io(&place, e))?;
+    }
+    let checkpoint_path = dir.join(CHECKPOINT_FILE);
+    if recorded["finished"] == serde_json::Value::Bool(true) {
+        if progress {
+            eprintln!("{}: the run is finished; nothing to resume", dir.display());
+        }
+        return Err(DriverError::NothingToResume {
+            dir: dir.to_path_buf(),
+        });
+    }
+    if !checkpoint_path.exists() {
+        if progress {
+            eprintln!(
+                "{}: no checkpoint yet; running again from the config",
+                dir.display()
+            );
+        }
+        return run(&config, dir, progress);
+    }
+    let state: RunCheckpoint<ShearTest> = read_checkpoint(&checkpoint_path, CHECKPOINT_KIND)?;
+    // run.json is parsed exactly (serde_json's float_roundtrip), so an untouched run
+    // directory compares equal bit for bit; the checkpoint's own copy is used from here.
+    if state.config != config {
+        return Err(DriverError::Checkpoint {
+            path: checkpoint_path,
+            reason: "its config differs from the one in run.json; the checkpoint belongs to \
+                     another run"
+                .into(),
+        });
+    }
+    let series_path = dir.join("timeseries.csv");
+    let series = TimeSeriesWriter::resume(&series_path, &COLUMNS, state.rows)
+        .map_err(|e| DriverError::io(&series_path, e))?;
+    let rows = read_rows(&series_path).map_err(|e| DriverError::io(&series_path, e))?;
+    if progress {
+        eprintln!(
+            "resuming {} at step {} (ε_a = {:.3} %, {} rows kept)",
+            dir.display(),
+            state.test.simulation.step_count(),
+            100.0 * state.test.axial_strain(),
+            state.rows
+        );
+    }
+    let config = state.config;
+    let scaling = Scaling::of(&config);
+    let mut summary = new_summary(&config, &scaling);
+    summary.sample = Some(state.sample);
+    summary.preparation_seconds = state.preparation_seconds;
+    summary.resumed = state.resumed + 1;
+    let shearing = Shearing {
+        test: state.test,
+        series,
+        rows,
+        first_step: state.first_step,
+        next_snapshot: state.next_snapshot,
+        snapshots: state.snapshots,
+        contact_snapshots: state.contact_snapshots,
+        earlier_seconds: state.shearing_seconds,
+        checkpoint: Some(checkpoint_path),
+    };
+    write_summary(dir, &summary)?;
+    shear(&config, dir, summary, shearing, progress)
+}
+
+fn remove_if_present(path: &Path) -> Result<(), DriverError> {
+    match std::fs::remove_file(path) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(DriverError::io(path, e)),
+    }
+}
+
+fn write_run_checkpoint(
+    config: &RunConfig,
+    dir: &Path,
+    summary: &RunSummary,
+    shearing: &Shearing,
+    seconds: f64,
+) -> Result<std::path::PathBuf, DriverError> {
+    let path = dir.join(CHECKPOINT_FILE);
+    let state = RunCheckpoint {
+        config: config.clone(),
+        sample: summary
+            .sample
+            .clone()
+            .ok_or_else(|| DriverError::Simulation {
+                stage: "checkpoint",
+                message: "no prepared sample recorded".into(),
+            })?,
+        preparation_seconds: summary.preparation_seconds,
+        shearing_seconds: shearing.earlier_seconds + seconds,
+        resumed: summary.resumed,
+        first_step: shearing.first_step,
+        rows: shearing.series.rows(),
+        next_snapshot: shearing.next_snapshot,
+        snapshots: shearing.snapshots.clone(),
+        contact_snapshots: shearing.contact_snapshots.clone(),
+        test: &shearing.test,
+    };
+    write_checkpoint(&path, CHECKPOINT_KIND, &state)?;
+    Ok(path)
+}
+
+/// The shearing loop of [`run`] and [`resume`]: steps, rows, snapshots, checkpoints, and
+/// the final outputs.
+fn shear(
+    config: &RunConfig,
+    dir: &Path,
+    mut summary: RunSummary,
+    mut shearing: Shearing,
+    progress: bool,
+) -> Result<RunSummary, DriverError> {
+    let started = Instant::now();
+    let series_path = dir.join("timeseries.csv");
     summary.files.push("timeseries.csv".into());
-    let bar = RunProgress::new(config.experiment.name(), test.final_axial_strain, progress);
+    let final_strain = shearing.test.final_axial_strain;
+    let bar = RunProgress::new(config.experiment.name(), final_strain, progress);
     let snapshot_dir = dir.join("snapshots");
     let snapshot_interval = if config.output.snapshots > 0 {
-        test.final_axial_strain / f64::from(config.output.snapshots)
+        final_strain / f64::from(config.output.snapshots)
     } else {
         f64::INFINITY
     };
-    let mut next_snapshot = 0.0;
-    let mut snapshots: Vec<(f64, String)> = Vec::new();
-    let mut contact_snapshots: Vec<(f64, String)> = Vec::new();
-    let mut rows: Vec<Row> = Vec::new();
     let guard = crate::guard::Guard::new(config);
-    while !test.is_done() {
-        let row = test.step();
-        let row = match row {
+    let every_rows = u64::from(config.output.checkpoint_every_rows);
+    while !shearing.test.is_done() {
+        let test = &mut shearing.test;
+        let row = match test.step() {
             Ok(row) => row,
             Err(error) => {
-                return Err(diverged(&test, &snapshot_dir, error.to_string()));
+                return Err(diverged(
+                    test,
+                    &snapshot_dir,
+                    error.to_string(),
+                    shearing.checkpoint,
+                ));
             }
         };
-        if test.simulation.step_count() % config.numerics.check_every_steps == 0
-            && let Err(diagnosis) = guard.check(&test)
+        if test
+            .simulation
+            .step_count()
+            .is_multiple_of(config.numerics.check_every_steps)
+            && let Err(diagnosis) = guard.check(test)
         {
-            return Err(diverged(&test, &snapshot_dir, diagnosis));
+            return Err(diverged(
+                test,
+                &snapshot_dir,
+                diagnosis,
+                shearing.checkpoint,
+            ));
         }
-        if let Some(row) = row {
-            if let Err(diagnosis) = guard.check_row(&row) {
-                return Err(diverged(&test, &snapshot_dir, diagnosis));
-            }
-            series
-                .append(&row.values())
+        let Some(row) = row else { continue };
+        if let Err(diagnosis) = guard.check_row(&row) {
+            return Err(diverged(
+                test,
+                &snapshot_dir,
+                diagnosis,
+                shearing.checkpoint,
+            ));
+        }
+        shearing
+            .series
+            .append(&row.values())
+            .map_err(|e| DriverError::io(&series_path, e))?;
+        bar.update(
+            row.axial_strain,
+            format!(
+                "q {:.1} kPa  p' {:.1} kPa  u {:.1} kPa  γ {:.2}",
+                row.deviator_stress / 1e3,
+                row.mean_effective_stress / 1e3,
+                row.pore_pressure / 1e3,
+                row.gamma
+            ),
+        );
+        if row.axial_strain >= shearing.next_snapshot || test.is_done() {
+            std::fs::create_dir_all(&snapshot_dir)
+                .map_err(|e| DriverError::io(&snapshot_dir, e))?;
+            let stem = format!("state_{:04}", shearing.snapshots.len());
+            write_snapshot(test, &snapshot_dir, &stem)?;
+            shearing
+                .snapshots
+                .push((row.axial_strain, format!("{stem}.vtp")));
+            shearing
+                .contact_snapshots
+                .push((row.axial_strain, format!("{stem}_contacts.vtp")));
+            let pvd = snapshot_dir.join("states.pvd");
+            write_collection(&pvd, &shearing.snapshots).map_err(|e| DriverError::io(&pvd, e))?;
+            let pvd = snapshot_dir.join("contacts.pvd");
+            write_collection(&pvd, &shearing.contact_snapshots)
+                .map_err(|e| DriverError::io(&pvd, e))?;
+            shearing.next_snapshot += snapshot_interval;
+        }
+        shearing.rows.push(row);
+        if shearing.series.rows().is_multiple_of(every_rows) && !shearing.test.is_done() {
+            shearing
+                .series
+                .commit()
                 .map_err(|e| DriverError::io(&series_path, e))?;
-            if series.rows() % u64::from(config.output.checkpoint_every_rows) == 0 {
-                series
-                    .commit()
-                    .map_err(|e| DriverError::io(&series_path, e))?;
+            // Only a state that passes every check becomes the last good checkpoint.
+            if let Err(diagnosis) = guard.check(&shearing.test) {
+                return Err(diverged(
+                    &shearing.test,
+                    &snapshot_dir,
+                    diagnosis,
+                    shearing.checkpoint,
+                ));
             }
-            bar.update(
-                row.axial_strain,
-                format!(
-                    "q {:.1} kPa  p' {:.1} kPa  u {:.1} kPa  γ {:.2}",
-                    row.deviator_stress / 1e3,
-                    row.mean_effective_stress / 1e3,
-                    row.pore_pressure / 1e3,
-                    row.gamma
-                ),
-            );
-            if row.axial_strain >= next_snapshot || test.is_done() {
-                std::fs::create_dir_all(&snapshot_dir)
-                    .map_err(|e| DriverError::io(&snapshot_dir, e))?;
-                let stem = format!("state_{:04}", snapshots.len());
-                write_snapshot(&test, &snapshot_dir, &stem)?;
-                snapshots.push((row.axial_strain, format!("{stem}.vtp")));
-                contact_snapshots.push((row.axial_strain, format!("{stem}_contacts.vtp")));
-                let pvd = snapshot_dir.join("states.pvd");
-                write_collection(&pvd, &snapshots).map_err(|e| DriverError::io(&pvd, e))?;
-                let pvd = snapshot_dir.join("contacts.pvd");
-                write_collection(&pvd, &contact_snapshots).map_err(|e| DriverError::io(&pvd, e))?;
-                next_snapshot += snapshot_interval;
-            }
-            rows.push(row);
+            let seconds = started.elapsed().as_secs_f64();
+            shearing.checkpoint = Some(write_run_checkpoint(
+                config, dir, &summary, &shearing, seconds,
+            )?);
         }
     }
+    let Shearing {
+        test,
+        mut series,
+        rows,
+        first_step,
+        snapshots,
+        contact_snapshots,
+        earlier_seconds,
+        ..
+    } = shearing;
     series
         .commit()
         .map_err(|e| DriverError::io(&series_path, e))?;
@@ -210,7 +477,7 @@ pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary,
         series.rows(),
         test.simulation.step_count() - first_step
     ));
-    summary.shearing_seconds = started.elapsed().as_secs_f64();
+    summary.shearing_seconds = earlier_seconds + started.elapsed().as_secs_f64();
     summary.rows = series.rows();
     summary.steps = test.simulation.step_count() - first_step;
     summary.coupling = test.coupling.as_ref().map(|c| *c.counts());
@@ -239,7 +506,10 @@ pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary,
         let plot_dir = dir.join("plots");
         summary.files.extend(write_plots(&plot_dir, &rows, &test)?);
     }
+    summary.finished = true;
     write_summary(dir, &summary)?;
+    // The run is complete: its checkpoint would only repeat the end of it.
+    remove_if_present(&dir.join(CHECKPOINT_FILE))?;
     Ok(summary)
 }
 
@@ -253,7 +523,12 @@ fn write_summary(dir: &Path, summary: &RunSummary) -> Result<(), DriverError> {
 }
 
 /// Write the failing state as a snapshot and build the divergence error.
-fn diverged(test: &ShearTest, snapshot_dir: &Path, diagnosis: String) -> DriverError {
+fn diverged(
+    test: &ShearTest,
+    snapshot_dir: &Path,
+    diagnosis: String,
+    checkpoint: Option<std::path::PathBuf>,
+) -> DriverError {
     let snapshot = std::fs::create_dir_all(snapshot_dir)
         .map_err(|e| DriverError::io(snapshot_dir, e))
         .and_then(|()| write_snapshot(test, snapshot_dir, "failing_state"))
@@ -262,7 +537,7 @@ fn diverged(test: &ShearTest, snapshot_dir: &Path, diagnosis: String) -> DriverE
     DriverError::Diverged {
         step: test.simulation.step_count(),
         diagnosis,
-        checkpoint: None,
+        checkpoint,
         snapshot,
     }
 }

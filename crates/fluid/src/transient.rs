@@ -734,3 +734,115 @@ pub(crate) fn compensated_sum(values: impl Iterator<Item = f64>) -> f64 {
     }
     sum + comp
 }
+
+/// The state of a [`Fluid`] that determines its future, as serialized: everything but the
+/// assembled system and the solver scratch, which are pure functions of it (the system is
+/// re-assembled and re-factorised at every implicit step). Restoring it and stepping gives
+/// results bit for bit equal to stepping the original.
+#[derive(Serialize)]
+struct FluidStateRef<'a> {
+    params: &'a FluidParams,
+    options: &'a SolverOptions,
+    network: &'a Network,
+    conductances: &'a [f64],
+    fluid_content: &'a [f64],
+    volumes: &'a [f64],
+    outflow: f64,
+    outflow_compensation: f64,
+    time: f64,
+    /// The CG warm start (or the explicit scheme's per-pore pressures).
+    work_u: &'a [f64],
+}
+
+#[derive(Deserialize)]
+struct FluidState {
+    params: FluidParams,
+    options: SolverOptions,
+    network: Network,
+    conductances: Vec<f64>,
+    fluid_content: Vec<f64>,
+    volumes: Vec<f64>,
+    outflow: f64,
+    outflow_compensation: f64,
+    time: f64,
+    work_u: Vec<f64>,
+}
+
+impl Serialize for Fluid {
+    fn serialize<S: serde::Serializer>(
+        &self,
+        serializer: S,
+    ) -> std::result::Result<S::Ok, S::Error> {
+        FluidStateRef {
+            params: &self.params,
+            options: &self.options,
+            network: &self.network,
+            conductances: &self.conductances,
+            fluid_content: &self.fluid_content,
+            volumes: &self.volumes,
+            outflow: self.outflow,
+            outflow_compensation: self.outflow_compensation,
+            time: self.time,
+            work_u: &self.work_u,
+        }
+        .serialize(serializer)
+    }
+}
+
+impl<'de> Deserialize<'de> for Fluid {
+    fn deserialize<D: serde::Deserializer<'de>>(
+        deserializer: D,
+    ) -> std::result::Result<Self, D::Error> {
+        use serde::de::Error;
+        let state = FluidState::deserialize(deserializer)?;
+        state.params.validate().map_err(D::Error::custom)?;
+        state.options.validate().map_err(D::Error::custom)?;
+        let n = state.network.n_pores();
+        let per_pore = [
+            ("fluid_content", state.fluid_content.len()),
+            ("volumes", state.volumes.len()),
+        ];
+        for (field, len) in per_pore {
+            if len != n {
+                return Err(D::Error::custom(format!(
+                    "fluid state: `{field}` has {len} entries for {n} pores"
+                )));
+            }
+        }
+        if state.conductances.len() != state.network.conduits().len() {
+            return Err(D::Error::custom(format!(
+                "fluid state: {} conductances for {} conduits",
+                state.conductances.len(),
+                state.network.conduits().len()
+            )));
+        }
+        let mut fluid = Self {
+            params: state.params,
+            options: state.options,
+            network: state.network,
+            conductances: state.conductances,
+            fluid_content: state.fluid_content,
+            volumes: state.volumes,
+            outflow: state.outflow,
+            outflow_compensation: state.outflow_compensation,
+            time: state.time,
+            system: None,
+            work_u: Vec::new(),
+            work_rhs: Vec::new(),
+            work_storage: Vec::new(),
+            cg: CgWork::default(),
+        };
+        fluid.rebuild_pattern();
+        // The warm start is part of the state: a CG solve started elsewhere would converge
+        // to other bits.
+        if state.work_u.len() != fluid.work_u.len() {
+            return Err(D::Error::custom(format!(
+                "fluid state: warm start has {} entries, the system {}",
+                state.work_u.len(),
+                fluid.work_u.len()
+            )));
+        }
+        fluid.work_u = state.work_u;
+        Ok(fluid)
+    }
+}

@@ -22,16 +22,19 @@ use glam::DVec2;
 use crate::GeometryError;
 
 /// Cell-grid broad phase with a Verlet skin. See the module docs for the contract.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct BroadPhase {
     skin: f64,
     reference_centres: Vec<DVec2>,
     reference_radii: Vec<f64>,
     pairs: Vec<[u32; 2]>,
     rebuilds: u64,
-    // Scratch reused across rebuilds.
+    // Scratch reused across rebuilds (not part of the state: rebuilt before use).
+    #[serde(skip)]
     cell_of_body: Vec<u32>,
+    #[serde(skip)]
     cell_start: Vec<u32>,
+    #[serde(skip)]
     bodies_by_cell: Vec<u32>,
 }
 

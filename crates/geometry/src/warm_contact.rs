@@ -23,7 +23,7 @@ use crate::Ellipse;
 
 /// The quadratic form `M = a² e1 e1ᵀ + b² e2 e2ᵀ` of a body's support function
 /// `h(n) = n·c + sqrt(nᵀ M n)`, as its three distinct entries.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SupportForm {
     xx: f64,
     xy: f64,

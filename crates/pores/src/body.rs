@@ -55,7 +55,7 @@ impl fmt::Display for Body {
 pub(crate) const NONE: u32 = u32::MAX;
 
 /// The sizes of the two index spaces, and the conversions between them.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub(crate) struct NodeSpace {
     pub n_particles: u32,
     pub n_segments: u32,

@@ -36,7 +36,7 @@ use crate::network::{FaceClass, PoreNetwork};
 use crate::transition::{Churn, GroupKind, Transition};
 
 /// Union-find with path halving and union by size.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct UnionFind {
     parent: Vec<u32>,
     size: Vec<u32>,
@@ -83,7 +83,7 @@ impl UnionFind {
 
 /// An exposed arc of a body, owned by a pore (a local id): an anomaly interval `[start, start +
 /// length]` (mod 2π) for a particle, a fraction-of-length interval for a segment.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Arc {
     pub node: u32,
     pub pore: u32,
@@ -206,7 +206,7 @@ fn unite_overlapping(space: NodeSpace, old: &mut [Arc], new: &mut [Arc], uf: &mu
 
 /// Local ids for the pores a group computation looks at: old pore `i` and new pore `j`
 /// each get a union-find node on first use.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Locals {
     uf: UnionFind,
     /// Per local id: (is a new pore, pore index).
@@ -307,7 +307,7 @@ pub(crate) trait StepPair {
 }
 
 /// Scratch for group finishing.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct GroupScratch {
     pub locals: Locals,
     pub old_arcs: Vec<Arc>,

@@ -37,7 +37,7 @@ pub enum FaceClass {
 
 /// Per-face data in slots. A slot is live, retired during the current update (its data
 /// still describes the previous step), or free for reuse.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Faces {
     pub offset: Vec<u32>,
     pub len: Vec<u32>,
@@ -173,7 +173,7 @@ impl Faces {
 }
 
 /// Reusable buffers of the update path, so a step allocates nothing in steady state.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Scratch {
     pub walk: Vec<u32>,
     /// Per half-edge: `generation` when it is to be re-traced in this update.
@@ -233,7 +233,7 @@ impl Scratch {
 /// Built from plain data by [`PoreNetwork::build`] and brought to the next step by
 /// [`PoreNetwork::update`] with the contacts that appeared and vanished; see the crate
 /// documentation for the construction, the conventions and an example.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct PoreNetwork {
     pub(crate) space: NodeSpace,
     pub(crate) particles: Vec<Ellipse>,

@@ -101,7 +101,7 @@ pub enum PoreSource {
 /// Every old pore and every new pore is in exactly one group; after empty groups are
 /// merged, every group has at least one old and one new pore (unless one of the two steps
 /// has no pores at all).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Transition {
     pub(crate) n_old: usize,
     pub(crate) n_new: usize,

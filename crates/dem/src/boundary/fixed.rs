@@ -7,7 +7,7 @@ use super::{Boundary, BoundaryReading, WallSet};
 use crate::DemError;
 
 /// A boundary whose walls stay where they were built.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct FixedWalls {
     walls: WallSet,
     last_segment_forces: Vec<glam::DVec2>,

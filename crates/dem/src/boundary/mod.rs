@@ -30,7 +30,7 @@ use poredem_geometry::Ellipse;
 use crate::{DemError, Tensor2};
 
 /// Straight wall segments with exact vertices, velocities and a friction coefficient.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct WallSet {
     vertices: Vec<DVec2>,
     velocities: Vec<DVec2>,

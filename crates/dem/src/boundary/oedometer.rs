@@ -84,7 +84,7 @@ impl PlatenControl {
 }
 
 /// The oedometer boundary. See the module docs.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Oedometer {
     walls: WallSet,
     lower_left: DVec2,

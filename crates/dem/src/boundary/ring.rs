@@ -232,7 +232,7 @@ pub struct RingStrain {
 }
 
 /// The ring: `N_b` hinged segments moved affinely by a [`RingControl`].
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Ring {
     walls: WallSet,
     centre: DVec2,
