@@ -23,8 +23,9 @@ const MAGIC: &[u8] = b"POREDEM-CKPT\n";
 const MAX_KIND_LEN: usize = 256;
 
 /// Version of the checkpoint format this build writes and reads. Bump it whenever a
-/// checkpointed type changes shape.
-pub const FORMAT_VERSION: u32 = 1;
+/// checkpointed type changes shape (2: the shearing state and prepared samples with the
+/// void ratio before consolidation).
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Write `state` of kind `kind` to `path` atomically.
 ///

@@ -41,6 +41,9 @@ pub struct PreparedSample {
     pub mean_stress: f64,
     /// DEM steps the preparation took.
     pub steps: u64,
+    /// Void ratio at the preparation stress, before the consolidation to σ_c (samples
+    /// with `sample.preparation_stress` ≠ σ_c; else `None`).
+    pub void_ratio_before_consolidation: Option<f64>,
 }
 
 /// The DEM parameters of a config under its scaling.
@@ -124,6 +127,8 @@ pub fn prepare(
         }
         Preparation::Compacted => isotropic_compaction(&mut simulation, &compaction)?,
     };
+    let void_ratio_before_consolidation =
+        (sigma != s.confining_stress).then_some(report.void_ratio);
     let report = if sigma == s.confining_stress {
         report
     } else {
@@ -147,6 +152,7 @@ pub fn prepare(
         floaters: report.floaters,
         mean_stress: report.stress.mean(),
         steps: simulation.step_count() - start,
+        void_ratio_before_consolidation,
     };
     Ok((simulation, sample))
 }

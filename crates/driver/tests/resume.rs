@@ -456,3 +456,34 @@ fn a_write_failure_mid_run_stops_cleanly_keeps_the_results_and_resumes_to_the_sa
     resume(&dir, false).unwrap();
     assert_same_outputs(&reference, &dir);
 }
+
+#[test]
+fn a_sample_prepared_at_a_lower_stress_and_consolidated_is_denser_and_carries_the_new_stress() {
+    // The thesis' U samples: sample A prepared at 100 kPa, then consolidated under mode 1.
+    let base = undrained();
+    let (_, loose) = prepare_or_load(&base, &Scaling::of(&base)).unwrap();
+    // (The stiffness number and the inertial number refer to σ_c, so the grains of the
+    // consolidated sample are stiffer than those of `loose`; compare with its own state at
+    // the preparation stress.)
+    let mut config = base_config(ExperimentKind::Undrained);
+    config.sample.preparation_stress = config.sample.confining_stress;
+    config.sample.confining_stress *= 4.0;
+    let (simulation, consolidated) = prepare_or_load(&config, &Scaling::of(&config)).unwrap();
+    let target = config.sample.confining_stress;
+    assert!(
+        (consolidated.mean_stress - target).abs() <= 0.02 * target,
+        "mean stress {:.1} kPa after consolidation to {:.1} kPa",
+        consolidated.mean_stress / 1e3,
+        target / 1e3
+    );
+    let before = consolidated
+        .void_ratio_before_consolidation
+        .expect("a consolidated sample records its void ratio before");
+    assert!(
+        consolidated.void_ratio < before,
+        "e = {:.4} after consolidation, {before:.4} at the preparation stress",
+        consolidated.void_ratio,
+    );
+    assert_eq!(loose.void_ratio_before_consolidation, None);
+    assert!((simulation.boundary_stress().mean() - target).abs() <= 0.05 * target);
+}
