@@ -109,9 +109,9 @@ fn poredem(args: &[&str]) -> Command {
     command
 }
 
-/// Spawn `poredem run` and SIGKILL it `delay` after its first checkpoint appears.
-/// Returns whether the kill landed while the run was still going.
-fn run_and_kill(config_path: &Path, dir: &Path, delay: Duration) -> bool {
+/// Spawn `poredem run` and wait until its first checkpoint exists; `None` if the run
+/// ended before writing one.
+fn spawn_until_first_checkpoint(config_path: &Path, dir: &Path) -> Option<Child> {
     let mut child: Child = poredem(&[
         "run",
         config_path.to_str().unwrap(),
@@ -124,14 +124,23 @@ fn run_and_kill(config_path: &Path, dir: &Path, delay: Duration) -> bool {
     let started = Instant::now();
     while !dir.join(CHECKPOINT_FILE).exists() {
         if child.try_wait().unwrap().is_some() {
-            return false;
+            return None;
         }
         assert!(
             started.elapsed() < Duration::from_secs(120),
             "no checkpoint after 2 minutes"
         );
-        std::thread::sleep(Duration::from_millis(2));
+        std::thread::sleep(Duration::from_millis(1));
     }
+    Some(child)
+}
+
+/// Spawn `poredem run` and SIGKILL it `delay` after its first checkpoint appears.
+/// Returns whether the kill landed while the run was still going.
+fn run_and_kill(config_path: &Path, dir: &Path, delay: Duration) -> bool {
+    let Some(mut child) = spawn_until_first_checkpoint(config_path, dir) else {
+        return false;
+    };
     std::thread::sleep(delay);
     let running = child.try_wait().unwrap().is_none();
     child.kill().unwrap(); // SIGKILL on Unix: no destructor, no flush runs.
@@ -392,21 +401,7 @@ fn grains_set_flying_are_stopped_by_the_kinetic_energy_check_naming_the_fastest(
 /// snapshot directory is, so the next snapshot write fails mid-run. Returns the exit
 /// status and stderr, or `None` if the run ended before the trap was set.
 fn run_into_a_write_failure(config_path: &Path, dir: &Path) -> Option<(bool, String)> {
-    let mut child = poredem(&[
-        "run",
-        config_path.to_str().unwrap(),
-        "--out",
-        dir.to_str().unwrap(),
-        "--quiet",
-    ])
-    .spawn()
-    .unwrap();
-    while !dir.join(CHECKPOINT_FILE).exists() {
-        if child.try_wait().unwrap().is_some() {
-            return None;
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
+    let child = spawn_until_first_checkpoint(config_path, dir)?;
     // (Set aside, not deleted: the snapshots already written are results.)
     let snapshots = dir.join("snapshots");
     let blocked = std::fs::rename(&snapshots, dir.join("snapshots.aside")).is_ok()
