@@ -394,10 +394,17 @@ impl Fluid {
     }
 
     /// Installs a new network after a topology change, with the fluid contents w (m³) the
-    /// pore-group transfer computed for its pores (entries of drained pores are ignored),
-    /// and optionally a new conduit law (needed when the law has per-conduit sizes).
+    /// pore-group transfer computed for all its pores, drained ones included, and
+    /// optionally a new conduit law (needed when the law has per-conduit sizes).
     /// The symbolic factorisation is reused when the sparsity pattern is unchanged.
     /// Time and cumulative outflow carry over.
+    ///
+    /// A drained pore holds w = V and is not part of Σw; when the change moves fluid
+    /// between drained and undrained pores (a pore that now touches a drained boundary, or
+    /// one that no longer does, or a group merging both kinds), the difference
+    /// `Σ w(new drained, as given) − Σ w(old drained)` is added to the boundary outflow, so
+    /// `Σ w (undrained) + outflow` is unchanged whenever the given contents conserve the
+    /// total Σ w over all pores (as the pore-group transfer does).
     ///
     /// # Errors
     /// Length and value checks of w; conduit-law errors. On error `self` is unchanged.
@@ -417,6 +424,21 @@ impl Fluid {
         if let Some(law) = conduit_law {
             self.params.conduit_law = law;
         }
+        let drained_before = compensated_sum(
+            self.fluid_content
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| self.network.is_drained(*i))
+                .map(|(_, &w)| w),
+        );
+        let drained_after = compensated_sum(
+            fluid_content
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| network.is_drained(*i))
+                .map(|(_, &w)| w),
+        );
+        self.add_outflow(drained_after - drained_before);
         let t = self.params.thickness;
         self.volumes = network.areas().iter().map(|a| a * t).collect();
         self.fluid_content = fluid_content;

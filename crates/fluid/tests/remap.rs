@@ -163,3 +163,30 @@ fn replace_network_rejects_mismatched_contents_and_leaves_the_state_unchanged() 
     assert!(fluid.replace_network(network, w, None).is_err());
     assert_eq!(fluid.pressures(), before);
 }
+
+#[test]
+fn fluid_crossing_into_or_out_of_the_drained_pores_is_counted_as_outflow() {
+    // The same topology with the drained set moved: pore 10 now touches the drained
+    // boundary, pore 0 no longer does. Σw over undrained pores changes by what pore 10
+    // held minus what pore 0 holds; the outflow must absorb exactly that.
+    let (mut fluid, network) = setup();
+    fluid.step(1e-9).unwrap();
+    let before = fluid.total_fluid() + fluid.boundary_outflow();
+    let w = fluid.fluid_content().to_vec();
+    let drained: Vec<usize> = (1..11).collect();
+    let moved = network.clone().with_drained(&drained).unwrap();
+    fluid.replace_network(moved, w.clone(), None).unwrap();
+    let after = fluid.total_fluid() + fluid.boundary_outflow();
+    assert!(rel(after, before) < 1e-14, "{after} against {before}");
+    // Pore 0 was drained (w = V) and is now undrained at zero excess pressure.
+    assert!(
+        fluid.pressures()[0].abs() < 1e-3,
+        "{}",
+        fluid.pressures()[0]
+    );
+    for _ in 0..5 {
+        fluid.step(1e-9).unwrap();
+        let now = fluid.total_fluid() + fluid.boundary_outflow();
+        assert!(rel(now, before) < 1e-12);
+    }
+}
