@@ -10,7 +10,8 @@
 //!   and pores as polygons, contacts as lines with their normal force, pores with u);
 //! - `plots/` — q–ε_a, ū–ε_a, the stress path q–p′, descriptors against ε_a, the rose
 //!   diagram of the final fabric and a picture of the final assembly coloured by pore
-//!   pressure with its force chains (PNG and SVG).
+//!   pressure with its force chains (PNG and SVG); for `prepare`, `assembly_prepared`, the
+//!   prepared sample with its force chains.
 //!
 //! Invariants: the run directory is checked for writability before any simulation work;
 //! every file is written through a temporary file and a rename; a failed check stops the
@@ -126,12 +127,17 @@ pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary,
             sample.gamma
         );
     }
-    summary.sample = Some(sample);
     if config.experiment == ExperimentKind::Prepare {
+        if config.output.plots {
+            let picture = write_prepared_picture(&dir.join("plots"), &simulation, &sample)?;
+            summary.files.extend(picture);
+        }
+        summary.sample = Some(sample);
         write_summary(dir, &summary)?;
         return Ok(summary);
     }
 
+    summary.sample = Some(sample);
     let started = Instant::now();
     let mut test = ShearTest::new(config, scaling.clone(), simulation)?;
     let first_step = test.simulation.step_count();
@@ -491,6 +497,49 @@ fn write_series_plots(dir: &Path, rows: &[Row], coupled: bool) -> Result<Vec<Str
         files.push(format!("plots/{stem}.svg"));
     }
     Ok(files)
+}
+
+/// The picture of a prepared sample (`experiment = "prepare"`): particles, ring and force
+/// chains (there is no fluid yet).
+fn write_prepared_picture(
+    dir: &Path,
+    simulation: &poredem_dem::Simulation<poredem_dem::Ring>,
+    sample: &PreparedSample,
+) -> Result<Vec<String>, DriverError> {
+    std::fs::create_dir_all(dir).map_err(|e| DriverError::io(dir, e))?;
+    let particles = simulation.particles();
+    let mut outlines: Vec<Vec<DVec2>> = (0..particles.len())
+        .map(|i| particles.shape(i).polygonise(24))
+        .collect();
+    outlines.push(simulation.boundary().walls().vertices().to_vec());
+    let centres = particles.centres();
+    let chains = simulation
+        .contacts()
+        .iter()
+        .filter_map(|c| match (c.pair.a, c.pair.b) {
+            (poredem_dem::Body::Particle(a), poredem_dem::Body::Particle(b)) => {
+                Some((centres[a], centres[b], c.normal_force))
+            }
+            _ => None,
+        })
+        .collect();
+    let picture = AssemblyPicture {
+        title: format!(
+            "Prepared: {} particles, e = {:.3}, γ = {:.2}, {} floaters",
+            sample.particles, sample.void_ratio, sample.gamma, sample.floaters
+        ),
+        outlines,
+        pores: Vec::new(),
+        chains,
+        value_label: String::new(),
+    };
+    picture
+        .write(dir, "assembly_prepared")
+        .map_err(|e| DriverError::io(dir, e))?;
+    Ok(vec![
+        "plots/assembly_prepared.png".into(),
+        "plots/assembly_prepared.svg".into(),
+    ])
 }
 
 fn write_state_plots(dir: &Path, test: &ShearTest) -> Result<Vec<String>, DriverError> {

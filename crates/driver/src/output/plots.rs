@@ -417,13 +417,18 @@ impl AssemblyPicture {
             .map(|u| (u - mean).abs())
             .fold(0.0_f64, f64::max)
             .max(1e-300);
-        let caption = format!(
-            "{}  ({}: {} ± {})",
-            self.title,
-            self.value_label,
-            format_tick(mean),
-            format_tick(scale)
-        );
+        // Without pores (a dry sample) there is no colour scale to caption.
+        let caption = if finite.is_empty() {
+            self.title.clone()
+        } else {
+            format!(
+                "{}  ({}: {} ± {})",
+                self.title,
+                self.value_label,
+                format_tick(mean),
+                format_tick(scale)
+            )
+        };
         let mut chart = ChartBuilder::on(root)
             .caption(caption, ("sans-serif", 22))
             .margin(10)
