@@ -5,10 +5,13 @@
 //! at its peak than the constant-volume test without fluid on the same loose sample.
 //!
 //! Sizes: 400 discs (the suites' default scale) at stiffness number κ = 1000 and inertial
-//! number I = 1e-3 (`scaling`: the loading-to-drainage ratio ε̇·H²/c_v and Skempton's B are
-//! the physical ones). The two prepared samples and the loose coupled run are shared
-//! between the tests through `OnceLock`, so the file runs in about a minute on 2 cores in
-//! release mode. Every assertion prints the measured values.
+//! number I = 1e-3 (`scaling`: Skempton's B and the loading-to-drainage ratio ε̇·H²/c_v are
+//! the physical ones). The loose sample is moist-tamped sample A consolidated to 400 kPa
+//! (thesis sample G's stress): at this size sample A at 100 kPa (e = 0.319) softens to
+//! q(8 %) = 0.53 q_peak only, while at 400 kPa tamping leaves more floaters (58 removed
+//! instead of 16) and e = 0.425, and the sample liquefies. The prepared samples and the loose
+//! coupled run are shared between the tests through `OnceLock`. Every assertion prints the
+//! measured values.
 
 use std::sync::OnceLock;
 
@@ -20,9 +23,9 @@ use poredem_dem::{
     pluviation,
 };
 
-/// The loose sample: the built-in default's moist-tamped sample A (every floater removed)
-/// at 400 discs, σ_c = 100 kPa, sheared to 8 % axial strain.
-fn loose_config(experiment: ExperimentKind) -> RunConfig {
+/// 400 discs of the built-in default (moist-tamped sample A, every floater removed,
+/// κ = 1000, 80 µm conduits, closed), sheared to 8 % axial strain.
+fn small_config(experiment: ExperimentKind) -> RunConfig {
     let mut config = RunConfig::builtin();
     config.experiment = experiment;
     config.sample.particles = 400;
@@ -31,9 +34,16 @@ fn loose_config(experiment: ExperimentKind) -> RunConfig {
     config
 }
 
-/// The dense sample's config: the same discs and material, sheared to 4 %.
+/// The loose sample: sample A consolidated to σ_c = 400 kPa.
+fn loose_config(experiment: ExperimentKind) -> RunConfig {
+    let mut config = small_config(experiment);
+    config.sample.confining_stress = 400e3;
+    config
+}
+
+/// The dense sample's config: σ_c = 100 kPa, sheared to 4 %.
 fn dense_config() -> RunConfig {
-    let mut config = loose_config(ExperimentKind::Undrained);
+    let mut config = small_config(ExperimentKind::Undrained);
     config.loading.axial_strain = 0.04;
     config
 }
@@ -131,14 +141,7 @@ fn at_strain(rows: &[Row], strain: f64) -> &Row {
 }
 
 #[test]
-#[ignore = "not met at 400 discs, κ = 1000: ū/σ_c reaches 0.94 but q(8 %) = 0.53 q_peak (see the comment)"]
 fn a_loose_sample_liquefies_undrained() {
-    // Measured (400 discs, sample A, e = 0.319, γ = 2.95, κ = 1000, I = 1e-3): ū/σ_c =
-    // 0.94 at 8 %, q_peak = 37.3 kPa at 4.0 %, q(8 %) = 19.8 kPa = 0.53 q_peak; p′ levels off
-    // near 27 kPa at a mobilised q/p′ ≈ 0.7 instead of falling to zero. The same sample in
-    // the constant-volume test (an incompressible fluid) also stops at p′ ≈ 20–30 kPa, so
-    // the limit is the fabric (not loose enough), not the coupling. See docs/guide.md,
-    // "Liquefaction at small scale".
     let sigma = loose_config(ExperimentKind::Undrained)
         .sample
         .confining_stress;
@@ -149,6 +152,15 @@ fn a_loose_sample_liquefies_undrained() {
         .fold(f64::NEG_INFINITY, f64::max);
     let (q_peak, at_peak) = peak_deviator(rows);
     let q8 = at_strain(rows, 0.08);
+    eprintln!(
+        "loose sample e0 = {:.3}: largest ū/σ_c = {:.3}; q_peak = {:.1} kPa at {:.2} %, q(8 %) = {:.1} kPa = {:.2} q_peak",
+        loose_sample().void_ratio().unwrap(),
+        u_max / sigma,
+        q_peak / 1e3,
+        100.0 * at_peak,
+        q8.deviator_stress / 1e3,
+        q8.deviator_stress / q_peak
+    );
     assert!(
         u_max / sigma >= 0.9,
         "largest ū/σ_c = {:.3} (ū = {:.1} kPa)",
@@ -196,6 +208,10 @@ fn a_dense_sample_dilates_undrained_and_keeps_hardening() {
 
 #[test]
 fn narrower_conduits_give_a_higher_peak_strength() {
+    // The thesis' 16 µm is not narrow enough here: at 400 discs (sample A, 100 kPa) 16 µm
+    // and 80 µm gave the same peak (37.0 against 37.3 kPa), the pores equalising far
+    // faster than the loading. At 1 µm (conductance ∝ d⁴ another 6.6e4 times lower) the
+    // pore-to-pore flow lags the loading and the strength rises, as in thesis fig 5.1.
     let wide = loose_coupled();
     let mut config = loose_config(ExperimentKind::Undrained);
     config.fluid.conduit_diameter = 1e-6;
