@@ -51,7 +51,8 @@ pub enum Preparation {
     /// Loose, metastable fabrics with macropores (samples A–D).
     MoistTamped,
     /// Pluviation: compaction with inter-particle friction 10, then friction lowered to its
-    /// working value under σ_c. Dense fabrics (D1–D13).
+    /// working value under σ_c: the single-grained loose fabric of thesis 6.2.2 (samples D1–D13;
+    /// at 400 discs and 100 kPa e = 0.290, against 0.319 for moist-tamped sample A).
     Pluviated,
     /// Random generation and isotropic compaction to σ_c only.
     Compacted,

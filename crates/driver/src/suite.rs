@@ -132,8 +132,8 @@ pub fn cases(name: &str, scale: SuiteScale) -> Result<Vec<Case>, DriverError> {
                 });
             }
         }
-        // Drained (CSL) and undrained (SSL) tests of dense pluviated and loose tamped
-        // samples at several confining stresses (figs 6.17, 6.19).
+        // Drained (CSL) and undrained (SSL) tests of pluviated samples at several confining
+        // stresses (figs 6.17, 6.19).
         "state-lines" => {
             for kpa in [50.0, 100.0, 200.0, 400.0] {
                 for (kind, tag) in [
