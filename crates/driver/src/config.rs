@@ -51,7 +51,8 @@ pub enum Preparation {
     /// Loose, metastable fabrics with macropores (samples A–D).
     MoistTamped,
     /// Pluviation: compaction with inter-particle friction 10, then friction lowered to its
-    /// working value under σ_c. Dense fabrics (D1–D13).
+    /// working value under σ_c: the single-grained loose fabric of thesis 6.2.2 (samples D1–D13;
+    /// at 400 discs and 100 kPa e = 0.290, against 0.319 for moist-tamped sample A).
     Pluviated,
     /// Random generation and isotropic compaction to σ_c only.
     Compacted,
@@ -747,6 +748,27 @@ fn table_at(text: &str, at: usize) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_example_config_of_the_user_guide_is_valid_and_names_its_experiment() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/examples");
+        let mut seen = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                let config =
+                    RunConfig::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                let stem = path.file_stem().unwrap().to_string_lossy();
+                assert_eq!(config.experiment.name(), stem, "{}", path.display());
+                seen += 1;
+            }
+        }
+        assert!(
+            seen >= 4,
+            "only {seen} example configs in {}",
+            dir.display()
+        );
+    }
 
     #[test]
     fn a_one_line_config_is_complete() {
