@@ -23,7 +23,9 @@
 //! 5. **loads** — pressure forces and torques on every particle (closed outlines: the
 //!    lens arcs inside contacts carry the mean of the two pores' pressures, so a uniform
 //!    pressure gives no net force) and every ring segment, written into the DEM's external
-//!    inputs; the ring therefore reads the *total* stress and its servo controls it.
+//!    inputs. The stretches of the boundary under grains (wall contacts, covered corners)
+//!    carry the mean pressure of the pores either side too, so the fluid loads the whole
+//!    boundary and the ring reads the *total* stress `p′ + u`; its servo controls it.
 //!
 //! Bonded samples ([`Simulation::bond_contacts`]): a bond is a permanent spring that
 //! carries tension, so a bonded pair may stand a few nanometres apart while the DEM still
@@ -45,7 +47,8 @@ use std::time::{Duration, Instant};
 use glam::DVec2;
 use poredem_dem::{Body as DemBody, Boundary, ContactPair, Simulation};
 use poredem_fluid::{
-    Conduit, ExposedArc, Fluid, FluidParams, FluidStiffness, Network, SolverOptions,
+    BoundarySegment, Conduit, ExposedArc, Fluid, FluidParams, FluidStiffness, Network,
+    SolverOptions,
 };
 use poredem_geometry::Ellipse;
 use poredem_pores::{Body, Churn, DrainedBoundary, PoreNetwork};
@@ -140,6 +143,8 @@ pub struct PoreFluidCoupling {
     arcs: Vec<ExposedArc>,
     reference_points: Vec<DVec2>,
     closed_outline: Vec<bool>,
+    /// The boundary polygon's segments in chain order (scratch, refilled every load).
+    boundary_chain: Vec<BoundarySegment>,
     new_content: Vec<f64>,
     lengths: Vec<f64>,
 }
@@ -251,6 +256,7 @@ impl PoreFluidCoupling {
             arcs: Vec::new(),
             reference_points: Vec::new(),
             closed_outline: Vec::new(),
+            boundary_chain: Vec::new(),
             new_content: Vec::new(),
             lengths,
         };
@@ -399,12 +405,24 @@ impl PoreFluidCoupling {
         &mut self,
         simulation: &mut Simulation<B>,
     ) -> Result<(), DriverError> {
-        let loads = self.fluid.pressure_loads_closed(
+        let n = self.shapes.len();
+        let walls = simulation.boundary().walls();
+        self.boundary_chain.clear();
+        self.boundary_chain
+            .extend((0..walls.segment_count()).map(|k| {
+                let (start, end) = walls.segment_end_points(k);
+                BoundarySegment {
+                    body: n + k,
+                    start,
+                    end,
+                }
+            }));
+        let loads = self.fluid.pressure_loads_closed_with_boundary(
             &self.arcs,
             &self.reference_points,
             &self.closed_outline,
+            &self.boundary_chain,
         )?;
-        let n = self.shapes.len();
         let (particles, walls) = loads.split_at(n);
         for (f, l) in simulation.external_forces_mut().iter_mut().zip(particles) {
             *f = l.force;

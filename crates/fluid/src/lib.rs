@@ -137,8 +137,8 @@ mod transient;
 pub use conduit::{ConduitLaw, ConduitSize, pipe_conductance, slit_conductance};
 pub use error::{FluidError, Result};
 pub use loads::{
-    ExposedArc, FluidStiffness, SmallestPore, fluid_stiffness, pressure_loads,
-    pressure_loads_closed,
+    BoundarySegment, ExposedArc, FluidStiffness, SmallestPore, fluid_stiffness, pressure_loads,
+    pressure_loads_closed, pressure_loads_closed_with_boundary,
 };
 pub use network::{Conduit, Network};
 pub use poredem_geometry::ArcLoad;

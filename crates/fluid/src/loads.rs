@@ -187,6 +187,137 @@ pub fn pressure_loads_closed(
     Ok(loads)
 }
 
+/// One straight segment of a closed boundary polygon, for
+/// [`pressure_loads_closed_with_boundary`]: its body index and end points in chain order
+/// (each segment's `end` is the next one's `start`, the last one's the first one's).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BoundarySegment {
+    /// Body index of the segment (its exposed arcs carry this body).
+    pub body: usize,
+    /// First end point, m.
+    pub start: DVec2,
+    /// Second end point (the next segment's start), m.
+    pub end: DVec2,
+}
+
+/// Like [`pressure_loads_closed`], and also loads the stretches of a closed boundary
+/// polygon that lie under grains: walking along `boundary` (segments in chain order), the
+/// stretch between one exposed arc and the next — where a grain overlaps the wall, or
+/// across a corner covered by a grain — gets the mean pressure (u_p + u_q)/2 of the two
+/// arcs' pores, split at the polygon's vertices so each segment gets its own piece.
+///
+/// Why: a grain overlapping a wall hides a chord ~2√(rδ) of it from every pore, so
+/// without this the fluid loads only the exposed fraction β of the boundary (0.96 on a
+/// 400-disc ring at 100 kPa, κ = 1000) and the boundary reads p = p′ + βu instead of
+/// p′ + u: an undrained sample's B tends to 1/β, not 1. The grain's own side of that
+/// contact is already loaded by [`pressure_loads_closed`] with the same mean pressure, so
+/// the fluid's pushes on grain and wall balance there, and a uniform pressure u loads
+/// each segment with exactly u·t·(length) along its inward normal and no torque about its
+/// midpoint. The arcs on a segment run against the chain direction for a counter-clockwise
+/// polygon (with the interior on the left, counter-clockwise about the segment means
+/// along its inner face from `end` to `start`), with it for a clockwise one; the filled
+/// pieces follow the same rule. Zero-length segments are skipped. A boundary with no
+/// exposed arc gets nothing.
+///
+/// # Errors
+/// As [`pressure_loads_closed`], plus [`FluidError::ArcIndexOutOfRange`] (arc = the
+/// segment's position in `boundary`) for a segment body out of range and
+/// [`FluidError::NonFinitePoint`] for a non-finite end point.
+pub fn pressure_loads_closed_with_boundary(
+    arcs: &[ExposedArc],
+    reference_points: &[DVec2],
+    closed_outline: &[bool],
+    boundary: &[BoundarySegment],
+    pressures: &[f64],
+    thickness: f64,
+) -> Result<Vec<ArcLoad>> {
+    let mut loads =
+        pressure_loads_closed(arcs, reference_points, closed_outline, pressures, thickness)?;
+    let n_bodies = reference_points.len();
+    let mut position_of = vec![usize::MAX; n_bodies];
+    for (k, s) in boundary.iter().enumerate() {
+        if s.body >= n_bodies {
+            return Err(FluidError::ArcIndexOutOfRange {
+                arc: k,
+                what: "boundary segment body",
+                index: s.body,
+                count: n_bodies,
+            });
+        }
+        if !(s.start.is_finite() && s.end.is_finite()) {
+            return Err(FluidError::NonFinitePoint {
+                what: "boundary segment",
+                index: k,
+            });
+        }
+        position_of[s.body] = k;
+    }
+    let segments = boundary.len();
+    if segments == 0 {
+        return Ok(loads);
+    }
+    // Chain parameter of a point on segment k: k + its fraction along the segment.
+    let parameter = |k: usize, p: DVec2| {
+        let s = &boundary[k];
+        let d = s.end - s.start;
+        let length_squared = d.length_squared();
+        let f = if length_squared > 0.0 {
+            ((p - s.start).dot(d) / length_squared).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        k as f64 + f
+    };
+    let mut intervals: Vec<(f64, f64, usize)> = arcs
+        .iter()
+        .filter(|a| position_of[a.body] != usize::MAX)
+        .map(|a| {
+            let k = position_of[a.body];
+            let (x, y) = (parameter(k, a.start), parameter(k, a.end));
+            (x.min(y), x.max(y), a.pore)
+        })
+        .collect();
+    if intervals.is_empty() {
+        return Ok(loads);
+    }
+    intervals.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let signed_area: f64 = boundary
+        .iter()
+        .map(|s| s.start.perp_dot(s.end))
+        .sum::<f64>();
+    let against_chain = signed_area > 0.0;
+    let m = intervals.len();
+    for i in 0..m {
+        let (this, following) = (intervals[i], intervals[(i + 1) % m]);
+        let from = this.1;
+        let mut to = following.0;
+        if i + 1 == m {
+            to += segments as f64;
+        }
+        if to <= from {
+            continue;
+        }
+        let u = 0.5 * (pressures[this.2] + pressures[following.2]);
+        let mut x = from;
+        while x < to {
+            let segment_end = x.floor() + 1.0;
+            let y = to.min(segment_end);
+            let s = &boundary[(x.floor() as usize) % segments];
+            if s.start != s.end {
+                let d = s.end - s.start;
+                let (p, q) = (s.start + d * (x - x.floor()), s.start + d * (y - x.floor()));
+                let (m_point, n_point) = if against_chain { (q, p) } else { (p, q) };
+                let load =
+                    arc_pressure_load(reference_points[s.body], m_point, n_point, u, thickness);
+                loads[s.body].force += load.force;
+                loads[s.body].torque += load.torque;
+            }
+            x = segment_end;
+        }
+    }
+    Ok(loads)
+}
+
 /// The smallest pore met by [`fluid_stiffness`] and the stiffness it gives.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SmallestPore {
@@ -305,6 +436,28 @@ impl Fluid {
             arcs,
             reference_points,
             closed_outline,
+            &self.pressures(),
+            self.params().thickness,
+        )
+    }
+
+    /// Pressure loads with contact gaps and the boundary's covered stretches closed; see
+    /// [`pressure_loads_closed_with_boundary`].
+    ///
+    /// # Errors
+    /// As [`pressure_loads_closed_with_boundary`].
+    pub fn pressure_loads_closed_with_boundary(
+        &self,
+        arcs: &[ExposedArc],
+        reference_points: &[DVec2],
+        closed_outline: &[bool],
+        boundary: &[BoundarySegment],
+    ) -> Result<Vec<ArcLoad>> {
+        pressure_loads_closed_with_boundary(
+            arcs,
+            reference_points,
+            closed_outline,
+            boundary,
             &self.pressures(),
             self.params().thickness,
         )

@@ -6,8 +6,8 @@ mod common;
 use common::{Rng, rel};
 use glam::DVec2;
 use poredem_fluid::{
-    ExposedArc, Fluid, FluidError, FluidParams, Network, SolverOptions, fluid_stiffness,
-    pressure_loads, pressure_loads_closed,
+    BoundarySegment, ExposedArc, Fluid, FluidError, FluidParams, Network, SolverOptions,
+    fluid_stiffness, pressure_loads, pressure_loads_closed, pressure_loads_closed_with_boundary,
 };
 use poredem_geometry::{Ellipse, crossings};
 
@@ -369,4 +369,98 @@ fn arcs_naming_missing_bodies_or_pores_are_typed_errors() {
         fluid_stiffness(&[arc], 1, &[0.0], &[false], 2.2e9, T),
         Err(FluidError::InvalidPoreArea { pore: 0, .. })
     ));
+}
+
+/// A counter-clockwise 3 mm × 2 mm rectangle as four boundary segments (bodies 0–3), and
+/// exposed arcs on it that leave covered stretches: inside segments and across two
+/// corners. Arcs run against the chain (counter-clockwise about each segment).
+fn covered_rectangle() -> (Vec<BoundarySegment>, Vec<ExposedArc>) {
+    let v = [
+        DVec2::new(0.0, 0.0),
+        DVec2::new(3e-3, 0.0),
+        DVec2::new(3e-3, 2e-3),
+        DVec2::new(0.0, 2e-3),
+    ];
+    let boundary: Vec<BoundarySegment> = (0..4)
+        .map(|k| BoundarySegment {
+            body: k,
+            start: v[k],
+            end: v[(k + 1) % 4],
+        })
+        .collect();
+    // (segment, from, to) as fractions along the chain direction; pores numbered in order.
+    let pieces = [
+        (0, 0.1, 0.4),
+        (0, 0.45, 0.9),
+        (1, 0.2, 0.7),
+        (1, 0.7, 1.0),
+        (2, 0.0, 0.5),
+        (2, 0.55, 0.8),
+        (3, 0.3, 0.95),
+    ];
+    let arcs = pieces
+        .iter()
+        .enumerate()
+        .map(|(pore, &(k, a, b))| {
+            let s: &BoundarySegment = &boundary[k];
+            let at = |f: f64| s.start + (s.end - s.start) * f;
+            ExposedArc {
+                body: k,
+                pore,
+                start: at(b),
+                end: at(a),
+            }
+        })
+        .collect();
+    (boundary, arcs)
+}
+
+#[test]
+fn uniform_pressure_loads_every_boundary_segment_over_its_whole_length_also_under_grains() {
+    let (boundary, arcs) = covered_rectangle();
+    let refs: Vec<DVec2> = boundary.iter().map(|s| 0.5 * (s.start + s.end)).collect();
+    let closed = vec![false; 4];
+    let u = 3.7e4;
+    let pressures = vec![u; 7];
+    let open = pressure_loads_closed(&arcs, &refs, &closed, &pressures, T).unwrap();
+    let sealed =
+        pressure_loads_closed_with_boundary(&arcs, &refs, &closed, &boundary, &pressures, T)
+            .unwrap();
+    for (k, s) in boundary.iter().enumerate() {
+        let d = s.end - s.start;
+        // Outward normal of a counter-clockwise polygon: the fluid pushes the wall out.
+        let expected = u * T * DVec2::new(d.y, -d.x);
+        assert!(
+            (sealed[k].force - expected).length() < 1e-12 * expected.length(),
+            "segment {k}: {:?} vs {expected:?}",
+            sealed[k].force
+        );
+        assert!(sealed[k].torque.abs() < 1e-12 * expected.length() * d.length());
+        // Without the covered stretches the segment carries less: the exposed fraction.
+        assert!(open[k].force.length() < 0.95 * expected.length());
+    }
+}
+
+#[test]
+fn a_covered_stretch_carries_the_mean_pressure_of_the_pores_either_side() {
+    let (boundary, arcs) = covered_rectangle();
+    let refs: Vec<DVec2> = boundary.iter().map(|s| 0.5 * (s.start + s.end)).collect();
+    let closed = vec![false; 4];
+    let pressures: Vec<f64> = (0..7).map(|p| 1e3 * (p as f64 + 1.0)).collect();
+    let open = pressure_loads_closed(&arcs, &refs, &closed, &pressures, T).unwrap();
+    let sealed =
+        pressure_loads_closed_with_boundary(&arcs, &refs, &closed, &boundary, &pressures, T)
+            .unwrap();
+    // Segment 0 (bottom, 3 mm, normal −y): covered 0–0.1 (pores 6 and 0, across the
+    // corner from segment 3), 0.4–0.45 (pores 0, 1) and 0.9–1.0 (pores 1, 2, across the
+    // corner to segment 1).
+    let length = 3e-3;
+    let extra = T
+        * length
+        * (0.1 * 0.5 * (pressures[6] + pressures[0])
+            + 0.05 * 0.5 * (pressures[0] + pressures[1])
+            + 0.1 * 0.5 * (pressures[1] + pressures[2]));
+    let added = sealed[0].force - open[0].force;
+    assert!(rel(added.y, -extra) < 1e-12, "{added:?} vs {extra}");
+    assert!(added.x.abs() < 1e-12 * extra);
 }
