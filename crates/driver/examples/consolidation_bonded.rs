@@ -3,14 +3,31 @@
 //! impermeable; prints the scale, ū(z)/u0 against Terzaghi at each time factor and the
 //! settlement against `H (Δσ − u0 + u0 U(T_v)) / M`.
 //!
-//! `cargo run --release -p poredem --example consolidation_bonded [-- PARTICLES [SEED]]`
+//! Writes `consolidation_profiles.png`/`.svg` (ū/u0 against depth at each T_v, with the
+//! series) and `consolidation_settlement.png`/`.svg` (settlement against T_v, with
+//! Terzaghi's) to `--out DIR` (default `target/examples/consolidation_bonded`).
+//!
+//! `cargo run --release -p poredem --example consolidation_bonded [-- [--out DIR] [PARTICLES [SEED]]]`
 
+use std::path::PathBuf;
+
+use poredem::output::plots::{Chart, Series};
 use poredem::poroelastic::{
     BondedSampleSpec, ConsolidationSettings, bonded_oedometer_sample, consolidation,
 };
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
+    let mut out = PathBuf::from("target/examples/consolidation_bonded");
+    let mut positional = Vec::new();
+    let mut raw = std::env::args().skip(1);
+    while let Some(a) = raw.next() {
+        if a == "--out" {
+            out = raw.next().ok_or("--out needs a directory")?.into();
+        } else {
+            positional.push(a);
+        }
+    }
+    let mut args = positional.into_iter();
     let mut spec = BondedSampleSpec {
         seed: 5,
         ..BondedSampleSpec::default()
@@ -35,7 +52,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let result = consolidation(&sample, &settings)?;
     let s = &result.scale;
     println!(
-        "M = {:.4} MPa, n = {:.4}, B_f = {:.3e} Pa, S = 1/M + n/B_f = {:.4e} 1/Pa, κ = {:.4e} m², μ = {:.4e} Pa·s, c_v = {:.4e} m²/s, H_d = {:.4e} m, H = {:.4e} m, u0/Δσ = {:.4}",
+        "M = {:.4} MPa, n = {:.4}, B_f = {:.3e} Pa, S = 1/M + n/B_f = {:.4e} 1/Pa, κ = {:.4e} m², μ = {:.4e} Pa·s, c_v = {:.4e} m²/s, H_d = {:.4e} m, H = {:.4e} m, u0/Δσ = {:.4} measured undrained ({} steps), {:.4} continuum",
         s.constrained_modulus / 1e6,
         s.porosity,
         settings.fluid_bulk_modulus,
@@ -45,7 +62,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         s.consolidation_coefficient,
         s.drainage_length,
         s.height,
-        s.initial_pressure / s.stress_step
+        s.initial_pressure / s.stress_step,
+        s.undrained_steps,
+        s.continuum_initial_pressure / s.stress_step
     );
     println!(
         "servo ramp: T_v = {:.2e}; {} coupled steps; largest fluid balance error {:.1e}  [{:.1} s]",
@@ -76,5 +95,72 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         final_settlement,
         100.0 * (last.settlement / final_settlement - 1.0)
     );
+    std::fs::create_dir_all(&out)?;
+    let mut profiles = Vec::new();
+    for p in &result.profiles {
+        // The series through the bins' own depths, and finely in between.
+        let curve: Vec<(f64, f64)> = (0..=100)
+            .map(|k| {
+                let depth = f64::from(k) / 100.0;
+                let u = poredem_fluid::terzaghi::terzaghi_excess_pressure(
+                    1.0,
+                    depth,
+                    1.0,
+                    p.time_factor,
+                )
+                .unwrap_or(f64::NAN);
+                (u, depth)
+            })
+            .collect();
+        profiles.push(Series::line(
+            format!("Terzaghi T_v = {:.2}", p.time_factor),
+            curve,
+        ));
+        profiles.push(Series::scatter(
+            format!("measured T_v = {:.2}", p.time_factor),
+            p.measured
+                .iter()
+                .copied()
+                .zip(p.depth.iter().copied())
+                .collect(),
+        ));
+    }
+    Chart {
+        title: format!(
+            "Bonded oedometer ({} discs): ū/u0 against depth below the drained platen",
+            spec.particles
+        ),
+        x_label: "ū / u0 (u0 measured undrained)".into(),
+        y_label: "depth / H_d".into(),
+        series: profiles,
+    }
+    .write(&out, "consolidation_profiles")?;
+    let micro = 1e6;
+    Chart {
+        title: "Bonded oedometer: settlement against time factor".into(),
+        x_label: "T_v = c_v t / H_d²".into(),
+        y_label: "settlement (µm)".into(),
+        series: vec![
+            Series::line(
+                "Terzaghi H (Δσ − u0 + u0 U(T_v)) / M",
+                result
+                    .series
+                    .iter()
+                    .map(|r| (r.time_factor, r.terzaghi_settlement * micro))
+                    .collect(),
+            ),
+            Series::scatter(
+                "measured",
+                result
+                    .series
+                    .iter()
+                    .step_by(50)
+                    .map(|r| (r.time_factor, r.settlement * micro))
+                    .collect(),
+            ),
+        ],
+    }
+    .write(&out, "consolidation_settlement")?;
+    println!("wrote {}", out.display());
     Ok(())
 }

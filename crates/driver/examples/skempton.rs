@@ -2,8 +2,14 @@
 //! total-stress step under mode 1, for a sweep of fluid bulk moduli chosen so that the
 //! 2D prediction `B = (B_f/n)/(K_s + B_f/n)` spans 0.2–0.99; prints the table.
 //!
-//! `cargo run --release -p poredem --example skempton [-- PARTICLES [SEED]]`
+//! Writes `skempton.png` and `skempton.svg` (measured and predicted B against B_f/(n K_s))
+//! to `--out DIR` (default `target/examples/skempton`).
+//!
+//! `cargo run --release -p poredem --example skempton [-- [--out DIR] [PARTICLES [SEED]]]`
 
+use std::path::PathBuf;
+
+use poredem::output::plots::{Chart, Series};
 use poredem::poroelastic::{
     BondedSampleSpec, bonded_ring_sample, drained_bulk_modulus, fluid_bulk_modulus_for,
     ring_porosity, skempton_point,
@@ -13,7 +19,17 @@ use poredem::poroelastic::{
 const STEP: f64 = 0.01;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
+    let mut out = PathBuf::from("target/examples/skempton");
+    let mut positional = Vec::new();
+    let mut raw = std::env::args().skip(1);
+    while let Some(a) = raw.next() {
+        if a == "--out" {
+            out = raw.next().ok_or("--out needs a directory")?.into();
+        } else {
+            positional.push(a);
+        }
+    }
+    let mut args = positional.into_iter();
     let mut spec = BondedSampleSpec::default();
     if let Some(n) = args.next() {
         spec.particles = n.parse()?;
@@ -37,23 +53,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         started.elapsed().as_secs_f64()
     );
     println!(
-        "| B target | B_f (MPa) | B predicted | B measured | error | β wetted | B with β | error with β | λ | B with β, λ | error with β, λ | Δp (Pa) | Δū (Pa) | steps | fluid balance |"
+        "| B target | B_f (MPa) | B predicted | B measured | error | β exposed | λ | B with λ | error with λ | Δp (Pa) | Δū (Pa) | steps | fluid balance |"
     );
-    println!(
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
-    );
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let (mut measured, mut discrete) = (Vec::new(), Vec::new());
     for target in [0.2, 0.5, 0.8, 0.9, 0.95, 0.99] {
         let b_f = fluid_bulk_modulus_for(target, bulk, porosity);
         let point = skempton_point(&sample, spec.stress, bulk, b_f, STEP)?;
+        let x = b_f / (porosity * bulk);
+        measured.push((x, point.measured));
+        discrete.push((x, point.predicted_discrete));
         println!(
-            "| {target} | {:.4} | {:.4} | {:.4} | {:+.2} % | {:.4} | {:.4} | {:+.2} % | {:.4} | {:.4} | {:+.2} % | {:.1} | {:.1} | {} | {:.1e} |  [{:.1} s]",
+            "| {target} | {:.4} | {:.4} | {:.4} | {:+.2} % | {:.4} | {:.4} | {:.4} | {:+.2} % | {:.1} | {:.1} | {} | {:.1e} |  [{:.1} s]",
             b_f / 1e6,
             point.predicted,
             point.measured,
             100.0 * point.relative_error(),
             point.wetted_fraction,
-            point.predicted_wetted,
-            100.0 * point.relative_error_wetted(),
             point.pore_area_ratio,
             point.predicted_discrete,
             100.0 * point.relative_error_discrete(),
@@ -64,5 +80,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             started.elapsed().as_secs_f64()
         );
     }
+    // The continuum prediction B = x/(1 + x), x = B_f/(n K_s), as a smooth curve.
+    let x_max = measured.last().map_or(100.0, |p| p.0);
+    let continuum: Vec<(f64, f64)> = (0..=400)
+        .map(|k| {
+            let x = 0.2 * (x_max / 0.2).powf(f64::from(k) / 400.0);
+            (x, x / (1.0 + x))
+        })
+        .collect();
+    let chart = Chart {
+        title: format!(
+            "Skempton B, bonded {}-disc ring, undrained +1 % isotropic step",
+            spec.particles
+        ),
+        x_label: "B_f / (n K_s)".into(),
+        y_label: "B = Δū / Δp".into(),
+        series: vec![
+            Series::line("continuum (B_f/n)/(K_s + B_f/n)", continuum),
+            Series::scatter("measured", measured),
+            Series::scatter("with the pores' area change λ", discrete),
+        ],
+    };
+    std::fs::create_dir_all(&out)?;
+    chart.write(&out, "skempton")?;
+    println!("wrote {}", out.join("skempton.png").display());
     Ok(())
 }

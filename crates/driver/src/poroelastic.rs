@@ -284,15 +284,15 @@ pub struct SkemptonPoint {
     pub bulk_modulus: f64,
     /// `(B_f/n)/(K_s + B_f/n)`.
     pub predicted: f64,
-    /// Wetted fraction β of the ring: the length of the ring exposed to the pores over its
-    /// perimeter (the chords of the grains' overlaps with the ring carry no fluid load).
+    /// Exposed fraction β of the ring: the length of the ring facing the pores over its
+    /// perimeter. The rest lies under grains and carries the mean pressure of the pores
+    /// either side (see [`PoreFluidCoupling`]), so the ring reads `p = p′ + ū`.
     pub wetted_fraction: f64,
-    /// `(B_f/n)/(K_s + β B_f/n)`: the prediction when the ring reads `p = p′ + β ū`.
-    pub predicted_wetted: f64,
     /// λ = ΔΣ(pore area) / Δ(ring area) over the step: below 1 because the grains'
     /// overlaps grow as the sample is compressed (soft-contact solids lose area).
     pub pore_area_ratio: f64,
-    /// `λ(B_f/n)/(K_s + β λ B_f/n)`: the prediction with both discrete corrections.
+    /// `λ(B_f/n)/(K_s + λ B_f/n)`: the prediction with the pores' area change λ in place of
+    /// the ring's (the continuum's incompressible grains make λ = 1).
     pub predicted_discrete: f64,
     /// `Δū/Δp` measured.
     pub measured: f64,
@@ -312,11 +312,6 @@ impl SkemptonPoint {
     /// `measured/predicted − 1`.
     pub fn relative_error(&self) -> f64 {
         self.measured / self.predicted - 1.0
-    }
-
-    /// `measured/predicted_wetted − 1`.
-    pub fn relative_error_wetted(&self) -> f64 {
-        self.measured / self.predicted_wetted - 1.0
     }
 
     /// `measured/predicted_discrete − 1`.
@@ -425,9 +420,8 @@ pub fn skempton_point(
                 bulk_modulus,
                 predicted,
                 wetted_fraction: beta,
-                predicted_wetted: fluid / (bulk_modulus + beta * fluid),
                 pore_area_ratio: lambda,
-                predicted_discrete: lambda * fluid / (bulk_modulus + beta * lambda * fluid),
+                predicted_discrete: lambda * fluid / (bulk_modulus + lambda * fluid),
                 measured: (u_mean - u0) / stress_change,
                 stress_change,
                 pressure_change: u_mean - u0,
@@ -555,8 +549,14 @@ pub struct ConsolidationScale {
     pub height: f64,
     /// Box width W (m).
     pub width: f64,
-    /// Predicted undrained excess pressure `u0 = Δσ (B_f/n)/(M + B_f/n)` (Pa).
+    /// Initial excess pressure u0 (Pa), measured: the rise of the undrained pores' area-mean
+    /// pressure under the same platen step on an undrained clone, at equilibrium
+    /// ([`undrained_oedometer_response`]). The series and the settlement use it.
     pub initial_pressure: f64,
+    /// The continuum's undrained response `Δσ (B_f/n)/(M + B_f/n)` (Pa), for comparison.
+    pub continuum_initial_pressure: f64,
+    /// Coupled steps the undrained clone took to equilibrium.
+    pub undrained_steps: u64,
     /// Stress step Δσ (Pa).
     pub stress_step: f64,
 }
@@ -622,6 +622,103 @@ pub struct ConsolidationResult {
     pub fluid_balance_error: f64,
     /// Coupled steps run.
     pub steps: u64,
+}
+
+/// The undrained response of the bonded oedometer to a platen step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UndrainedResponse {
+    /// Change of the platen's total stress, averaged over the last check interval (Pa).
+    pub stress_change: f64,
+    /// Change of the area-mean excess pressure of all pores (Pa).
+    pub pressure_change: f64,
+    /// Coupled steps to equilibrium.
+    pub steps: u64,
+    /// Largest `|Σw + outflow − initial|/initial` seen.
+    pub fluid_balance_error: f64,
+}
+
+/// The platen step of `settings` on an undrained clone of the bonded oedometer `sample`
+/// (no pore drained), coupled every step, run until the platen stress (averaged over 200
+/// steps) is within 1e-3 of the step from its target, the unbalanced-force ratio is below
+/// 1e-4, the kinetic/elastic energy ratio below 1e-10 and ū changed by less than 1e-4 of
+/// the step over the last 200 steps: the initial condition of consolidation, measured.
+/// The servo gain is [`oedometer_servo`]'s divided by `1 + B_f/(n M)`.
+///
+/// # Errors
+/// [`DriverError::InvalidConfig`] for bad settings; mechanics and fluid errors;
+/// [`DriverError::Dem`] with `NotInEquilibrium` after 2e6 steps.
+pub fn undrained_oedometer_response(
+    sample: &Simulation<Oedometer>,
+    settings: &ConsolidationSettings,
+    constrained_modulus: f64,
+    porosity: f64,
+) -> Result<UndrainedResponse, DriverError> {
+    settings.check()?;
+    let mut sim = sample.clone();
+    let b_f = settings.fluid_bulk_modulus;
+    let mut coupling = PoreFluidCoupling::new(
+        &mut sim,
+        fluid_params(sample, b_f, 1e-3),
+        SolverOptions::default(),
+        DrainageCondition::Undrained,
+        1,
+    )?;
+    let step = settings.relative_step * settings.stress;
+    let target = settings.stress + step;
+    let mut servo: ServoSettings = oedometer_servo(&sim, settings.stress, 1e-2)?;
+    servo.gain /= 1.0 + b_f / (porosity * constrained_modulus);
+    let criterion = tight(settings.relative_step);
+    let (mut p0, mut u0) = (0.0, 0.0);
+    for _ in 0..criterion.check_interval {
+        sim.step_with(|s| coupling.couple(s))?;
+        p0 += sim.boundary().platen_stress();
+        u0 += coupling.mean_pressure();
+    }
+    p0 /= criterion.check_interval as f64;
+    u0 /= criterion.check_interval as f64;
+    sim.boundary_mut().set_control(PlatenControl::StressServo {
+        stress: target,
+        servo,
+    })?;
+    let (mut steps, mut worst_balance, mut last_u) = (0u64, 0.0f64, u0);
+    loop {
+        let (mut stress_sum, mut u_sum) = (0.0, 0.0);
+        for _ in 0..criterion.check_interval {
+            sim.step_with(|s| coupling.couple(s))?;
+            stress_sum += sim.boundary().platen_stress();
+            u_sum += coupling.mean_pressure();
+        }
+        steps += criterion.check_interval;
+        worst_balance = worst_balance.max(coupling.fluid_balance_error());
+        let n = criterion.check_interval as f64;
+        let stress = stress_sum / n;
+        let error = (stress - target).abs() / target;
+        let u = coupling.mean_pressure();
+        let measures = sim.equilibrium();
+        if error <= criterion.stress_tolerance
+            && measures.unbalanced_force_ratio <= criterion.max_unbalanced_force_ratio
+            && measures.kinetic_energy_ratio <= criterion.max_kinetic_energy_ratio
+            && (u - last_u).abs() <= 1e-4 * step
+        {
+            return Ok(UndrainedResponse {
+                stress_change: stress - p0,
+                pressure_change: u_sum / n - u0,
+                steps,
+                fluid_balance_error: worst_balance,
+            });
+        }
+        last_u = u;
+        if steps >= criterion.max_steps {
+            return Err(poredem_dem::DemError::NotInEquilibrium {
+                procedure: "undrained_oedometer_response",
+                steps,
+                unbalanced_force_ratio: measures.unbalanced_force_ratio,
+                kinetic_energy_ratio: measures.kinetic_energy_ratio,
+                stress_error: error,
+            }
+            .into());
+        }
+    }
 }
 
 /// Constant total stress step on the platen of a clone of the bonded oedometer `sample`,
@@ -703,6 +800,7 @@ pub fn consolidation(
         permeability * settings.consolidation_time / (storage * drainage_length.powi(2));
     let consolidation_coefficient = permeability / (viscosity * storage);
     let fluid = b_f / porosity;
+    let undrained = undrained_oedometer_response(sample, settings, constrained_modulus, porosity)?;
     let scale = ConsolidationScale {
         constrained_modulus,
         porosity,
@@ -713,7 +811,9 @@ pub fn consolidation(
         drainage_length,
         height: sim.boundary().height(),
         width,
-        initial_pressure: stress_step * fluid / (constrained_modulus + fluid),
+        initial_pressure: undrained.pressure_change,
+        continuum_initial_pressure: stress_step * fluid / (constrained_modulus + fluid),
+        undrained_steps: undrained.steps,
         stress_step,
     };
     // Rebuild the coupling with the chosen viscosity (same state, same network).

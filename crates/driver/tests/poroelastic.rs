@@ -39,19 +39,19 @@ fn skempton_b_matches_the_2d_poroelastic_prediction_from_0_2_to_0_99() {
         println!("{point:?}");
         // n is re-measured after 200 more steps on the clone: equal to ~1e-6.
         assert!((point.predicted / target - 1.0).abs() < 1e-4);
-        // The continuum prediction holds to within the two discrete effects, which
-        // measure 1.7 % (low B: pores lose 3 % less area than the ring as the grain
-        // overlaps grow) to 3.9 % (B → 1: 3.9 % of the ring lies under grain overlaps and
-        // carries no fluid load); 5 % bounds both with room for another sample.
+        // The fluid loads the whole ring, also where grains overlap it (3.9 % of its
+        // length here; unloaded, B would tend to 1/0.961 = 1.04), so the ring reads
+        // p′ + ū and the continuum prediction holds within 3 % at every B_f. Measured
+        // −2.4 % (B = 0.2) to −0.03 % (0.99): the pores lose λ ≈ 0.97 of the ring's area
+        // change, since the grains' overlaps grow as the sample is compressed.
         assert!(
-            point.relative_error().abs() < 0.05,
+            point.relative_error().abs() < 0.03,
             "B_f {b_f}: measured {} predicted {}",
             point.measured,
             point.predicted
         );
-        // With both effects measured (β wetted fraction, λ pore/ring area change) the
-        // prediction λ(B_f/n)/(K_s + βλ B_f/n) is met to 2e-4 (measured); the residual is
-        // the equilibrium tolerance, 1e-3 of the step.
+        // With the measured λ, λ(B_f/n)/(K_s + λ B_f/n) is met to 2e-4 (measured); the
+        // residual is the equilibrium tolerance, 1e-3 of the step.
         assert!(
             point.relative_error_discrete().abs() < 2e-3,
             "B_f {b_f}: measured {} discrete prediction {}",
@@ -65,32 +65,41 @@ fn skempton_b_matches_the_2d_poroelastic_prediction_from_0_2_to_0_99() {
 }
 
 #[test]
-fn bonded_oedometer_consolidation_follows_terzaghi() {
+fn bonded_oedometer_consolidation_follows_terzaghi_from_the_measured_undrained_pressure() {
     use poredem::poroelastic::{ConsolidationSettings, bonded_oedometer_sample, consolidation};
     let spec = BondedSampleSpec {
         seed: 5,
         ..BondedSampleSpec::default()
     };
     let sample = bonded_oedometer_sample(&spec, 1.5).unwrap();
-    // H_d²/c_v = 10 ms keeps the run to ~1e5 steps; the servo ramp then lasts T_v ≈ 8e-3,
-    // small against the first time factor compared (0.1). The example uses 50 ms.
+    // H_d²/c_v = 10 ms keeps the run to ~1.2e5 steps; the servo ramp then lasts
+    // T_v ≈ 8e-3. The example uses 50 ms (ramp T_v = 1.6e-3).
     let settings = ConsolidationSettings {
         consolidation_time: 0.01,
-        time_factors: vec![0.1, 0.2, 0.5, 1.0],
+        time_factors: vec![0.05, 0.1, 0.2, 0.5, 1.0, 2.0],
         ..ConsolidationSettings::default()
     };
     let result = consolidation(&sample, &settings).unwrap();
-    println!("{:?}", result.scale);
+    let s = &result.scale;
+    println!("{s:?}");
     println!("ramp T_v {}", result.ramp_time_factor);
     assert!(
         result.ramp_time_factor < 0.02,
         "{}",
         result.ramp_time_factor
     );
+    // Σw + outflow, checked every 100 steps and at every profile.
     assert!(result.fluid_balance_error < 1e-12);
-    let s = &result.scale;
     // The drained M of this sample (docs/dem.md: 37.2 MPa).
     assert!((s.constrained_modulus / 37.2e6 - 1.0).abs() < 0.01);
+    // u0 is measured on an undrained clone; the pores lose λ ≈ 0.97 of the box's area
+    // change, so it lies ~2 % below the continuum's (measured 0.704 Δσ against 0.719).
+    assert!(
+        (s.initial_pressure / s.continuum_initial_pressure - 0.98).abs() < 0.02,
+        "{} {}",
+        s.initial_pressure,
+        s.continuum_initial_pressure
+    );
     for p in &result.profiles {
         println!(
             "T_v {:.3}: worst |ū − u_T|/u0 {:.4}, settlement {:.4e} / {:.4e}",
@@ -99,14 +108,7 @@ fn bonded_oedometer_consolidation_follows_terzaghi() {
             p.settlement,
             p.terzaghi_settlement
         );
-        // Measured with H_d²/c_v = 50 ms: 0.045 at T_v = 0.1 falling to 0.004 at 1.0
-        // (the pores' u0 is ~3 % below the continuum's: they lose ~3 % less area than the
-        // box, as in the Skempton test); 0.07 bounds it.
-        assert!(p.worst_pressure_error() < 0.07, "{p:?}");
-        assert!(
-            (p.settlement / p.terzaghi_settlement - 1.0).abs() < 0.06,
-            "{p:?}"
-        );
+        assert!(p.worst_pressure_error() < 0.05, "{p:?}");
         // Pressure decreases with depth towards the drained platen.
         assert!(p.measured.windows(2).all(|w| w[1] >= w[0] - 0.01), "{p:?}");
     }
@@ -115,4 +117,16 @@ fn bonded_oedometer_consolidation_follows_terzaghi() {
         let (a, b) = (&w[0].measured, &w[1].measured);
         assert!(a.iter().zip(b).all(|(x, y)| y < x), "{a:?} {b:?}");
     }
+    // By T_v = 2 (U = 0.9993) the settlement is final: Δσ H/M within 2 %.
+    let last = result.profiles.last().unwrap();
+    let final_settlement = s.stress_step * s.height / s.constrained_modulus;
+    println!(
+        "final settlement {:.4e} / {final_settlement:.4e}",
+        last.settlement
+    );
+    assert!(
+        (last.settlement / final_settlement - 1.0).abs() < 0.02,
+        "{} {final_settlement}",
+        last.settlement
+    );
 }
