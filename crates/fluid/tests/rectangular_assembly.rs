@@ -1,6 +1,6 @@
 //! The three checks of thesis 3.8 on a small fixed assembly of discs, through the same
 //! code as the `consolidation`, `equalization` and `permeability` examples
-//! (`examples/common`): a 1,000-disc square prepared with the DEM, its exact pore network,
+//! (`examples/common`): a 2,000-disc square prepared with the DEM, its exact pore network,
 //! and the fluid on it. Sized to a few seconds in release mode.
 
 #[allow(dead_code)] // the examples' command line and charts are not used here
@@ -15,7 +15,7 @@ use examples_common::experiments::{
 };
 use poredem_fluid::FluidParams;
 
-const PARTICLES: usize = 1000;
+const PARTICLES: usize = 2000;
 
 /// One assembly shared by the tests (preparing it is the slow part).
 fn assembly() -> &'static Assembly {
@@ -73,7 +73,7 @@ fn darcy_conductivity_scales_as_the_fourth_power_of_the_conduit_diameter() {
 fn consolidation_of_the_disc_assembly_follows_terzaghi() {
     let a = assembly();
     let time_factors = [0.05, 0.1, 0.2, 0.5, 0.8];
-    let result = consolidation(a, &FluidParams::default(), 50e3, &time_factors, 2e-3, 10).unwrap();
+    let result = consolidation(a, &FluidParams::default(), 50e3, &time_factors, 5e-4, 10).unwrap();
     assert!(
         result.mass_balance_error < 1e-12,
         "{}",
@@ -88,11 +88,11 @@ fn consolidation_of_the_disc_assembly_follows_terzaghi() {
             p.degree_simulated,
             p.degree_terzaghi
         );
-        // Height-binned means within 5 % of u0 of the series (SPEC's 3 % is met by the
-        // 10,000-disc example; 1,000 discs have ~80 pores per bin and a drained level
-        // fuzzy by a pore size over a layer only ~40 grains high).
+        // Height-binned means within 3 % of u0 of the series (SPEC §8), with c_v from the
+        // measured κ and the storage porosity of the undrained layer; measured 2.1 % at
+        // T_v = 0.05 falling to 0.25 % at 0.8 (ΔT_v = 5e-4).
         assert!(
-            p.max_bin_error < 0.05,
+            p.max_bin_error < 0.03,
             "T_v = {}: {}",
             p.time_factor,
             p.max_bin_error

@@ -196,6 +196,28 @@ impl Assembly {
         )
     }
 
+    /// Storage porosity of the layer between the drained levels: the area of the pores
+    /// that are neither bottom nor top pores and whose centroids lie between the two
+    /// levels, over the layer's area W·(top − bottom). The drained pores hold u = 0 and
+    /// store nothing, so they are not part of the continuum's storage.
+    pub fn layer_porosity(&self) -> f64 {
+        let (bottom, top) = self.drained_levels();
+        let mut drained = vec![false; self.network.n_pores()];
+        for &p in self.bottom.iter().chain(&self.top) {
+            drained[p] = true;
+        }
+        let area: f64 = self
+            .network
+            .areas()
+            .iter()
+            .zip(self.network.centroids())
+            .zip(&drained)
+            .filter(|((_, c), d)| !**d && (bottom..=top).contains(&c.y))
+            .map(|((a, _), _)| a)
+            .sum();
+        area / (self.width() * (top - bottom))
+    }
+
     /// Porosity n = Σ pore areas / square area.
     pub fn porosity(&self) -> f64 {
         self.network.areas().iter().sum::<f64>() / (self.width() * self.height())

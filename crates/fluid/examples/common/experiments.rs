@@ -10,7 +10,8 @@
 //! the drainage length H_d is half the distance between that level and the top pores'
 //! (u = 0 holds at the drained centroids). The Darcy test uses the same two pore sets as
 //! inlet and outlet and the same distance as its height, and c_v = κ B_f/(μ n) with the
-//! measured κ and the porosity n of the square (SPEC §5), so T_v = c_v t/H_d² is defined
+//! measured κ and the storage porosity n of the layer between the drained levels (SPEC §5),
+//! so T_v = c_v t/H_d² is defined
 //! by measured quantities only.
 
 use poredem_fluid::terzaghi::{
@@ -147,7 +148,7 @@ impl TimeScale {
     pub fn measure(assembly: &Assembly, params: &FluidParams) -> Result<Self, Error> {
         let darcy =
             darcy_test(assembly, params).run_on_network(&assembly.network, &params.conduit_law)?;
-        let porosity = assembly.porosity();
+        let porosity = assembly.layer_porosity();
         let (bottom, top) = assembly.drained_levels();
         Ok(Self {
             permeability: darcy.intrinsic_permeability,
