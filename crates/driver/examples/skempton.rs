@@ -2,8 +2,9 @@
 //! total-stress step under mode 1, for a sweep of fluid bulk moduli chosen so that the
 //! 2D prediction `B = (B_f/n)/(K_s + B_f/n)` spans 0.2–0.99; prints the table.
 //!
-//! Writes `skempton.png` and `skempton.svg` (measured and predicted B against B_f/(n K_s))
-//! to `--out DIR` (default `target/examples/skempton`).
+//! Writes `skempton.png`/`.svg` (measured against predicted B) and
+//! `skempton_error.png`/`.svg` (the departure in %, with the discrete prediction) to
+//! `--out DIR` (default `target/examples/skempton`).
 //!
 //! `cargo run --release -p poredem --example skempton [-- [--out DIR] [PARTICLES [SEED]]]`
 
@@ -56,13 +57,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "| B target | B_f (MPa) | B predicted | B measured | error | β exposed | λ | B with λ | error with λ | Δp (Pa) | Δū (Pa) | steps | fluid balance |"
     );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
-    let (mut measured, mut discrete) = (Vec::new(), Vec::new());
+    let (mut measured, mut discrete, mut predicted) = (Vec::new(), Vec::new(), Vec::new());
     for target in [0.2, 0.5, 0.8, 0.9, 0.95, 0.99] {
         let b_f = fluid_bulk_modulus_for(target, bulk, porosity);
         let point = skempton_point(&sample, spec.stress, bulk, b_f, STEP)?;
-        let x = b_f / (porosity * bulk);
-        measured.push((x, point.measured));
-        discrete.push((x, point.predicted_discrete));
+        predicted.push(point.predicted);
+        measured.push((point.predicted, point.measured));
+        discrete.push((point.predicted, point.predicted_discrete));
         println!(
             "| {target} | {:.4} | {:.4} | {:.4} | {:+.2} % | {:.4} | {:.4} | {:.4} | {:+.2} % | {:.1} | {:.1} | {} | {:.1e} |  [{:.1} s]",
             b_f / 1e6,
@@ -80,29 +81,44 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             started.elapsed().as_secs_f64()
         );
     }
-    // The continuum prediction B = x/(1 + x), x = B_f/(n K_s), as a smooth curve.
-    let x_max = measured.last().map_or(100.0, |p| p.0);
-    let continuum: Vec<(f64, f64)> = (0..=400)
-        .map(|k| {
-            let x = 0.2 * (x_max / 0.2).powf(f64::from(k) / 400.0);
-            (x, x / (1.0 + x))
-        })
-        .collect();
+    let diagonal = vec![(0.0, 0.0), (1.0, 1.0)];
     let chart = Chart {
         title: format!(
             "Skempton B, bonded {}-disc ring, undrained +1 % isotropic step",
             spec.particles
         ),
-        x_label: "B_f / (n K_s)".into(),
-        y_label: "B = Δū / Δp".into(),
+        x_label: "B predicted, (B_f/n)/(K_s + B_f/n)".into(),
+        y_label: "B measured, Δū/Δp".into(),
         series: vec![
-            Series::line("continuum (B_f/n)/(K_s + B_f/n)", continuum),
-            Series::scatter("measured", measured),
-            Series::scatter("with the pores' area change λ", discrete),
+            Series::line("measured = predicted", diagonal),
+            Series::scatter("measured", measured.clone()),
         ],
     };
     std::fs::create_dir_all(&out)?;
     chart.write(&out, "skempton")?;
-    println!("wrote {}", out.join("skempton.png").display());
+    let percent = |points: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        points
+            .iter()
+            .zip(&predicted)
+            .map(|(&(_, b), &p)| (p, 100.0 * (b / p - 1.0)))
+            .collect()
+    };
+    Chart {
+        title: "Skempton B: departure from the continuum prediction".into(),
+        x_label: "B predicted".into(),
+        y_label: "B / B predicted − 1 (%)".into(),
+        series: vec![
+            Series::line("+3 %", vec![(0.2, 3.0), (1.0, 3.0)]),
+            Series::line("−3 %", vec![(0.2, -3.0), (1.0, -3.0)]),
+            Series::line("λ(B_f/n)/(K_s + λB_f/n), λ measured", percent(&discrete)),
+            Series::scatter("measured", percent(&measured)),
+        ],
+    }
+    .write(&out, "skempton_error")?;
+    println!(
+        "wrote {} and {}",
+        out.join("skempton.png").display(),
+        out.join("skempton_error.png").display()
+    );
     Ok(())
 }
