@@ -158,9 +158,44 @@ fn bench(selected: &[String]) -> Result<(), String> {
             println!("{name}: no benchmark yet ({bench_file} is missing)");
             continue;
         }
+        if name == "fluid" {
+            run_openpnm_baseline();
+        }
         cargo(&["bench", "--package", &package_name(name), "--bench", name])?;
     }
     Ok(())
+}
+
+/// Runs the OpenPNM baseline (`bench/openpnm/run.sh` of the shared baselines: installs
+/// OpenPNM from PyPI into a venv on first use, solves the same 5,002-pore network and
+/// writes `/tmp/poredem-bench/openpnm/out/summary.json`) just before the fluid benchmark,
+/// which reads that summary, so the two are timed in the same run on the same machine
+/// state. The baselines are looked for in `$POREDEM_BASELINES`, then `../shared/bench`
+/// beside the workspace; if neither exists, or the script fails (no network, no
+/// python3), the benchmark says so and falls back to its recorded figures.
+fn run_openpnm_baseline() {
+    let candidates: Vec<std::path::PathBuf> = std::env::var_os("POREDEM_BASELINES")
+        .map(std::path::PathBuf::from)
+        .into_iter()
+        .chain(std::iter::once(std::path::PathBuf::from("../shared/bench")))
+        .collect();
+    let Some(script) = candidates
+        .iter()
+        .map(|dir| dir.join("openpnm/run.sh"))
+        .find(|p| p.exists())
+    else {
+        println!("openpnm baseline: no bench/openpnm/run.sh found (set POREDEM_BASELINES)");
+        return;
+    };
+    // A summary left by an earlier run must not pass for this run's.
+    let work = std::env::var("WORK").unwrap_or_else(|_| "/tmp/poredem-bench/openpnm".into());
+    let _ = std::fs::remove_file(std::path::Path::new(&work).join("out/summary.json"));
+    println!("openpnm baseline: bash {}", script.display());
+    match Command::new("bash").arg(&script).status() {
+        Ok(status) if status.success() => {}
+        Ok(status) => println!("openpnm baseline failed ({status}); recorded figures used"),
+        Err(e) => println!("openpnm baseline could not start ({e}); recorded figures used"),
+    }
 }
 
 /// One line naming the machine the figures come from: CPU model, cores, memory.

@@ -10,12 +10,20 @@
 //!   (a new symbolic factorisation);
 //! - 20 steps of a consolidation run (uniform 50 kPa, drained top and bottom) by Cholesky
 //!   and by warm-started Jacobi-preconditioned CG, at a DEM-like and a time-scaled Δt;
-//! - one explicit sub-step.
+//! - one explicit sub-step;
+//! - on the 10,000-disc assembly of the examples (`examples/common`, prepared in the
+//!   benchmark; `POREDEM_BENCH_PARTICLES` to change), one implicit step with the pattern
+//!   unchanged (new pore volumes, same conduits) against one dry DEM step of the same
+//!   assembly (target: ≤ 30 %).
 //!
 //! After the criterion groups a summary prints medians of repeated timings in this run and
 //! ratios: Cholesky vs CG, and the steady solve vs OpenPNM's figures — from a same-run
 //! `bench/openpnm/run.sh` if its summary.json is found (`$OPENPNM_SUMMARY`, default
 //! /tmp/poredem-bench/openpnm/out/summary.json), else the recorded one.
+
+#[allow(dead_code)] // the examples' command line, charts and experiments are not used here
+#[path = "../examples/common/mod.rs"]
+mod examples_common;
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -401,6 +409,76 @@ fn summary(s: &Setup) {
     );
 }
 
+/// One implicit step with the pattern unchanged against one dry DEM step, on the
+/// examples' disc assembly: medians (and minima) of `reps` calls each, interleaved in
+/// blocks so that load from other processes hits both alike.
+fn assembly_step_ratio() {
+    use examples_common::assembly::{AssemblySpec, build_assembly};
+    let particles: usize = std::env::var("POREDEM_BENCH_PARTICLES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10_000);
+    let started = Instant::now();
+    let mut assembly = build_assembly(&AssemblySpec::new(particles, 7)).unwrap();
+    println!(
+        "\n== {particles}-disc assembly (prepared in {:.1} s): {} pores, {} conduits ==",
+        started.elapsed().as_secs_f64(),
+        assembly.network.n_pores(),
+        assembly.network.n_conduits()
+    );
+    let mut network = assembly.network.clone();
+    let drained: Vec<usize> = assembly
+        .bottom
+        .iter()
+        .chain(&assembly.top)
+        .copied()
+        .collect();
+    network.set_drained(&drained).unwrap();
+    let areas: Vec<f64> = network.areas().to_vec();
+    let squeezed: Vec<f64> = areas.iter().map(|a| a * 0.999).collect();
+    let mut fluid = Fluid::new(network, FluidParams::default(), SolverOptions::default()).unwrap();
+    fluid.set_uniform_pressure(5e4).unwrap();
+    let dt = assembly.simulation.time_step();
+    fluid.step(dt).unwrap();
+    let sim = &mut assembly.simulation;
+    let (mut dem_times, mut fluid_times) = (Vec::new(), Vec::new());
+    let mut flip = false;
+    for _ in 0..20 {
+        for _ in 0..25 {
+            let t = Instant::now();
+            sim.step().unwrap();
+            dem_times.push(t.elapsed());
+        }
+        for _ in 0..25 {
+            flip = !flip;
+            let t = Instant::now();
+            fluid
+                .update_geometry(if flip { &squeezed } else { &areas }, None)
+                .unwrap();
+            black_box(fluid.step(dt).unwrap());
+            fluid_times.push(t.elapsed());
+        }
+    }
+    dem_times.sort();
+    fluid_times.sort();
+    let (dem, fluid_step) = (
+        dem_times[dem_times.len() / 2],
+        fluid_times[fluid_times.len() / 2],
+    );
+    println!(
+        "dry DEM step ........................... {:8.3} ms  (min {:.3} ms)",
+        ms(dem),
+        ms(dem_times[0])
+    );
+    println!(
+        "implicit step, pattern unchanged ....... {:8.3} ms  (min {:.3} ms) = {:.0} % of the dry DEM step (target <= 30 %; minima {:.0} %)",
+        ms(fluid_step),
+        ms(fluid_times[0]),
+        100.0 * fluid_step.as_secs_f64() / dem.as_secs_f64(),
+        100.0 * fluid_times[0].as_secs_f64() / dem_times[0].as_secs_f64()
+    );
+}
+
 fn main() {
     let s = setup();
     let mut c = Criterion::default().configure_from_args();
@@ -408,4 +486,5 @@ fn main() {
     bench_implicit(&mut c, &s);
     c.final_summary();
     summary(&s);
+    assembly_step_ratio();
 }

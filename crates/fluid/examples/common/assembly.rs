@@ -136,6 +136,9 @@ pub struct Assembly {
     pub top: Vec<usize>,
     /// How it was made.
     pub report: PreparationReport,
+    /// The DEM simulation at the end of the preparation (the benchmark times its dry
+    /// step against the fluid's).
+    pub simulation: Simulation<FixedWalls>,
 }
 
 impl Assembly {
@@ -404,6 +407,7 @@ pub fn build_assembly(spec: &AssemblySpec) -> Result<Assembly, Box<dyn std::erro
         bottom,
         top,
         report,
+        simulation: sim,
     })
 }
 
