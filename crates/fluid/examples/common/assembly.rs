@@ -136,6 +136,9 @@ pub struct Assembly {
     pub top: Vec<usize>,
     /// How it was made.
     pub report: PreparationReport,
+    /// The DEM simulation at the end of the preparation (the benchmark times its dry
+    /// step against the fluid's).
+    pub simulation: Simulation<FixedWalls>,
 }
 
 impl Assembly {
@@ -194,6 +197,28 @@ impl Assembly {
             ms(t.network),
             t.total().as_secs_f64(),
         )
+    }
+
+    /// Storage porosity of the layer between the drained levels: the area of the pores
+    /// that are neither bottom nor top pores and whose centroids lie between the two
+    /// levels, over the layer's area W·(top − bottom). The drained pores hold u = 0 and
+    /// store nothing, so they are not part of the continuum's storage.
+    pub fn layer_porosity(&self) -> f64 {
+        let (bottom, top) = self.drained_levels();
+        let mut drained = vec![false; self.network.n_pores()];
+        for &p in self.bottom.iter().chain(&self.top) {
+            drained[p] = true;
+        }
+        let area: f64 = self
+            .network
+            .areas()
+            .iter()
+            .zip(self.network.centroids())
+            .zip(&drained)
+            .filter(|((_, c), d)| !**d && (bottom..=top).contains(&c.y))
+            .map(|((a, _), _)| a)
+            .sum();
+        area / (self.width() * (top - bottom))
     }
 
     /// Porosity n = Σ pore areas / square area.
@@ -382,6 +407,7 @@ pub fn build_assembly(spec: &AssemblySpec) -> Result<Assembly, Box<dyn std::erro
         bottom,
         top,
         report,
+        simulation: sim,
     })
 }
 
