@@ -108,6 +108,26 @@ pub enum PoreError {
         /// Second body.
         b: Body,
     },
+    /// Two curved outlines, at least one of them a proper ellipse, overlap deeper than
+    /// [`crate::MAX_OVERLAP_RATIO`] of the smaller semi-minor axis: there they may cross
+    /// in four points, and the construction (two crossing points per contact) is not
+    /// defined. Disc–disc and particle–segment contacts cross in at most two points at
+    /// any depth and are not limited.
+    #[error(
+        "contact {a} – {b}: overlap {overlap:e} m exceeds the allowed {limit:e} m ({ratio} of the smaller semi-minor axis), where an ellipse's outline may cross the other in four points",
+        ratio = crate::MAX_OVERLAP_RATIO
+    )]
+    OverlapTooDeep {
+        /// First body.
+        a: Body,
+        /// Second body.
+        b: Body,
+        /// The overlap depth δ (m): the minimum over directions of the two bodies'
+        /// overlap along that direction, as [`poredem_geometry::contact`] computes it.
+        overlap: f64,
+        /// The largest overlap allowed for this pair (m).
+        limit: f64,
+    },
     /// A particle covers a ring vertex but has no contact with one of the two segments
     /// meeting there (the contact list is incomplete).
     #[error(

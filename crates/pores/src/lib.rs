@@ -152,6 +152,14 @@ mod topology;
 mod transition;
 mod views;
 
+/// Deepest overlap the construction accepts between two curved outlines of which at least
+/// one is a proper ellipse, as a fraction of the smaller semi-minor axis of the pair (the
+/// range in which the geometry crate's crossing points are exact and two such outlines
+/// cross in exactly two points). Deeper overlaps are refused with
+/// [`PoreError::OverlapTooDeep`]. Disc–disc and particle–segment contacts cross in at
+/// most two points at any depth and are not limited.
+pub const MAX_OVERLAP_RATIO: f64 = 0.1;
+
 pub use body::Body;
 pub use error::{PoreError, RingDefect};
 pub use groups::track_groups;

@@ -21,10 +21,10 @@
 use std::f64::consts::TAU;
 
 use glam::DVec2;
-use poredem_geometry::{Ellipse, crossings, segment_crossings};
+use poredem_geometry::{Crossings, Ellipse, contact, crossings, segment_crossings};
 
-use crate::PoreError;
 use crate::network::{FaceClass, PoreNetwork};
+use crate::{MAX_OVERLAP_RATIO, PoreError};
 
 /// Clockwise angle about `body`'s centre from outline point `entry` to outline point
 /// `exit`, in [0, 2π), measured in the eccentric anomaly (the unit-circle frame).
@@ -99,6 +99,33 @@ pub(crate) fn atan_of_ratio(c: f64, q: f64) -> f64 {
         (QUARTER_PI_HI - ((correction - QUARTER_PI_LO) - t)).copysign(c)
     } else {
         t - correction
+    }
+}
+
+/// Refuse an overlap of two particles, at least one a proper ellipse, deeper than
+/// [`MAX_OVERLAP_RATIO`] of the smaller semi-minor axis; `Err((overlap, limit))`.
+///
+/// The overlap is `δ = min_n g(n)`, `g(n) = h_A(n) + h_B(−n)` over unit directions (SPEC
+/// §2, what [`poredem_geometry::contact`] minimises), so `g` along any one direction is an
+/// upper bound. The chord normal of the crossing points is within O(δ/b) of the minimiser:
+/// when `g` along it is clearly within the limit, so is `δ` (one square root per body);
+/// otherwise `δ` itself decides.
+#[inline]
+fn check_overlap_depth(a: &Ellipse, b: &Ellipse, x: &Crossings) -> Result<(), (f64, f64)> {
+    let limit = MAX_OVERLAP_RATIO * a.b().min(b.b());
+    let chord = x.a_to_b - x.b_to_a;
+    if chord != DVec2::ZERO {
+        let n = DVec2::new(chord.y, -chord.x).normalize();
+        let bound = a.support_extent(n) + b.support_extent(n) - (b.centre() - a.centre()).dot(n);
+        if bound <= limit * (1.0 - 1e-9) {
+            return Ok(());
+        }
+    }
+    let overlap = contact(a, b, None).map_or(f64::INFINITY, |c| c.overlap);
+    if overlap > limit {
+        Err((overlap, limit))
+    } else {
+        Ok(())
     }
 }
 
@@ -188,12 +215,23 @@ impl PoreNetwork {
                     self.check_vertex_contacts(u, k, x.covers_p0, x.covers_p1)?;
                 }
             } else {
-                let Some(x) = crossings(body, &self.particles[v as usize]) else {
+                let other = &self.particles[v as usize];
+                let Some(x) = crossings(body, other) else {
                     return Err(PoreError::NoOverlap {
                         a: space.body_of(u),
                         b: space.body_of(v),
                     });
                 };
+                if !(body.a() == body.b() && other.a() == other.b()) {
+                    check_overlap_depth(body, other, &x).map_err(|(overlap, limit)| {
+                        PoreError::OverlapTooDeep {
+                            a: space.body_of(u),
+                            b: space.body_of(v),
+                            overlap,
+                            limit,
+                        }
+                    })?;
+                }
                 self.cross[2 * e] = x.a_to_b;
                 self.cross[2 * e + 1] = x.b_to_a;
             }

@@ -381,7 +381,9 @@ impl PoreNetwork {
     /// Invalid particles or ring, malformed contacts ([`PoreError::UnknownBody`],
     /// [`PoreError::SelfContact`], [`PoreError::SegmentPair`],
     /// [`PoreError::DuplicateContact`]), a listed pair that does not overlap
-    /// ([`PoreError::NoOverlap`]), [`PoreError::TripleOverlap`],
+    /// ([`PoreError::NoOverlap`]), a pair with an ellipse overlapping deeper than
+    /// [`crate::MAX_OVERLAP_RATIO`] of the smaller semi-minor axis
+    /// ([`PoreError::OverlapTooDeep`]), [`PoreError::TripleOverlap`],
     /// [`PoreError::MissingVertexContact`], [`PoreError::Unlocated`].
     pub fn build(
         particles: &[Ellipse],

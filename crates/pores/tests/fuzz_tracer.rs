@@ -8,9 +8,9 @@
 //! What it proves: every input gives a network or a typed [`PoreError`] — never a panic,
 //! never an endless walk (each case finishes; the tracer bounds its walks) — and on valid
 //! random packings the area identity holds to 1e-9 whatever the order and orientation of
-//! the contact list. An update refused for bad input leaves the network usable. That a
-//! network built from arbitrary deep overlaps satisfies Euler's formula with
-//! non-negative pore areas is an opt-in property (`--ignored`): it does not hold yet.
+//! the contact list. An update refused for bad input leaves the network usable. A network
+//! built from arbitrary overlaps satisfies Euler's formula with non-negative pore areas,
+//! or the build is refused; overlaps of ellipses deeper than the limit are always refused.
 //!
 //! Case counts are sized so the file runs in a few seconds in release mode;
 //! `POREDEM_FUZZ_CASES=<n>` runs `n` cases per property instead.
@@ -147,6 +147,15 @@ fn check_error(e: &PoreError, n_particles: usize, n_segments: usize) -> Result<(
             "{e}"
         ),
         PoreError::Unlocated { body } => prop_assert!(exists(body), "{e}"),
+        PoreError::OverlapTooDeep {
+            a,
+            b,
+            overlap,
+            limit,
+        } => {
+            prop_assert!(exists(a) && exists(b), "{e}");
+            prop_assert!(*limit > 0.0 && overlap > limit, "{e}");
+        }
         _ => {}
     }
     prop_assert!(!e.to_string().is_empty());
@@ -274,8 +283,8 @@ proptest! {
         ring in ring(),
         contacts in contacts(),
     ) {
-        // (A network it returns is held to Euler's formula and non-negative areas only
-        // in the opt-in property below: deep overlaps still slip through.)
+        // (Damaged contact lists may make a wrong network; the consistency of networks
+        // from complete contact lists is the property further below.)
         if let Err(e) = PoreNetwork::build(&particles, &ring, &contacts) {
             check_error(&e, particles.len(), ring.len())?;
         }
@@ -449,37 +458,106 @@ proptest! {
     }
 }
 
+/// The overlap depth of contact `c` and its limit (0.1 of the smaller semi-minor axis of
+/// a pair of particles, at least one a proper ellipse), by the geometry crate's contact;
+/// `None` for the pairs that are not limited (disc–disc, particle–segment).
+fn limited_overlap(particles: &[Ellipse], c: [Body; 2]) -> Option<(f64, f64)> {
+    let (Body::Particle(i), Body::Particle(j)) = (c[0], c[1]) else {
+        return None;
+    };
+    let (x, y) = (particles[i as usize], particles[j as usize]);
+    if x.a() == x.b() && y.a() == y.b() {
+        return None;
+    }
+    let overlap = poredem_geometry::contact(&x, &y, None).unwrap().overlap;
+    Some((overlap, poredem_pores::MAX_OVERLAP_RATIO * x.b().min(y.b())))
+}
+
 proptest! {
     #![proptest_config(config(2000))]
 
-    /// Open (see docs/reliability.md): overlaps of arbitrary ellipses beyond the
-    /// geometry's documented range (0.1 b), with the complete contact list, sometimes
-    /// build "successfully" into a network that breaks Euler's formula or has a negative
-    /// pore area, where a typed error is due. Opt-in until fixed: `cargo test -p poredem-pores --release --test fuzz_tracer -- --ignored`.
+    /// Arbitrary overlaps of arbitrary ellipses (deep, triple, covering ring vertices)
+    /// with the complete contact list: either a network satisfying Euler's formula with
+    /// non-negative pore areas, or a typed error. A pair of ellipses deeper than the
+    /// limit (where outlines can cross in four points) never builds: the build refuses
+    /// it, naming a contact whose overlap the geometry's contact confirms is too deep.
     #[test]
-    #[ignore]
-    fn a_network_built_from_arbitrary_overlaps_is_consistent(
+    fn a_network_built_from_arbitrary_overlaps_is_consistent_or_refused(
         shapes in prop::collection::vec((-3.5f64..3.5, -3.5f64..3.5, 0.0f64..3.2, 0.1f64..1.5, 0.3f64..=1.0), 1..14),
     ) {
-        let particles: Vec<Ellipse> = shapes
+        let (particles, ring, contacts) = arbitrary_ellipses(&shapes);
+        let too_deep = contacts
             .iter()
-            .map(|&(x, y, angle, a, ratio)| Ellipse::new(DVec2::new(x, y), angle, a, ratio * a).unwrap())
-            .collect();
-        let ring = vec![
-            DVec2::new(-4.0, -4.0),
-            DVec2::new(4.0, -4.0),
-            DVec2::new(4.0, 4.0),
-            DVec2::new(-4.0, 4.0),
-        ];
-        let contacts = common::find_contacts(&particles, &ring);
-        if let Ok(net) = PoreNetwork::build(&particles, &ring, &contacts) {
-            check_network(&net)?;
+            .any(|&c| limited_overlap(&particles, c).is_some_and(|(overlap, limit)| overlap > limit));
+        match PoreNetwork::build(&particles, &ring, &contacts) {
+            Ok(net) => {
+                prop_assert!(!too_deep, "a too-deep overlap built");
+                check_network(&net)?;
+            }
+            Err(e) => {
+                check_error(&e, particles.len(), ring.len())?;
+                if let PoreError::OverlapTooDeep { a, b, overlap, limit } = e {
+                    let (expected, expected_limit) = limited_overlap(&particles, [a, b])
+                        .or_else(|| limited_overlap(&particles, [b, a]))
+                        .expect("a limited pair");
+                    prop_assert!((overlap - expected).abs() <= 1e-9 * expected.abs().max(limit), "{e}");
+                    prop_assert_eq!(limit, expected_limit);
+                }
+            }
         }
     }
 }
 
+/// Two ellipses stacked across each other, deeper than the limit: the build names the
+/// contact, its overlap and the limit, and the same pair within the limit builds.
+#[test]
+fn ellipses_overlapping_beyond_the_limit_are_refused_naming_the_contact_and_depth() {
+    let ring = vec![
+        DVec2::new(-4.0, -4.0),
+        DVec2::new(4.0, -4.0),
+        DVec2::new(4.0, 4.0),
+        DVec2::new(-4.0, 4.0),
+    ];
+    let (a, b) = (1.0, 0.4);
+    // Crossed at right angles: the overlap along x is a + b − spacing.
+    for (spacing, refused) in [(1.3, true), (1.38, false)] {
+        let particles = vec![
+            Ellipse::new(DVec2::ZERO, 0.0, a, b).unwrap(),
+            Ellipse::new(DVec2::new(spacing, 0.0), 0.5 * std::f64::consts::PI, a, b).unwrap(),
+        ];
+        let contacts = [[Body::particle(0), Body::particle(1)]];
+        let result = PoreNetwork::build(&particles, &ring, &contacts);
+        if !refused {
+            let net = result.unwrap();
+            assert!(net.euler_counts().holds());
+            continue;
+        }
+        let err = result.unwrap_err();
+        let PoreError::OverlapTooDeep {
+            a: first,
+            b: second,
+            overlap,
+            limit,
+        } = err
+        else {
+            panic!("expected OverlapTooDeep, got {err}");
+        };
+        assert_eq!((first, second), (Body::particle(0), Body::particle(1)));
+        assert!((limit - 0.1 * b).abs() < 1e-15, "{limit}");
+        assert!((overlap - (a + b - spacing)).abs() < 1e-9, "{overlap}");
+        let message = err.to_string();
+        assert!(
+            message.contains("particle 0") && message.contains("particle 1"),
+            "{message}"
+        );
+        assert!(message.contains(&format!("{limit:e}")), "{message}");
+    }
+}
+
 /// A tiny ellipse entirely inside a larger one (no crossing, so no contact) used to be
-/// taken for a floater in the pore around it, whose area then went negative.
+/// taken for a floater in the pore around it, whose area then went negative. (The
+/// fuzzed case had two more ellipses, overlapping beyond the limit; the ring's top
+/// cutting into the large one stands in for them.)
 #[test]
 fn a_particle_inside_another_is_refused_not_counted_as_a_floater() {
     let shapes = [
@@ -491,25 +569,11 @@ fn a_particle_inside_another_is_refused_not_counted_as_a_floater() {
             0.40587896489611686,
         ),
         (
-            -1.6422817090429336,
-            0.02501019084626014,
-            1.166927042429119,
-            0.5068439096248634,
-            0.3904035124895445,
-        ),
-        (
             -0.4793391727538355,
             1.0586129702409928,
             1.1010710594092858,
             1.1273370001357346,
             0.9567692511455438,
-        ),
-        (
-            -1.7609988932409202,
-            -0.30914570766063354,
-            0.38781218508717197,
-            1.0927703556542852,
-            0.3388128570426553,
         ),
     ];
     let particles: Vec<Ellipse> = shapes
@@ -518,12 +582,16 @@ fn a_particle_inside_another_is_refused_not_counted_as_a_floater() {
             Ellipse::new(DVec2::new(x, y), angle, a, ratio * a).unwrap()
         })
         .collect();
-    assert!(particles[2].contains(particles[0].centre()));
+    assert!(particles[1].contains(particles[0].centre()));
+    // The top of the ring cuts 0.005 into the large ellipse, so that it bounds the pore
+    // around the small one, as its cluster did in the fuzzed case.
+    let host = particles[1];
+    let top = host.centre().y + host.support_extent(DVec2::Y) - 0.005;
     let ring = vec![
         DVec2::new(-4.0, -4.0),
         DVec2::new(4.0, -4.0),
-        DVec2::new(4.0, 4.0),
-        DVec2::new(-4.0, 4.0),
+        DVec2::new(4.0, top),
+        DVec2::new(-4.0, top),
     ];
     let contacts = common::find_contacts(&particles, &ring);
     let err = PoreNetwork::build(&particles, &ring, &contacts).unwrap_err();
