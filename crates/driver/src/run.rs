@@ -786,17 +786,7 @@ fn write_prepared_picture(
         .map(|i| particles.shape(i).polygonise(24))
         .collect();
     outlines.push(simulation.boundary().walls().vertices().to_vec());
-    let centres = particles.centres();
-    let chains = simulation
-        .contacts()
-        .iter()
-        .filter_map(|c| match (c.pair.a, c.pair.b) {
-            (poredem_dem::Body::Particle(a), poredem_dem::Body::Particle(b)) => {
-                Some((centres[a], centres[b], c.normal_force))
-            }
-            _ => None,
-        })
-        .collect();
+    let chains = force_chains(simulation);
     let picture = AssemblyPicture {
         title: format!(
             "Prepared: {} particles, e = {:.3}, γ = {:.2}, {} floaters",
@@ -814,6 +804,23 @@ fn write_prepared_picture(
         "plots/assembly_prepared.png".into(),
         "plots/assembly_prepared.svg".into(),
     ])
+}
+
+/// The particle–particle contacts as (centre, centre, normal force) for the pictures.
+fn force_chains(
+    simulation: &poredem_dem::Simulation<poredem_dem::Ring>,
+) -> Vec<(DVec2, DVec2, f64)> {
+    let centres = simulation.particles().centres();
+    simulation
+        .contacts()
+        .iter()
+        .filter_map(|c| match (c.pair.a, c.pair.b) {
+            (poredem_dem::Body::Particle(a), poredem_dem::Body::Particle(b)) => {
+                Some((centres[a], centres[b], c.normal_force))
+            }
+            _ => None,
+        })
+        .collect()
 }
 
 fn write_state_plots(dir: &Path, test: &ShearTest) -> Result<Vec<String>, DriverError> {
@@ -848,18 +855,7 @@ fn write_state_plots(dir: &Path, test: &ShearTest) -> Result<Vec<String>, Driver
     files.push("plots/rose_final.svg".into());
     let (mut shapes, pores) = outlines(test);
     shapes.push(test.simulation.boundary().walls().vertices().to_vec());
-    let centres = test.simulation.particles().centres();
-    let chains = test
-        .simulation
-        .contacts()
-        .iter()
-        .filter_map(|c| match (c.pair.a, c.pair.b) {
-            (poredem_dem::Body::Particle(a), poredem_dem::Body::Particle(b)) => {
-                Some((centres[a], centres[b], c.normal_force))
-            }
-            _ => None,
-        })
-        .collect();
+    let chains = force_chains(&test.simulation);
     let picture = AssemblyPicture {
         title: format!("Final state at ε_a = {:.2} %", 100.0 * test.axial_strain()),
         outlines: shapes,
