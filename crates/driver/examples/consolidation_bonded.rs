@@ -9,7 +9,7 @@
 //!
 //! `cargo run --release -p poredem --example consolidation_bonded [-- [--out DIR] [PARTICLES [SEED]]]`
 
-use std::path::PathBuf;
+mod common;
 
 use poredem::output::plots::{Chart, Series};
 use poredem::poroelastic::{
@@ -17,16 +17,7 @@ use poredem::poroelastic::{
 };
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut out = PathBuf::from("target/examples/consolidation_bonded");
-    let mut positional = Vec::new();
-    let mut raw = std::env::args().skip(1);
-    while let Some(a) = raw.next() {
-        if a == "--out" {
-            out = raw.next().ok_or("--out needs a directory")?.into();
-        } else {
-            positional.push(a);
-        }
-    }
+    let (out, positional) = common::out_and_positional("target/examples/consolidation_bonded")?;
     let mut args = positional.into_iter();
     let mut spec = BondedSampleSpec {
         seed: 5,

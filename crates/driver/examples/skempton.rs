@@ -8,7 +8,7 @@
 //!
 //! `cargo run --release -p poredem --example skempton [-- [--out DIR] [PARTICLES [SEED]]]`
 
-use std::path::PathBuf;
+mod common;
 
 use poredem::output::plots::{Chart, Series};
 use poredem::poroelastic::{
@@ -20,16 +20,7 @@ use poredem::poroelastic::{
 const STEP: f64 = 0.01;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut out = PathBuf::from("target/examples/skempton");
-    let mut positional = Vec::new();
-    let mut raw = std::env::args().skip(1);
-    while let Some(a) = raw.next() {
-        if a == "--out" {
-            out = raw.next().ok_or("--out needs a directory")?.into();
-        } else {
-            positional.push(a);
-        }
-    }
+    let (out, positional) = common::out_and_positional("target/examples/skempton")?;
     let mut args = positional.into_iter();
     let mut spec = BondedSampleSpec::default();
     if let Some(n) = args.next() {

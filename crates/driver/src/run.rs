@@ -764,13 +764,22 @@ fn write_series_plots(dir: &Path, rows: &[Row], coupled: bool) -> Result<Vec<Str
     }
     let mut files = Vec::new();
     for (stem, chart) in &charts {
-        chart
-            .write(dir, stem)
-            .map_err(|e| DriverError::io(dir, e))?;
-        files.push(format!("plots/{stem}.png"));
-        files.push(format!("plots/{stem}.svg"));
+        files.extend(write_chart(dir, stem, chart)?);
     }
     Ok(files)
+}
+
+/// Write `chart` as `dir/<stem>.png` and `.svg`; returns their names as listed in
+/// `run.json` (relative to the run directory, under `plots/`).
+pub(crate) fn write_chart(
+    dir: &Path,
+    stem: &str,
+    chart: &Chart,
+) -> Result<[String; 2], DriverError> {
+    chart
+        .write(dir, stem)
+        .map_err(|e| DriverError::io(dir, e))?;
+    Ok([format!("plots/{stem}.png"), format!("plots/{stem}.svg")])
 }
 
 /// The picture of a prepared sample (`experiment = "prepare"`): particles, ring and force

@@ -285,11 +285,7 @@ fn write_comparison(
                 .map(|(name, rows)| Series::line(*name, curve(rows, pick)))
                 .collect(),
         };
-        chart
-            .write(dir, stem)
-            .map_err(|e| DriverError::io(dir, e))?;
-        files.push(format!("plots/{stem}.png"));
-        files.push(format!("plots/{stem}.svg"));
+        files.extend(crate::run::write_chart(dir, stem, &chart)?);
     }
     Ok(files)
 }
