@@ -94,9 +94,9 @@ mod voids;
 
 pub use biaxial::{BiaxialRecord, BiaxialSettings, drained_biaxial};
 pub use boundary::{
-    Boundary, BoundaryReading, FixedWalls, OEDOMETER_BOTTOM, OEDOMETER_LEFT, OEDOMETER_PLATEN,
-    OEDOMETER_RIGHT, Oedometer, PlatenControl, Ring, RingControl, RingStrain, ServoSettings,
-    THESIS_RING_SEGMENTS, WallSet,
+    AffineVelocity, Boundary, BoundaryReading, FixedWalls, OEDOMETER_BOTTOM, OEDOMETER_LEFT,
+    OEDOMETER_PLATEN, OEDOMETER_RIGHT, Oedometer, PlatenControl, Ring, RingControl, RingStrain,
+    ServoSettings, THESIS_RING_SEGMENTS, WallSet,
 };
 pub use contacts::{Body, ContactPair, ContactSet, ContactView};
 pub use elastic::{
@@ -107,7 +107,7 @@ pub use error::DemError;
 pub use gradation::Gradation;
 pub use params::{
     ContactDamping, ContactParameters, DEFAULT_DENSITY, DEFAULT_THICKNESS, DEFAULT_YOUNGS_MODULUS,
-    DemParameters,
+    DampingFrame, DemParameters,
 };
 pub use particles::ParticleSet;
 pub use preparation::{

@@ -34,6 +34,28 @@ impl Default for ContactDamping {
     }
 }
 
+/// The velocity the global damping of eqs 3.31–3.32 pulls each particle towards.
+///
+/// The thesis (and SPEC §3) damp the absolute velocity, "connecting each particle to a fixed
+/// reference". Under a deforming boundary that drag opposes the affine motion the boundary
+/// imposes, so the boundary must also push the drag `α m ε̇·(x − x_c)` of every particle:
+/// the total boundary stress then exceeds the contact stress of eq 3.50 by a viscous
+/// stress that grows with α, the strain rate and the square of the sample's size.
+/// [`DampingFrame::Affine`] damps the velocity relative to the boundary's mean velocity
+/// field instead, which leaves the rigid-body and affine motion undamped and removes that
+/// stress; for a boundary without an affine field (fixed walls, an oedometer) both frames
+/// are the same.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DampingFrame {
+    /// Damp `v` (thesis eq 3.31, SPEC §3; the default).
+    #[default]
+    Rest,
+    /// Damp `v − L·(x − x_c)`, `L` the velocity gradient of the boundary's affine map
+    /// ([`crate::Boundary::affine_velocity`]).
+    Affine,
+}
+
 /// Contact law parameters: linear springs, Coulomb cap, dashpots (SPEC §3).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -81,6 +103,8 @@ pub struct DemParameters {
     /// Global (mass-proportional) damping α (1/s), ≥ 0, eq 3.31. Default: Table 4.4,
     /// 0.76e5 /s.
     pub global_damping: f64,
+    /// The velocity the global damping acts on (default [`DampingFrame::Rest`], the thesis).
+    pub global_damping_frame: DampingFrame,
     /// ω of eq 3.32: the rotational global damping is `ω·α`, ≥ 0 (default 1).
     pub rotational_damping_factor: f64,
     /// FRAC of eq 3.33, in (0, 1): `Δt = FRAC · 2 · min_i sqrt(m_i / (k_max + k_extra,i))`.
@@ -101,6 +125,7 @@ impl Default for DemParameters {
         Self {
             contact: ContactParameters::default(),
             global_damping: 0.76e5,
+            global_damping_frame: DampingFrame::Rest,
             rotational_damping_factor: 1.0,
             time_step_fraction: 0.1,
             thickness: DEFAULT_THICKNESS,

@@ -31,7 +31,7 @@ use rayon::prelude::*;
 
 use crate::boundary::{Boundary, BoundaryReading};
 use crate::contacts::{ContactSet, ForceContext};
-use crate::params::{DemParameters, check_non_negative, check_positive};
+use crate::params::{DampingFrame, DemParameters, check_non_negative, check_positive};
 use crate::{DemError, ParticleSet, Tensor2};
 
 /// The stages of a step, in execution order.
@@ -1015,6 +1015,13 @@ impl<B: Boundary> Simulation<B> {
             (1.0 - 0.5 * rotational * dt),
             1.0 / (1.0 + 0.5 * rotational * dt),
         );
+        // Damping relative to the boundary's affine field adds `αΔt·v_a(x_N)` to the
+        // numerator of eq 3.31: m(v⁺ − v⁻)/Δt = F − αm((v⁺ + v⁻)/2 − v_a).
+        let affine = match self.params.global_damping_frame {
+            DampingFrame::Rest => None,
+            DampingFrame::Affine => self.boundary.affine_velocity(),
+        };
+        let affine_pull = alpha * dt;
         let forms = &mut self.forms;
         let axes = &mut self.axes;
         let resync = self.steps.is_multiple_of(AXIS_RESYNC_STEPS);
@@ -1035,7 +1042,11 @@ impl<B: Boundary> Simulation<B> {
             .with_min_len(per_thread)
             .map(|(i, ((((x, theta), v), w), (form, axis)))| {
                 // Eqs 3.31–3.32 as corrected in SPEC §3.
-                *v = (*v * keep + force[i] * (dt * inverse_mass[i])) * scale;
+                let impulse = force[i] * (dt * inverse_mass[i]);
+                *v = match &affine {
+                    Some(field) => (*v * keep + impulse + field.at(*x) * affine_pull) * scale,
+                    None => (*v * keep + impulse) * scale,
+                };
                 *w = (*w * keep_w + torque[i] * (dt * inverse_inertia[i])) * scale_w;
                 *x += *v * dt;
                 *theta += *w * dt;

@@ -12,6 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
+use poredem_dem::DampingFrame;
 use serde::{Deserialize, Serialize};
 
 use crate::DriverError;
@@ -234,6 +235,13 @@ pub struct LoadingConfig {
     /// Servo gain g of the stress-controlled directions [1/s·(relative error)]; (0, 1e6].
     /// 0 means "choose from the strain rate".
     pub servo_gain: f64,
+    /// The velocity the global damping α acts on while shearing: `"affine"` (default: the
+    /// velocity relative to the ring's affine motion) or `"rest"` (the absolute velocity,
+    /// as the thesis). Damping the absolute velocity makes the ring push a viscous stress
+    /// Δq ≈ α ε̇ ρ (1 − n) R²/4 on top of the contact stress (R the ring radius), which
+    /// breaks σ = σ′ + ū and which the lateral servo adds to the skeleton's confinement;
+    /// `"affine"` removes it (docs/dem.md). Preparation always damps the absolute velocity.
+    pub damping_frame: DampingFrame,
 }
 
 impl Default for LoadingConfig {
@@ -243,6 +251,7 @@ impl Default for LoadingConfig {
             physical_strain_rate: 0.01,
             inertial_number: 1e-3,
             servo_gain: 0.0,
+            damping_frame: DampingFrame::Affine,
         }
     }
 }

@@ -657,6 +657,11 @@ impl ShearTest {
         };
         simulation.boundary_mut().reset_strain_reference();
         simulation.boundary_mut().set_control(control)?;
+        if simulation.params().global_damping_frame != config.loading.damping_frame {
+            let mut params = *simulation.params();
+            params.global_damping_frame = config.loading.damping_frame;
+            simulation.set_params(params)?;
+        }
         let coupling = if config.experiment == ExperimentKind::Undrained {
             let drainage = drained_segments(&simulation, config.fluid.drainage);
             // The network is built inside a step, where the contact list and the positions

@@ -337,6 +337,33 @@ pub trait Boundary: Send + Sync {
     /// # Errors
     /// [`DemError::InvalidBoundary`] when the motion would collapse a segment.
     fn advance(&mut self, reading: &BoundaryReading<'_>, time_step: f64) -> Result<(), DemError>;
+
+    /// The affine velocity field the walls moved with over the last step, if they move
+    /// affinely (the ring); `None` (the default) otherwise. Used by
+    /// [`crate::DampingFrame::Affine`].
+    fn affine_velocity(&self) -> Option<AffineVelocity> {
+        None
+    }
+}
+
+/// A velocity field `v(x) = L·(x − origin)`: the mean motion of an affinely deforming
+/// boundary.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AffineVelocity {
+    /// The fixed point of the map (m).
+    pub origin: DVec2,
+    /// The velocity gradient `L` (1/s), rows `(L_11, L_12)` and `(L_21, L_22)`.
+    pub gradient: [[f64; 2]; 2],
+}
+
+impl AffineVelocity {
+    /// The velocity of the field at `point` (m/s).
+    #[inline]
+    pub fn at(&self, point: DVec2) -> DVec2 {
+        let r = point - self.origin;
+        let l = &self.gradient;
+        DVec2::new(l[0][0] * r.x + l[0][1] * r.y, l[1][0] * r.x + l[1][1] * r.y)
+    }
 }
 
 #[cfg(test)]

@@ -19,7 +19,7 @@
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
-use super::{Boundary, BoundaryReading, WallSet};
+use super::{AffineVelocity, Boundary, BoundaryReading, WallSet};
 use crate::params::check_positive;
 use crate::{DemError, Tensor2};
 
@@ -439,6 +439,14 @@ impl Boundary for Ring {
         self.log_stretch -= rates * time_step;
         self.stretch = DVec2::new(self.log_stretch.x.exp(), self.log_stretch.y.exp());
         self.place(rates, time_step)
+    }
+
+    /// `v = −diag(ε̇_11, ε̇_22)·(x − c)`: compression-positive rates shrink the map.
+    fn affine_velocity(&self) -> Option<AffineVelocity> {
+        Some(AffineVelocity {
+            origin: self.centre,
+            gradient: [[-self.rates.x, 0.0], [0.0, -self.rates.y]],
+        })
     }
 }
 
