@@ -89,12 +89,16 @@ pub fn cases(name: &str, scale: SuiteScale) -> Result<Vec<Case>, DriverError> {
                 });
             }
         }
-        // Sample B at σ_c = 100/200/300/400 kPa (B, E, F, G; figs 4.9–4.15).
+        // Sample B at σ_c = 100/200/300/400 kPa (B, E, F, G; figs 4.9–4.15). As in the
+        // thesis (4.3.2), E, F and G are sample B prepared at 100 kPa and consolidated.
         "confining" => {
             for (label, kpa) in [("B", 100.0), ("E", 200.0), ("F", 300.0), ("G", 400.0)] {
                 let mut config = undrained();
                 config.sample.floater_removal = FloaterRemoval::TwoPerPore;
                 config.sample.confining_stress = kpa * 1e3;
+                if kpa > 100.0 {
+                    config.sample.preparation_stress = 100e3;
+                }
                 cases.push(Case {
                     name: label.into(),
                     config,
@@ -132,22 +136,30 @@ pub fn cases(name: &str, scale: SuiteScale) -> Result<Vec<Case>, DriverError> {
                 });
             }
         }
-        // Drained (CSL) and undrained (SSL) tests of pluviated samples at several confining
-        // stresses (figs 6.17, 6.19).
+        // The critical state line from drained tests of pluviated samples (D1–D13 style,
+        // thesis 6.2) and the steady state line from undrained tests of sample A
+        // prepared at 100 kPa and consolidated to higher stresses (U1–U7, table 6.2),
+        // figs 6.17 and 6.19.
         "state-lines" => {
             for kpa in [50.0, 100.0, 200.0, 400.0] {
-                for (kind, tag) in [
-                    (ExperimentKind::Drained, "drained"),
-                    (ExperimentKind::Undrained, "undrained"),
-                ] {
-                    let mut config = base(scale, kind);
-                    config.sample.preparation = Preparation::Pluviated;
-                    config.sample.confining_stress = kpa * 1e3;
-                    cases.push(Case {
-                        name: format!("{tag}-{kpa:.0}kPa"),
-                        config,
-                    });
+                let mut config = base(scale, ExperimentKind::Drained);
+                config.sample.preparation = Preparation::Pluviated;
+                config.sample.confining_stress = kpa * 1e3;
+                cases.push(Case {
+                    name: format!("drained-{kpa:.0}kPa"),
+                    config,
+                });
+            }
+            for (label, kpa) in [("A", 100.0), ("U1", 350.0), ("U3", 1000.0), ("U5", 2500.0)] {
+                let mut config = undrained();
+                config.sample.confining_stress = kpa * 1e3;
+                if kpa > 100.0 {
+                    config.sample.preparation_stress = 100e3;
                 }
+                cases.push(Case {
+                    name: format!("undrained-{label}-{kpa:.0}kPa"),
+                    config,
+                });
             }
         }
         other => {
@@ -232,14 +244,14 @@ fn curve(rows: &[Row], f: impl Fn(&Row) -> (f64, f64)) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// Overlay of every case: q–ε_a, ū–ε_a, stress path, γ–ε_a.
+/// Overlay of every case: q–ε_a, ū–ε_a, stress path, e–p′, γ–ε_a.
 fn write_comparison(
     dir: &Path,
     suite: &str,
     cases: &[(&str, &[Row])],
 ) -> Result<Vec<String>, DriverError> {
     type Pick = fn(&Row) -> (f64, f64);
-    let figures: [(&str, &str, &str, &str, Pick); 4] = [
+    let figures: [(&str, &str, &str, &str, Pick); 5] = [
         (
             "q_axial_strain",
             "Deviator stress",
@@ -265,6 +277,13 @@ fn write_comparison(
                     1e-3 * r.effective_deviator_stress,
                 )
             },
+        ),
+        (
+            "void_ratio_p_effective",
+            "State path (critical and steady state lines at the end points)",
+            "p′ [kPa]",
+            "e [-]",
+            |r| (1e-3 * r.mean_effective_stress, r.void_ratio),
         ),
         (
             "gamma_axial_strain",
