@@ -224,6 +224,93 @@ impl PoreNetwork {
         Ok(())
     }
 
+    /// A floater or floating cluster wholly inside another floater, or inside a particle
+    /// of another floating cluster, crosses no outline and shares its host pore with the
+    /// body around it, so locating it by a point cannot tell: its area would be taken
+    /// from the pore twice. Checked among the members of each host only (floaters by
+    /// their centre, clusters by their query point, which lies on their own outline)
+    /// against the other floaters and the outer-walk particles of the other clusters.
+    /// Linear in the number of members: a host with a single member is skipped.
+    pub(crate) fn check_members_not_nested(&mut self) -> Result<(), PoreError> {
+        let n_floaters = self.floaters.len();
+        let n_members = n_floaters + self.holes.len();
+        if n_members < 2 {
+            return Ok(());
+        }
+        let mut head = std::mem::take(&mut self.scratch.nest_head);
+        let mut head_stamp = std::mem::take(&mut self.scratch.nest_head_stamp);
+        let mut next = std::mem::take(&mut self.scratch.nest_next);
+        let n_slots = self.faces.n_slots();
+        head.resize(n_slots, NONE);
+        head_stamp.resize(n_slots, 0);
+        self.scratch.nest_stamp = self.scratch.nest_stamp.wrapping_add(1);
+        if self.scratch.nest_stamp == 0 {
+            head_stamp.iter_mut().for_each(|s| *s = 0);
+            self.scratch.nest_stamp = 1;
+        }
+        let stamp = self.scratch.nest_stamp;
+        let host_of = |net: &Self, member: usize| {
+            if member < n_floaters {
+                net.floater_host[net.floaters[member] as usize]
+            } else {
+                net.faces.host[net.holes[member - n_floaters] as usize]
+            }
+        };
+        next.clear();
+        next.resize(n_members, NONE);
+        for (member, next_member) in next.iter_mut().enumerate() {
+            let host = host_of(self, member);
+            if host == NONE {
+                continue;
+            }
+            if head_stamp[host as usize] != stamp {
+                head_stamp[host as usize] = stamp;
+                head[host as usize] = NONE;
+            }
+            *next_member = head[host as usize];
+            head[host as usize] = member as u32;
+        }
+        let mut result = Ok(());
+        'members: for member in 0..n_members {
+            let host = host_of(self, member);
+            if host == NONE || (head[host as usize] == member as u32 && next[member] == NONE) {
+                continue;
+            }
+            let (point, particle) = if member < n_floaters {
+                let p = self.floaters[member];
+                (self.particles[p as usize].centre(), p)
+            } else {
+                self.hole_query_point(self.holes[member - n_floaters])
+            };
+            let mut other = head[host as usize];
+            while other != NONE {
+                let o = other as usize;
+                let inside = if o == member {
+                    false
+                } else if o < n_floaters {
+                    self.particles[self.floaters[o] as usize].contains(point)
+                } else {
+                    let (_, tails, _) = self.faces.walk_tails_points(self.holes[o - n_floaters]);
+                    tails.iter().any(|&node| {
+                        !self.space.is_segment(node)
+                            && self.particles[node as usize].contains(point)
+                    })
+                };
+                if inside {
+                    result = Err(PoreError::Unlocated {
+                        body: self.space.body_of(particle),
+                    });
+                    break 'members;
+                }
+                other = next[o];
+            }
+        }
+        self.scratch.nest_head = head;
+        self.scratch.nest_head_stamp = head_stamp;
+        self.scratch.nest_next = next;
+        result
+    }
+
     /// Host of hole `hole`: nearby first (update), then every pore.
     fn locate_hole(&mut self, hole: u32, nearby: bool) -> Result<u32, PoreError> {
         let (point, particle) = self.hole_query_point(hole);

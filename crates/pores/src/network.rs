@@ -214,6 +214,12 @@ pub(crate) struct Scratch {
     /// Pore indices whose face changed in this update, and faces whose index changed.
     pub changed_indices: Vec<u32>,
     pub changed_faces: Vec<u32>,
+    /// Members (floaters, then holes) grouped by host for the nesting check: per face slot
+    /// the first member (valid where `nest_head_stamp == nest_stamp`), per member the next.
+    pub nest_head: Vec<u32>,
+    pub nest_head_stamp: Vec<u32>,
+    pub nest_next: Vec<u32>,
+    pub nest_stamp: u32,
 }
 
 impl Scratch {
@@ -463,6 +469,7 @@ impl PoreNetwork {
         }
         net.scratch.bboxes_fresh = false;
         net.locate_all()?;
+        net.check_members_not_nested()?;
         net.compute_pore_areas();
         net.number_pores();
         net.gather_pore_arrays();
@@ -669,6 +676,7 @@ impl PoreNetwork {
         self.reclassify_survivors(generation);
         // 6. Floaters and holes, then areas of the pores holding them.
         self.update_floaters_and_holes(generation)?;
+        self.check_members_not_nested()?;
         self.compute_pore_areas();
         self.renumber_pores();
         self.gather_pore_arrays();

@@ -341,3 +341,68 @@ proptest! {
         }
     }
 }
+
+/// The triangle of discs, a big floater in one corner of the ring and a floating pair of
+/// discs in another; `small` is one more floater.
+fn nested_scene(small: Ellipse) -> Vec<Ellipse> {
+    let (mut particles, _) = triangle_of_discs();
+    particles.push(Ellipse::disc(DVec2::new(-3.0, -3.0), 1.0).unwrap());
+    particles.push(Ellipse::disc(DVec2::new(2.5, -3.0), 0.5).unwrap());
+    particles.push(Ellipse::disc(DVec2::new(3.3, -3.0), 0.5).unwrap());
+    particles.push(small);
+    particles
+}
+
+#[test]
+fn a_floater_inside_another_floater_is_refused_not_subtracted_twice() {
+    let ring = square_ring(5.0);
+    // Inside the big floater (centre 0.54 from its centre, radius 0.3 < 1 − 0.54).
+    let particles = nested_scene(Ellipse::disc(DVec2::new(-3.5, -3.2), 0.3).unwrap());
+    let contacts = common::find_contacts(&particles, &ring);
+    let err = PoreNetwork::build(&particles, &ring, &contacts).unwrap_err();
+    assert_eq!(
+        err,
+        PoreError::Unlocated {
+            body: Body::Particle(6)
+        }
+    );
+    // Beside it instead, the single pore around the triangle holds every floater and its
+    // area is the ring's less each body once.
+    let apart = nested_scene(Ellipse::disc(DVec2::new(-1.0, 3.0), 0.3).unwrap());
+    let contacts = common::find_contacts(&apart, &ring);
+    let net = PoreNetwork::build(&apart, &ring, &contacts).unwrap();
+    assert_eq!(net.floaters().count(), 2);
+    assert!(net.pore_areas().iter().all(|&a| a > 0.0));
+}
+
+#[test]
+fn a_floater_inside_a_particle_of_a_floating_cluster_is_refused() {
+    let ring = square_ring(5.0);
+    let particles = nested_scene(Ellipse::disc(DVec2::new(2.4, -3.1), 0.15).unwrap());
+    let contacts = common::find_contacts(&particles, &ring);
+    let err = PoreNetwork::build(&particles, &ring, &contacts).unwrap_err();
+    assert_eq!(
+        err,
+        PoreError::Unlocated {
+            body: Body::Particle(6)
+        }
+    );
+}
+
+#[test]
+fn an_update_that_moves_a_floater_inside_another_is_refused() {
+    let ring = square_ring(5.0);
+    let particles = nested_scene(Ellipse::disc(DVec2::new(-1.0, 3.0), 0.3).unwrap());
+    let contacts = common::find_contacts(&particles, &ring);
+    let mut net = PoreNetwork::build(&particles, &ring, &contacts).unwrap();
+    let mut moved = particles.clone();
+    moved[6] = moved[6].with_pose(DVec2::new(-3.5, -3.2), 0.0);
+    assert_eq!(common::find_contacts(&moved, &ring), contacts);
+    let err = net.update(&moved, &ring, &[], &[]).unwrap_err();
+    assert_eq!(
+        err,
+        PoreError::Unlocated {
+            body: Body::Particle(6)
+        }
+    );
+}
