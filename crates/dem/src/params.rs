@@ -158,6 +158,18 @@ pub(crate) fn check_positive(field: &'static str, value: f64) -> Result<(), DemE
     check(field, value, "finite and > 0", |v| v > 0.0)
 }
 
+/// Check that a count is at least 1.
+pub(crate) fn check_at_least_one(field: &'static str, value: u64) -> Result<(), DemError> {
+    if value == 0 {
+        return Err(DemError::InvalidCount {
+            field,
+            value: 0,
+            allowed: ">= 1",
+        });
+    }
+    Ok(())
+}
+
 /// Check that `value` is finite and non-negative.
 pub(crate) fn check_non_negative(field: &'static str, value: f64) -> Result<(), DemError> {
     check(field, value, "finite and >= 0", |v| v >= 0.0)

@@ -23,7 +23,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::params::{check_non_negative, check_positive, check_unit_open};
+use crate::params::{check_at_least_one, check_non_negative, check_positive, check_unit_open};
 use crate::{
     ContactDamping, DemError, DemParameters, EquilibriumMeasures, Gradation, ObserverAction,
     Oedometer, ParticleSet, PlatenControl, Ring, RingControl, ServoSettings, Simulation, Tensor2,
@@ -76,13 +76,7 @@ impl SampleSpec {
     /// [`DemError::InvalidCount`], [`DemError::InvalidParameter`] or a gradation error,
     /// naming the field.
     pub fn validate(&self) -> Result<(), DemError> {
-        if self.particle_count == 0 {
-            return Err(DemError::InvalidCount {
-                field: "sample.particle_count",
-                value: 0,
-                allowed: ">= 1",
-            });
-        }
+        check_at_least_one("sample.particle_count", self.particle_count as u64)?;
         self.gradation.validate()?;
         if !(self.aspect_ratio.is_finite() && self.aspect_ratio >= 1.0) {
             return Err(DemError::InvalidParameter {
@@ -106,13 +100,10 @@ impl SampleSpec {
                 allowed: ">= 3",
             });
         }
-        if self.attempts_per_particle == 0 {
-            return Err(DemError::InvalidCount {
-                field: "sample.attempts_per_particle",
-                value: 0,
-                allowed: ">= 1",
-            });
-        }
+        check_at_least_one(
+            "sample.attempts_per_particle",
+            self.attempts_per_particle as u64,
+        )?;
         Ok(())
     }
 }
@@ -313,18 +304,8 @@ impl EquilibriumCriterion {
             self.max_kinetic_energy_ratio,
         )?;
         check_positive("equilibrium.stress_tolerance", self.stress_tolerance)?;
-        for (field, value) in [
-            ("equilibrium.check_interval", self.check_interval),
-            ("equilibrium.max_steps", self.max_steps),
-        ] {
-            if value == 0 {
-                return Err(DemError::InvalidCount {
-                    field,
-                    value: 0,
-                    allowed: ">= 1",
-                });
-            }
-        }
+        check_at_least_one("equilibrium.check_interval", self.check_interval)?;
+        check_at_least_one("equilibrium.max_steps", self.max_steps)?;
         Ok(())
     }
 }
@@ -639,27 +620,11 @@ impl MoistTampingSettings {
     /// Naming the field.
     pub fn validate(&self) -> Result<(), DemError> {
         self.compaction.validate()?;
-        if self.cycles == 0 {
-            return Err(DemError::InvalidCount {
-                field: "moist_tamping.cycles",
-                value: 0,
-                allowed: ">= 1",
-            });
-        }
+        check_at_least_one("moist_tamping.cycles", self.cycles as u64)?;
         check_unit_open("moist_tamping.expansion", self.expansion)?;
-        if self.ramp_steps == 0 {
-            return Err(DemError::InvalidCount {
-                field: "moist_tamping.ramp_steps",
-                value: 0,
-                allowed: ">= 1",
-            });
-        }
-        if let FloaterRemoval::PerPore { count: 0 } = self.removal {
-            return Err(DemError::InvalidCount {
-                field: "moist_tamping.removal.count",
-                value: 0,
-                allowed: ">= 1",
-            });
+        check_at_least_one("moist_tamping.ramp_steps", self.ramp_steps)?;
+        if let FloaterRemoval::PerPore { count } = self.removal {
+            check_at_least_one("moist_tamping.removal.count", count as u64)?;
         }
         Ok(())
     }
@@ -816,18 +781,8 @@ impl PluviationSettings {
         self.compaction.validate()?;
         check_non_negative("pluviation.initial_friction", self.initial_friction)?;
         check_non_negative("pluviation.final_friction", self.final_friction)?;
-        for (field, value) in [
-            ("pluviation.stages", self.stages as u64),
-            ("pluviation.steps_per_stage", self.steps_per_stage),
-        ] {
-            if value == 0 {
-                return Err(DemError::InvalidCount {
-                    field,
-                    value: 0,
-                    allowed: ">= 1",
-                });
-            }
-        }
+        check_at_least_one("pluviation.stages", self.stages as u64)?;
+        check_at_least_one("pluviation.steps_per_stage", self.steps_per_stage)?;
         Ok(())
     }
 }
