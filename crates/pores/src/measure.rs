@@ -11,7 +11,9 @@
 //!
 //! The shoelace sum runs about a local origin (the walk's last crossing point), which
 //! keeps full relative precision for small pores far from the origin and makes a null
-//! face — all crossing points the same ring vertex, bit for bit — exactly zero.
+//! face — all crossing points the same ring vertex, bit for bit — exactly zero. A pocket
+//! against the ring within rounding of zero area (its particle's outline through the
+//! vertex) is classed null as well.
 //!
 //! Triple overlaps are detected here at no extra cost: around a particle the exposed
 //! arcs and the lens arcs tile the outline once, so the swept angles of its visits sum
@@ -24,6 +26,13 @@ use glam::DVec2;
 use poredem_geometry::{Crossings, Ellipse, contact, crossings, segment_crossings};
 
 use crate::network::{FaceClass, PoreNetwork};
+
+/// A face against the ring whose area is at most this fraction of its first particle's
+/// is a pocket at the moment of closing (the particle's outline through a ring vertex):
+/// its true area is zero and the computed one rounding, which may be negative. It is
+/// classed null (no fluid), as when the particle covers the vertex, so that a pore never
+/// has a zero or negative area; its fluid is merged into its neighbour by the transition.
+const CLOSING_POCKET_AREA: f64 = 1e-12;
 use crate::{MAX_OVERLAP_RATIO, PoreError};
 
 /// Clockwise angle about `body`'s centre from outline point `entry` to outline point
@@ -389,7 +398,9 @@ impl PoreNetwork {
             faces.centroid[f] = m.centroid;
             faces.geometric_class[f] = if is_exterior {
                 FaceClass::Exterior
-            } else if m.all_same {
+            } else if m.all_same
+                || (m.has_segment && m.walk_area <= CLOSING_POCKET_AREA * m.first_particle_area)
+            {
                 FaceClass::Null
             } else if !m.has_segment && m.walk_area < -0.5 * m.first_particle_area {
                 FaceClass::Hole

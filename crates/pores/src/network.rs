@@ -25,8 +25,9 @@ use crate::{Body, PoreError};
 pub enum FaceClass {
     /// The outside of the ring (the walk of the reversed hinges). Not a pore.
     Exterior,
-    /// A face of area exactly zero: a particle covering a ring vertex. Counted in Euler's
-    /// formula, carries no fluid.
+    /// A face of area zero: a particle covering a ring vertex, or a pocket against the
+    /// ring within rounding of zero area (the particle's outline through the vertex).
+    /// Counted in Euler's formula, carries no fluid.
     Null,
     /// The outer walk of a floating cluster (clockwise, negative area): a hole in the pore
     /// that contains the cluster. Not a face for Euler's formula.

@@ -281,3 +281,38 @@ fn fluid_of_a_corner_pocket_closing_into_a_null_face_is_merged_not_lost() {
         .collect();
     assert!((ratio[0] - ratio[1]).abs() < 1e-12 * ratio[0]);
 }
+
+/// At the position where the disc's outline passes through the corner, the pocket's area
+/// is zero and its computed value only rounding: the pocket is then a null face, never a
+/// pore of zero or negative area, and updates across that position keep the fluid.
+#[test]
+fn a_corner_pocket_at_the_closing_position_is_a_null_face_not_a_pore_of_rounding_area() {
+    let critical = 5.0 - 0.5 * std::f64::consts::FRAC_1_SQRT_2;
+    let positions: Vec<f64> = (-40..=40)
+        .map(|k| critical + k as f64 * 2.0 * f64::EPSILON)
+        .collect();
+    let (first, ring, contacts) = corner_case(DVec2::splat(positions[0]));
+    let mut net = PoreNetwork::build(&first, &ring, &contacts).unwrap();
+    let mut w: Vec<f64> = net.pore_areas().iter().map(|a| a * 1.05).collect();
+    let total = compensated_sum(&w);
+    let mut closed_seen = false;
+    for &c in &positions {
+        let (particles, _, _) = corner_case(DVec2::splat(c));
+        let built = PoreNetwork::build(&particles, &ring, &contacts).unwrap();
+        for net in [&built, &net] {
+            assert!(
+                net.pore_areas().iter().all(|&a| a > 0.0),
+                "c = {c}: {:?}",
+                net.pore_areas()
+            );
+        }
+        net.update(&particles, &ring, &[], &[]).unwrap();
+        assert!(net.pore_areas().iter().all(|&a| a > 0.0), "c = {c}");
+        let mut next = Vec::new();
+        net.transfer_fluid(&w, &mut next).unwrap();
+        assert!((compensated_sum(&next) - total).abs() <= 1e-15 * total);
+        w = next;
+        closed_seen |= net.null_faces().count() == 1;
+    }
+    assert!(closed_seen);
+}
