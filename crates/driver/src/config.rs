@@ -153,8 +153,11 @@ pub struct MaterialConfig {
     /// Young's modulus E of the grains (Pa); the normal contact stiffness is k_n = E·t.
     /// (0, 1e12].
     pub young_modulus: f64,
-    /// Stiffness number κ = k_n/(σ_c·t) to run at (-): 0 means the physical k_n = E·t;
-    /// otherwise [10, 1e7]. A smaller κ softens the skeleton by S = E·t/k_n and runs faster
+    /// Stiffness number κ = k_n/(σ·t) to run at (-), σ the stress the sample is prepared
+    /// at (`sample.preparation_stress`, else σ_c): 0 means the physical k_n = E·t;
+    /// otherwise [10, 1e7]. A sample consolidated from σ_p to σ_c keeps k_n, as physical
+    /// grains keep their stiffness, so it is prepared exactly as the sample made at σ_p.
+    /// A smaller κ softens the skeleton by S = E·t/k_n and runs faster
     /// (steps per unit strain ∝ sqrt(κ)); the fluid bulk modulus is divided by S and the
     /// viscosity by X·S so that Skempton's B and the loading-to-drainage ratio stay the
     /// physical ones (see `scaling`).

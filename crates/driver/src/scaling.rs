@@ -34,7 +34,8 @@ pub struct Scaling {
     pub physical_normal_stiffness: f64,
     /// Simulated normal contact stiffness k_n (N/m).
     pub normal_stiffness: f64,
-    /// Stiffness number κ = k_n/(σ_c·t) of the simulation.
+    /// Stiffness number κ = k_n/(σ_c·t) of the simulation at the confining stress (the
+    /// configured κ times σ_p/σ_c for a sample prepared at σ_p).
     pub stiffness_number: f64,
     /// Softening factor S = E·t/k_n (1 when the physical stiffness is used).
     pub stiffness_scale: f64,
@@ -67,9 +68,18 @@ impl Scaling {
             sample.d50
         };
         let sigma = sample.confining_stress;
+        // κ is set at the stress the sample is prepared at: a sample consolidated from σ_p
+        // to σ_c keeps its grains' stiffness, as physical grains do, so that it is made
+        // exactly as the sample prepared at σ_p and its stiffness number at σ_c is
+        // κ σ_p/σ_c.
+        let stiffness_stress = if sample.preparation_stress > 0.0 {
+            sample.preparation_stress
+        } else {
+            sigma
+        };
         let physical_normal_stiffness = material.young_modulus * thickness;
         let normal_stiffness = if material.stiffness_number > 0.0 {
-            material.stiffness_number * sigma * thickness
+            material.stiffness_number * stiffness_stress * thickness
         } else {
             physical_normal_stiffness
         };

@@ -138,7 +138,8 @@ pub fn cases(name: &str, scale: SuiteScale) -> Result<Vec<Case>, DriverError> {
         }
         // The critical state line from drained tests of pluviated samples (D1–D13 style,
         // thesis 6.2) and the steady state line from undrained tests of sample A
-        // prepared at 100 kPa and consolidated to higher stresses (U1–U7, table 6.2),
+        // prepared at 100 kPa and consolidated to higher stresses (U1–U3 of table 6.2; the
+        // grains keep their stiffness, so κ falls to 100 at 1,000 kPa),
         // figs 6.17 and 6.19.
         "state-lines" => {
             for kpa in [50.0, 100.0, 200.0, 400.0] {
@@ -150,7 +151,7 @@ pub fn cases(name: &str, scale: SuiteScale) -> Result<Vec<Case>, DriverError> {
                     config,
                 });
             }
-            for (label, kpa) in [("A", 100.0), ("U1", 350.0), ("U3", 1000.0), ("U5", 2500.0)] {
+            for (label, kpa) in [("A", 100.0), ("U1", 350.0), ("U2", 650.0), ("U3", 1000.0)] {
                 let mut config = undrained();
                 config.sample.confining_stress = kpa * 1e3;
                 if kpa > 100.0 {

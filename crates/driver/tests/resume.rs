@@ -457,9 +457,8 @@ fn a_sample_prepared_at_a_lower_stress_and_consolidated_is_denser_and_carries_th
     // The thesis' U samples: sample A prepared at 100 kPa, then consolidated under mode 1.
     let base = undrained();
     let (_, loose) = prepare_or_load(&base, &Scaling::of(&base)).unwrap();
-    // (The stiffness number and the inertial number refer to σ_c, so the grains of the
-    // consolidated sample are stiffer than those of `loose`; compare with its own state at
-    // the preparation stress.)
+    // The stiffness number refers to the preparation stress, so the sample is made exactly
+    // as `loose` before it is consolidated.
     let mut config = base_config(ExperimentKind::Undrained);
     config.sample.preparation_stress = config.sample.confining_stress;
     config.sample.confining_stress *= 4.0;
@@ -474,6 +473,10 @@ fn a_sample_prepared_at_a_lower_stress_and_consolidated_is_denser_and_carries_th
     let before = consolidated
         .void_ratio_before_consolidation
         .expect("a consolidated sample records its void ratio before");
+    assert_eq!(
+        before, loose.void_ratio,
+        "the same preparation as the loose sample"
+    );
     assert!(
         consolidated.void_ratio < before,
         "e = {:.4} after consolidation, {before:.4} at the preparation stress",
