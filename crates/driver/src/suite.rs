@@ -117,8 +117,8 @@ pub fn cases(name: &str, scale: SuiteScale) -> Result<Vec<Case>, DriverError> {
                 config: base(scale, ExperimentKind::ConstantVolume),
             });
         }
-        // Conduit diameters I–V = 320/160/80/32/16 µm (figs 5.1–5.7), drained top and
-        // bottom so that the permeability matters.
+        // Conduit diameters I–V = 320/160/80/32/16 µm (figs 5.1–5.7): closed undrained
+        // tests of sample A, as in the thesis (5.2).
         "permeability" => {
             for (label, microns) in [
                 ("I", 320.0),
@@ -129,7 +129,6 @@ pub fn cases(name: &str, scale: SuiteScale) -> Result<Vec<Case>, DriverError> {
             ] {
                 let mut config = undrained();
                 config.fluid.conduit_diameter = microns * 1e-6;
-                config.fluid.drainage = crate::config::Drainage::TopBottom;
                 cases.push(Case {
                     name: label.into(),
                     config,
