@@ -469,6 +469,15 @@ impl PoreFluidCoupling {
         &self.fluid
     }
 
+    /// Replace the conduit law of the fluid (e.g. wider pipes); the fluid contents, and
+    /// with them the pressures and the fluid balance, are untouched.
+    ///
+    /// # Errors
+    /// [`DriverError::Fluid`] for an invalid law (the fluid is then unchanged).
+    pub fn set_conduit_law(&mut self, law: poredem_fluid::ConduitLaw) -> Result<(), DriverError> {
+        Ok(self.fluid.set_conduit_law(law)?)
+    }
+
     /// Area-weighted mean excess pore pressure ū (thesis eq 3.52), Pa.
     pub fn mean_pressure(&self) -> f64 {
         self.fluid.mean_pressure()
