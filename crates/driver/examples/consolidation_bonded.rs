@@ -1,13 +1,16 @@
 //! Biot–Terzaghi consolidation of the coupled model: a bonded sample in the oedometer, a
 //! constant total stress step on the platen, the platen's pores drained, bottom and sides
 //! impermeable; prints the scale, ū(z)/u0 against Terzaghi at each time factor and the
-//! settlement against `H (Δσ − u0 + u0 U(T_v)) / M`.
+//! settlement against `H (Δσ − u0 + u0 U(T_v)) / M`, then the settlement at the drained
+//! end state against `Δσ H/M`.
 //!
 //! Writes `consolidation_profiles.png`/`.svg` (ū/u0 against depth at each T_v, with the
 //! series) and `consolidation_settlement.png`/`.svg` (settlement against T_v, with
 //! Terzaghi's) to `--out DIR` (default `target/examples/consolidation_bonded`).
 //!
-//! `cargo run --release -p poredem --example consolidation_bonded [-- [--out DIR] [PARTICLES [SEED]]]`
+//! `cargo run --release -p poredem --example consolidation_bonded [-- [--out DIR]
+//! [--consolidation-time SECONDS] [PARTICLES [SEED]]]`: `--consolidation-time` is the
+//! wanted `H_d²/c_v` (default 0.05 s; the test uses 0.01 s).
 
 mod common;
 
@@ -17,8 +20,14 @@ use poredem::poroelastic::{
 };
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let (out, positional) = common::out_and_positional("target/examples/consolidation_bonded")?;
-    let mut args = positional.into_iter();
+    let arguments = common::arguments("target/examples/consolidation_bonded")?;
+    arguments.only(&["consolidation-time"])?;
+    let out = arguments.out.clone();
+    let mut settings = ConsolidationSettings::default();
+    if let Some(t) = arguments.option("consolidation-time")? {
+        settings.consolidation_time = t;
+    }
+    let mut args = arguments.positional.into_iter();
     let mut spec = BondedSampleSpec {
         seed: 5,
         ..BondedSampleSpec::default()
@@ -39,7 +48,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         sample.contacts().len(),
         started.elapsed().as_secs_f64()
     );
-    let settings = ConsolidationSettings::default();
     let result = consolidation(&sample, &settings)?;
     let s = &result.scale;
     println!(
@@ -78,13 +86,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             println!("  | {z:.3} | {m:.4} | {t:.4} |");
         }
     }
-    let last = result.profiles.last().ok_or("no profile")?;
     let final_settlement = s.stress_step * s.height / s.constrained_modulus;
     println!(
-        "final: settlement {:.4e} m against Δσ H/M = {:.4e} m ({:+.2} %)",
-        last.settlement,
+        "final (conductances ×{} after T_v = {}, {} steps to ū = {:.1e} u0): settlement {:.4e} m against Δσ H/M = {:.4e} m ({:+.2} %)  [{:.1} s]",
+        settings.tail_conductance_factor,
+        settings.time_factors.last().copied().unwrap_or(f64::NAN),
+        result.tail_steps,
+        result.final_mean_pressure / s.initial_pressure,
+        result.final_settlement,
         final_settlement,
-        100.0 * (last.settlement / final_settlement - 1.0)
+        100.0 * (result.final_settlement / final_settlement - 1.0),
+        started.elapsed().as_secs_f64()
     );
     std::fs::create_dir_all(&out)?;
     let mut profiles = Vec::new();
@@ -127,6 +139,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     .write(&out, "consolidation_profiles")?;
     let micro = 1e6;
+    let end = settings.time_factors.last().copied().unwrap_or(1.0);
     Chart {
         title: "Bonded oedometer: settlement against time factor".into(),
         x_label: "T_v = c_v t / H_d²".into(),
@@ -148,6 +161,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     .step_by(50)
                     .map(|r| (r.time_factor, r.settlement * micro))
                     .collect(),
+            ),
+            Series::line(
+                "Δσ H/M",
+                vec![
+                    (0.0, final_settlement * micro),
+                    (end, final_settlement * micro),
+                ],
+            ),
+            Series::line(
+                "measured at the drained end state",
+                vec![
+                    (0.9 * end, result.final_settlement * micro),
+                    (end, result.final_settlement * micro),
+                ],
             ),
         ],
     }

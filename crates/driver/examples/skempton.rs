@@ -6,7 +6,9 @@
 //! `skempton_error.png`/`.svg` (the departure in %, with the discrete prediction) to
 //! `--out DIR` (default `target/examples/skempton`).
 //!
-//! `cargo run --release -p poredem --example skempton [-- [--out DIR] [PARTICLES [SEED]]]`
+//! `cargo run --release -p poredem --example skempton [-- [--out DIR] [--targets B,B,…]
+//! [PARTICLES [SEED]]]`: `--targets` lists the predicted B of the sweep (default 0.2, 0.5,
+//! 0.8, 0.9, 0.95, 0.99).
 
 mod common;
 
@@ -20,8 +22,22 @@ use poredem::poroelastic::{
 const STEP: f64 = 0.01;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let (out, positional) = common::out_and_positional("target/examples/skempton")?;
-    let mut args = positional.into_iter();
+    let arguments = common::arguments("target/examples/skempton")?;
+    arguments.only(&["targets"])?;
+    let targets: Vec<f64> = match arguments.option::<String>("targets")? {
+        None => vec![0.2, 0.5, 0.8, 0.9, 0.95, 0.99],
+        Some(list) => list
+            .split(',')
+            .map(|b| match b.trim().parse::<f64>() {
+                Ok(b) if b > 0.0 && b < 1.0 => Ok(b),
+                _ => Err(format!(
+                    "--targets {list}: allowed a comma list of B in (0, 1)"
+                )),
+            })
+            .collect::<Result<_, _>>()?,
+    };
+    let out = arguments.out.clone();
+    let mut args = arguments.positional.into_iter();
     let mut spec = BondedSampleSpec::default();
     if let Some(n) = args.next() {
         spec.particles = n.parse()?;
@@ -49,7 +65,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     let (mut measured, mut discrete, mut predicted) = (Vec::new(), Vec::new(), Vec::new());
-    for target in [0.2, 0.5, 0.8, 0.9, 0.95, 0.99] {
+    for target in targets {
         let b_f = fluid_bulk_modulus_for(target, bulk, porosity);
         let point = skempton_point(&sample, spec.stress, bulk, b_f, STEP)?;
         predicted.push(point.predicted);

@@ -27,7 +27,7 @@ use poredem_dem::{
     preparation::quasi_static_servo, settle, settle_oedometer,
 };
 use poredem_fluid::terzaghi::{degree_of_consolidation, terzaghi_excess_pressure};
-use poredem_fluid::{DarcyTest, FluidParams, SolverOptions};
+use poredem_fluid::{ConduitLaw, ConduitSize, DarcyTest, FluidParams, SolverOptions};
 use poredem_pores::DrainedBoundary;
 use serde::{Deserialize, Serialize};
 
@@ -36,6 +36,26 @@ use crate::coupling::{DrainageCondition, PoreFluidCoupling};
 
 /// Grain density of the samples (kg/m³), the DEM default.
 const GRAIN_DENSITY: f64 = 2650.0;
+
+/// Viscosity of the undrained equilibrium runs (Pa·s). An undrained equilibrium does not
+/// depend on it, but the run must wait for the pores to equalise the uneven local
+/// response of the grains, over the sample's size L in `L² μ S / κ` (S = 1/K + n/B_f,
+/// κ ≈ 5e-12 m²). With water's 1e-3 that is ~1.9 ms ≈ 13,000 steps for the 1,000-disc
+/// ring at B = 0.2, slower than the grains settle; at 1e-5 it is ~130 steps.
+const EQUALISING_VISCOSITY: f64 = 1e-5;
+
+/// Global damping of an undrained Skempton step, as a fraction of the sample's times
+/// `sqrt(K_u/K_s)`, `K_u = K_s + B_f/n` the undrained bulk modulus. The bonded skeleton
+/// and the fluid are linear elastic, so the equilibrium does not depend on the damping,
+/// but the time to reach it does: the slowest modes scale with `sqrt(K_u)`, and the
+/// sample's damping overdamps them when the fluid is soft and leaves them ringing when
+/// it is stiff. Measured at 1,000 discs (steps to the tight criterion): B = 0.2 took
+/// 12,800 steps at 1×, 6,600 at 0.25–0.4×; B = 0.99 took 10,000 at 1×, 2,200 at 4×.
+const UNDRAINED_DAMPING: f64 = 0.5;
+
+/// Fraction of the stress step within which the consolidation's platen servo takes its
+/// integral part (see [`consolidation`]).
+const APPROACH_BAND: f64 = 0.1;
 
 /// The bonded sample: grains, stiffness and the stress it is bonded at.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -117,6 +137,18 @@ fn tight(relative_step: f64) -> EquilibriumCriterion {
     }
 }
 
+/// `servo` without its integral part. A bonded skeleton is linear elastic and does not
+/// creep, so a proportional servo alone takes the boundary stress to its target with no
+/// steady error, at the loop's own rate `g K/σ`; the integral part, meant for samples
+/// that keep deforming, adds a slow mode of its integral time that a tight stress
+/// tolerance has to wait out (its error decayed by ~10 % per 200 steps at 1,000 discs).
+fn proportional(servo: ServoSettings) -> ServoSettings {
+    ServoSettings {
+        integral_time: f64::INFINITY,
+        ..servo
+    }
+}
+
 /// Discs compacted isotropically in the ring to `spec.stress` (μ = 0.5), bonded, and
 /// settled again tightly at the same stress (drained, no fluid).
 ///
@@ -137,7 +169,7 @@ pub fn bonded_ring_sample(spec: &BondedSampleSpec) -> Result<Simulation<Ring>, D
     sim.bond_contacts();
     let level = CompactionSettings {
         stress: spec.stress,
-        servo: quasi_static_servo(&sim, spec.stress, 1e-2)?,
+        servo: proportional(quasi_static_servo(&sim, spec.stress, 1e-2)?),
         equilibrium: tight(0.01),
         affine_until: 0.0,
     };
@@ -180,7 +212,7 @@ pub fn bonded_oedometer_sample(
     sim.set_params(p)?;
     let level = CompactionSettings {
         stress: spec.stress,
-        servo: oedometer_servo(&sim, spec.stress, 1e-2)?,
+        servo: proportional(oedometer_servo(&sim, spec.stress, 1e-2)?),
         equilibrium: tight(0.01),
         affine_until: 0.0,
     };
@@ -258,7 +290,8 @@ pub fn drained_bulk_modulus(
     relative_step: f64,
 ) -> Result<f64, DriverError> {
     let mut sim = sample.clone();
-    let settings = BulkModulusSettings::for_sample(&sim, stress, relative_step * stress)?;
+    let mut settings = BulkModulusSettings::for_sample(&sim, stress, relative_step * stress)?;
+    settings.servo = proportional(settings.servo);
     Ok(measure_bulk_modulus(&mut sim, &settings)?.bulk_modulus)
 }
 
@@ -339,9 +372,11 @@ fn averaged_mean_stress(sim: &mut Simulation<Ring>, steps: u64) -> Result<f64, D
 /// run under mode 1 until the boundary stress (averaged over 200 steps) is within 1e-3
 /// of the step from its target, the unbalanced-force ratio is below 1e-4, the
 /// kinetic/elastic energy ratio below 1e-10 and ū changed by less than 1e-4 of the step
-/// over the last 200 steps. The servo gain is that of [`quasi_static_servo`] divided by
-/// the undrained/drained stiffness ratio `1 + B_f/(n K_s)`, so the servo loop keeps its
-/// stability margin against the stiffer undrained sample.
+/// over the last 200 steps. The servo is that of [`quasi_static_servo`] without its
+/// integral part, its gain divided by the undrained/drained stiffness ratio
+/// `1 + B_f/(n K_s)`, so the servo loop keeps its stability margin against the stiffer
+/// undrained sample; the global damping is [`UNDRAINED_DAMPING`]` · sqrt(1 + B_f/(n K_s))`
+/// of the sample's, and the viscosity [`EQUALISING_VISCOSITY`].
 ///
 /// # Errors
 /// [`DriverError::InvalidConfig`] for a step outside (0, 0.5), mechanics and fluid
@@ -367,7 +402,7 @@ pub fn skempton_point(
     let area0 = sim.boundary().area();
     let mut coupling = PoreFluidCoupling::new(
         &mut sim,
-        fluid_params(sample, fluid_bulk_modulus, 1e-3),
+        fluid_params(sample, fluid_bulk_modulus, EQUALISING_VISCOSITY),
         SolverOptions::default(),
         DrainageCondition::Undrained,
         1,
@@ -377,8 +412,12 @@ pub fn skempton_point(
     let predicted = skempton_prediction(bulk_modulus, fluid_bulk_modulus, porosity);
     let u0 = coupling.mean_pressure();
     let target = stress * (1.0 + relative_step);
-    let mut servo = quasi_static_servo(&sim, stress, 1e-2)?;
-    servo.gain /= 1.0 + fluid_bulk_modulus / (porosity * bulk_modulus);
+    let stiffening = 1.0 + fluid_bulk_modulus / (porosity * bulk_modulus);
+    let mut params = *sim.params();
+    params.global_damping *= UNDRAINED_DAMPING * stiffening.sqrt();
+    sim.set_params(params)?;
+    let mut servo = proportional(quasi_static_servo(&sim, stress, 1e-2)?);
+    servo.gain /= stiffening;
     sim.boundary_mut()
         .set_control(RingControl::isotropic(target, servo))?;
     let criterion = tight(relative_step);
@@ -462,11 +501,18 @@ pub struct ConsolidationSettings {
     pub flow_interval: u32,
     /// Steps between rows of the settlement–time series.
     pub series_interval: u64,
+    /// After the last time factor the conductances are multiplied by this (≥ 1) and the
+    /// run continues to the drained end state, where the final settlement is read.
+    pub tail_conductance_factor: f64,
+    /// The drained end state: the undrained pores' mean excess pressure within this
+    /// fraction of u0 and the platen stress within it of the step from its target.
+    pub tail_pressure_tolerance: f64,
 }
 
 impl Default for ConsolidationSettings {
     /// 100 kPa, a 1 % step, B_f = 20 MPa (about 2.5 n M on the 400-disc box: u0 ≈ 0.72 Δσ),
-    /// `H_d²/c_v = 0.05 s`, 6 bins, T_v = 0.05, 0.1, 0.2, 0.5, 1.0, 2.0.
+    /// `H_d²/c_v = 0.05 s`, 6 bins, T_v = 0.05, 0.1, 0.2, 0.5, 1.0, then conductances ×10
+    /// to the drained end state (mean excess pressure within 1e-3 of u0).
     fn default() -> Self {
         Self {
             stress: 1e5,
@@ -474,9 +520,11 @@ impl Default for ConsolidationSettings {
             fluid_bulk_modulus: 2e7,
             consolidation_time: 0.05,
             bins: 6,
-            time_factors: vec![0.05, 0.1, 0.2, 0.5, 1.0, 2.0],
+            time_factors: vec![0.05, 0.1, 0.2, 0.5, 1.0],
             flow_interval: 1,
             series_interval: 100,
+            tail_conductance_factor: 10.0,
+            tail_pressure_tolerance: 1e-3,
         }
     }
 }
@@ -521,6 +569,18 @@ impl ConsolidationSettings {
         }
         if self.series_interval == 0 {
             problems.push("series_interval = 0: allowed 1 or more".into());
+        }
+        if !(self.tail_conductance_factor.is_finite() && self.tail_conductance_factor >= 1.0) {
+            problems.push(format!(
+                "tail_conductance_factor = {}: allowed finite and ≥ 1",
+                self.tail_conductance_factor
+            ));
+        }
+        if !(self.tail_pressure_tolerance > 0.0 && self.tail_pressure_tolerance < 1.0) {
+            problems.push(format!(
+                "tail_pressure_tolerance = {}: allowed in (0, 1)",
+                self.tail_pressure_tolerance
+            ));
         }
         invalid("consolidation", problems)
     }
@@ -620,8 +680,15 @@ pub struct ConsolidationResult {
     pub ramp_time_factor: f64,
     /// Largest `|Σw + outflow − initial|/initial` seen.
     pub fluid_balance_error: f64,
-    /// Coupled steps run.
+    /// Coupled steps run up to the last time factor.
     pub steps: u64,
+    /// Coupled steps from there to the drained end state, conductances multiplied by
+    /// [`ConsolidationSettings::tail_conductance_factor`].
+    pub tail_steps: u64,
+    /// Platen settlement at the drained end state (m): against `Δσ H/M`.
+    pub final_settlement: f64,
+    /// Mean excess pressure of the undrained pores there (Pa).
+    pub final_mean_pressure: f64,
 }
 
 /// The undrained response of the bonded oedometer to a platen step.
@@ -642,7 +709,8 @@ pub struct UndrainedResponse {
 /// steps) is within 1e-3 of the step from its target, the unbalanced-force ratio is below
 /// 1e-4, the kinetic/elastic energy ratio below 1e-10 and ū changed by less than 1e-4 of
 /// the step over the last 200 steps: the initial condition of consolidation, measured.
-/// The servo gain is [`oedometer_servo`]'s divided by `1 + B_f/(n M)`.
+/// The servo is [`oedometer_servo`]'s without its integral part, its gain divided by
+/// `1 + B_f/(n M)`; the viscosity is [`EQUALISING_VISCOSITY`].
 ///
 /// # Errors
 /// [`DriverError::InvalidConfig`] for bad settings; mechanics and fluid errors;
@@ -658,14 +726,14 @@ pub fn undrained_oedometer_response(
     let b_f = settings.fluid_bulk_modulus;
     let mut coupling = PoreFluidCoupling::new(
         &mut sim,
-        fluid_params(sample, b_f, 1e-3),
+        fluid_params(sample, b_f, EQUALISING_VISCOSITY),
         SolverOptions::default(),
         DrainageCondition::Undrained,
         1,
     )?;
     let step = settings.relative_step * settings.stress;
     let target = settings.stress + step;
-    let mut servo: ServoSettings = oedometer_servo(&sim, settings.stress, 1e-2)?;
+    let mut servo = proportional(oedometer_servo(&sim, settings.stress, 1e-2)?);
     servo.gain /= 1.0 + b_f / (porosity * constrained_modulus);
     let criterion = tight(settings.relative_step);
     let (mut p0, mut u0) = (0.0, 0.0);
@@ -727,10 +795,16 @@ pub fn undrained_oedometer_response(
 /// κ on the coupled pore network (the Darcy test between the platen and bottom pores,
 /// over the distance between their mean centroid heights), then the viscosity is set to
 /// `μ = κ T_c / (S H_d²)` for the wanted `T_c = H_d²/c_v`. The platen servo's gain is
-/// [`oedometer_servo`]'s divided by the undrained/drained ratio `1 + B_f/(n M)`.
+/// [`oedometer_servo`]'s divided by the undrained/drained ratio `1 + B_f/(n M)`; it runs
+/// without its integral part until the platen stress is within [`APPROACH_BAND`] of the
+/// step from its target. After the last time factor the conductances are multiplied by
+/// `tail_conductance_factor` and the run continues to the drained end state, where the
+/// final settlement is read.
 ///
 /// # Errors
-/// [`DriverError::InvalidConfig`] for bad settings; mechanics and fluid errors.
+/// [`DriverError::InvalidConfig`] for bad settings; mechanics and fluid errors;
+/// [`DriverError::Dem`] with `NotInEquilibrium` if the end state is not reached in ten
+/// times the steps to the last time factor.
 pub fn consolidation(
     sample: &Simulation<Oedometer>,
     settings: &ConsolidationSettings,
@@ -739,7 +813,8 @@ pub fn consolidation(
     let stress_step = settings.relative_step * settings.stress;
     let constrained_modulus = {
         let mut sim = sample.clone();
-        let m = ConstrainedModulusSettings::for_sample(&sim, settings.stress, stress_step)?;
+        let mut m = ConstrainedModulusSettings::for_sample(&sim, settings.stress, stress_step)?;
+        m.servo = proportional(m.servo);
         measure_constrained_modulus(&mut sim, &m)?.constrained_modulus
     };
     let mut sim = sample.clone();
@@ -827,10 +902,16 @@ pub fn consolidation(
     let mut servo: ServoSettings = oedometer_servo(&sim, settings.stress, 1e-2)?;
     servo.gain /= 1.0 + fluid / constrained_modulus;
     let target = settings.stress + stress_step;
+    // The platen approaches the new stress under the proportional servo alone and takes
+    // the integral part only within APPROACH_BAND of the step: integrated over the ramp,
+    // the integral winds up and overshoots, which showed as pressures 4–7 % above u0 at
+    // T_v = 0.005–0.02 (1,000 discs). Past the ramp the integral removes the servo's lag
+    // `ε̇/g` while the sample settles.
     sim.boundary_mut().set_control(PlatenControl::StressServo {
         stress: target,
-        servo,
+        servo: proportional(servo),
     })?;
+    let mut integral_on = false;
     let start = sim.time();
     let time_factor_of = |t: f64| (t - start) / settings.consolidation_time;
     let terzaghi_settlement = |tv: f64| -> Result<f64, DriverError> {
@@ -848,6 +929,9 @@ pub fn consolidation(
         ramp_time_factor: f64::NAN,
         fluid_balance_error: 0.0,
         steps: 0,
+        tail_steps: 0,
+        final_settlement: f64::NAN,
+        final_mean_pressure: f64::NAN,
     };
     let mut next = 0usize;
     while next < settings.time_factors.len() {
@@ -855,6 +939,13 @@ pub fn consolidation(
         result.steps += 1;
         let tv = time_factor_of(sim.time());
         let platen = sim.boundary().platen_stress();
+        if !integral_on && (platen - target).abs() < APPROACH_BAND * stress_step {
+            integral_on = true;
+            sim.boundary_mut().set_control(PlatenControl::StressServo {
+                stress: target,
+                servo,
+            })?;
+        }
         if result.ramp_time_factor.is_nan() && (platen - target).abs() < 0.01 * stress_step {
             result.ramp_time_factor = tv;
         }
@@ -885,7 +976,63 @@ pub fn consolidation(
             break;
         }
     }
-    Ok(result)
+    // The drained end state does not depend on how fast the fluid leaves: wider conduits
+    // take the same coupled system there in 1/factor of the steps.
+    let law = scaled_conduit_law(
+        &coupling.fluid().params().conduit_law,
+        settings.tail_conductance_factor,
+    );
+    coupling.set_conduit_law(law)?;
+    let tolerance = settings.tail_pressure_tolerance * result.scale.initial_pressure;
+    let budget = 10 * result.steps.max(1);
+    loop {
+        for _ in 0..settings.series_interval {
+            sim.step_with(|s| coupling.couple(s))?;
+        }
+        result.tail_steps += settings.series_interval;
+        result.fluid_balance_error = result
+            .fluid_balance_error
+            .max(coupling.fluid_balance_error());
+        let u = undrained_mean_pressure(&coupling);
+        let platen = sim.boundary().platen_stress();
+        if u.abs() <= tolerance
+            && (platen - target).abs() <= settings.tail_pressure_tolerance * stress_step
+        {
+            result.final_settlement = sim.boundary().settlement();
+            result.final_mean_pressure = u;
+            return Ok(result);
+        }
+        if result.tail_steps >= budget {
+            return Err(poredem_dem::DemError::NotInEquilibrium {
+                procedure: "consolidation (drained end state)",
+                steps: result.tail_steps,
+                unbalanced_force_ratio: f64::NAN,
+                kinetic_energy_ratio: f64::NAN,
+                stress_error: (platen - target).abs() / target,
+            }
+            .into());
+        }
+    }
+}
+
+/// `law` with every conduit's conductance multiplied by `factor` (pipes: diameter by
+/// `factor^¼`; slits: aperture by `factor^⅓`).
+fn scaled_conduit_law(law: &ConduitLaw, factor: f64) -> ConduitLaw {
+    let scale = |size: &ConduitSize, power: f64| match size {
+        ConduitSize::Uniform(d) => ConduitSize::Uniform(d * factor.powf(power)),
+        ConduitSize::PerConduit(d) => {
+            ConduitSize::PerConduit(d.iter().map(|d| d * factor.powf(power)).collect())
+        }
+    };
+    match law {
+        ConduitLaw::Pipe { diameter } => ConduitLaw::Pipe {
+            diameter: scale(diameter, 0.25),
+        },
+        ConduitLaw::Slit { aperture, width } => ConduitLaw::Slit {
+            aperture: scale(aperture, 1.0 / 3.0),
+            width: *width,
+        },
+    }
 }
 
 /// Area-mean excess pressure of the undrained pores (Pa).
