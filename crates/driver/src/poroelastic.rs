@@ -9,12 +9,17 @@
 //! - [`consolidation`]: the bonded sample in the oedometer, a constant total stress step on
 //!   the platen, the platen's pores drained, bottom and sides impermeable; the pores'
 //!   pressures binned by height and the platen's settlement against Terzaghi's series with
-//!   `c_v = κ / (μ S)`, `S = 1/M + n/B_f` (derived in docs/driver.md), `M` from a drained
-//!   oedometric step on a clone ([`measure_constrained_modulus`]) and `κ` from the fluid
-//!   crate's [`DarcyTest`] on the same pore network.
+//!   `c_v = κ / (μ S)`, `S = 1/M + n/B_f` (derived in docs/validation.md), `M` from a
+//!   drained oedometric step on a clone ([`measure_constrained_modulus`]) and `κ` from the
+//!   fluid crate's [`DarcyTest`] on the same pore network; after the last time factor, the
+//!   settlement at the drained end state against `Δσ H/M`.
 //!
 //! Both compare measured quantities only with closed forms built from other measured
-//! quantities; nothing is fitted. Invariants: the samples are bonded before any coupling
+//! quantities; nothing is fitted. What only sets how fast an equilibrium is reached —
+//! the servo's integral part, the damping of an undrained step, the viscosity of an
+//! undrained run, the conductances on the way to the drained end state — is chosen for
+//! speed, since a bonded skeleton and its fluid are linear elastic and their equilibria
+//! do not depend on it (docs/validation.md, "Reaching equilibrium quickly"). Invariants: the samples are bonded before any coupling
 //! (so the pore topology never changes), every run starts from a drained equilibrium at
 //! zero excess pressure, and the fluid balance `Σw + outflow` is checked at every record.
 
