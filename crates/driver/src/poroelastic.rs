@@ -1095,3 +1095,59 @@ fn profile(
         terzaghi_settlement: 0.0,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scaled_conduit_law_multiplies_every_conductance_by_the_factor() {
+        let lengths = [1e-4, 3e-4, 7e-4];
+        let laws = [
+            ConduitLaw::pipe(80e-6),
+            ConduitLaw::Pipe {
+                diameter: ConduitSize::PerConduit(vec![40e-6, 80e-6, 120e-6]),
+            },
+            ConduitLaw::slit(20e-6, 1e-3),
+        ];
+        for law in laws {
+            let before = law.conductances(lengths.iter().copied(), 1e-3).unwrap();
+            let after = scaled_conduit_law(&law, 10.0)
+                .conductances(lengths.iter().copied(), 1e-3)
+                .unwrap();
+            for (a, b) in before.iter().zip(&after) {
+                assert!((b / a / 10.0 - 1.0).abs() < 1e-12, "{law:?}: {a} {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn consolidation_settings_name_a_bad_tail() {
+        for (settings, field) in [
+            (
+                ConsolidationSettings {
+                    tail_conductance_factor: 0.5,
+                    ..ConsolidationSettings::default()
+                },
+                "tail_conductance_factor",
+            ),
+            (
+                ConsolidationSettings {
+                    tail_pressure_tolerance: 0.0,
+                    ..ConsolidationSettings::default()
+                },
+                "tail_pressure_tolerance",
+            ),
+        ] {
+            match settings.check() {
+                Err(DriverError::InvalidConfig { problems, .. }) => {
+                    assert!(
+                        problems.iter().any(|p| p.starts_with(field)),
+                        "{problems:?}"
+                    );
+                }
+                other => panic!("{field}: {other:?}"),
+            }
+        }
+    }
+}
