@@ -161,17 +161,23 @@ pub fn pressure_loads_closed(
         grouped[next[a.body]] = i;
         next[a.body] += 1;
     }
+    // The polar angle of each grouped arc's start, computed once per arc: evaluated inside
+    // the comparator it cost two `atan2` per comparison, most of this function's time.
+    let mut angle = vec![0.0; arcs.len()];
+    for body in 0..n_bodies {
+        let c = reference_points[body];
+        for &i in &grouped[start[body]..start[body + 1]] {
+            let d = arcs[i].start - c;
+            angle[i] = d.y.atan2(d.x);
+        }
+    }
     for body in 0..n_bodies {
         let group = &mut grouped[start[body]..start[body + 1]];
         if group.is_empty() {
             continue;
         }
         let c = reference_points[body];
-        let angle = |i: usize| {
-            let d = arcs[i].start - c;
-            d.y.atan2(d.x)
-        };
-        group.sort_by(|&i, &j| angle(i).total_cmp(&angle(j)));
+        group.sort_by(|&i, &j| angle[i].total_cmp(&angle[j]));
         let m = group.len();
         for k in 0..m {
             let (this, following) = (&arcs[group[k]], &arcs[group[(k + 1) % m]]);

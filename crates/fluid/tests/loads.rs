@@ -464,3 +464,87 @@ fn a_covered_stretch_carries_the_mean_pressure_of_the_pores_either_side() {
     assert!(rel(added.y, -extra) < 1e-12, "{added:?} vs {extra}");
     assert!(added.x.abs() < 1e-12 * extra);
 }
+
+#[test]
+fn closed_outline_gaps_carry_the_mean_pressure_of_their_neighbours_in_any_listing_order() {
+    // Each disc's outline is cut into arcs separated by gaps (hidden contact lenses); the
+    // arcs are then listed shuffled across bodies. The closed loads must equal the direct
+    // sum: every arc at its pore's pressure plus every gap, taken in angular order about
+    // the centre, at the mean of the two arcs beside it.
+    use poredem_geometry::arc_pressure_load;
+    let mut rng = Rng::new(7);
+    let mut centres = Vec::new();
+    let mut arcs = Vec::new();
+    let mut expected = Vec::new();
+    let pressures: Vec<f64> = (0..11).map(|p| 1e4 * (1.0 + p as f64)).collect();
+    for body in 0..40 {
+        let centre = DVec2::new(rng.range(-1e-3, 1e-3), rng.range(-1e-3, 1e-3));
+        let r = rng.range(1e-4, 3e-4);
+        let shape = Ellipse::new(centre, 0.0, r, r).unwrap();
+        let pieces = 1 + body % 6;
+        let mut cuts: Vec<f64> = (0..pieces)
+            .map(|_| rng.range(0.0, std::f64::consts::TAU))
+            .collect();
+        cuts.sort_by(f64::total_cmp);
+        let gap = 0.02;
+        let body_arcs: Vec<ExposedArc> = (0..pieces)
+            .map(|k| {
+                let next = if k + 1 == pieces {
+                    cuts[0] + std::f64::consts::TAU
+                } else {
+                    cuts[k + 1]
+                };
+                ExposedArc {
+                    body,
+                    pore: (body + 3 * k) % pressures.len(),
+                    start: shape.outline_point(cuts[k]),
+                    end: shape.outline_point(next - gap),
+                }
+            })
+            .collect();
+        let mut force = DVec2::ZERO;
+        let mut torque = 0.0;
+        for (k, a) in body_arcs.iter().enumerate() {
+            let following = &body_arcs[(k + 1) % pieces];
+            for (from, to, u) in [
+                (a.start, a.end, pressures[a.pore]),
+                (
+                    a.end,
+                    following.start,
+                    0.5 * (pressures[a.pore] + pressures[following.pore]),
+                ),
+            ] {
+                let load = arc_pressure_load(centre, from, to, u, T);
+                force += load.force;
+                torque += load.torque;
+            }
+        }
+        expected.push((force, torque, r));
+        centres.push(centre);
+        arcs.extend(body_arcs);
+    }
+    // Fisher–Yates shuffle of the arc list.
+    for i in (1..arcs.len()).rev() {
+        let j = (rng.uniform() * (i + 1) as f64) as usize;
+        arcs.swap(i, j.min(i));
+    }
+    let closed = vec![true; centres.len()];
+    let loads = pressure_loads_closed(&arcs, &centres, &closed, &pressures, T).unwrap();
+    for (body, (load, (force, torque, r))) in loads.iter().zip(&expected).enumerate() {
+        let scale = 1.1e5 * T * r;
+        assert!(
+            (load.force - *force).length() < 1e-12 * scale,
+            "body {body}: {} vs {force}",
+            load.force
+        );
+        assert!(
+            (load.torque - torque).abs() < 1e-12 * scale * r,
+            "body {body}"
+        );
+        // The gaps matter: without them the force differs by far more than rounding.
+        assert!(
+            force.length() > 1e-6 * scale || body % 6 == 0,
+            "body {body}"
+        );
+    }
+}
