@@ -246,6 +246,29 @@ impl Transition {
         self.listed_groups().chain(kept)
     }
 
+    /// For every new pore, one old pore it descends from: its own old pore if kept, the
+    /// first (lowest-numbered) old pore of its group otherwise, `u32::MAX` if the group has
+    /// none. O(pores), unlike [`Transition::source_of`] per pore; `out` is resized to the
+    /// new pore count.
+    pub fn predecessors_into(&self, out: &mut Vec<u32>) {
+        out.clear();
+        out.resize(self.n_new, u32::MAX);
+        if self.keeps_unlisted {
+            for (j, p) in out.iter_mut().enumerate() {
+                *p = j as u32;
+            }
+            for &(j, i) in &self.moved {
+                out[j as usize] = i;
+            }
+        }
+        for g in self.listed_groups() {
+            let first = g.old.first().copied().unwrap_or(u32::MAX);
+            for &j in g.new {
+                out[j as usize] = first;
+            }
+        }
+    }
+
     /// Churn counts of this step.
     pub fn churn(&self) -> &Churn {
         &self.churn

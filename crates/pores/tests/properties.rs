@@ -5,7 +5,7 @@
 mod common;
 
 use common::{Packing, PackingSpec, generate, random_motion};
-use poredem_pores::{Churn, PoreNetwork, compensated_sum, track_groups};
+use poredem_pores::{Churn, PoreNetwork, PoreSource, Transition, compensated_sum, track_groups};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -104,6 +104,22 @@ proptest! {
     }
 }
 
+/// Every new pore's predecessor is where its fluid comes from: its kept old pore, or the
+/// first old pore of its group.
+fn assert_predecessors_are_sources(transition: &Transition) {
+    let mut predecessors = Vec::new();
+    transition.predecessors_into(&mut predecessors);
+    assert_eq!(predecessors.len(), transition.n_new_pores());
+    for (j, &p) in predecessors.iter().enumerate() {
+        let expected = match transition.source_of(j) {
+            PoreSource::Kept(i) => i,
+            PoreSource::Group(g) => transition.listed_group(g as usize).old[0],
+        };
+        assert_eq!(p, expected, "new pore {j}");
+        assert!((p as usize) < transition.n_old_pores(), "new pore {j}");
+    }
+}
+
 /// One long random run: after every step the incremental network must equal a fresh
 /// build (same pores, holes, floaters, null faces, areas, centroids), and its groups must
 /// equal the arc rule applied to every face of the two fresh networks.
@@ -140,6 +156,8 @@ fn incremental_run(kind: u8, n: usize, remove: f64, seed: u64, steps: usize) -> 
                 "seed {seed} step {step}: groups differ: incremental-only (old, new) sizes {only_mine:?}, reference-only {only_theirs:?}"
             );
         }
+        assert_predecessors_are_sources(net.transition());
+        assert_predecessors_are_sources(&reference);
         let churn = *net.churn();
         assert_eq!(churn.split, reference.churn().split);
         assert_eq!(churn.merged, reference.churn().merged);
