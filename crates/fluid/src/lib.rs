@@ -143,6 +143,7 @@ pub use loads::{
 pub use network::{Conduit, Network};
 pub use poredem_geometry::ArcLoad;
 pub use steady::{DarcyTest, Permeability, SteadyFlow, SteadySolver};
+pub use system::REORDER_FILL_RATIO;
 pub use transient::{
     Fluid, FluidParams, LinearSolver, PatternChange, SolverOptions, StepReport, TimeScheme,
 };

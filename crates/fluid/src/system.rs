@@ -8,12 +8,25 @@
 //! a Jacobi-preconditioned conjugate-gradient alternative.
 //!
 //! Invariants: the pattern depends only on the number of pores, the conduit pore pairs and
-//! the fixed mask; the symbolic factorisation (fill-reducing AMD ordering, elimination
-//! tree, supernodes) is computed once per pattern and reused for every numeric
-//! factorisation while the pattern is unchanged. Values are refilled in place through the
-//! precomputed slot map, so a step allocates nothing.
+//! the fixed mask; the symbolic factorisation (elimination tree, supernodes) is computed
+//! once per pattern and reused for every numeric factorisation while the pattern is
+//! unchanged. Values are refilled in place through the precomputed slot map, so a step
+//! allocates nothing.
 //!
-//! faer 0.24 API used: `factorize_symbolic_cholesky` (AMD) once per pattern, then
+//! **Elimination order.** The fill-reducing order is kept beside the pattern. A fresh AMD
+//! ordering is computed for a new system, or when a new pattern comes without a map from
+//! its pores to the previous ones. With such a map ([`SpdSystem::set_pattern_tracked`]),
+//! the previous order is carried over instead (each new free row takes the position of the
+//! old pore it descends from, ties in row order), which skips the AMD ordering, the
+//! costliest part of the analysis; it is kept only while the factor it gives holds at most
+//! [`REORDER_FILL_RATIO`] times the fill per row of the last fresh AMD ordering, and
+//! replaced by a fresh AMD ordering otherwise. The order is a function of the history, so
+//! it is part of the serialized state ([`SpdSystem::elimination_order`]): restoring it
+//! gives the same factor, bit for bit.
+//!
+//! faer 0.24 API used: `amd::order_maybe_unsorted` for a fresh ordering (the call
+//! `factorize_symbolic_cholesky` makes for `SymmetricOrdering::Amd`), then
+//! `factorize_symbolic_cholesky` with `SymmetricOrdering::Custom` once per pattern, then
 //! `SymbolicCholesky::factorize_numeric_llt` and `LltRef::solve_in_place_with_conj` per
 //! step, with the factor values and workspace kept between steps and the parallelism
 //! passed explicitly. The high-level `SymbolicLlt::try_new` / `Llt::try_new_with_symbolic`
@@ -24,6 +37,8 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::solvers::LltError;
+use faer::perm::PermRef;
+use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
     factorize_symbolic_cholesky,
@@ -36,6 +51,12 @@ use crate::network::Conduit;
 
 /// Marker for "no slot / not a free pore".
 pub(crate) const NONE: usize = usize::MAX;
+
+/// A carried-over elimination order is kept while its factor holds at most this many
+/// times the entries per row of the last fresh AMD ordering's factor; beyond it a fresh
+/// AMD ordering is computed. The numeric factorisation and the solves cost about in
+/// proportion to the fill, so the bound caps their extra cost at 25 %.
+pub const REORDER_FILL_RATIO: f64 = 1.25;
 
 /// Sparsity pattern of the free-pore system and the slot map of every conduit.
 #[derive(Clone, Debug)]
@@ -166,8 +187,25 @@ pub(crate) struct SpdSystem {
     values: Vec<f64>,
     factor: Option<Factor>,
     par: Par,
+    /// Elimination order of the current pattern (free rows, first eliminated first), or
+    /// `None` to compute a fresh AMD ordering at the next factorisation.
+    order: Option<Vec<usize>>,
+    /// Factor entries per row of the last fresh AMD ordering (0 before the first).
+    amd_fill_per_row: f64,
     /// How many symbolic factorisations have been computed (for tests and reports).
     pub symbolic_count: usize,
+    /// How many fresh AMD orderings have been computed (for tests and reports).
+    pub amd_count: usize,
+}
+
+/// The part of an [`SpdSystem`] that is a function of its history rather than of the
+/// current network: the elimination order and the fill reference it is checked against.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub(crate) struct EliminationOrder {
+    /// Free rows in elimination order; `None` for "fresh AMD at the next factorisation".
+    pub order: Option<Vec<usize>>,
+    /// Factor entries per row of the last fresh AMD ordering.
+    pub amd_fill_per_row: f64,
 }
 
 impl SpdSystem {
@@ -179,8 +217,56 @@ impl SpdSystem {
             values: vec![0.0; nnz],
             factor: None,
             par,
+            order: None,
+            amd_fill_per_row: 0.0,
             symbolic_count: 0,
+            amd_count: 0,
         }
+    }
+
+    /// The elimination order and its fill reference, to serialize.
+    pub fn elimination_order(&self) -> EliminationOrder {
+        EliminationOrder {
+            order: self.order.clone(),
+            amd_fill_per_row: self.amd_fill_per_row,
+        }
+    }
+
+    /// Restores a serialized elimination order for the current pattern; the next
+    /// factorisation uses it (as it would have in the run that saved it).
+    ///
+    /// # Errors
+    /// [`FluidError::LinearAlgebra`] unless the order is a permutation of the free rows and
+    /// the fill reference is finite and ≥ 0.
+    pub fn restore_elimination_order(&mut self, state: EliminationOrder) -> Result<()> {
+        let n = self.pattern.n();
+        if !(state.amd_fill_per_row.is_finite() && state.amd_fill_per_row >= 0.0) {
+            return Err(FluidError::LinearAlgebra {
+                message: format!(
+                    "elimination order: fill reference {} (allowed: finite, >= 0)",
+                    state.amd_fill_per_row
+                ),
+            });
+        }
+        if let Some(order) = &state.order {
+            let mut seen = vec![false; n];
+            let valid = order.len() == n
+                && order
+                    .iter()
+                    .all(|&r| r < n && !std::mem::replace(&mut seen[r], true));
+            if !valid {
+                return Err(FluidError::LinearAlgebra {
+                    message: format!(
+                        "elimination order: {} entries are not a permutation of the {n} free rows",
+                        order.len()
+                    ),
+                });
+            }
+        }
+        self.factor = None;
+        self.order = state.order;
+        self.amd_fill_per_row = state.amd_fill_per_row;
+        Ok(())
     }
 
     /// The current pattern.
@@ -190,12 +276,21 @@ impl SpdSystem {
     }
 
     /// Installs a new pattern; keeps the symbolic factorisation if the structure is
-    /// unchanged. Returns whether it was kept.
-    pub fn set_pattern(&mut self, pattern: Pattern) -> bool {
+    /// unchanged. Returns whether it was kept. When the structure changed and `previous`
+    /// maps every new pore to the old pore it descends from ([`NONE`] for none), the
+    /// current elimination order is carried over to the new pattern (see the module docs);
+    /// without it the next factorisation computes a fresh AMD ordering.
+    pub fn set_pattern_tracked(&mut self, pattern: Pattern, previous: Option<&[usize]>) -> bool {
         let same = self.pattern.same_structure(&pattern);
         if !same {
             self.factor = None;
             self.values = vec![0.0; pattern.nnz()];
+            self.order = match (self.order.take(), previous) {
+                (Some(order), Some(previous)) => {
+                    Some(carried_order(&self.pattern, &order, &pattern, previous))
+                }
+                _ => None,
+            };
         } else if let Some(f) = &mut self.factor {
             f.numeric_ready = false;
         }
@@ -247,15 +342,26 @@ impl SpdSystem {
             return Ok(());
         }
         if self.factor.is_none() {
-            let symbolic = factorize_symbolic_cholesky(
-                self.pattern.symbolic.as_ref(),
-                Side::Upper,
-                SymmetricOrdering::Amd,
-                CholeskySymbolicParams::default(),
-            )
-            .map_err(|e| FluidError::LinearAlgebra {
-                message: format!("{e:?}"),
-            })?;
+            let n = self.pattern.n();
+            let carried = match self.order.take() {
+                Some(order) => {
+                    let symbolic = self.symbolic_with(&order)?;
+                    let bound = REORDER_FILL_RATIO * self.amd_fill_per_row * n as f64;
+                    (symbolic.len_val() as f64 <= bound).then_some((symbolic, order))
+                }
+                None => None,
+            };
+            let (symbolic, order) = match carried {
+                Some(kept) => kept,
+                None => {
+                    let order = self.amd_order()?;
+                    let symbolic = self.symbolic_with(&order)?;
+                    self.amd_fill_per_row = symbolic.len_val() as f64 / n as f64;
+                    self.amd_count += 1;
+                    (symbolic, order)
+                }
+            };
+            self.order = Some(order);
             let req = StackReq::or(
                 symbolic.factorize_numeric_llt_scratch::<f64>(self.par, Default::default()),
                 symbolic.solve_in_place_scratch::<f64>(1, self.par),
@@ -289,6 +395,47 @@ impl SpdSystem {
             })?;
         f.numeric_ready = true;
         Ok(())
+    }
+
+    /// A fresh AMD ordering of the current pattern (free rows, first eliminated first).
+    fn amd_order(&self) -> Result<Vec<usize>> {
+        let n = self.pattern.n();
+        let a = self.pattern.symbolic.as_ref();
+        let mut fwd = vec![0usize; n];
+        let mut inv = vec![0usize; n];
+        let mut buffer = MemBuffer::new(amd::order_maybe_unsorted_scratch::<usize>(
+            n,
+            a.compute_nnz(),
+        ));
+        amd::order_maybe_unsorted(
+            &mut fwd,
+            &mut inv,
+            a,
+            amd::Control::default(),
+            MemStack::new(&mut buffer),
+        )
+        .map_err(|e| FluidError::LinearAlgebra {
+            message: format!("{e:?}"),
+        })?;
+        Ok(fwd)
+    }
+
+    /// The symbolic factorisation of the current pattern in elimination order `order`.
+    fn symbolic_with(&self, order: &[usize]) -> Result<SymbolicCholesky<usize>> {
+        let n = order.len();
+        let mut inv = vec![0usize; n];
+        for (position, &row) in order.iter().enumerate() {
+            inv[row] = position;
+        }
+        factorize_symbolic_cholesky(
+            self.pattern.symbolic.as_ref(),
+            Side::Upper,
+            SymmetricOrdering::Custom(PermRef::new_checked(order, &inv, n)),
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| FluidError::LinearAlgebra {
+            message: format!("{e:?}"),
+        })
     }
 
     /// Solves A x = rhs in place with the current factorisation ([`SpdSystem::factorize`]
@@ -404,6 +551,39 @@ impl SpdSystem {
             tolerance,
         })
     }
+}
+
+/// The elimination order of `new` carried over from `order` on `old`: each new free row
+/// takes the position of the old pore it descends from (`previous[pore]`, [`NONE`] or a
+/// fixed old pore for none: after every carried row), ties in row order. A counting sort,
+/// O(rows).
+fn carried_order(old: &Pattern, order: &[usize], new: &Pattern, previous: &[usize]) -> Vec<usize> {
+    let n_old = old.n();
+    let mut position_of_old_row = vec![0usize; n_old];
+    for (position, &row) in order.iter().enumerate() {
+        position_of_old_row[row] = position;
+    }
+    let key = |pore: usize| {
+        let old_pore = previous.get(pore).copied().unwrap_or(NONE);
+        match old.free_index.get(old_pore) {
+            Some(&row) if row != NONE => position_of_old_row[row],
+            _ => n_old,
+        }
+    };
+    let mut start = vec![0usize; n_old + 2];
+    for &pore in &new.free_pores {
+        start[key(pore) + 1] += 1;
+    }
+    for k in 0..=n_old {
+        start[k + 1] += start[k];
+    }
+    let mut carried = vec![0usize; new.n()];
+    for (row, &pore) in new.free_pores.iter().enumerate() {
+        let k = key(pore);
+        carried[start[k]] = row;
+        start[k] += 1;
+    }
+    carried
 }
 
 /// Work vectors of [`SpdSystem::solve_cg`], kept between steps.

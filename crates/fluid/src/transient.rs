@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use crate::conduit::ConduitLaw;
 use crate::error::{FluidError, Result, require_len, require_positive};
 use crate::network::Network;
-use crate::system::{CgWork, NONE, Pattern, SpdSystem, parallelism};
+use crate::system::{CgWork, EliminationOrder, NONE, Pattern, SpdSystem, parallelism};
 
 /// Physical parameters of the pore fluid and the slice.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -260,6 +260,10 @@ impl Fluid {
     }
 
     fn rebuild_pattern(&mut self) -> PatternChange {
+        self.rebuild_pattern_tracked(None)
+    }
+
+    fn rebuild_pattern_tracked(&mut self, previous: Option<&[usize]>) -> PatternChange {
         let n = self.network.n_pores();
         if !matches!(self.options.scheme, TimeScheme::Implicit(_)) {
             self.system = None;
@@ -270,7 +274,7 @@ impl Fluid {
         let n_free = pattern.n();
         let change = match &mut self.system {
             Some(system) => {
-                if system.set_pattern(pattern) {
+                if system.set_pattern_tracked(pattern, previous) {
                     PatternChange::Unchanged
                 } else {
                     PatternChange::Rebuilt
@@ -414,6 +418,40 @@ impl Fluid {
         fluid_content: Vec<f64>,
         conduit_law: Option<ConduitLaw>,
     ) -> Result<PatternChange> {
+        self.replace_network_inner(network, fluid_content, conduit_law, None)
+    }
+
+    /// Like [`Fluid::replace_network`], for a network that evolved from the current one:
+    /// `previous[j]` is a pore of the current network that new pore `j` descends from
+    /// (e.g. the first old pore of its pore group; `usize::MAX` for none). When the
+    /// sparsity pattern changes, the Cholesky factorisation then carries the current
+    /// elimination order over to the new pores instead of computing a fresh AMD ordering,
+    /// as long as its fill stays within [`crate::REORDER_FILL_RATIO`] of the last fresh
+    /// one (see [`Fluid::amd_orderings`]). The pressures are those of the other path to
+    /// rounding (only the order of the elimination differs); Σw + outflow is conserved
+    /// exactly as there.
+    ///
+    /// # Errors
+    /// As [`Fluid::replace_network`], plus [`FluidError::LengthMismatch`] unless
+    /// `previous` has one entry per new pore. On error `self` is unchanged.
+    pub fn replace_network_tracked(
+        &mut self,
+        network: Network,
+        fluid_content: Vec<f64>,
+        conduit_law: Option<ConduitLaw>,
+        previous: &[usize],
+    ) -> Result<PatternChange> {
+        require_len("previous", network.n_pores(), previous.len())?;
+        self.replace_network_inner(network, fluid_content, conduit_law, Some(previous))
+    }
+
+    fn replace_network_inner(
+        &mut self,
+        network: Network,
+        fluid_content: Vec<f64>,
+        conduit_law: Option<ConduitLaw>,
+        previous: Option<&[usize]>,
+    ) -> Result<PatternChange> {
         require_len("fluid_content", network.n_pores(), fluid_content.len())?;
         validate_fluid_content(&fluid_content)?;
         let law = conduit_law.as_ref().unwrap_or(&self.params.conduit_law);
@@ -449,7 +487,7 @@ impl Fluid {
         }
         self.network = network;
         self.conductances = conductances;
-        Ok(self.rebuild_pattern())
+        Ok(self.rebuild_pattern_tracked(previous))
     }
 
     /// Replaces the conduit law (e.g. a new diameter) and recomputes the conductances.
@@ -690,6 +728,12 @@ impl Fluid {
     pub fn symbolic_factorisations(&self) -> usize {
         self.system.as_ref().map_or(0, |s| s.symbolic_count)
     }
+
+    /// Fresh AMD orderings computed so far (at most one per symbolic factorisation; fewer
+    /// when [`Fluid::replace_network_tracked`] carried the order over).
+    pub fn amd_orderings(&self) -> usize {
+        self.system.as_ref().map_or(0, |s| s.amd_count)
+    }
 }
 
 /// Moves Δt·k·(u_a − u_b) from pore a to pore b for every conduit. Drained pores do not
@@ -759,7 +803,8 @@ pub(crate) fn compensated_sum(values: impl Iterator<Item = f64>) -> f64 {
 
 /// The state of a [`Fluid`] that determines its future, as serialized: everything but the
 /// assembled system and the solver scratch, which are pure functions of it (the system is
-/// re-assembled and re-factorised at every implicit step). Restoring it and stepping gives
+/// re-assembled and re-factorised at every implicit step), and the elimination order the
+/// factorisation uses, which depends on the history of patterns. Restoring it and stepping gives
 /// results bit for bit equal to stepping the original.
 #[derive(Serialize)]
 struct FluidStateRef<'a> {
@@ -774,6 +819,8 @@ struct FluidStateRef<'a> {
     time: f64,
     /// The CG warm start (or the explicit scheme's per-pore pressures).
     work_u: &'a [f64],
+    /// The Cholesky elimination order (a function of the history of patterns).
+    elimination_order: EliminationOrder,
 }
 
 #[derive(Deserialize)]
@@ -788,6 +835,7 @@ struct FluidState {
     outflow_compensation: f64,
     time: f64,
     work_u: Vec<f64>,
+    elimination_order: EliminationOrder,
 }
 
 impl Serialize for Fluid {
@@ -806,6 +854,11 @@ impl Serialize for Fluid {
             outflow_compensation: self.outflow_compensation,
             time: self.time,
             work_u: &self.work_u,
+            elimination_order: self
+                .system
+                .as_ref()
+                .map(SpdSystem::elimination_order)
+                .unwrap_or_default(),
         }
         .serialize(serializer)
     }
@@ -865,6 +918,11 @@ impl<'de> Deserialize<'de> for Fluid {
             )));
         }
         fluid.work_u = state.work_u;
+        if let Some(system) = &mut fluid.system {
+            system
+                .restore_elimination_order(state.elimination_order)
+                .map_err(D::Error::custom)?;
+        }
         Ok(fluid)
     }
 }
