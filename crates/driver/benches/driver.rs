@@ -147,6 +147,14 @@ fn main() {
                     ..StageSplit::default()
                 };
                 if let Some(c) = &test.coupling {
+                    eprintln!(
+                        "coupled, {threads} thread(s): {} topology changes, {} pattern changes, \
+                         {} symbolic factorisations, {} fresh AMD orderings since the start",
+                        c.counts().topology_changes,
+                        c.counts().pattern_rebuilds,
+                        c.fluid().symbolic_factorisations(),
+                        c.fluid().amd_orderings()
+                    );
                     let t = c.timers();
                     s.pore_topology_and_areas = t.pores.as_secs_f64();
                     s.fluid_transfer = t.transfer.as_secs_f64();

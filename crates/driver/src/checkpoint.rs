@@ -24,8 +24,8 @@ const MAX_KIND_LEN: usize = 256;
 
 /// Version of the checkpoint format this build writes and reads. Bump it whenever a
 /// checkpointed type changes shape (2: the shearing state and prepared samples with the
-/// void ratio before consolidation).
-pub const FORMAT_VERSION: u32 = 2;
+/// void ratio before consolidation; 3: the pore fluid with its Cholesky elimination order).
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Write `state` of kind `kind` to `path` atomically.
 ///

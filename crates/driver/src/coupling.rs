@@ -9,8 +9,9 @@
 //!    ring vertices `x_N`;
 //! 2. **fluid transfer** — on a topology change the fluid contents `w` move to the new
 //!    pores through the pore groups ([`PoreNetwork::transfer_fluid`], Σw conserved to
-//!    rounding) and the fluid takes the new network ([`Fluid::replace_network`], symbolic
-//!    factorisation kept when the pattern is unchanged); otherwise only the pore volumes
+//!    rounding) and the fluid takes the new network ([`Fluid::replace_network_tracked`]:
+//!    symbolic factorisation kept when the pattern is unchanged, the elimination order
+//!    carried over through the pore groups when it changed); otherwise only the pore volumes
 //!    and conduit lengths change ([`Fluid::update_geometry`]), so squeezing a pore raises
 //!    its pressure at once;
 //! 3. **stiffness** — on a topology change (and every [`STIFFNESS_REFRESH_STEPS`]) the
@@ -150,6 +151,11 @@ pub struct PoreFluidCoupling {
     boundary_chain: Vec<BoundarySegment>,
     new_content: Vec<f64>,
     lengths: Vec<f64>,
+    /// For each new pore, an old pore it descends from (scratch of a topology change).
+    #[serde(skip)]
+    predecessors: Vec<u32>,
+    #[serde(skip)]
+    previous_pore: Vec<usize>,
 }
 
 fn pores_body(body: DemBody) -> Body {
@@ -262,6 +268,8 @@ impl PoreFluidCoupling {
             boundary_chain: Vec::new(),
             new_content: Vec::new(),
             lengths,
+            predecessors: Vec::new(),
+            previous_pore: Vec::new(),
         };
         coupling.gather_arcs(simulation);
         coupling.refresh_stiffness(simulation)?;
@@ -333,9 +341,26 @@ impl PoreFluidCoupling {
                 self.min_conduit_length,
                 &mut self.lengths,
             )?;
-            let change =
-                self.fluid
-                    .replace_network(network, std::mem::take(&mut self.new_content), None)?;
+            // The pore groups tell which old pore each new one comes from, so the solver
+            // can carry its elimination order over instead of reordering from scratch.
+            self.network
+                .transition()
+                .predecessors_into(&mut self.predecessors);
+            self.previous_pore.clear();
+            self.previous_pore
+                .extend(self.predecessors.iter().map(|&p| {
+                    if p == u32::MAX {
+                        usize::MAX
+                    } else {
+                        p as usize
+                    }
+                }));
+            let change = self.fluid.replace_network_tracked(
+                network,
+                std::mem::take(&mut self.new_content),
+                None,
+                &self.previous_pore,
+            )?;
             self.counts.topology_changes += 1;
             if change == poredem_fluid::PatternChange::Rebuilt {
                 self.counts.pattern_rebuilds += 1;
