@@ -125,7 +125,8 @@ pub fn pressure_loads(
 /// pressure load an interior particle with exactly zero force and torque, as a real grain
 /// touching its neighbours at points would be. Arcs of one body are ordered by the polar
 /// angle of their start point about the reference point (valid for convex outlines around
-/// their centre). A body with one arc whose start equals its end (a floater) has no gap.
+/// their centre), through a monotone key of the angle rather than the angle itself. A body
+/// with one arc whose start equals its end (a floater) has no gap.
 ///
 /// # Errors
 /// As [`pressure_loads`], plus [`FluidError::LengthMismatch`] for `closed_outline`.
@@ -161,14 +162,13 @@ pub fn pressure_loads_closed(
         grouped[next[a.body]] = i;
         next[a.body] += 1;
     }
-    // The polar angle of each grouped arc's start, computed once per arc: evaluated inside
-    // the comparator it cost two `atan2` per comparison, most of this function's time.
+    // The angular key of each grouped arc's start, computed once per arc (evaluated inside
+    // the comparator, `atan2` cost two calls per comparison, most of this function's time).
     let mut angle = vec![0.0; arcs.len()];
     for body in 0..n_bodies {
         let c = reference_points[body];
         for &i in &grouped[start[body]..start[body + 1]] {
-            let d = arcs[i].start - c;
-            angle[i] = d.y.atan2(d.x);
+            angle[i] = pseudo_angle(arcs[i].start - c);
         }
     }
     for body in 0..n_bodies {
@@ -191,6 +191,20 @@ pub fn pressure_loads_closed(
         }
     }
     Ok(loads)
+}
+
+/// A key in [0, 4) that increases with the polar angle of `d` measured counter-clockwise
+/// from +x over [0, 2π) (the "diamond angle": 1 − x/(|x| + |y|) above the x axis,
+/// 3 + x/(|x| + |y|) below). It orders directions as `atan2` does, with one division and
+/// no transcendental function; only the cyclic order matters to the gap loads. 0 for d = 0.
+#[inline]
+fn pseudo_angle(d: DVec2) -> f64 {
+    let l1 = d.x.abs() + d.y.abs();
+    if l1 == 0.0 {
+        return 0.0;
+    }
+    let p = d.x / l1;
+    if d.y >= 0.0 { 1.0 - p } else { 3.0 + p }
 }
 
 /// One straight segment of a closed boundary polygon, for
@@ -483,5 +497,39 @@ impl Fluid {
             self.params().bulk_modulus,
             self.params().thickness,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_pseudo_angle_orders_directions_as_their_polar_angle() {
+        // Directions at known angles, including the axes and both sides of the ±π cut.
+        let mut angles: Vec<f64> = (0..720)
+            .map(|k| k as f64 * std::f64::consts::TAU / 720.0)
+            .collect();
+        angles.extend([
+            1e-9,
+            std::f64::consts::PI - 1e-9,
+            std::f64::consts::PI + 1e-9,
+            std::f64::consts::TAU - 1e-9,
+        ]);
+        angles.sort_by(f64::total_cmp);
+        let keys: Vec<f64> = angles
+            .iter()
+            .map(|&t| pseudo_angle(3.7 * DVec2::new(t.cos(), t.sin())))
+            .collect();
+        for (k, pair) in keys.windows(2).enumerate() {
+            assert!(
+                pair[0] < pair[1],
+                "angles {} and {}: keys {pair:?}",
+                angles[k],
+                angles[k + 1]
+            );
+        }
+        assert!(keys.iter().all(|&k| (0.0..4.0).contains(&k)));
+        assert_eq!(pseudo_angle(DVec2::ZERO), 0.0);
     }
 }
