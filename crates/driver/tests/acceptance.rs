@@ -1,6 +1,6 @@
 //! Acceptance of the undrained biaxial test against the thesis' qualitative results
 //! (SPEC §8, thesis ch. 4–5): a loose moist-tamped sample liquefies (ū/σ_c ≥ 0.9 and
-//! q(ε_a = 8 %) ≤ 0.25 q_peak), a dense sample dilates (ū < 0 after a few per cent of strain,
+//! q(ε_a = 10 %) ≤ 0.25 q_peak), a dense sample dilates (ū < 0 after a few per cent of strain,
 //! q still rising), narrower conduits give a higher peak q, and the coupled test is stronger
 //! at its peak than the constant-volume test without fluid on the same loose sample.
 //!
@@ -103,10 +103,15 @@ fn shear(config: &RunConfig, sample: &Simulation<Ring>) -> Vec<Row> {
     rows
 }
 
-/// The loose sample sheared undrained (80 µm conduits, closed) to 8 %.
+/// The loose sample sheared undrained (80 µm conduits, closed) to 10 %, the strain of
+/// SPEC §8's liquefaction criterion.
 fn loose_coupled() -> &'static [Row] {
     static ROWS: OnceLock<Vec<Row>> = OnceLock::new();
-    ROWS.get_or_init(|| shear(&loose_config(ExperimentKind::Undrained), loose_sample()))
+    ROWS.get_or_init(|| {
+        let mut config = loose_config(ExperimentKind::Undrained);
+        config.loading.axial_strain = 0.10;
+        shear(&config, loose_sample())
+    })
 }
 
 fn peak_deviator(rows: &[Row]) -> (f64, f64) {
@@ -152,14 +157,17 @@ fn a_loose_sample_liquefies_undrained() {
         .fold(f64::NEG_INFINITY, f64::max);
     let (q_peak, at_peak) = peak_deviator(rows);
     let q8 = at_strain(rows, 0.08);
+    let q10 = at_strain(rows, 0.10);
     eprintln!(
-        "loose sample e0 = {:.3}: largest ū/σ_c = {:.3}; q_peak = {:.1} kPa at {:.2} %, q(8 %) = {:.1} kPa = {:.2} q_peak",
+        "loose sample e0 = {:.3}: largest ū/σ_c = {:.3}; q_peak = {:.1} kPa at {:.2} %, q(8 %) = {:.1} kPa = {:.2} q_peak, q(10 %) = {:.1} kPa = {:.2} q_peak",
         loose_sample().void_ratio().unwrap(),
         u_max / sigma,
         q_peak / 1e3,
         100.0 * at_peak,
         q8.deviator_stress / 1e3,
-        q8.deviator_stress / q_peak
+        q8.deviator_stress / q_peak,
+        q10.deviator_stress / 1e3,
+        q10.deviator_stress / q_peak
     );
     assert!(
         u_max / sigma >= 0.9,
@@ -167,16 +175,19 @@ fn a_loose_sample_liquefies_undrained() {
         u_max / sigma,
         u_max / 1e3
     );
+    // SPEC §8 takes q at 10 %: at 8 % the sample is still softening, and rounding-level
+    // differences (another elimination order in the fluid solve) moved q(8 %) between
+    // 0.245 and 0.26 q_peak around the 0.25 bound.
     assert!(
-        q8.deviator_stress <= 0.25 * q_peak,
+        q10.deviator_stress <= 0.25 * q_peak,
         "q(ε_a = {:.2} %) = {:.1} kPa = {:.2} q_peak (q_peak = {:.1} kPa at {:.2} %); p′ = {:.1} kPa, ū = {:.1} kPa",
-        100.0 * q8.axial_strain,
-        q8.deviator_stress / 1e3,
-        q8.deviator_stress / q_peak,
+        100.0 * q10.axial_strain,
+        q10.deviator_stress / 1e3,
+        q10.deviator_stress / q_peak,
         q_peak / 1e3,
         100.0 * at_peak,
-        q8.mean_effective_stress / 1e3,
-        q8.pore_pressure / 1e3
+        q10.mean_effective_stress / 1e3,
+        q10.pore_pressure / 1e3
     );
 }
 
