@@ -6,13 +6,13 @@
 //!
 //! Sizes: 400 discs (the suites' default scale) at stiffness number κ = 1000 and inertial
 //! number I = 1e-3 (`scaling`: Skempton's B and the loading-to-drainage ratio ε̇·H²/c_v are
-//! the physical ones). The loose sample is moist-tamped sample A consolidated to 400 kPa
-//! (thesis sample G's stress): at this size sample A at 100 kPa (e = 0.308) softens to
-//! q(8 %) = 0.40 q_peak with ū/σ_c = 0.86 at 8 % only, while at 400 kPa tamping leaves more
-//! floaters (58 removed instead of 16) and e = 0.425, and the sample liquefies (q(8 %) =
-//! 0.06 q_peak with the default `loading.damping_frame = "affine"`, 0.24 with `"rest"`). The prepared samples and the loose
-//! coupled run are shared between the tests through `OnceLock`. Every assertion prints the
-//! measured values.
+//! the physical ones). The loose sample is sample A moist-tamped at 400 kPa (thesis sample
+//! G's stress): at this size sample A at 100 kPa (e = 0.308) softens to q(8 %) =
+//! 0.40 q_peak with ū/σ_c = 0.86 at 8 % only, while at 400 kPa tamping leaves more floaters
+//! (58 removed instead of 16) and e = 0.425, and the sample liquefies (q(10 %) =
+//! 0.05 q_peak with the default `loading.damping_frame = "affine"`). The prepared samples
+//! and the loose coupled run are shared between the tests through `OnceLock`. Every
+//! assertion prints the measured values.
 
 use std::sync::OnceLock;
 
