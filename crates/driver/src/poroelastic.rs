@@ -274,14 +274,25 @@ pub fn wetted_fraction<B: poredem_dem::Boundary>(
 /// As [`PoreFluidCoupling::new`].
 pub fn ring_porosity(sample: &Simulation<Ring>) -> Result<f64, DriverError> {
     let mut sim = sample.clone();
-    let coupling = PoreFluidCoupling::new(
-        &mut sim,
-        fluid_params(sample, 2.2e9, 1e-3),
+    let coupling = closed_coupling(&mut sim, sample, 2.2e9, 1e-3)?;
+    Ok(network_porosity(&coupling, sim.boundary().area()))
+}
+
+/// A closed (undrained) pore fluid of bulk modulus `bulk_modulus` and viscosity
+/// `viscosity` on `sim`, a clone of `sample`, flowing every step.
+fn closed_coupling<B: poredem_dem::Boundary>(
+    sim: &mut Simulation<B>,
+    sample: &Simulation<B>,
+    bulk_modulus: f64,
+    viscosity: f64,
+) -> Result<PoreFluidCoupling, DriverError> {
+    PoreFluidCoupling::new(
+        sim,
+        fluid_params(sample, bulk_modulus, viscosity),
         SolverOptions::default(),
         DrainageCondition::Undrained,
         1,
-    )?;
-    Ok(network_porosity(&coupling, sim.boundary().area()))
+    )
 }
 
 /// The drained 2D bulk modulus K_s of the bonded ring sample (a step of `relative_step`
@@ -405,13 +416,7 @@ pub fn skempton_point(
     let mut sim = sample.clone();
     let p0 = averaged_mean_stress(&mut sim, 200)?;
     let area0 = sim.boundary().area();
-    let mut coupling = PoreFluidCoupling::new(
-        &mut sim,
-        fluid_params(sample, fluid_bulk_modulus, EQUALISING_VISCOSITY),
-        SolverOptions::default(),
-        DrainageCondition::Undrained,
-        1,
-    )?;
+    let mut coupling = closed_coupling(&mut sim, sample, fluid_bulk_modulus, EQUALISING_VISCOSITY)?;
     let porosity = network_porosity(&coupling, area0);
     let pores0: f64 = coupling.network().pore_areas().iter().sum();
     let predicted = skempton_prediction(bulk_modulus, fluid_bulk_modulus, porosity);
@@ -729,13 +734,7 @@ pub fn undrained_oedometer_response(
     settings.check()?;
     let mut sim = sample.clone();
     let b_f = settings.fluid_bulk_modulus;
-    let mut coupling = PoreFluidCoupling::new(
-        &mut sim,
-        fluid_params(sample, b_f, EQUALISING_VISCOSITY),
-        SolverOptions::default(),
-        DrainageCondition::Undrained,
-        1,
-    )?;
+    let mut coupling = closed_coupling(&mut sim, sample, b_f, EQUALISING_VISCOSITY)?;
     let step = settings.relative_step * settings.stress;
     let target = settings.stress + step;
     let mut servo = proportional(oedometer_servo(&sim, settings.stress, 1e-2)?);
