@@ -13,9 +13,21 @@
 //! projected wall time of a test to 10 % strain; and writes it as JSON to
 //! `target/bench/driver.json`. Each timing is the median of `POREDEM_BENCH_REPEATS`
 //! (default 3) runs of the step block. Run with `cargo xtask bench driver`.
+//!
+//! Memory is measured twice. The process's own high-water mark (VmHWM) includes the
+//! preparation, the prepared sample kept for cloning and every block run, so it overstates
+//! what a coupled run needs. The coupled run's own figure comes from a fresh child
+//! process (this binary re-run with `POREDEM_BENCH_MEMORY_SAMPLE` set): it reads the
+//! prepared sample from a checkpoint file, as `poredem resume` would, runs one block of
+//! coupled steps on one thread and reports its VmHWM and its resident set after loading
+//! the sample, after building the coupled test, after the first step, at the end and once
+//! the test is dropped. With
+//! `POREDEM_BENCH_KEEP_SAMPLE` set, the sample checkpoint is kept in `target/bench/` so the
+//! child can be re-run alone under a heap profiler.
 
 use std::time::Instant;
 
+use poredem::checkpoint::{read_checkpoint, write_checkpoint};
 use poredem::config::{ExperimentKind, RunConfig};
 use poredem::experiment::{ShearTest, prepare};
 use poredem::scaling::Scaling;
@@ -29,11 +41,137 @@ fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
         .unwrap_or(default)
 }
 
-fn peak_rss_bytes() -> Option<u64> {
+/// A `/proc/self/status` field in bytes (`VmHWM`: peak resident set; `VmRSS`: current).
+fn status_bytes(field: &str) -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let line = status
+        .lines()
+        .find(|l| l.strip_prefix(field).is_some_and(|r| r.starts_with(':')))?;
     let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kib * 1024)
+}
+
+fn peak_rss_bytes() -> Option<u64> {
+    status_bytes("VmHWM")
+}
+
+/// Environment variable naming the prepared-sample checkpoint the memory child runs from.
+const MEMORY_SAMPLE_VAR: &str = "POREDEM_BENCH_MEMORY_SAMPLE";
+/// Checkpoint kind of the prepared sample handed to the memory child.
+const SAMPLE_KIND: &str = "bench-prepared-sample";
+
+/// The benchmark's run configuration (the built-in default at the chosen size).
+fn bench_config() -> RunConfig {
+    let mut config = RunConfig::builtin();
+    config.sample.particles = env_or("POREDEM_BENCH_PARTICLES", 10_000);
+    config.sample.tamping_cycles = env_or("POREDEM_BENCH_CYCLES", 1);
+    config.loading.axial_strain = 0.5;
+    config
+}
+
+/// Memory of one coupled run in a fresh process (the child's side).
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
+struct CoupledRunMemory {
+    /// Resident set after reading the sample, before the coupled test is built [bytes].
+    rss_after_loading_sample: u64,
+    /// Resident set after the coupled test is built (pore network, fluid) [bytes].
+    rss_after_building_test: u64,
+    /// Resident set after the first coupled step [bytes].
+    rss_after_first_step: u64,
+    /// Resident set after the block of coupled steps [bytes].
+    rss_at_end: u64,
+    /// Resident set once the coupled test is dropped [bytes] (what the allocator kept).
+    rss_after_dropping_test: u64,
+    /// Peak resident set of the child process [bytes].
+    peak_rss: u64,
+    /// Steps run.
+    steps: u64,
+}
+
+/// The child's side: run one coupled block from the sample checkpoint and print the
+/// memory figures as one JSON line on stdout.
+fn memory_child(sample_path: &str) {
+    let config = bench_config();
+    let steps: u64 = env_or("POREDEM_BENCH_STEPS", 2_000);
+    let scaling = Scaling::of(&config);
+    let sample: poredem_dem::Simulation<poredem_dem::Ring> =
+        read_checkpoint(std::path::Path::new(sample_path), SAMPLE_KIND)
+            .expect("prepared sample checkpoint");
+    let rss_after_loading_sample = status_bytes("VmRSS").unwrap_or(0);
+    let mut run_config = config.clone();
+    run_config.experiment = ExperimentKind::Undrained;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    let (rss_after_building_test, rss_after_first_step, rss_at_end) = pool.install(|| {
+        let mut test = ShearTest::new(&run_config, scaling, sample).expect("shear");
+        let built = status_bytes("VmRSS").unwrap_or(0);
+        test.step().expect("step");
+        let first = status_bytes("VmRSS").unwrap_or(0);
+        for _ in 0..steps {
+            test.step().expect("step");
+        }
+        (built, first, status_bytes("VmRSS").unwrap_or(0))
+    });
+    let memory = CoupledRunMemory {
+        rss_after_loading_sample,
+        rss_after_building_test,
+        rss_after_first_step,
+        rss_at_end,
+        rss_after_dropping_test: status_bytes("VmRSS").unwrap_or(0),
+        // The kernel updates VmHWM lazily; a reading above it is the better bound.
+        peak_rss: peak_rss_bytes()
+            .unwrap_or(0)
+            .max(rss_at_end)
+            .max(rss_after_first_step)
+            .max(rss_after_building_test),
+        steps,
+    };
+    println!(
+        "{}",
+        serde_json::to_string(&memory).expect("memory serialises")
+    );
+}
+
+/// The parent's side: hand the sample to a fresh copy of this binary and read its figures.
+fn measure_coupled_run_memory(
+    sample: &poredem_dem::Simulation<poredem_dem::Ring>,
+    dir: &std::path::Path,
+) -> Option<CoupledRunMemory> {
+    let path = dir.join("driver-sample.ckpt");
+    if let Err(e) = write_checkpoint(&path, SAMPLE_KIND, sample) {
+        eprintln!("memory child skipped: cannot write {}: {e}", path.display());
+        return None;
+    }
+    let exe = std::env::current_exe().ok()?;
+    let output = std::process::Command::new(exe)
+        .env(MEMORY_SAMPLE_VAR, &path)
+        .arg("--bench")
+        .output();
+    if std::env::var_os("POREDEM_BENCH_KEEP_SAMPLE").is_none() {
+        let _ = std::fs::remove_file(&path);
+    }
+    let output = match output {
+        Ok(o) if o.status.success() => o,
+        Ok(o) => {
+            eprintln!(
+                "memory child failed ({}): {}",
+                o.status,
+                String::from_utf8_lossy(&o.stderr)
+            );
+            return None;
+        }
+        Err(e) => {
+            eprintln!("memory child could not start: {e}");
+            return None;
+        }
+    };
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    stdout
+        .lines()
+        .rev()
+        .find_map(|line| serde_json::from_str(line).ok())
 }
 
 #[derive(Clone, Debug, Default, Serialize)]
@@ -71,6 +209,10 @@ struct Report {
     coupled_over_dry_1_thread: f64,
     coupled_speedup_2_over_1: f64,
     peak_rss_bytes_per_particle: Option<f64>,
+    /// Memory of one coupled run in a fresh process.
+    coupled_run_memory: Option<CoupledRunMemory>,
+    /// `coupled_run_memory.peak_rss` per particle [bytes].
+    coupled_run_peak_rss_bytes_per_particle: Option<f64>,
     projected_minutes_to_10_percent_2_threads: f64,
 }
 
@@ -81,14 +223,13 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn main() {
     // `cargo bench` passes `--bench`; nothing else is accepted.
-    let particles: usize = env_or("POREDEM_BENCH_PARTICLES", 10_000);
+    if let Ok(sample_path) = std::env::var(MEMORY_SAMPLE_VAR) {
+        memory_child(&sample_path);
+        return;
+    }
     let steps: u64 = env_or("POREDEM_BENCH_STEPS", 2_000);
     let repeats: usize = env_or("POREDEM_BENCH_REPEATS", 3);
-    let cycles: u32 = env_or("POREDEM_BENCH_CYCLES", 1);
-    let mut config = RunConfig::builtin();
-    config.sample.particles = particles;
-    config.sample.tamping_cycles = cycles;
-    config.loading.axial_strain = 0.5;
+    let config = bench_config();
     let scaling = Scaling::of(&config);
     let started = Instant::now();
     let (sample, prepared) = prepare(&config, &scaling).expect("sample preparation");
@@ -204,6 +345,9 @@ fn main() {
             .clone()
     };
     let (dry1, coupled1, coupled2) = (find(1, false), find(1, true), find(2, true));
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench");
+    let _ = std::fs::create_dir_all(&dir);
+    let coupled_run_memory = measure_coupled_run_memory(&sample, &dir);
     let projected =
         0.1 / coupled2.strain_per_step.max(f64::MIN_POSITIVE) / coupled2.steps_per_second / 60.0;
     let report = Report {
@@ -217,6 +361,10 @@ fn main() {
         coupled_over_dry_1_thread: coupled1.median_seconds / dry1.median_seconds,
         coupled_speedup_2_over_1: coupled1.median_seconds / coupled2.median_seconds,
         peak_rss_bytes_per_particle: peak_rss_bytes().map(|b| b as f64 / n as f64),
+        coupled_run_peak_rss_bytes_per_particle: coupled_run_memory
+            .as_ref()
+            .map(|m| m.peak_rss as f64 / n as f64),
+        coupled_run_memory,
         projected_minutes_to_10_percent_2_threads: projected,
         measurements,
     };
@@ -263,16 +411,28 @@ fn main() {
     );
     if let Some(b) = report.peak_rss_bytes_per_particle {
         println!(
-            "peak RSS / particle: {:.2} KiB (target <= 2 KiB; includes the preparation and both thread counts)",
+            "peak RSS / particle, this process: {:.2} KiB (includes the preparation, the kept sample and every block)",
             b / 1024.0
+        );
+    }
+    if let Some(m) = &report.coupled_run_memory {
+        println!(
+            "coupled run in a fresh process ({} steps, 1 thread): peak RSS {:.1} MiB = {:.2} KiB / particle \
+             (target <= 2 KiB); resident after loading the sample {:.1} MiB, after building the test {:.1} MiB, \
+             at the end {:.1} MiB, after dropping the test {:.1} MiB",
+            m.steps,
+            m.peak_rss as f64 / 1048576.0,
+            m.peak_rss as f64 / n as f64 / 1024.0,
+            m.rss_after_loading_sample as f64 / 1048576.0,
+            m.rss_after_building_test as f64 / 1048576.0,
+            m.rss_at_end as f64 / 1048576.0,
+            m.rss_after_dropping_test as f64 / 1048576.0
         );
     }
     println!(
         "projected wall time to 10 % axial strain, coupled, 2 threads: {:.1} min (target <= 20)",
         report.projected_minutes_to_10_percent_2_threads
     );
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench");
-    let _ = std::fs::create_dir_all(&dir);
     let path = dir.join("driver.json");
     let json = serde_json::to_string_pretty(&report).expect("report serialises");
     match poredem::output::atomic::write_atomic(&path, json.as_bytes()) {

@@ -169,6 +169,18 @@ fn pores_pair(pair: &ContactPair) -> [Body; 2] {
     [pores_body(pair.a), pores_body(pair.b)]
 }
 
+/// Give back a reused buffer's excess capacity once it is more than a quarter above its
+/// length, keeping an eighth as headroom. The exposed arcs are gathered from an iterator
+/// of unknown length, so `Vec`'s doubling would otherwise leave up to half of this, one
+/// of a run's largest buffers (about 2 MB on 10,000 discs), unused for the whole run; the
+/// count changes by a few arcs per step, so the trim reallocates rarely.
+fn trim_excess<T>(buffer: &mut Vec<T>) {
+    let len = buffer.len();
+    if buffer.capacity() > len + len / 4 {
+        buffer.shrink_to(len + len / 8);
+    }
+}
+
 fn particle_shapes<B: Boundary>(simulation: &Simulation<B>, shapes: &mut Vec<Ellipse>) {
     let particles = simulation.particles();
     shapes.clear();
@@ -418,6 +430,7 @@ impl PoreFluidCoupling {
                 start: a.start,
                 end: a.end,
             }));
+        trim_excess(&mut self.arcs);
         let walls = simulation.boundary().walls();
         self.reference_points.clear();
         self.reference_points

@@ -450,6 +450,7 @@ impl PoreNetwork {
         net.scratch.node_stamp = vec![0; n_nodes];
         net.scratch.node_sweep = vec![0.0; n_nodes];
         let n_s = space.n_segments;
+        net.reserve_edges(n_s as usize + pairs.len());
         for k in 0..n_s {
             net.add_edge(space.segment_node(k), space.segment_node((k + 1) % n_s));
         }
@@ -476,6 +477,28 @@ impl PoreNetwork {
         net.gather_pore_arrays();
         net.transition.set_identity(net.pore_face.len(), 0, 0);
         Ok(net)
+    }
+
+    /// Reserve the per-edge and per-half-edge arrays for `edges` edges and an eighth more.
+    /// Removed edges are recycled, so the arrays only grow when the contact count passes
+    /// its highest so far; reserving at build time instead of letting each `push` double
+    /// the capacity keeps up to half of them from lying unused for a whole run (about
+    /// 1 MB on 10,000 discs).
+    fn reserve_edges(&mut self, edges: usize) {
+        let edges = edges + edges / 8;
+        let half_edges = 2 * edges;
+        self.edge_live.reserve_exact(edges);
+        for v in [
+            &mut self.he_to,
+            &mut self.he_slot,
+            &mut self.he_face,
+            &mut self.scratch.he_stamp,
+            &mut self.scratch.he_old_face,
+        ] {
+            v.reserve_exact(half_edges);
+        }
+        self.cross.reserve_exact(half_edges);
+        self.prev_cross.reserve_exact(half_edges);
     }
 
     /// Bring the network to the next step: new particle poses and ring vertices, and the
