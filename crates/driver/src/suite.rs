@@ -120,15 +120,17 @@ pub fn cases(name: &str, scale: SuiteScale) -> Result<Vec<Case>, DriverError> {
         // Conduit diameters I–V = 320/160/80/32/16 µm (figs 5.1–5.7): closed undrained
         // tests of sample A, as in the thesis (5.2).
         "permeability" => {
-            for (label, microns) in [
-                ("I", 320.0),
-                ("II", 160.0),
-                ("III", 80.0),
-                ("IV", 32.0),
-                ("V", 16.0),
+            // Metres as literals: `80.0 * 1e-6` is not the f64 `80e-6` of the default
+            // config, and test III must be sample A's undrained test bit for bit.
+            for (label, diameter) in [
+                ("I", 320e-6),
+                ("II", 160e-6),
+                ("III", 80e-6),
+                ("IV", 32e-6),
+                ("V", 16e-6),
             ] {
                 let mut config = undrained();
-                config.fluid.conduit_diameter = microns * 1e-6;
+                config.fluid.conduit_diameter = diameter;
                 cases.push(Case {
                     name: label.into(),
                     config,
@@ -328,9 +330,12 @@ mod tests {
             .iter()
             .map(|c| c.config.fluid.conduit_diameter)
             .collect();
-        for (d, expected) in diameters.iter().zip([320e-6, 160e-6, 80e-6, 32e-6, 16e-6]) {
-            assert!((d / expected - 1.0).abs() < 1e-12, "{d} against {expected}");
-        }
+        assert_eq!(diameters, [320e-6, 160e-6, 80e-6, 32e-6, 16e-6]);
+        // Test III is the default undrained test of sample A, bit for bit.
+        assert_eq!(
+            diameters[2].to_bits(),
+            RunConfig::builtin().fluid.conduit_diameter.to_bits()
+        );
         let error = cases("void-ratios", SuiteScale::default())
             .unwrap_err()
             .to_string();
