@@ -121,12 +121,73 @@ impl Chart {
         (pad(x), pad(y))
     }
 
+    /// The legend's corner: the one whose box (a fraction of the plot area sized by the
+    /// labels) covers the fewest drawn points, lines sampled along their segments, so the
+    /// legend hides as little data as it can. Ties go to the upper right, then upper
+    /// left, lower right, lower left.
+    fn legend_corner(&self, bounds: ((f64, f64), (f64, f64))) -> SeriesLabelPosition {
+        let ((x0, x1), (y0, y1)) = bounds;
+        let labels: Vec<&str> = self
+            .series
+            .iter()
+            .filter(|s| !s.label.is_empty())
+            .map(|s| s.label.as_str())
+            .collect();
+        let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0);
+        // About 9 px per character plus the swatch, on a plot area about 750 × 500 px.
+        let width = ((longest as f64 * 9.0 + 50.0) / 750.0).min(0.9);
+        let height = ((labels.len() as f64 * 20.0 + 14.0) / 500.0).min(0.9);
+        let mut samples = Vec::new();
+        let unit = |(x, y): (f64, f64)| ((x - x0) / (x1 - x0), (y - y0) / (y1 - y0));
+        for s in &self.series {
+            let points: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .copied()
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .map(unit)
+                .collect();
+            samples.extend_from_slice(&points);
+            if !s.markers_only {
+                for w in points.windows(2) {
+                    for k in 1..16 {
+                        let t = f64::from(k) / 16.0;
+                        samples.push((
+                            w[0].0 + t * (w[1].0 - w[0].0),
+                            w[0].1 + t * (w[1].1 - w[0].1),
+                        ));
+                    }
+                }
+            }
+        }
+        let covered = |left: bool, top: bool| {
+            samples
+                .iter()
+                .filter(|&&(u, v)| {
+                    let in_x = if left { u <= width } else { u >= 1.0 - width };
+                    let in_y = if top { v >= 1.0 - height } else { v <= height };
+                    in_x && in_y
+                })
+                .count()
+        };
+        [
+            (SeriesLabelPosition::UpperRight, false, true),
+            (SeriesLabelPosition::UpperLeft, true, true),
+            (SeriesLabelPosition::LowerRight, false, false),
+            (SeriesLabelPosition::LowerLeft, true, false),
+        ]
+        .into_iter()
+        .min_by_key(|&(_, left, top)| covered(left, top))
+        .map_or(SeriesLabelPosition::UpperRight, |(corner, _, _)| corner)
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> io::Result<()>
     where
         DB::ErrorType: 'static,
     {
         root.fill(&WHITE).map_err(draw_error)?;
-        let ((x0, x1), (y0, y1)) = self.bounds();
+        let bounds = self.bounds();
+        let ((x0, x1), (y0, y1)) = bounds;
         let mut chart = ChartBuilder::on(root)
             .caption(&self.title, ("sans-serif", 26))
             .margin(18)
@@ -155,7 +216,7 @@ impl Chart {
                 .collect();
             let drawn = if s.markers_only {
                 chart
-                    .draw_series(points.iter().map(|p| Circle::new(*p, 2, colour.filled())))
+                    .draw_series(points.iter().map(|p| Circle::new(*p, 3, colour.filled())))
                     .map_err(draw_error)?
             } else {
                 chart
@@ -163,14 +224,25 @@ impl Chart {
                     .map_err(draw_error)?
             };
             if !s.label.is_empty() {
+                // A scatter series' swatch is its marker, a line's a short line.
+                let markers_only = s.markers_only;
                 drawn.label(s.label.clone()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 22, y)], colour.stroke_width(3))
+                    if markers_only {
+                        EmptyElement::at((x + 11, y))
+                            + Circle::new((0, 0), 4, colour.filled())
+                            + PathElement::new(vec![(0, 0), (0, 0)], colour.stroke_width(1))
+                    } else {
+                        EmptyElement::at((x, y))
+                            + Circle::new((0, 0), 0, colour.filled())
+                            + PathElement::new(vec![(0, 0), (22, 0)], colour.stroke_width(3))
+                    }
                 });
             }
         }
         if self.series.iter().any(|s| !s.label.is_empty()) {
             chart
                 .configure_series_labels()
+                .position(self.legend_corner(bounds))
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 16))
@@ -489,6 +561,45 @@ impl AssemblyPicture {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_legend_goes_to_the_corner_with_the_fewest_points() {
+        let chart = |series: Vec<Series>| Chart {
+            title: String::new(),
+            x_label: String::new(),
+            y_label: String::new(),
+            series,
+        };
+        // A rising curve fills the lower left and the upper right.
+        let rising: Vec<(f64, f64)> = (0..=50).map(|k| (k as f64, k as f64)).collect();
+        let c = chart(vec![Series::line("rising", rising.clone())]);
+        let corner = c.legend_corner(c.bounds());
+        assert!(
+            matches!(corner, SeriesLabelPosition::UpperLeft),
+            "{corner:?}"
+        );
+        // Points in the upper left as well: the lower right is the free corner.
+        let mut series = vec![Series::line("rising", rising)];
+        series.push(Series::scatter(
+            "upper left",
+            (0..10)
+                .map(|k| (k as f64 * 0.5, 50.0 - k as f64 * 0.5))
+                .collect(),
+        ));
+        let c = chart(series);
+        let corner = c.legend_corner(c.bounds());
+        assert!(
+            matches!(corner, SeriesLabelPosition::LowerRight),
+            "{corner:?}"
+        );
+        // A flat line along the bottom: the upper right, the first choice, is free.
+        let c = chart(vec![Series::line("flat", vec![(0.0, 0.0), (1.0, 0.0)])]);
+        let corner = c.legend_corner(((0.0, 1.0), (0.0, 1.0)));
+        assert!(
+            matches!(corner, SeriesLabelPosition::UpperRight),
+            "{corner:?}"
+        );
+    }
 
     #[test]
     fn a_chart_writes_a_decodable_png_and_an_svg() {
