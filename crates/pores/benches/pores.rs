@@ -3,6 +3,7 @@
 //! - full build (trace + areas + holes) — the reference path;
 //! - `update` with no contact change (the per-step area pass), and with k = 1, 10, 100
 //!   contacts changed (areas + incremental re-tracing + groups by the arc rule);
+//! - the nesting check of floaters and clusters (part of every update);
 //! - `track_groups` on two independent networks k contact changes apart (the general
 //!   group mapping), and the fluid transfer;
 //! - a dry DEM step proxy on the same assembly as the baseline of the ratios: Verlet-skin
@@ -294,6 +295,11 @@ fn benches(c: &mut Criterion, packing: &Packing) {
             b.iter(|| track_groups(black_box(&old), &new).unwrap())
         });
     }
+    let mut checked =
+        PoreNetwork::build(&packing.particles, &packing.ring, &packing.contacts).unwrap();
+    group.bench_function("nesting check (floaters and clusters per pore)", |b| {
+        b.iter(|| checked.check_nesting().unwrap())
+    });
     let mut stepper = Stepper::new(packing, 1);
     group.bench_function("update + transfer_fluid, 1 contact changed", |b| {
         b.iter(|| stepper.step_with_fluid())
@@ -363,6 +369,22 @@ fn summary(packing: &Packing) {
     let mut stepper = Stepper::new(packing, 1);
     let us = median_micros(|| stepper.step_with_fluid(), 101);
     println!("  update + transfer_fluid, 1 contact changed {us:>9.1} µs");
+    let mut checked = net.clone();
+    let us = median_micros(|| checked.check_nesting().unwrap(), 101);
+    let mut members = vec![0usize; net.n_pores()];
+    for (_, pore) in net.floaters() {
+        members[pore as usize] += 1;
+    }
+    for (_, pore) in net.holes() {
+        members[pore as usize] += 1;
+    }
+    let shared: Vec<usize> = members.into_iter().filter(|&m| m > 1).collect();
+    println!(
+        "  nesting check (run by every update)        {us:>9.1} µs | {} pores hold 2+ members, at most {}, {} member pairs",
+        shared.len(),
+        shared.iter().max().unwrap_or(&0),
+        shared.iter().map(|m| m * m).sum::<usize>()
+    );
 }
 
 fn main() {

@@ -311,6 +311,17 @@ impl PoreNetwork {
         result
     }
 
+    /// Check again that no floater or floating cluster lies inside another floater, or
+    /// inside a particle of another cluster, held by the same pore — the check
+    /// [`PoreNetwork::build`] and [`PoreNetwork::update`] run after locating them. For
+    /// benchmarks, and for a network restored from a checkpoint.
+    ///
+    /// # Errors
+    /// [`PoreError::Unlocated`] naming a particle of the nested member.
+    pub fn check_nesting(&mut self) -> Result<(), PoreError> {
+        self.check_members_not_nested()
+    }
+
     /// Host of hole `hole`: nearby first (update), then every pore.
     fn locate_hole(&mut self, hole: u32, nearby: bool) -> Result<u32, PoreError> {
         let (point, particle) = self.hole_query_point(hole);
