@@ -12,11 +12,22 @@
 //! in the host (a new cluster may enclose it); those are located again.
 
 use glam::DVec2;
+use poredem_geometry::Ellipse;
 
 use crate::PoreError;
 use crate::body::NONE;
 use crate::measure::clockwise_sweep;
 use crate::network::{FaceClass, PoreNetwork};
+
+/// [`Ellipse::contains`], answered without the rotation into the body frame (a sine and a
+/// cosine) when `point` is outside the circumscribed circle by far more than rounding:
+/// there `|p − c|² ≥ a²(1 + 1e-9)` and the body-frame level `x²/a² + y²/b² − 1 ≥
+/// |p − c|²/a² − 1` is positive too, so the answer is the same bit for bit.
+#[inline]
+fn may_contain_then_contains(body: &Ellipse, point: DVec2) -> bool {
+    let reach = body.a() * body.a() * (1.0 + 1e-9);
+    (point - body.centre()).length_squared() < reach && body.contains(point)
+}
 
 impl PoreNetwork {
     /// Winding number of face `f`'s walk polygon about `point`.
@@ -230,7 +241,8 @@ impl PoreNetwork {
     /// from the pore twice. Checked among the members of each host only (floaters by
     /// their centre, clusters by their query point, which lies on their own outline)
     /// against the other floaters and the outer-walk particles of the other clusters.
-    /// Linear in the number of members: a host with a single member is skipped.
+    /// Quadratic in the members of each host (a host with a single member is skipped);
+    /// a pair farther apart than the outer body's circumscribed circle costs one distance.
     pub(crate) fn check_members_not_nested(&mut self) -> Result<(), PoreError> {
         let n_floaters = self.floaters.len();
         let n_members = n_floaters + self.holes.len();
@@ -288,12 +300,12 @@ impl PoreNetwork {
                 let inside = if o == member {
                     false
                 } else if o < n_floaters {
-                    self.particles[self.floaters[o] as usize].contains(point)
+                    may_contain_then_contains(&self.particles[self.floaters[o] as usize], point)
                 } else {
                     let (_, tails, _) = self.faces.walk_tails_points(self.holes[o - n_floaters]);
                     tails.iter().any(|&node| {
                         !self.space.is_segment(node)
-                            && self.particles[node as usize].contains(point)
+                            && may_contain_then_contains(&self.particles[node as usize], point)
                     })
                 };
                 if inside {
@@ -501,5 +513,49 @@ impl PoreNetwork {
             }
         }
         self.faces.host[h as usize] = new;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_circumscribed_circle_shortcut_answers_as_contains_near_every_boundary() {
+        let disc = Ellipse::disc(DVec2::new(1e3, -2e3), 0.37).unwrap();
+        let ellipse = Ellipse::new(DVec2::new(-0.5, 4.0), 0.7, 1.5, 0.6).unwrap();
+        let (mut inside, mut outside) = (0, 0);
+        for body in [disc, ellipse] {
+            for i in 0..360 {
+                let direction = DVec2::from_angle(i as f64 * std::f64::consts::TAU / 360.0);
+                // Points about the outline, about the circumscribed circle (radius a) and
+                // far away, each nudged by relative steps from 1e-16 to 1e-6.
+                let outline = body.outline_point(i as f64 * 0.0174);
+                for k in -10_i32..=10 {
+                    let nudge = if k == 0 {
+                        0.0
+                    } else {
+                        (k as f64).signum() * 10f64.powi(-16 + k.abs())
+                    };
+                    for point in [
+                        body.centre() + (outline - body.centre()) * (1.0 + nudge),
+                        body.centre() + direction * body.a() * (1.0 + nudge),
+                        body.centre() + direction * 3.0 * body.a() * (1.0 + nudge),
+                    ] {
+                        let expected = body.contains(point);
+                        assert_eq!(may_contain_then_contains(&body, point), expected);
+                        if expected {
+                            inside += 1;
+                        } else {
+                            outside += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            inside > 1000 && outside > 1000,
+            "{inside} inside, {outside} outside"
+        );
     }
 }
