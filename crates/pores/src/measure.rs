@@ -47,7 +47,15 @@ use crate::{MAX_OVERLAP_RATIO, PoreError};
 /// division and one short polynomial.
 #[inline(always)]
 pub(crate) fn clockwise_sweep(body: &Ellipse, entry: DVec2, exit: DVec2) -> f64 {
-    let (cross, dot, norm) = if body.a() == body.b() {
+    let (cross, dot, norm) = sweep_terms(body, entry, exit);
+    sweep_from_terms(cross, dot, norm)
+}
+
+/// `(u×v, u·v, r²)` of [`clockwise_sweep`]: u (exit) and v (entry) from the centre in the
+/// unit-circle frame scaled by r (r = a for a disc, 1 for an ellipse).
+#[inline(always)]
+fn sweep_terms(body: &Ellipse, entry: DVec2, exit: DVec2) -> (f64, f64, f64) {
+    if body.a() == body.b() {
         let (ve, vx) = (entry - body.centre(), exit - body.centre());
         (vx.perp_dot(ve), vx.dot(ve), body.a() * body.a())
     } else {
@@ -57,7 +65,14 @@ pub(crate) fn clockwise_sweep(body: &Ellipse, entry: DVec2, exit: DVec2) -> f64 
         let to_unit = |v: DVec2| DVec2::new(v.dot(e1) / body.a(), v.dot(e2) / body.b());
         let (ue, ux) = (to_unit(ve), to_unit(vx));
         (ux.perp_dot(ue), ux.dot(ue), 1.0)
-    };
+    }
+}
+
+/// The clockwise angle in [0, 2π) from `(cross, dot, norm)` of [`sweep_terms`]. Written
+/// without branches (every `if` is a select of two computed values), so that a loop over
+/// slices of these terms compiles to vector code.
+#[inline(always)]
+fn sweep_from_terms(cross: f64, dot: f64, norm: f64) -> f64 {
     let obtuse = dot < 0.0;
     let q = if obtuse { norm - dot } else { norm + dot };
     let half = atan_of_ratio(cross, q);
@@ -67,6 +82,80 @@ pub(crate) fn clockwise_sweep(body: &Ellipse, entry: DVec2, exit: DVec2) -> f64 
         2.0 * half
     };
     if angle < 0.0 { angle + TAU } else { angle }
+}
+
+/// [`sweep_from_terms`] of every visit, in one pass over contiguous arrays (the terms of
+/// a visit without a sweep are `(0, 1, 1)`, whose angle is exactly 0). Compiled for the
+/// widest vector unit the processor has (`pulp` dispatch: AVX2 where present); the
+/// operations are the same IEEE ones in the same order in every lane — Rust never fuses
+/// a multiply and an add — so the angles are bit for bit those of the scalar code.
+fn sweeps_from_terms(cross: &[f64], dot: &[f64], norm: &[f64], sweep: &mut [f64]) {
+    struct Sweeps<'a> {
+        cross: &'a [f64],
+        dot: &'a [f64],
+        norm: &'a [f64],
+        sweep: &'a mut [f64],
+    }
+    impl pulp::WithSimd for Sweeps<'_> {
+        type Output = ();
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _: S) {
+            let terms = self.cross.iter().zip(self.dot).zip(self.norm);
+            for (s, ((&c, &d), &n)) in self.sweep.iter_mut().zip(terms) {
+                *s = sweep_from_terms(c, d, n);
+            }
+        }
+    }
+    pulp::Arch::new().dispatch(Sweeps {
+        cross,
+        dot,
+        norm,
+        sweep,
+    });
+}
+
+/// Per-visit and per-face buffers of the area pass (pure scratch, refilled by every pass):
+/// the sweep terms, sector weight `ab/2` and node of each visit of every live face in slot
+/// order, then its sweep; per live face its polygon sums.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct AreaScratch {
+    cross: Vec<f64>,
+    dot: Vec<f64>,
+    norm: Vec<f64>,
+    half_ab: Vec<f64>,
+    node: Vec<u32>,
+    sweep: Vec<f64>,
+    has_segment: Vec<bool>,
+}
+
+impl AreaScratch {
+    /// Room for `n` visits; entries are overwritten, not cleared.
+    fn reserve_visits(&mut self, n: usize) {
+        if self.cross.len() < n {
+            self.cross.resize(n, 0.0);
+            self.dot.resize(n, 0.0);
+            self.norm.resize(n, 0.0);
+            self.half_ab.resize(n, 0.0);
+            self.node.resize(n, 0);
+            self.sweep.resize(n, 0.0);
+        }
+        self.has_segment.clear();
+    }
+
+    #[inline(always)]
+    fn set_visit(
+        &mut self,
+        k: usize,
+        node: u32,
+        (cross, dot, norm): (f64, f64, f64),
+        half_ab: f64,
+    ) {
+        self.cross[k] = cross;
+        self.dot[k] = dot;
+        self.norm[k] = norm;
+        self.half_ab[k] = half_ab;
+        self.node[k] = node;
+    }
 }
 
 /// `atan(c / q)` for `q > 0` and `|c| ≤ q` (the half-angle arguments above), in one
@@ -138,15 +227,12 @@ fn check_overlap_depth(a: &Ellipse, b: &Ellipse, x: &Crossings) -> Result<(), (f
     }
 }
 
-/// What one pass over a walk measures.
+/// The polygon sums of one walk (first pass of the area pass).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct WalkMeasure {
-    pub walk_area: f64,
-    pub polygon_area: f64,
-    pub centroid: DVec2,
-    pub all_same: bool,
-    pub has_segment: bool,
-    pub first_particle_area: f64,
+struct WalkPolygon {
+    polygon_area: f64,
+    centroid: DVec2,
+    has_segment: bool,
 }
 
 impl PoreNetwork {
@@ -274,22 +360,24 @@ impl PoreNetwork {
         Ok(())
     }
 
-    /// Measure one walk; adds each particle visit's sweep to `node_sweep` and checks
-    /// segment visits for overlapping chords (skipped for the exterior).
-    pub(crate) fn measure_walk(
+    /// Polygon sums of one walk, and the sweep terms of its visits into `visits` (the
+    /// sectors follow in [`Self::measure_all_faces`]); checks segment visits for
+    /// overlapping chords (skipped for the exterior).
+    fn measure_walk_polygon(
         &self,
         walk: &[u32],
         tails: &[u32],
         points: &[DVec2],
-        node_sweep: &mut [f64],
+        visits: &mut AreaScratch,
+        first_visit: usize,
         is_exterior: bool,
-    ) -> Result<WalkMeasure, PoreError> {
+    ) -> Result<WalkPolygon, PoreError> {
         let space = self.space;
         let n = walk.len();
         let origin = points[n - 1];
         let mut entry = origin;
         let mut previous = DVec2::ZERO;
-        let (mut twice_area, mut mx, mut my, mut sectors) = (0.0, 0.0, 0.0, 0.0);
+        let (mut twice_area, mut mx, mut my) = (0.0, 0.0, 0.0);
         let mut has_segment = false;
         for (i, (&node, &exit)) in tails.iter().zip(points).enumerate() {
             let x = exit - origin;
@@ -302,6 +390,7 @@ impl PoreNetwork {
                 if !is_exterior {
                     self.check_segment_visit(walk, i, node, entry, exit)?;
                 }
+                visits.set_visit(first_visit + i, node, (0.0, 1.0, 1.0), 0.0);
             } else {
                 let body = &self.particles[node as usize];
                 let cl = body.centre() - origin;
@@ -310,40 +399,28 @@ impl PoreNetwork {
                 twice_area += c1 + c2;
                 mx += (previous.x + cl.x) * c1 + (cl.x + x.x) * c2;
                 my += (previous.y + cl.y) * c1 + (cl.y + x.y) * c2;
-                if entry != exit {
-                    let sweep = clockwise_sweep(body, entry, exit);
-                    sectors += 0.5 * body.a() * body.b() * sweep;
-                    node_sweep[node as usize] += sweep;
-                }
+                // Entry = exit sweeps nothing: terms (0, 1, 1) give exactly 0, which adds
+                // nothing to the sums below.
+                let terms = if entry != exit {
+                    sweep_terms(body, entry, exit)
+                } else {
+                    (0.0, 1.0, 1.0)
+                };
+                visits.set_visit(first_visit + i, node, terms, 0.5 * body.a() * body.b());
             }
             previous = x;
             entry = exit;
         }
         let polygon_area = 0.5 * twice_area;
-        let walk_area = polygon_area - sectors;
         let centroid = if twice_area != 0.0 {
             origin + DVec2::new(mx, my) / (3.0 * twice_area)
         } else {
             origin
         };
-        // Only a walk of zero area can be a null face, only a negative one a hole: the
-        // rarely needed properties are found by a second pass.
-        let all_same = walk_area == 0.0 && walk.iter().all(|&h| self.cross[h as usize] == origin);
-        let first_particle_area = if walk_area < 0.0 {
-            walk.iter()
-                .map(|&h| self.he_to[(h ^ 1) as usize])
-                .find(|&node| !space.is_segment(node))
-                .map_or(0.0, |node| self.particles[node as usize].area())
-        } else {
-            0.0
-        };
-        Ok(WalkMeasure {
-            walk_area,
+        Ok(WalkPolygon {
             polygon_area,
             centroid,
-            all_same,
             has_segment,
-            first_particle_area,
         })
     }
 
@@ -373,51 +450,106 @@ impl PoreNetwork {
         Ok(())
     }
 
-    /// Measure every live face and check for triple overlaps.
+    /// Measure every live face and check for triple overlaps, in three passes: polygon
+    /// sums and sweep terms face by face, every sweep angle in one branch-free loop, then
+    /// each face's sectors and class. Sums run in the same order as a single pass would,
+    /// so the results do not depend on the split.
     pub(crate) fn measure_all_faces(&mut self) -> Result<(), PoreError> {
-        let mut node_sweep = std::mem::take(&mut self.scratch.node_sweep);
-        node_sweep.clear();
-        node_sweep.resize(self.space.n_nodes(), 0.0);
-        let mut result = Ok(());
+        let mut visits = std::mem::take(&mut self.scratch.area);
+        let result = self.measure_all_faces_with(&mut visits);
+        self.scratch.area = visits;
+        result
+    }
+
+    fn measure_all_faces_with(&mut self, visits: &mut AreaScratch) -> Result<(), PoreError> {
+        // The live walks hold fewer entries than the pool (which keeps retired walks).
+        visits.reserve_visits(self.faces.pool.len());
+        let mut n_visits = 0;
         for f in 0..self.faces.n_slots() {
             if !self.faces.live[f] {
                 continue;
             }
             let is_exterior = f as u32 == self.exterior;
             let (walk, tails, points) = self.faces.walk_tails_points(f as u32);
-            let m = match self.measure_walk(walk, tails, points, &mut node_sweep, is_exterior) {
-                Ok(m) => m,
-                Err(e) => {
-                    result = Err(e);
-                    break;
-                }
-            };
-            let faces = &mut self.faces;
-            faces.walk_area[f] = m.walk_area;
-            faces.polygon_area[f] = m.polygon_area;
-            faces.centroid[f] = m.centroid;
-            faces.geometric_class[f] = if is_exterior {
-                FaceClass::Exterior
-            } else if m.all_same
-                || (m.has_segment && m.walk_area <= CLOSING_POCKET_AREA * m.first_particle_area)
-            {
-                FaceClass::Null
-            } else if !m.has_segment && m.walk_area < -0.5 * m.first_particle_area {
-                FaceClass::Hole
-            } else {
-                FaceClass::Pore
-            };
+            let m =
+                self.measure_walk_polygon(walk, tails, points, visits, n_visits, is_exterior)?;
+            n_visits += walk.len();
+            self.faces.polygon_area[f] = m.polygon_area;
+            self.faces.centroid[f] = m.centroid;
+            visits.has_segment.push(m.has_segment);
         }
-        if result.is_ok() {
-            for node in 0..self.space.n_particles {
-                if node_sweep[node as usize] > TAU + 1e-9 {
-                    result = Err(self.triple_overlap_at(node));
-                    break;
-                }
+        sweeps_from_terms(
+            &visits.cross[..n_visits],
+            &visits.dot[..n_visits],
+            &visits.norm[..n_visits],
+            &mut visits.sweep[..n_visits],
+        );
+
+        let mut node_sweep = std::mem::take(&mut self.scratch.node_sweep);
+        node_sweep.clear();
+        node_sweep.resize(self.space.n_nodes(), 0.0);
+        for (&node, &sweep) in visits.node[..n_visits].iter().zip(&visits.sweep) {
+            node_sweep[node as usize] += sweep;
+        }
+        let (mut start, mut live_face) = (0, 0);
+        for f in 0..self.faces.n_slots() {
+            if !self.faces.live[f] {
+                continue;
+            }
+            let end = start + self.faces.len[f] as usize;
+            let mut sectors = 0.0;
+            for (&half_ab, &sweep) in visits.half_ab[start..end]
+                .iter()
+                .zip(&visits.sweep[start..end])
+            {
+                sectors += half_ab * sweep;
+            }
+            start = end;
+            let walk_area = self.faces.polygon_area[f] - sectors;
+            let has_segment = visits.has_segment[live_face];
+            live_face += 1;
+            self.faces.walk_area[f] = walk_area;
+            self.faces.geometric_class[f] = self.class_of_walk(f as u32, walk_area, has_segment);
+        }
+        let mut result = Ok(());
+        for node in 0..self.space.n_particles {
+            if node_sweep[node as usize] > TAU + 1e-9 {
+                result = Err(self.triple_overlap_at(node));
+                break;
             }
         }
         self.scratch.node_sweep = node_sweep;
         result
+    }
+
+    /// The class of live face `f` with walk area `walk_area`. Only a walk of zero area can
+    /// be a null face, only a negative one a hole: the rarely needed properties are found
+    /// by a second look at the walk.
+    #[inline]
+    fn class_of_walk(&self, f: u32, walk_area: f64, has_segment: bool) -> FaceClass {
+        if f == self.exterior {
+            return FaceClass::Exterior;
+        }
+        let walk = self.faces.walk(f);
+        let all_same = walk_area == 0.0 && {
+            let origin = self.cross[walk[walk.len() - 1] as usize];
+            walk.iter().all(|&h| self.cross[h as usize] == origin)
+        };
+        let first_particle_area = if walk_area < 0.0 {
+            walk.iter()
+                .map(|&h| self.he_to[(h ^ 1) as usize])
+                .find(|&node| !self.space.is_segment(node))
+                .map_or(0.0, |node| self.particles[node as usize].area())
+        } else {
+            0.0
+        };
+        if all_same || (has_segment && walk_area <= CLOSING_POCKET_AREA * first_particle_area) {
+            FaceClass::Null
+        } else if !has_segment && walk_area < -0.5 * first_particle_area {
+            FaceClass::Hole
+        } else {
+            FaceClass::Pore
+        }
     }
 
     /// The error naming the particle whose lenses overlap and the two neighbours of the
@@ -492,6 +624,8 @@ impl PoreNetwork {
 
 #[cfg(test)]
 mod tests {
+    use std::f64::consts::{FRAC_PI_2, PI};
+
     use super::*;
 
     #[test]
@@ -508,6 +642,77 @@ mod tests {
         assert_eq!(atan_of_ratio(0.0, 1.0), 0.0);
         // Scaled arguments give the same angle.
         assert!((atan_of_ratio(0.3e-5, 1e-5) - 0.3_f64.atan()).abs() < 1e-16);
+    }
+
+    /// The angle θ from u to v by `atan2(u×v, u·v)`, taken in [0, 2π).
+    fn reference_sweep(cross: f64, dot: f64) -> f64 {
+        cross.atan2(dot).rem_euclid(TAU)
+    }
+
+    #[test]
+    fn vectorised_sweeps_equal_the_scalar_kernel_bit_for_bit_and_atan2_within_3_ulp_of_pi() {
+        let disc = Ellipse::disc(DVec2::new(3.3, -1.2), 0.7).unwrap();
+        let ellipse = Ellipse::new(DVec2::new(-1.0, 2.0), 0.6, 2.0, 0.8).unwrap();
+        // Angles all round the circle, and clustered at the branch points: 0 and 2π (wrap),
+        // π/2 and 3π/2 (u·v changes sign), π (u×v changes sign), and where the half-angle
+        // argument crosses the reduction threshold 7/16 (θ = 2 atan(7/16) and its mirror
+        // images for the obtuse branch).
+        let threshold = 2.0 * 0.4375_f64.atan();
+        let mut angles: Vec<f64> = (0..20_000).map(|k| TAU * k as f64 / 20_000.0).collect();
+        for centre in [
+            0.0,
+            FRAC_PI_2,
+            PI,
+            3.0 * FRAC_PI_2,
+            TAU,
+            threshold,
+            PI - threshold,
+            PI + threshold,
+            TAU - threshold,
+        ] {
+            for k in 1..=60 {
+                let offset = 1e-16 * 1.5_f64.powi(k);
+                angles.push(centre + offset);
+                angles.push(centre - offset);
+            }
+        }
+        for body in [disc, ellipse] {
+            let (mut cross, mut dot, mut norm) = (Vec::new(), Vec::new(), Vec::new());
+            let mut reference = Vec::new();
+            for (i, &theta) in angles.iter().enumerate() {
+                // Exit at anomaly t, entry θ clockwise from it (entry anomaly t − θ).
+                let t = -3.0 + 0.37 * (i % 17) as f64;
+                let (entry, exit) = (body.outline_point(t - theta), body.outline_point(t));
+                let terms = sweep_terms(&body, entry, exit);
+                cross.push(terms.0);
+                dot.push(terms.1);
+                norm.push(terms.2);
+                reference.push(reference_sweep(terms.0, terms.1));
+            }
+            let mut sweep = vec![0.0; angles.len()];
+            sweeps_from_terms(&cross, &dot, &norm, &mut sweep);
+            let mut worst: f64 = 0.0;
+            for i in 0..angles.len() {
+                let scalar = sweep_from_terms(cross[i], dot[i], norm[i]);
+                assert_eq!(sweep[i].to_bits(), scalar.to_bits(), "lane {i} differs");
+                // [0, 2π) up to rounding: θ + 2π for θ a few ulp below zero rounds to 2π
+                // (as `rem_euclid` does).
+                assert!((0.0..=TAU).contains(&sweep[i]), "{} out of range", sweep[i]);
+                let error = (sweep[i] - reference[i]).abs();
+                worst = worst.max(error.min(TAU - error));
+            }
+            let ulp_of_pi = PI * f64::EPSILON;
+            println!("worst error {:.2} ulp of π", worst / ulp_of_pi);
+            assert!(
+                worst <= 3.0 * ulp_of_pi,
+                "worst error {:.2} ulp of π against atan2",
+                worst / ulp_of_pi
+            );
+        }
+        // A visit without a sweep, terms (0, 1, 1), is exactly zero.
+        let mut zero = [1.0];
+        sweeps_from_terms(&[0.0], &[1.0], &[1.0], &mut zero);
+        assert_eq!(zero[0].to_bits(), 0.0_f64.to_bits());
     }
 
     #[test]

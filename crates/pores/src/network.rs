@@ -191,6 +191,9 @@ pub(crate) struct Scratch {
     pub retrace: Vec<u32>,
     pub removed_edges: Vec<u32>,
     pub node_sweep: Vec<f64>,
+    /// Per-visit buffers of the area pass.
+    #[serde(skip)]
+    pub area: crate::measure::AreaScratch,
     pub vanished_edges: Vec<u32>,
     pub appeared_pairs: Vec<(u32, u32)>,
     /// Floaters whose host changed or that started/stopped floating:
