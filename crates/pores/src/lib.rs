@@ -136,7 +136,9 @@
 //!
 //! ## Dependencies
 //! `poredem-geometry` (outline crossings, sectors, caps), `glam` (vectors), `serde`
-//! (output types the driver writes), `thiserror` (the one error enum).
+//! (output types the driver writes), `thiserror` (the one error enum), `pulp` (runtime
+//! choice of the vector unit, AVX2 where present, for the sweep-angle loop of the area
+//! pass without `unsafe`; already in the workspace through faer, with the same features).
 
 #![warn(missing_docs)]
 
