@@ -149,11 +149,16 @@ fn main() {
                 if let Some(c) = &test.coupling {
                     eprintln!(
                         "coupled, {threads} thread(s): {} topology changes, {} pattern changes, \
-                         {} symbolic factorisations, {} fresh AMD orderings since the start",
+                         {} symbolic factorisations, {} fresh AMD orderings, \
+                         {} numeric factorisations, {} stale-factor PCG solves \
+                         ({} PCG iterations) since the start",
                         c.counts().topology_changes,
                         c.counts().pattern_rebuilds,
                         c.fluid().symbolic_factorisations(),
-                        c.fluid().amd_orderings()
+                        c.fluid().amd_orderings(),
+                        c.fluid().numeric_factorisations(),
+                        c.fluid().pcg_solves(),
+                        c.fluid().pcg_iterations()
                     );
                     let t = c.timers();
                     s.pore_topology_and_areas = t.pores.as_secs_f64();

@@ -25,8 +25,9 @@ const MAX_KIND_LEN: usize = 256;
 /// Version of the checkpoint format this build writes and reads. Bump it whenever a
 /// checkpointed type changes shape (2: the shearing state and prepared samples with the
 /// void ratio before consolidation; 3: the pore fluid with its Cholesky elimination order,
-/// the global damping's frame and the pore network's nesting-check scratch).
-pub const FORMAT_VERSION: u32 = 3;
+/// the global damping's frame and the pore network's nesting-check scratch; 4: the pore
+/// fluid with the matrix values its stale Cholesky factor was computed from).
+pub const FORMAT_VERSION: u32 = 4;
 
 /// Write `state` of kind `kind` to `path` atomically.
 ///

@@ -11,10 +11,13 @@
 //! - 20 steps of a consolidation run (uniform 50 kPa, drained top and bottom) by Cholesky
 //!   and by warm-started Jacobi-preconditioned CG, at a DEM-like and a time-scaled Δt;
 //! - one explicit sub-step;
+//! - faer's simplicial against supernodal numeric factorisation and solve on the step
+//!   matrices of both networks;
 //! - on the 10,000-disc assembly of the examples (`examples/common`, prepared in the
 //!   benchmark; `POREDEM_BENCH_PARTICLES` to change), one implicit step with the pattern
-//!   unchanged (new pore volumes, same conduits) against one dry DEM step of the same
-//!   assembly (target: ≤ 30 %).
+//!   unchanged (new pore volumes, same conduits) by the default stale-factor PCG and by a
+//!   fresh factorisation, against one dry DEM step of the same assembly (target: ≤ 30 %).
+//!   `POREDEM_BENCH_ASSEMBLY_ONLY=1` runs this part alone.
 //!
 //! After the criterion groups a summary prints medians of repeated timings in this run and
 //! ratios: Cholesky vs CG, and the steady solve vs OpenPNM's figures — from a same-run
@@ -306,6 +309,17 @@ fn summary(s: &Setup) {
     let (step_chol, step_chol_min) = timing(reps, || {
         black_box(chol.step(DT_DEM).unwrap());
     });
+    let mut stale = fluid(s, LinearSolver::STALE_CHOLESKY_PCG);
+    let areas: Vec<f64> = s.network.areas().to_vec();
+    let squeezed: Vec<f64> = areas.iter().map(|a| a * 0.999).collect();
+    let mut flip_areas = false;
+    let (step_pcg, step_pcg_min) = timing(reps, || {
+        flip_areas = !flip_areas;
+        stale
+            .update_geometry(if flip_areas { &squeezed } else { &areas }, None)
+            .unwrap();
+        black_box(stale.step(DT_DEM).unwrap());
+    });
     let other = with_one_conduit_removed(s);
     let mut flip = false;
     let (step_new_pattern, step_new_pattern_min) = timing(reps, || {
@@ -388,6 +402,13 @@ fn summary(s: &Setup) {
         ms(step_chol_min)
     );
     println!(
+        "implicit step, stale-factor PCG, same pattern, areas alternating by 0.1 % . {:8.3} ms  (min {:.3} ms; {} factorisations, {:.2} iterations/step)",
+        ms(step_pcg),
+        ms(step_pcg_min),
+        stale.numeric_factorisations(),
+        stale.pcg_iterations() as f64 / (reps + 1) as f64
+    );
+    println!(
         "implicit step, Cholesky, new pattern .. {:8.3} ms  (min {:.3} ms; {:.2}x the same-pattern step)",
         ms(step_new_pattern),
         ms(step_new_pattern_min),
@@ -407,6 +428,149 @@ fn summary(s: &Setup) {
         "explicit sub-step limit ............... {explicit_limit:.3e} s  ({:.0} sub-steps per dt = {DT_DEM:.0e} s)",
         (DT_DEM / explicit_limit).ceil()
     );
+}
+
+/// faer's simplicial against its supernodal numeric Cholesky (and what `AUTO` picks) on the
+/// implicit-step matrix A = diag(V/B_f) + Δt·L of `fluid`'s undrained pores, AMD-ordered:
+/// medians (minima) of `reps` numeric factorisations and of `reps` solves, the two kinds
+/// interleaved call by call.
+fn factorisation_kinds(label: &str, fluid: &Fluid, dt: f64, reps: usize) {
+    use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+    use faer::sparse::linalg::SupernodalThreshold;
+    use faer::sparse::linalg::cholesky::{
+        CholeskySymbolicParams, LltRef, SymbolicCholeskyRaw, SymmetricOrdering,
+        factorize_symbolic_cholesky,
+    };
+    use faer::sparse::{SparseColMat, Triplet};
+    use faer::{Conj, MatMut, Par, Side};
+    use std::collections::BTreeMap;
+
+    let network = fluid.network();
+    let drained = network.drained();
+    let mut row = vec![usize::MAX; network.n_pores()];
+    let mut n = 0;
+    for p in 0..network.n_pores() {
+        if !drained[p] {
+            row[p] = n;
+            n += 1;
+        }
+    }
+    let bf = fluid.params().bulk_modulus;
+    let mut entries: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+    for (&r, &v) in row.iter().zip(fluid.volumes()) {
+        if r != usize::MAX {
+            *entries.entry((r, r)).or_default() += v / bf;
+        }
+    }
+    for (c, &k) in network.conduits().iter().zip(fluid.conductances()) {
+        let (a, b) = (row[c.pores[0]], row[c.pores[1]]);
+        for r in [a, b] {
+            if r != usize::MAX {
+                *entries.entry((r, r)).or_default() += dt * k;
+            }
+        }
+        if a != usize::MAX && b != usize::MAX {
+            *entries.entry((a.min(b), a.max(b))).or_default() -= dt * k;
+        }
+    }
+    let triplets: Vec<Triplet<usize, usize, f64>> = entries
+        .iter()
+        .map(|(&(r, c), &v)| Triplet::new(r, c, v))
+        .collect();
+    let a = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets).unwrap();
+    let rhs: Vec<f64> = (0..n).map(|i| 1.0 + (i % 7) as f64).collect();
+    struct Kind {
+        name: &'static str,
+        symbolic: faer::sparse::linalg::cholesky::SymbolicCholesky<usize>,
+        l_values: Vec<f64>,
+        work: MemBuffer,
+        factor_times: Vec<Duration>,
+        solve_times: Vec<Duration>,
+    }
+    let symbolic_with = |threshold| {
+        factorize_symbolic_cholesky(
+            a.symbolic(),
+            Side::Upper,
+            SymmetricOrdering::Amd,
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: threshold,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    };
+    let auto = match symbolic_with(SupernodalThreshold::AUTO).raw() {
+        SymbolicCholeskyRaw::Simplicial(_) => "simplicial",
+        SymbolicCholeskyRaw::Supernodal(_) => "supernodal",
+    };
+    let mut kinds: Vec<Kind> = [
+        ("simplicial", SupernodalThreshold::FORCE_SIMPLICIAL),
+        ("supernodal", SupernodalThreshold::FORCE_SUPERNODAL),
+    ]
+    .into_iter()
+    .map(|(name, threshold)| {
+        let symbolic = symbolic_with(threshold);
+        let req = StackReq::or(
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        );
+        Kind {
+            name,
+            l_values: vec![0.0; symbolic.len_val()],
+            symbolic,
+            work: MemBuffer::new(req),
+            factor_times: Vec::new(),
+            solve_times: Vec::new(),
+        }
+    })
+    .collect();
+    let mut x = rhs.clone();
+    for _ in 0..=reps {
+        for k in &mut kinds {
+            let t = Instant::now();
+            k.symbolic
+                .factorize_numeric_llt::<f64>(
+                    &mut k.l_values,
+                    a.as_ref(),
+                    Side::Upper,
+                    Default::default(),
+                    Par::Seq,
+                    MemStack::new(&mut k.work),
+                    Default::default(),
+                )
+                .unwrap();
+            k.factor_times.push(t.elapsed());
+            x.copy_from_slice(&rhs);
+            let t = Instant::now();
+            LltRef::new(&k.symbolic, &k.l_values).solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut x, n, 1),
+                Par::Seq,
+                MemStack::new(&mut k.work),
+            );
+            k.solve_times.push(t.elapsed());
+            black_box(&x);
+        }
+    }
+    println!(
+        "{label}: {n} free rows, {} stored entries of A; faer AUTO picks {auto}",
+        a.compute_nnz()
+    );
+    for k in &mut kinds {
+        k.factor_times.remove(0); // warm-up
+        k.solve_times.remove(0);
+        k.factor_times.sort();
+        k.solve_times.sort();
+        println!(
+            "  {:<10} L {:>7} entries: numeric factorisation {:7.3} ms (min {:.3}), solve {:6.3} ms (min {:.3})",
+            k.name,
+            k.l_values.len(),
+            ms(k.factor_times[reps / 2]),
+            ms(k.factor_times[0]),
+            ms(k.solve_times[reps / 2]),
+            ms(k.solve_times[0])
+        );
+    }
 }
 
 /// One implicit step with the pattern unchanged against one dry DEM step, on the
@@ -436,12 +600,29 @@ fn assembly_step_ratio() {
     network.set_drained(&drained).unwrap();
     let areas: Vec<f64> = network.areas().to_vec();
     let squeezed: Vec<f64> = areas.iter().map(|a| a * 0.999).collect();
-    let mut fluid = Fluid::new(network, FluidParams::default(), SolverOptions::default()).unwrap();
-    fluid.set_uniform_pressure(5e4).unwrap();
+    let with_solver = |solver: LinearSolver| {
+        let options = SolverOptions {
+            scheme: TimeScheme::Implicit(solver),
+            ..SolverOptions::default()
+        };
+        let mut f = Fluid::new(network.clone(), FluidParams::default(), options).unwrap();
+        f.set_uniform_pressure(5e4).unwrap();
+        f
+    };
+    // The default solver (stale-factor PCG) and a fresh factorisation every step (the
+    // solver before it), stepped alike.
+    let mut pcg = with_solver(LinearSolver::STALE_CHOLESKY_PCG);
+    let mut fresh = with_solver(LinearSolver::Cholesky);
     let dt = assembly.simulation.time_step();
-    fluid.step(dt).unwrap();
+    pcg.step(dt).unwrap();
+    fresh.step(dt).unwrap();
+    let (factorisations0, solves0, iterations0) = (
+        pcg.numeric_factorisations(),
+        pcg.pcg_solves(),
+        pcg.pcg_iterations(),
+    );
     let sim = &mut assembly.simulation;
-    let (mut dem_times, mut fluid_times) = (Vec::new(), Vec::new());
+    let (mut dem_times, mut pcg_times, mut fresh_times) = (Vec::new(), Vec::new(), Vec::new());
     let mut flip = false;
     for _ in 0..20 {
         for _ in 0..25 {
@@ -449,42 +630,62 @@ fn assembly_step_ratio() {
             sim.step().unwrap();
             dem_times.push(t.elapsed());
         }
-        for _ in 0..25 {
-            flip = !flip;
-            let t = Instant::now();
-            fluid
-                .update_geometry(if flip { &squeezed } else { &areas }, None)
-                .unwrap();
-            black_box(fluid.step(dt).unwrap());
-            fluid_times.push(t.elapsed());
+        for (fluid, times) in [(&mut pcg, &mut pcg_times), (&mut fresh, &mut fresh_times)] {
+            for _ in 0..25 {
+                flip = !flip;
+                let t = Instant::now();
+                fluid
+                    .update_geometry(if flip { &squeezed } else { &areas }, None)
+                    .unwrap();
+                black_box(fluid.step(dt).unwrap());
+                times.push(t.elapsed());
+            }
         }
     }
-    dem_times.sort();
-    fluid_times.sort();
-    let (dem, fluid_step) = (
-        dem_times[dem_times.len() / 2],
-        fluid_times[fluid_times.len() / 2],
-    );
+    let steps = pcg_times.len();
+    for times in [&mut dem_times, &mut pcg_times, &mut fresh_times] {
+        times.sort();
+    }
+    let dem = dem_times[dem_times.len() / 2];
     println!(
         "dry DEM step ........................... {:8.3} ms  (min {:.3} ms)",
         ms(dem),
         ms(dem_times[0])
     );
+    for (name, times) in [
+        ("stale-factor PCG (default)", &pcg_times),
+        ("fresh Cholesky every step", &fresh_times),
+    ] {
+        let median = times[times.len() / 2];
+        println!(
+            "implicit step, pattern unchanged, {name}: {:8.3} ms  (min {:.3} ms) = {:.0} % of the dry DEM step (target <= 30 %; minima {:.0} %)",
+            ms(median),
+            ms(times[0]),
+            100.0 * median.as_secs_f64() / dem.as_secs_f64(),
+            100.0 * times[0].as_secs_f64() / dem_times[0].as_secs_f64()
+        );
+    }
     println!(
-        "implicit step, pattern unchanged ....... {:8.3} ms  (min {:.3} ms) = {:.0} % of the dry DEM step (target <= 30 %; minima {:.0} %)",
-        ms(fluid_step),
-        ms(fluid_times[0]),
-        100.0 * fluid_step.as_secs_f64() / dem.as_secs_f64(),
-        100.0 * fluid_times[0].as_secs_f64() / dem_times[0].as_secs_f64()
+        "  stale-factor PCG over {steps} steps (areas alternating by 0.1 %): {} numeric factorisations, {} PCG solves, {:.2} PCG iterations per step",
+        pcg.numeric_factorisations() - factorisations0,
+        pcg.pcg_solves() - solves0,
+        (pcg.pcg_iterations() - iterations0) as f64 / steps as f64
     );
+    factorisation_kinds("factorisation kinds, assembly network", &fresh, dt, 51);
 }
 
 fn main() {
-    let s = setup();
-    let mut c = Criterion::default().configure_from_args();
-    bench_steady(&mut c, &s);
-    bench_implicit(&mut c, &s);
-    c.final_summary();
-    summary(&s);
+    // `POREDEM_BENCH_ASSEMBLY_ONLY=1`: only the disc-assembly comparison (the slow parts,
+    // the criterion groups and the OpenPNM summary, are skipped).
+    if std::env::var_os("POREDEM_BENCH_ASSEMBLY_ONLY").is_none() {
+        let s = setup();
+        let mut c = Criterion::default().configure_from_args();
+        bench_steady(&mut c, &s);
+        bench_implicit(&mut c, &s);
+        c.final_summary();
+        summary(&s);
+        let openpnm = fluid(&s, LinearSolver::Cholesky);
+        factorisation_kinds("factorisation kinds, OpenPNM network", &openpnm, DT_DEM, 51);
+    }
     assembly_step_ratio();
 }

@@ -4,8 +4,31 @@
 //!
 //! The implicit step uses s_i = V_i/B_f and c = Δt; the steady solve s = 0 and c = 1.
 //! Owns the sparsity pattern (upper triangle, compressed sparse columns), the map from
-//! conduits to value slots, the cached sparse Cholesky factorisation and the workspace, and
-//! a Jacobi-preconditioned conjugate-gradient alternative.
+//! conduits to value slots, the cached sparse Cholesky factorisation and the workspace,
+//! conjugate gradients preconditioned by that factor while it is stale
+//! ([`SpdSystem::solve_pcg`]), and a Jacobi-preconditioned conjugate-gradient alternative.
+//!
+//! **Stale factor.** The numeric factor is kept after the values change (a new step
+//! assembles new volumes and conductances on the same pattern), together with the values it
+//! was computed from ([`SpdSystem::factor_source`]). It is then the preconditioner of
+//! [`SpdSystem::solve_pcg`]; it is dropped only when the pattern changes. Since it is a
+//! function of those values, of the pattern and of the elimination order, restoring the
+//! three and refactorising ([`SpdSystem::restore_factor`]) gives the same factor bit for
+//! bit.
+//!
+//! **PCG stopping contract.** [`SpdSystem::solve_pcg`] returns the first iterate x (the
+//! warm start counts as iterate 0) whose true residual r = b − A x, recomputed from A (not
+//! the recursively updated one), satisfies for every row i
+//!
+//!   |r_i| ≤ tol · (|A| |x| + |b|)_i,
+//!
+//! i.e. whose componentwise (Oettli–Prager) backward error is at most tol: x is the exact
+//! solution of a system whose every stored coefficient and right-hand side entry differs
+//! from the assembled one by at most tol relative. A backward-stable direct solve achieves
+//! the same kind of bound at a few ε; the computed residual itself carries a rounding of up
+//! to γ_(m+1) ≈ (m+1)ε/2 in these units for a row with m entries (in practice about
+//! √m·ε/2), so tol must stay above that floor (the default of the implicit step is
+//! 2e-15, about 9ε; see `transient.rs` for what it means for the pressures).
 //!
 //! Invariants: the pattern depends only on the number of pores, the conduit pore pairs and
 //! the fixed mask; the symbolic factorisation (elimination tree, supernodes) is computed
@@ -38,11 +61,11 @@
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::solvers::LltError;
 use faer::perm::PermRef;
-use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
     factorize_symbolic_cholesky,
 };
+use faer::sparse::linalg::{SupernodalThreshold, amd};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par, Side};
 
@@ -57,6 +80,11 @@ pub(crate) const NONE: usize = usize::MAX;
 /// AMD ordering is computed. The numeric factorisation and the solves cost about in
 /// proportion to the fill, so the bound caps their extra cost at 25 %.
 pub const REORDER_FILL_RATIO: f64 = 1.25;
+
+/// Which numeric Cholesky faer computes: simplicial (column by column) or supernodal
+/// (dense blocks). Measured on the 8,197-pore network of the 10,000-disc assembly and the
+/// 5,002-pore OpenPNM network (`benches/fluid.rs`, docs/fluid.md "Performance").
+const FACTORISATION_KIND: SupernodalThreshold = SupernodalThreshold::AUTO;
 
 /// Sparsity pattern of the free-pore system and the slot map of every conduit.
 #[derive(Clone, Debug)]
@@ -178,7 +206,19 @@ struct Factor {
     symbolic: SymbolicCholesky<usize>,
     l_values: Vec<f64>,
     workspace: MemBuffer,
+    /// The assembled values the numeric factor was computed from; empty before the first
+    /// numeric factorisation of this symbolic one.
+    source: Vec<f64>,
+    /// Whether `source` equals the current assembled values (the factor is exact, not
+    /// stale).
     numeric_ready: bool,
+}
+
+impl Factor {
+    /// Whether a numeric factorisation has been computed (exact or stale).
+    fn has_numeric(&self) -> bool {
+        !self.source.is_empty()
+    }
 }
 
 /// The assembled free-pore system with its cached factorisation.
@@ -196,6 +236,12 @@ pub(crate) struct SpdSystem {
     pub symbolic_count: usize,
     /// How many fresh AMD orderings have been computed (for tests and reports).
     pub amd_count: usize,
+    /// How many numeric factorisations have been computed (for tests and reports).
+    pub numeric_count: usize,
+    /// How many systems [`SpdSystem::solve_pcg`] has solved within its iteration bound.
+    pub pcg_solves: usize,
+    /// Iterations of those solves, and of the ones that hit the bound.
+    pub pcg_iterations: usize,
 }
 
 /// The part of an [`SpdSystem`] that is a function of its history rather than of the
@@ -221,6 +267,9 @@ impl SpdSystem {
             amd_fill_per_row: 0.0,
             symbolic_count: 0,
             amd_count: 0,
+            numeric_count: 0,
+            pcg_solves: 0,
+            pcg_iterations: 0,
         }
     }
 
@@ -372,13 +421,15 @@ impl SpdSystem {
                 symbolic,
                 l_values,
                 workspace: MemBuffer::new(req),
+                source: Vec::new(),
                 numeric_ready: false,
             });
         }
         let par = self.par;
         let matrix = SparseColMatRef::new(self.pattern.symbolic.as_ref(), &self.values);
         let f = self.factor.as_mut().expect("factor was just created");
-        f.symbolic
+        let result = f
+            .symbolic
             .factorize_numeric_llt::<f64>(
                 &mut f.l_values,
                 matrix,
@@ -392,9 +443,56 @@ impl SpdSystem {
                 LltError::NonPositivePivot { index } => {
                     FluidError::NotPositiveDefinite { row: index }
                 }
-            })?;
+            });
+        self.numeric_count += 1;
+        if let Err(e) = result {
+            // A failed factorisation leaves no usable factor behind.
+            f.source.clear();
+            f.numeric_ready = false;
+            return Err(e);
+        }
+        f.source.clear();
+        f.source.extend_from_slice(&self.values);
         f.numeric_ready = true;
         Ok(())
+    }
+
+    /// Whether a numeric factor of the current pattern exists, exact or stale (computed
+    /// from earlier values): the preconditioner [`SpdSystem::solve_pcg`] needs.
+    pub fn has_factor(&self) -> bool {
+        self.pattern.n() > 0 && self.factor.as_ref().is_some_and(Factor::has_numeric)
+    }
+
+    /// The assembled values the current numeric factor was computed from, or `None`
+    /// without one: with the pattern and the elimination order, what determines the
+    /// factor (see [`SpdSystem::restore_factor`]).
+    pub fn factor_source(&self) -> Option<&[f64]> {
+        self.factor
+            .as_ref()
+            .filter(|f| !f.source.is_empty())
+            .map(|f| f.source.as_slice())
+    }
+
+    /// Recomputes the numeric factor from `source`, values saved by
+    /// [`SpdSystem::factor_source`] on the same pattern and elimination order (restore it
+    /// first): the factor is then the saved one bit for bit. The assembled values are left
+    /// equal to `source`; the next step assembles its own.
+    ///
+    /// # Errors
+    /// [`FluidError::LinearAlgebra`] unless `source` has one finite value per stored entry;
+    /// [`FluidError::NotPositiveDefinite`] if they do not factorise.
+    pub fn restore_factor(&mut self, source: &[f64]) -> Result<()> {
+        if source.len() != self.pattern.nnz() || !source.iter().all(|v| v.is_finite()) {
+            return Err(FluidError::LinearAlgebra {
+                message: format!(
+                    "factor source: {} values for {} stored entries (allowed: one finite value each)",
+                    source.len(),
+                    self.pattern.nnz()
+                ),
+            });
+        }
+        self.values.copy_from_slice(source);
+        self.factorize()
     }
 
     /// A fresh AMD ordering of the current pattern (free rows, first eliminated first).
@@ -431,7 +529,10 @@ impl SpdSystem {
             self.pattern.symbolic.as_ref(),
             Side::Upper,
             SymmetricOrdering::Custom(PermRef::new_checked(order, &inv, n)),
-            CholeskySymbolicParams::default(),
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: FACTORISATION_KIND,
+                ..Default::default()
+            },
         )
         .map_err(|e| FluidError::LinearAlgebra {
             message: format!("{e:?}"),
@@ -484,6 +585,142 @@ impl SpdSystem {
         }
     }
 
+    /// Conjugate gradients on A x = b preconditioned by the current numeric factor, exact
+    /// or stale ([`SpdSystem::has_factor`] must hold), starting from the given `x` (warm
+    /// start). Stops at the first iterate that meets the contract of the module docs,
+    /// componentwise backward error ≤ `tolerance`, and returns `Some(iterations)` (0 when
+    /// the warm start already does); `None` after `max_iterations` without it, with `x`
+    /// then holding the last iterate. Every step is sequential (fixed summation order), so
+    /// the result does not depend on the thread count.
+    ///
+    /// The true residual replaces the recursive one at every iteration: one more product
+    /// with A per iteration, cheap next to the two triangular solves, and the iteration
+    /// then never drifts from the residual the contract is checked on.
+    pub fn solve_pcg(
+        &mut self,
+        b: &[f64],
+        x: &mut [f64],
+        tolerance: f64,
+        max_iterations: usize,
+        work: &mut CgWork,
+    ) -> Option<usize> {
+        let n = self.pattern.n();
+        debug_assert_eq!(b.len(), n);
+        debug_assert!(self.has_factor(), "solve_pcg called without a factor");
+        work.resize(n);
+        let outcome = self.pcg_iterate(b, x, tolerance, max_iterations, work);
+        match outcome {
+            Some(iterations) => {
+                self.pcg_solves += 1;
+                self.pcg_iterations += iterations;
+            }
+            None => self.pcg_iterations += max_iterations,
+        }
+        outcome
+    }
+
+    fn pcg_iterate(
+        &mut self,
+        b: &[f64],
+        x: &mut [f64],
+        tolerance: f64,
+        max_iterations: usize,
+        work: &mut CgWork,
+    ) -> Option<usize> {
+        let n = self.pattern.n();
+        let CgWork {
+            r, z, p, q, abs, ..
+        } = work;
+        if self.residual_meets(b, x, r, abs, tolerance) {
+            return Some(0);
+        }
+        self.precondition(r, z);
+        p.copy_from_slice(z);
+        let mut rz = dot(r, z);
+        for iteration in 1..=max_iterations {
+            self.multiply(p, q);
+            let pq = dot(p, q);
+            if !(pq > 0.0 && rz.is_finite()) {
+                // Breakdown (p = 0 to rounding): no further progress is possible.
+                return None;
+            }
+            let alpha = rz / pq;
+            for i in 0..n {
+                x[i] += alpha * p[i];
+            }
+            if self.residual_meets(b, x, r, abs, tolerance) {
+                return Some(iteration);
+            }
+            self.precondition(r, z);
+            let rz_new = dot(r, z);
+            let beta = rz_new / rz;
+            rz = rz_new;
+            for i in 0..n {
+                p[i] = z[i] + beta * p[i];
+            }
+        }
+        None
+    }
+
+    /// r = b − A x from the stored upper triangle (`abs` gets |A||x|, summed in the same
+    /// order), and whether every row meets |r_i| ≤ tol·(|A||x| + |b|)_i.
+    fn residual_meets(
+        &self,
+        b: &[f64],
+        x: &[f64],
+        r: &mut [f64],
+        abs: &mut [f64],
+        tolerance: f64,
+    ) -> bool {
+        let a = self.matrix();
+        let col_ptr = a.symbolic().col_ptr();
+        let row_idx = a.symbolic().row_idx();
+        let val = a.val();
+        r.iter_mut().for_each(|v| *v = 0.0);
+        abs.iter_mut().for_each(|v| *v = 0.0);
+        for j in 0..self.pattern.n() {
+            let xj = x[j];
+            let (mut acc, mut acc_abs) = (0.0, 0.0);
+            for k in col_ptr[j]..col_ptr[j + 1] {
+                let i = row_idx[k];
+                let v = val[k];
+                if i == j {
+                    acc += v * xj;
+                    acc_abs += (v * xj).abs();
+                } else {
+                    r[i] += v * xj;
+                    abs[i] += (v * xj).abs();
+                    acc += v * x[i];
+                    acc_abs += (v * x[i]).abs();
+                }
+            }
+            r[j] += acc;
+            abs[j] += acc_abs;
+        }
+        let mut meets = true;
+        for ((ri, &bi), &ai) in r.iter_mut().zip(b).zip(abs.iter()) {
+            *ri = bi - *ri;
+            meets &= ri.abs() <= tolerance * (ai + bi.abs());
+        }
+        meets
+    }
+
+    /// z = M⁻¹ r with the current (possibly stale) factor M = L Lᵀ.
+    fn precondition(&mut self, r: &[f64], z: &mut [f64]) {
+        let n = self.pattern.n();
+        z.copy_from_slice(r);
+        let f = self
+            .factor
+            .as_mut()
+            .expect("precondition called without a factor");
+        LltRef::new(&f.symbolic, &f.l_values).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(z, n, 1),
+            Par::Seq,
+            MemStack::new(&mut f.workspace),
+        );
+    }
+
     /// Jacobi-preconditioned conjugate gradients on A x = b, starting from the given `x`
     /// (warm start), until ‖b − A x‖ ≤ `tolerance`·‖b‖. Returns the iteration count.
     pub fn solve_cg(
@@ -507,6 +744,7 @@ impl SpdSystem {
             p,
             q,
             inv_diag,
+            ..
         } = work;
         for (d, &slot) in inv_diag.iter_mut().zip(&self.pattern.diag_pos) {
             *d = 1.0 / self.values[slot];
@@ -594,6 +832,8 @@ pub(crate) struct CgWork {
     p: Vec<f64>,
     q: Vec<f64>,
     inv_diag: Vec<f64>,
+    /// |A||x| per row (the scale of the PCG stopping test).
+    abs: Vec<f64>,
 }
 
 impl CgWork {
@@ -604,6 +844,7 @@ impl CgWork {
             &mut self.p,
             &mut self.q,
             &mut self.inv_diag,
+            &mut self.abs,
         ] {
             v.resize(n, 0.0);
         }

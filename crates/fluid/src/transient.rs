@@ -9,6 +9,41 @@
 //! - drained pores hold u = 0; fluid entering them leaves the sample and is added to
 //!   [`Fluid::boundary_outflow`].
 //!
+//! **Implicit step with a stale factor** ([`LinearSolver::StaleCholeskyPcg`], the
+//! default). The step matrix A = diag(V/B_f) + Δt·L changes a little every step (pore
+//! volumes and conduit lengths follow the skeleton), but its sparsity pattern only at a
+//! topology change. While the pattern is unchanged since the last numeric Cholesky
+//! factorisation, the step solves A u = w − V by conjugate gradients preconditioned by that
+//! (stale) factor, warm-started from the last solved pressures. It refactorises, and solves
+//! directly with the fresh factor, when the pattern changed (or there is no factor yet) and
+//! when PCG has not met its contract within `max_iterations` (then the PCG work is
+//! discarded). Counts: [`Fluid::numeric_factorisations`], [`Fluid::pcg_solves`],
+//! [`Fluid::pcg_iterations`].
+//!
+//! *Accuracy contract.* PCG stops at the first iterate whose true residual r = b − A u
+//! meets |r_i| ≤ tol·(|A||u| + |b|)_i in every row, tol = [`PCG_TOLERANCE`] = 2e-15 ≈ 9ε
+//! by default (componentwise backward error; see `system.rs`). What this means for the
+//! step:
+//!
+//! - the solved u is the exact solution for volumes, conductances and right-hand side each
+//!   perturbed by at most 2e-15 relative — far below the accuracy of the geometry they
+//!   come from, and the size of the perturbation rounding alone makes in a direct solve;
+//! - the step commits w ← w − Δt·L u, and since A u = b − r this gives w − V = C u − r
+//!   (C = diag(V/B_f)): the reported pressure B_f (w − V)/V differs from the solved one by
+//!   B_f r_i/V_i ≤ tol·B_f (|A||u| + |b|)_i/V_i ≈ tol·(1 + 2Δt/τ_i)·|u|, τ_i = V_i/(B_f Σk)
+//!   the pore time: 4e-10 relative at Δt/τ = 10⁵, the upper end of coupled runs. A direct
+//!   solve leaves the same term with its own residual, which rounding makes a few ε in the
+//!   same units (the round-off note of docs/fluid.md); the stored state itself resolves u
+//!   only to B_f·ε ≈ 2.4e-7 Pa, because w ≈ V. Measured: the PCG and direct steps agree to
+//!   2e-11 of max |u| over 1,200 steps of a deforming sealed sample (`tests/stale_factor.rs`);
+//!   a tolerance of 1e-13 gave 2e-10 there, 1e-15 no better than 2e-15, at 7 % more
+//!   iterations than 2e-15 — the floor. Both steps are many orders more accurate than the
+//!   Euler step's own O(Δt) truncation;
+//! - in the storage (energy) norm ‖e‖_C = (eᵀ C e)^½ the solve error e = A⁻¹ r is at most
+//!   ‖C⁻¹ r‖_C, since eᵀ C e ≤ eᵀ A e = eᵀ r; so the committed pressure error is at most
+//!   2‖C⁻¹ r‖_C;
+//! - Σw + outflow does not depend on the residual at all (antisymmetric fluxes, below).
+//!
 //! Invariants: w is changed only by antisymmetric conduit fluxes (what leaves pore i enters
 //! pore j or the boundary), so Σ_{undrained} w + outflow is conserved to rounding whatever
 //! the linear solver's residual; a drained pore always has w = V (u = 0); every stored
@@ -60,11 +95,21 @@ impl FluidParams {
     }
 }
 
+/// Default componentwise backward-error tolerance of [`LinearSolver::StaleCholeskyPcg`]
+/// (about 9ε; the module docs say what it guarantees).
+pub const PCG_TOLERANCE: f64 = 2e-15;
+
+/// Default iteration bound of [`LinearSolver::StaleCholeskyPcg`]: past it the step
+/// refactorises. Chosen by measurement (docs/fluid.md "Performance"): one PCG iteration
+/// costs about a twentieth of a numeric factorisation here, and a factor that needs more
+/// iterations is drifting away fast enough that refreshing it pays.
+pub const PCG_MAX_ITERATIONS: usize = 6;
+
 /// Linear solver of the implicit step.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum LinearSolver {
-    /// Sparse Cholesky (faer), symbolic factorisation reused while the pattern is
-    /// unchanged. Exact to rounding; the default (fastest in `benches/fluid.rs`).
+    /// Sparse Cholesky (faer), a fresh numeric factorisation every step, the symbolic
+    /// factorisation reused while the pattern is unchanged. Exact to rounding.
     Cholesky,
     /// Jacobi-preconditioned conjugate gradients, warm-started from the previous step's
     /// pressures, stopped at ‖b − A u‖ ≤ `tolerance`·‖b‖.
@@ -74,6 +119,28 @@ pub enum LinearSolver {
         /// Iteration cap; exceeding it is [`FluidError::CgNotConverged`].
         max_iterations: usize,
     },
+    /// Conjugate gradients preconditioned by the last numeric Cholesky factor, computed at
+    /// an earlier step on the same pattern, warm-started from the previous pressures; a
+    /// fresh factorisation and a direct solve when the pattern changed or PCG needs more
+    /// than `max_iterations`. Stops at componentwise backward error ≤ `tolerance` (module
+    /// docs). The default, [`LinearSolver::STALE_CHOLESKY_PCG`]; fastest in
+    /// `benches/fluid.rs`.
+    StaleCholeskyPcg {
+        /// Componentwise backward-error tolerance, in (0, 1); well above ε (the residual's
+        /// own rounding), e.g. [`PCG_TOLERANCE`].
+        tolerance: f64,
+        /// Iterations before refactorising, ≥ 1.
+        max_iterations: usize,
+    },
+}
+
+impl LinearSolver {
+    /// The default implicit solver: stale-factor PCG with [`PCG_TOLERANCE`] and
+    /// [`PCG_MAX_ITERATIONS`].
+    pub const STALE_CHOLESKY_PCG: LinearSolver = LinearSolver::StaleCholeskyPcg {
+        tolerance: PCG_TOLERANCE,
+        max_iterations: PCG_MAX_ITERATIONS,
+    };
 }
 
 /// Time integrator.
@@ -93,7 +160,7 @@ pub enum TimeScheme {
 
 impl Default for TimeScheme {
     fn default() -> Self {
-        TimeScheme::Implicit(LinearSolver::Cholesky)
+        TimeScheme::Implicit(LinearSolver::STALE_CHOLESKY_PCG)
     }
 }
 
@@ -119,10 +186,16 @@ impl Default for SolverOptions {
 impl SolverOptions {
     fn validate(&self) -> Result<()> {
         match self.scheme {
-            TimeScheme::Implicit(LinearSolver::ConjugateGradient {
-                tolerance,
-                max_iterations,
-            }) => {
+            TimeScheme::Implicit(
+                LinearSolver::ConjugateGradient {
+                    tolerance,
+                    max_iterations,
+                }
+                | LinearSolver::StaleCholeskyPcg {
+                    tolerance,
+                    max_iterations,
+                },
+            ) => {
                 if !(tolerance.is_finite() && tolerance > 0.0 && tolerance < 1.0) {
                     return Err(FluidError::InvalidParameter {
                         name: "cg tolerance",
@@ -158,8 +231,11 @@ impl SolverOptions {
 pub struct StepReport {
     /// Sub-steps taken (1 for the implicit scheme).
     pub substeps: usize,
-    /// Conjugate-gradient iterations (0 unless that solver is selected).
+    /// Conjugate-gradient iterations (0 unless a CG solver is selected; for
+    /// [`LinearSolver::StaleCholeskyPcg`] including those of a solve that hit the bound).
     pub cg_iterations: usize,
+    /// Whether the step computed a numeric Cholesky factorisation.
+    pub factorised: bool,
     /// Fluid volume that left the sample through drained pores during the step, m³
     /// (negative if it entered).
     pub boundary_flux: f64,
@@ -218,6 +294,8 @@ pub struct Fluid {
     work_u: Vec<f64>,
     work_rhs: Vec<f64>,
     work_storage: Vec<f64>,
+    /// PCG iterate (scratch).
+    work_x: Vec<f64>,
     cg: CgWork,
 }
 
@@ -253,10 +331,19 @@ impl Fluid {
             work_u: Vec::new(),
             work_rhs: Vec::new(),
             work_storage: Vec::new(),
+            work_x: Vec::new(),
             cg: CgWork::default(),
         };
         fluid.rebuild_pattern();
         Ok(fluid)
+    }
+
+    /// Whether the implicit step keeps a factor from one step to the next.
+    fn reuses_stale_factor(&self) -> bool {
+        matches!(
+            self.options.scheme,
+            TimeScheme::Implicit(LinearSolver::StaleCholeskyPcg { .. })
+        )
     }
 
     fn rebuild_pattern(&mut self) -> PatternChange {
@@ -543,11 +630,38 @@ impl Fluid {
             dt,
         );
         let mut cg_iterations = 0;
+        let mut factorised = false;
         match solver {
             LinearSolver::Cholesky => {
                 system.factorize()?;
+                factorised = true;
                 system.solve_in_place(&mut self.work_rhs);
                 std::mem::swap(&mut self.work_u, &mut self.work_rhs);
+            }
+            LinearSolver::StaleCholeskyPcg {
+                tolerance,
+                max_iterations,
+            } => {
+                let converged = system.has_factor() && {
+                    self.work_x.clone_from(&self.work_u);
+                    let outcome = system.solve_pcg(
+                        &self.work_rhs,
+                        &mut self.work_x,
+                        tolerance,
+                        max_iterations,
+                        &mut self.cg,
+                    );
+                    cg_iterations = outcome.unwrap_or(max_iterations);
+                    outcome.is_some()
+                };
+                if converged {
+                    std::mem::swap(&mut self.work_u, &mut self.work_x);
+                } else {
+                    system.factorize()?;
+                    factorised = true;
+                    system.solve_in_place(&mut self.work_rhs);
+                    std::mem::swap(&mut self.work_u, &mut self.work_rhs);
+                }
             }
             LinearSolver::ConjugateGradient {
                 tolerance,
@@ -580,6 +694,7 @@ impl Fluid {
         Ok(StepReport {
             substeps: 1,
             cg_iterations,
+            factorised,
             boundary_flux: boundary,
         })
     }
@@ -618,6 +733,7 @@ impl Fluid {
         StepReport {
             substeps,
             cg_iterations: 0,
+            factorised: false,
             boundary_flux: total_boundary,
         }
     }
@@ -734,6 +850,24 @@ impl Fluid {
     pub fn amd_orderings(&self) -> usize {
         self.system.as_ref().map_or(0, |s| s.amd_count)
     }
+
+    /// Numeric Cholesky factorisations computed so far: one per implicit step with
+    /// [`LinearSolver::Cholesky`]; with [`LinearSolver::StaleCholeskyPcg`] one per pattern
+    /// change and per PCG solve that hit its bound. Counted since construction or
+    /// deserialization (which refactorises once to rebuild the saved factor).
+    pub fn numeric_factorisations(&self) -> usize {
+        self.system.as_ref().map_or(0, |s| s.numeric_count)
+    }
+
+    /// Implicit steps solved by stale-factor PCG within the iteration bound.
+    pub fn pcg_solves(&self) -> usize {
+        self.system.as_ref().map_or(0, |s| s.pcg_solves)
+    }
+
+    /// Stale-factor PCG iterations so far, those of solves that hit the bound included.
+    pub fn pcg_iterations(&self) -> usize {
+        self.system.as_ref().map_or(0, |s| s.pcg_iterations)
+    }
 }
 
 /// Moves Δt·k·(u_a − u_b) from pore a to pore b for every conduit. Drained pores do not
@@ -803,9 +937,11 @@ pub(crate) fn compensated_sum(values: impl Iterator<Item = f64>) -> f64 {
 
 /// The state of a [`Fluid`] that determines its future, as serialized: everything but the
 /// assembled system and the solver scratch, which are pure functions of it (the system is
-/// re-assembled and re-factorised at every implicit step), and the elimination order the
-/// factorisation uses, which depends on the history of patterns. Restoring it and stepping gives
-/// results bit for bit equal to stepping the original.
+/// re-assembled at every implicit step), plus two parts of the solver that depend on the
+/// history: the elimination order the factorisation uses (a function of the history of
+/// patterns) and, for the stale-factor solver, the assembled values the current factor was
+/// computed from (restoring refactorises them into the identical factor). Restoring it and
+/// stepping gives results bit for bit equal to stepping the original.
 #[derive(Serialize)]
 struct FluidStateRef<'a> {
     params: &'a FluidParams,
@@ -821,6 +957,9 @@ struct FluidStateRef<'a> {
     work_u: &'a [f64],
     /// The Cholesky elimination order (a function of the history of patterns).
     elimination_order: EliminationOrder,
+    /// The assembled values the current numeric factor was computed from, for the
+    /// stale-factor solver (the factor is a function of them, the pattern and the order).
+    factor_source: Option<&'a [f64]>,
 }
 
 #[derive(Deserialize)]
@@ -836,6 +975,7 @@ struct FluidState {
     time: f64,
     work_u: Vec<f64>,
     elimination_order: EliminationOrder,
+    factor_source: Option<Vec<f64>>,
 }
 
 impl Serialize for Fluid {
@@ -859,6 +999,11 @@ impl Serialize for Fluid {
                 .as_ref()
                 .map(SpdSystem::elimination_order)
                 .unwrap_or_default(),
+            factor_source: self
+                .system
+                .as_ref()
+                .filter(|_| self.reuses_stale_factor())
+                .and_then(SpdSystem::factor_source),
         }
         .serialize(serializer)
     }
@@ -905,6 +1050,7 @@ impl<'de> Deserialize<'de> for Fluid {
             work_u: Vec::new(),
             work_rhs: Vec::new(),
             work_storage: Vec::new(),
+            work_x: Vec::new(),
             cg: CgWork::default(),
         };
         fluid.rebuild_pattern();
@@ -922,6 +1068,9 @@ impl<'de> Deserialize<'de> for Fluid {
             system
                 .restore_elimination_order(state.elimination_order)
                 .map_err(D::Error::custom)?;
+            if let Some(source) = &state.factor_source {
+                system.restore_factor(source).map_err(D::Error::custom)?;
+            }
         }
         Ok(fluid)
     }

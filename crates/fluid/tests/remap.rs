@@ -4,18 +4,25 @@
 mod common;
 
 use common::{Rng, disordered_grid, rel};
-use poredem_fluid::{Conduit, Fluid, FluidParams, Network, PatternChange, SolverOptions};
+use poredem_fluid::{
+    Conduit, Fluid, FluidParams, LinearSolver, Network, PatternChange, SolverOptions, TimeScheme,
+};
+
+/// A fresh numeric factorisation every step: the symbolic reuse these tests check then
+/// gives the fresh result to the last bit (the default stale-factor solver agrees with it
+/// to the resolution of the stored state, `tests/stale_factor.rs`).
+fn direct() -> SolverOptions {
+    SolverOptions {
+        scheme: TimeScheme::Implicit(LinearSolver::Cholesky),
+        ..SolverOptions::default()
+    }
+}
 
 fn setup() -> (Fluid, Network) {
     let mut rng = Rng::new(21);
     let mut network = disordered_grid(10, 10, 1e-4, 5e-9, &mut rng);
     network.drain_where(|i, _| i < 10);
-    let mut fluid = Fluid::new(
-        network.clone(),
-        FluidParams::default(),
-        SolverOptions::default(),
-    )
-    .unwrap();
+    let mut fluid = Fluid::new(network.clone(), FluidParams::default(), direct()).unwrap();
     let u0: Vec<f64> = (0..100).map(|_| rng.range(0.0, 5e4)).collect();
     fluid.set_pressures(&u0).unwrap();
     (fluid, network)
@@ -46,7 +53,7 @@ fn an_unchanged_pattern_keeps_the_symbolic_factorisation_and_gives_the_fresh_res
         "symbolic analysis was redone"
     );
 
-    let mut fresh = Fluid::new(moved, FluidParams::default(), SolverOptions::default()).unwrap();
+    let mut fresh = Fluid::new(moved, FluidParams::default(), direct()).unwrap();
     fresh.set_fluid_content(&w).unwrap();
     fresh.step(dt).unwrap();
     fresh.step(dt).unwrap();
