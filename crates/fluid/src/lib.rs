@@ -53,7 +53,8 @@
 //! - The symbolic Cholesky factorisation is computed once per sparsity pattern and reused
 //!   while the pattern (pores, conduit pairs, drained mask) is unchanged — across
 //!   [`Fluid::update_geometry`] and across [`Fluid::replace_network`] with an equal
-//!   pattern ([`PatternChange`] says which happened).
+//!   pattern ([`PatternChange`] says which happened); with the default solver so is the
+//!   last numeric factor, as a preconditioner, and it is serialized with the state.
 //!
 //! ## Example
 //! ```
@@ -87,14 +88,19 @@
 //!
 //! ## Choice of linear solver
 //! Measured by `cargo xtask bench fluid` (`benches/fluid.rs`) on the 5,002-pore OpenPNM
-//! network with top and bottom pores drained: see `docs/fluid.md` for the figures. In
-//! coupled runs Δt·k is 10²–10⁵ times the storage term V/B_f, so the implicit matrix is
-//! nearly the (ill-conditioned) steady Laplacian: warm-started Jacobi CG needs hundreds of
-//! iterations per step and is tens of times slower than a numeric Cholesky factorisation
-//! with the symbolic analysis reused, which is therefore the default. CG stays available
-//! ([`LinearSolver::ConjugateGradient`]) for Δt comparable to the pore time V/(B_f k),
-//! where it converges in a few iterations. The explicit scheme needs Δt below
-//! min V/(B_f Σk) — for networks with very short conduits 10⁵–10⁶ sub-steps per DEM step.
+//! network and the 10,000-disc assembly: see `docs/fluid.md` for the figures. In coupled
+//! runs Δt·k is 10²–10⁵ times the storage term V/B_f, so the implicit matrix is nearly the
+//! (ill-conditioned) steady Laplacian: warm-started Jacobi CG needs hundreds of iterations
+//! per step and is tens of times slower than a numeric Cholesky factorisation with the
+//! symbolic analysis reused. Between topology changes, though, the matrix drifts only
+//! slightly, so the default ([`LinearSolver::StaleCholeskyPcg`]) keeps the last numeric
+//! factor and solves by CG preconditioned by it, to a componentwise backward error of
+//! [`PCG_TOLERANCE`], refactorising when the pattern changes or PCG needs more than
+//! [`PCG_MAX_ITERATIONS`]; [`LinearSolver::Cholesky`] factorises every step.
+//! Jacobi CG stays available ([`LinearSolver::ConjugateGradient`]) for Δt comparable to
+//! the pore time V/(B_f k), where it converges in a few iterations. The explicit scheme
+//! needs Δt below min V/(B_f Σk) — for networks with very short conduits 10⁵–10⁶
+//! sub-steps per DEM step.
 //!
 //! ## Dependencies
 //! - `poredem-geometry`: [`poredem_geometry::arc_pressure_load`], the per-arc force and
