@@ -613,9 +613,17 @@ fn assembly_step_ratio() {
     // solver before it), stepped alike.
     let mut pcg = with_solver(LinearSolver::STALE_CHOLESKY_PCG);
     let mut fresh = with_solver(LinearSolver::Cholesky);
+    // The default solver under a steady squeeze instead (every area 2e-6 smaller each
+    // step, ~4 kPa of pressure per step at fixed w): the drift of a loading test.
+    let mut drifting = with_solver(LinearSolver::STALE_CHOLESKY_PCG);
     let dt = assembly.simulation.time_step();
     pcg.step(dt).unwrap();
     fresh.step(dt).unwrap();
+    drifting.step(dt).unwrap();
+    let drifting0 = (drifting.numeric_factorisations(), drifting.pcg_iterations());
+    let mut squeeze_step = 0usize;
+    let mut drift_areas = areas.clone();
+    let mut drift_times = Vec::new();
     let (factorisations0, solves0, iterations0) = (
         pcg.numeric_factorisations(),
         pcg.pcg_solves(),
@@ -630,6 +638,17 @@ fn assembly_step_ratio() {
             sim.step().unwrap();
             dem_times.push(t.elapsed());
         }
+        for _ in 0..25 {
+            squeeze_step += 1;
+            let factor = 1.0 - 2e-6 * squeeze_step as f64;
+            for (d, a) in drift_areas.iter_mut().zip(&areas) {
+                *d = a * factor;
+            }
+            let t = Instant::now();
+            drifting.update_geometry(&drift_areas, None).unwrap();
+            black_box(drifting.step(dt).unwrap());
+            drift_times.push(t.elapsed());
+        }
         for (fluid, times) in [(&mut pcg, &mut pcg_times), (&mut fresh, &mut fresh_times)] {
             for _ in 0..25 {
                 flip = !flip;
@@ -643,7 +662,12 @@ fn assembly_step_ratio() {
         }
     }
     let steps = pcg_times.len();
-    for times in [&mut dem_times, &mut pcg_times, &mut fresh_times] {
+    for times in [
+        &mut dem_times,
+        &mut pcg_times,
+        &mut fresh_times,
+        &mut drift_times,
+    ] {
         times.sort();
     }
     let dem = dem_times[dem_times.len() / 2];
@@ -655,6 +679,7 @@ fn assembly_step_ratio() {
     for (name, times) in [
         ("stale-factor PCG (default)", &pcg_times),
         ("fresh Cholesky every step", &fresh_times),
+        ("stale-factor PCG, steady squeeze", &drift_times),
     ] {
         let median = times[times.len() / 2];
         println!(
@@ -670,6 +695,11 @@ fn assembly_step_ratio() {
         pcg.numeric_factorisations() - factorisations0,
         pcg.pcg_solves() - solves0,
         (pcg.pcg_iterations() - iterations0) as f64 / steps as f64
+    );
+    println!(
+        "  stale-factor PCG over {steps} steps of steady squeeze: {} numeric factorisations, {:.2} PCG iterations per step",
+        drifting.numeric_factorisations() - drifting0.0,
+        (drifting.pcg_iterations() - drifting0.1) as f64 / steps as f64
     );
     factorisation_kinds("factorisation kinds, assembly network", &fresh, dt, 51);
 }
