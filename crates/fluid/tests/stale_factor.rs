@@ -176,6 +176,9 @@ fn bits(fluid: &Fluid) -> Vec<u64> {
         .collect()
 }
 
+/// 1,200 steps of a sealed, slowly deforming sample by both solvers: the pressures agree
+/// to 1e-10 of max |u| at every step (measured 1.2e-11; the stored state resolves u to
+/// B_f·ε ≈ 2.4e-7 Pa, 1e-12 of these pressures), while PCG solves nearly every step.
 #[test]
 fn stale_factor_pcg_gives_the_pressures_of_a_fresh_factorisation_every_step() {
     let mut rng = Rng::new(21);
