@@ -18,7 +18,13 @@
 //!
 //! Environment: `POREDEM_BENCH_STEPS` (default 10000) timed steps per measurement;
 //! `POREDEM_BENCH_SHAPE_PARTICLES` (default 10000) particles of the shape comparison;
-//! `POREDEM_BENCH_PARTS` (default `lammps,ring,shapes`) which parts to run.
+//! `POREDEM_BENCH_PARTS` (default `lammps,ring,shapes`) which parts to run;
+//! `POREDEM_BENCH_RING_ROUNDS` (default 1) rounds of the 1- and 2-thread ring measurements,
+//! back to back (the round with the median speed-up is reported in full).
+//!
+//! Beside wall time each measurement reports the CPU time of the process (and of each
+//! worker thread) over the timed block and its context switches, so the scaling can be
+//! judged on a loaded machine: speed-up = wall(1)/wall(2), CPU overhead = CPU(2)/CPU(1).
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -235,7 +241,12 @@ fn load_average() -> f64 {
 /// CPU time of this process so far (user + system, s), from `/proc/self/stat`; `None`
 /// where that file does not exist.
 fn process_cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    stat_cpu_seconds("/proc/self/stat")
+}
+
+/// User + system CPU seconds of a `/proc/.../stat` file (fields 14 and 15).
+fn stat_cpu_seconds(path: &str) -> Option<f64> {
+    let stat = std::fs::read_to_string(path).ok()?;
     let after = stat.rsplit_once(')')?.1;
     let fields: Vec<&str> = after.split_whitespace().collect();
     let utime: f64 = fields.get(11)?.parse().ok()?;
@@ -243,10 +254,72 @@ fn process_cpu_seconds() -> Option<f64> {
     Some((utime + stime) / 100.0) // USER_HZ = 100 on Linux
 }
 
+/// The kernel's id of the calling thread (from the `/proc/thread-self` link).
+fn thread_id() -> Option<u64> {
+    let link = std::fs::read_link("/proc/thread-self").ok()?;
+    link.file_name()?.to_str()?.parse().ok()
+}
+
+/// CPU seconds of each listed thread of this process.
+fn threads_cpu_seconds(threads: &[Option<u64>]) -> Vec<f64> {
+    threads
+        .iter()
+        .map(|tid| {
+            tid.and_then(|t| stat_cpu_seconds(&format!("/proc/self/task/{t}/stat")))
+                .unwrap_or(f64::NAN)
+        })
+        .collect()
+}
+
+/// Voluntary and involuntary context switches summed over the threads of this process
+/// (`/proc/self/task/*/status`). A voluntary switch is a thread going to sleep (a rayon
+/// worker that found no work for a while), an involuntary one a thread preempted by
+/// another process.
+fn context_switches() -> (u64, u64) {
+    let mut total = (0, 0);
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return total;
+    };
+    for task in tasks.flatten() {
+        let Ok(status) = std::fs::read_to_string(task.path().join("status")) else {
+            continue;
+        };
+        for line in status.lines() {
+            let value = |prefix: &str| {
+                line.strip_prefix(prefix)
+                    .and_then(|v| v.trim().parse::<u64>().ok())
+            };
+            if let Some(v) = value("voluntary_ctxt_switches:") {
+                total.0 += v;
+            } else if let Some(v) = value("nonvoluntary_ctxt_switches:") {
+                total.1 += v;
+            }
+        }
+    }
+    total
+}
+
+/// A checksum of the bits of the particle centres (FNV-1a), to compare binaries.
+fn state_checksum(centres: &[DVec2]) -> u64 {
+    let mut hash = 0xcbf2_9ce4_8422_2325_u64;
+    for c in centres {
+        for bits in [c.x.to_bits(), c.y.to_bits()] {
+            for byte in bits.to_le_bytes() {
+                hash = (hash ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    hash
+}
+
 struct Measurement {
     label: String,
     seconds: f64,
     cpu_seconds: f64,
+    /// CPU seconds of each worker thread of the pool.
+    thread_cpu_seconds: Vec<f64>,
+    /// Voluntary and involuntary context switches of the process.
+    switches: (u64, u64),
     load: f64,
     steps: u64,
     particles: usize,
@@ -272,6 +345,9 @@ fn measure(sim: &Simulation<Ring>, steps: u64, threads: usize, label: &str) -> M
     let mut candidates = 0.0;
     let mut z = 0.0;
     let mut seconds = 0.0;
+    let workers: Vec<Option<u64>> = pool.broadcast(|_| thread_id());
+    let switches_start = context_switches();
+    let threads_start = threads_cpu_seconds(&workers);
     let cpu_start = process_cpu_seconds().unwrap_or(f64::NAN);
     for _ in 0..chunks {
         let start = Instant::now();
@@ -282,6 +358,16 @@ fn measure(sim: &Simulation<Ring>, steps: u64, threads: usize, label: &str) -> M
         z += sim.coordination().gamma;
     }
     let cpu_seconds = process_cpu_seconds().unwrap_or(f64::NAN) - cpu_start;
+    let thread_cpu_seconds = threads_cpu_seconds(&workers)
+        .iter()
+        .zip(&threads_start)
+        .map(|(end, start)| end - start)
+        .collect();
+    let switches_end = context_switches();
+    let switches = (
+        switches_end.0.saturating_sub(switches_start.0),
+        switches_end.1.saturating_sub(switches_start.1),
+    );
     let load = load_average();
     let timers = *sim.timers();
     let split = Stage::ALL
@@ -299,6 +385,8 @@ fn measure(sim: &Simulation<Ring>, steps: u64, threads: usize, label: &str) -> M
         label: label.to_string(),
         seconds,
         cpu_seconds,
+        thread_cpu_seconds,
+        switches,
         load,
         steps: (steps / chunks) * chunks,
         particles: sim.particles().len(),
@@ -407,8 +495,28 @@ fn main() {
             sim.coordination().wall_contacts,
         );
         let prep = start.elapsed().as_secs_f64();
-        let one = measure(&sim, steps, 1, "poredem 1 thread");
-        let two = measure(&sim, steps, 2, "poredem 2 threads");
+        // Rounds of (1 thread, 2 threads), back to back so both see about the same load;
+        // the round with the median speed-up is the one reported.
+        let rounds: usize = env_or("POREDEM_BENCH_RING_ROUNDS", 1).max(1);
+        let mut pairs = Vec::with_capacity(rounds);
+        for round in 0..rounds {
+            let one = measure(&sim, steps, 1, "poredem 1 thread");
+            let two = measure(&sim, steps, 2, "poredem 2 threads");
+            println!(
+                "    round {}: 1 thread {:.3} s wall {:.2} CPU-s, 2 threads {:.3} s wall {:.2} CPU-s, speed-up {:.2}x, CPU overhead {:.2}x, load {:.1}",
+                round + 1,
+                one.seconds,
+                one.cpu_seconds,
+                two.seconds,
+                two.cpu_seconds,
+                one.seconds / two.seconds,
+                two.cpu_seconds / one.cpu_seconds,
+                two.load
+            );
+            pairs.push((one, two));
+        }
+        pairs.sort_by(|a, b| (a.0.seconds / a.1.seconds).total_cmp(&(b.0.seconds / b.1.seconds)));
+        let (one, two) = pairs.swap_remove(rounds / 2);
         let identical = one.state == two.state;
         for m in [&one, &two] {
             let ps = m.particles as f64 * m.steps as f64 / m.seconds;
@@ -419,7 +527,7 @@ fn main() {
                 cu,
                 m.z,
                 &format!(
-                    "loop {:.1} s, CPU {:.1} s (per CPU-second: {:.3e}), {:.0} candidates, load {:.1}",
+                    "loop {:.2} s, CPU {:.2} s (per CPU-second: {:.3e}), {:.0} candidates, load {:.1}",
                     m.seconds,
                     m.cpu_seconds,
                     m.particles as f64 * m.steps as f64 / m.cpu_seconds,
@@ -435,9 +543,34 @@ fn main() {
         );
         println!("    1-thread stage split: {}", one.split);
         println!("    2-thread stage split: {}", two.split);
-        println!("    1 and 2 threads bitwise identical: {identical}");
+        for m in [&one, &two] {
+            let per_worker = m
+                .thread_cpu_seconds
+                .iter()
+                .map(|s| format!("{s:.2}"))
+                .collect::<Vec<_>>()
+                .join(" + ");
+            println!(
+                "    {}: CPU-s per worker {per_worker}; context switches per step {:.3} voluntary, {:.3} involuntary",
+                m.label,
+                m.switches.0 as f64 / m.steps as f64,
+                m.switches.1 as f64 / m.steps as f64,
+            );
+        }
+        println!(
+            "    1 and 2 threads bitwise identical: {identical}; state checksum {:016x}",
+            state_checksum(&one.state)
+        );
         let speedup = one.seconds / two.seconds;
-        println!("    2-thread speed-up: {speedup:.2}x (target >= 1.7x)");
+        println!(
+            "    2-thread speed-up (wall 1 / wall 2): {speedup:.2}x (target >= 1.7x); CPU overhead (CPU 2 / CPU 1): {:.2}x{}",
+            two.cpu_seconds / one.cpu_seconds,
+            if rounds > 1 {
+                format!(" (median of {rounds} rounds)")
+            } else {
+                String::new()
+            }
+        );
         if let Some(base) = lammps.first() {
             let ps = one.particles as f64 * one.steps as f64 / one.seconds;
             println!(
