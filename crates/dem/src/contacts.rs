@@ -543,7 +543,9 @@ impl ContactSet {
 
     /// Stage 2b: each particle adds the loads of the slots where it is the second body, in
     /// increasing slot order, to the first-body sums of [`ContactSet::compute_forces`].
-    /// No shared writes, so any number of threads gives the same bits.
+    /// No shared writes, so any number of threads gives the same bits. (The usual step
+    /// does this inside the integrator's pass instead, through
+    /// [`ContactSet::with_second_body_loads`], in the same order.)
     pub(crate) fn add_second_body_loads(&self, force: &mut [DVec2], torque: &mut [f64]) {
         debug_assert_eq!(force.len(), self.particle_count);
         force
@@ -556,18 +558,30 @@ impl ContactSet {
                     .max(1),
             )
             .for_each(|(body, (f, t))| {
-                let second = &self.second_slots
-                    [self.second_start[body] as usize..self.second_start[body + 1] as usize];
-                let mut sum_force = *f;
-                let mut sum_torque = *t;
-                for &slot in second {
-                    let load = &self.loads[slot as usize];
-                    sum_force += load.force;
-                    sum_torque += load.torque_b;
-                }
-                *f = sum_force;
-                *t = sum_torque;
+                (*f, *t) = self.with_second_body_loads(body, *f, *t);
             });
+    }
+
+    /// `(force, torque)` of particle `body` plus the loads of the slots where it is the
+    /// second body, added one by one in increasing slot order (the fixed order that makes
+    /// the sums independent of the thread count).
+    #[inline]
+    pub(crate) fn with_second_body_loads(
+        &self,
+        body: usize,
+        force: DVec2,
+        torque: f64,
+    ) -> (DVec2, f64) {
+        let second = &self.second_slots
+            [self.second_start[body] as usize..self.second_start[body + 1] as usize];
+        let mut sum_force = force;
+        let mut sum_torque = torque;
+        for &slot in second {
+            let load = &self.loads[slot as usize];
+            sum_force += load.force;
+            sum_torque += load.torque_b;
+        }
+        (sum_force, sum_torque)
     }
 
     /// Stage 2c: force on each wall segment, and `Σ f ⊗ (x_c − origin)` over wall contacts.

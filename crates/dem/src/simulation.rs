@@ -6,10 +6,14 @@
 //!    the history over.
 //! 2. [`Stage::Forces`] — narrow phase and force law for every candidate at positions
 //!    `x_N` and velocities `v_{N−½}`; contacts appear and vanish here only.
-//!    [`Stage::Sums`] — each particle sums its contacts in a fixed order, and each wall
-//!    segment its load.
+//!    [`Stage::Sums`] — each wall segment sums its load; each particle's sums (its
+//!    first-body slots come with the force stage, its second-body slots are added in
+//!    slot order) are completed inside the integrator's pass in [`Simulation::step`]
+//!    and [`Simulation::run`], and in a pass of their own here in
+//!    [`Simulation::step_with`], whose callback may read them. Same order, same bits.
 //! 3. [`Stage::ExternalLoads`] — add the caller's per-particle forces and torques and
-//!    per-segment wall loads (the hook where the driver adds pore-pressure forces).
+//!    per-segment wall loads (the hook where the driver adds pore-pressure forces); the
+//!    particles' loads are added in the integrator's pass where it completes the sums.
 //! 4. [`Stage::Integrate`] — the damped leap-frog update of SPEC §3 (eqs 3.31–3.32
 //!    corrected) to `v_{N+½}`, `ω_{N+½}`, `x_{N+1}`, `θ_{N+1}`.
 //! 5. [`Stage::Boundary`] — total boundary stress (eq 2.12) from this step's wall loads;
@@ -738,23 +742,26 @@ impl<B: Boundary> Simulation<B> {
         &mut self,
         between: impl FnOnce(&mut Self) -> Result<(), E>,
     ) -> Result<(), E> {
-        let (origin, moment) = self.force_stages();
+        // `between` sees complete contact sums, so the particles' sums run as a pass of
+        // their own here.
+        let (origin, moment) = self.force_stages(ParticleSums::InSumsStage);
         let start = Instant::now();
         between(self)?;
         self.timers.add(Stage::ExternalLoads, start);
-        self.finish_stages(origin, moment)?;
+        self.finish_stages(origin, moment, ParticleSums::InSumsStage)?;
         self.advance_clock();
         Ok(())
     }
 
     fn step_stages(&mut self) -> Result<(), DemError> {
-        let (origin, moment) = self.force_stages();
-        self.finish_stages(origin, moment)
+        let (origin, moment) = self.force_stages(ParticleSums::InIntegrator);
+        self.finish_stages(origin, moment, ParticleSums::InIntegrator)
     }
 
-    /// Stages 1–2: broad phase, forces, sums. Returns the wall-load origin and the first
-    /// moment of the wall contact forces about it.
-    fn force_stages(&mut self) -> (DVec2, Tensor2) {
+    /// Stages 1–2: broad phase, forces, sums (the particles' own only with
+    /// [`ParticleSums::InSumsStage`]). Returns the wall-load origin and the first moment
+    /// of the wall contact forces about it.
+    fn force_stages(&mut self, particle_sums: ParticleSums) -> (DVec2, Tensor2) {
         self.contacts.begin_step();
         let start = Instant::now();
         self.stage_broad_phase();
@@ -766,19 +773,24 @@ impl<B: Boundary> Simulation<B> {
 
         let start = Instant::now();
         let origin = self.boundary.walls().centroid();
-        let moment = self.stage_sums(origin);
+        let moment = self.stage_sums(origin, particle_sums);
         self.timers.add(Stage::Sums, start);
         (origin, moment)
     }
 
     /// Stages 3–5: external loads, integration, boundary.
-    fn finish_stages(&mut self, origin: DVec2, mut moment: Tensor2) -> Result<(), DemError> {
+    fn finish_stages(
+        &mut self,
+        origin: DVec2,
+        mut moment: Tensor2,
+        particle_sums: ParticleSums,
+    ) -> Result<(), DemError> {
         let start = Instant::now();
-        moment += self.stage_external_loads(origin);
+        moment += self.stage_external_loads(origin, particle_sums);
         self.timers.add(Stage::ExternalLoads, start);
 
         let start = Instant::now();
-        let finite = self.stage_integrate();
+        let finite = self.stage_integrate(particle_sums);
         self.timers.add(Stage::Integrate, start);
         if !finite {
             return Err(DemError::Diverged {
@@ -953,18 +965,22 @@ impl<B: Boundary> Simulation<B> {
         );
     }
 
-    /// Stage 2b. Returns `Σ f ⊗ (x_c − origin)` over wall contacts.
-    fn stage_sums(&mut self, origin: DVec2) -> Tensor2 {
-        self.contacts
-            .add_second_body_loads(&mut self.net_force, &mut self.net_torque);
+    /// Stage 2b: the wall sums, and the particles' second-body sums unless the integrator
+    /// does them. Returns `Σ f ⊗ (x_c − origin)` over wall contacts.
+    fn stage_sums(&mut self, origin: DVec2, particle_sums: ParticleSums) -> Tensor2 {
+        if particle_sums == ParticleSums::InSumsStage {
+            self.contacts
+                .add_second_body_loads(&mut self.net_force, &mut self.net_torque);
+        }
         self.contacts
             .gather_wall_loads(&mut self.wall_force, origin)
     }
 
-    /// Stage 3. Returns the first moment of the external wall loads about `origin`.
-    fn stage_external_loads(&mut self, origin: DVec2) -> Tensor2 {
+    /// Stage 3: the wall loads, and the particle loads unless the integrator adds them.
+    /// Returns the first moment of the external wall loads about `origin`.
+    fn stage_external_loads(&mut self, origin: DVec2, particle_sums: ParticleSums) -> Tensor2 {
         let ext = &self.external;
-        if ext.particles_used {
+        if ext.particles_used && particle_sums == ParticleSums::InSumsStage {
             self.net_force
                 .par_iter_mut()
                 .zip(self.net_torque.par_iter_mut())
@@ -1000,7 +1016,13 @@ impl<B: Boundary> Simulation<B> {
 
     /// Stage 4. Returns `false` if any new state is non-finite; flags a particle that
     /// moved more than half the skin from its broad-phase reference.
-    fn stage_integrate(&mut self) -> bool {
+    ///
+    /// With [`ParticleSums::InIntegrator`] each particle first completes its own net force
+    /// and torque — first-body sum (from the force stage), then its second-body slots in
+    /// slot order, then the external load: the order of the separate stages, so the same
+    /// bits — in the same parallel pass that updates it, which saves a pass over the
+    /// particles and a fork–join per step.
+    fn stage_integrate(&mut self, particle_sums: ParticleSums) -> bool {
         if self.forms.len() != self.particles.len() {
             self.refresh_forms();
         }
@@ -1027,8 +1049,9 @@ impl<B: Boundary> Simulation<B> {
         let resync = self.steps.is_multiple_of(AXIS_RESYNC_STEPS);
         let (centre, angle, velocity, omega, inverse_mass, inverse_inertia, a, b) =
             self.particles.integrator_view();
-        let force = &self.net_force;
-        let torque = &self.net_torque;
+        let gather = (particle_sums == ParticleSums::InIntegrator).then_some(&self.contacts);
+        let external = (self.external.particles_used && gather.is_some())
+            .then_some((&self.external.force[..], &self.external.torque[..]));
         let have_references = references.len() >= centre.len();
         // One contiguous share per thread, as in the force stage (same particles, same core).
         let per_thread = centre.len().div_ceil(rayon::current_num_threads()).max(1);
@@ -1038,35 +1061,51 @@ impl<B: Boundary> Simulation<B> {
             .zip(velocity.par_iter_mut())
             .zip(omega.par_iter_mut())
             .zip(forms.par_iter_mut().zip(axes.par_iter_mut()))
+            .zip(
+                self.net_force
+                    .par_iter_mut()
+                    .zip(self.net_torque.par_iter_mut()),
+            )
             .enumerate()
             .with_min_len(per_thread)
-            .map(|(i, ((((x, theta), v), w), (form, axis)))| {
-                // Eqs 3.31–3.32 as corrected in SPEC §3.
-                let impulse = force[i] * (dt * inverse_mass[i]);
-                *v = match &affine {
-                    Some(field) => (*v * keep + impulse + field.at(*x) * affine_pull) * scale,
-                    None => (*v * keep + impulse) * scale,
-                };
-                *w = (*w * keep_w + torque[i] * (dt * inverse_inertia[i])) * scale_w;
-                *x += *v * dt;
-                *theta += *w * dt;
-                if a[i] != b[i] {
-                    // Rotate the tracked axis by ωΔt (Taylor series, no sin/cos) and
-                    // rebuild the ellipse's support form from it.
-                    let turn = *w * dt;
-                    if resync || turn.abs() > AXIS_TAYLOR_LIMIT {
-                        *axis = DVec2::from_angle(*theta);
-                    } else {
-                        let t2 = turn * turn;
-                        let c = 1.0 - t2 * (0.5 - t2 / 24.0);
-                        let s = turn * (1.0 - t2 * (1.0 / 6.0 - t2 / 120.0));
-                        *axis = DVec2::new(axis.x * c - axis.y * s, axis.x * s + axis.y * c);
+            .map(
+                |(i, (((((x, theta), v), w), (form, axis)), (force, torque)))| {
+                    if let Some(contacts) = gather {
+                        let (mut f, mut t) = contacts.with_second_body_loads(i, *force, *torque);
+                        if let Some((external_force, external_torque)) = external {
+                            f += external_force[i];
+                            t += external_torque[i];
+                        }
+                        (*force, *torque) = (f, t);
                     }
-                    *form = SupportForm::from_axis(*axis, a[i], b[i]);
-                }
-                let far = have_references && x.distance_squared(references[i]) > limit_squared;
-                (x.is_finite() && theta.is_finite(), far)
-            })
+                    let (force, torque) = (*force, *torque);
+                    // Eqs 3.31–3.32 as corrected in SPEC §3.
+                    let impulse = force * (dt * inverse_mass[i]);
+                    *v = match &affine {
+                        Some(field) => (*v * keep + impulse + field.at(*x) * affine_pull) * scale,
+                        None => (*v * keep + impulse) * scale,
+                    };
+                    *w = (*w * keep_w + torque * (dt * inverse_inertia[i])) * scale_w;
+                    *x += *v * dt;
+                    *theta += *w * dt;
+                    if a[i] != b[i] {
+                        // Rotate the tracked axis by ωΔt (Taylor series, no sin/cos) and
+                        // rebuild the ellipse's support form from it.
+                        let turn = *w * dt;
+                        if resync || turn.abs() > AXIS_TAYLOR_LIMIT {
+                            *axis = DVec2::from_angle(*theta);
+                        } else {
+                            let t2 = turn * turn;
+                            let c = 1.0 - t2 * (0.5 - t2 / 24.0);
+                            let s = turn * (1.0 - t2 * (1.0 / 6.0 - t2 / 120.0));
+                            *axis = DVec2::new(axis.x * c - axis.y * s, axis.x * s + axis.y * c);
+                        }
+                        *form = SupportForm::from_axis(*axis, a[i], b[i]);
+                    }
+                    let far = have_references && x.distance_squared(references[i]) > limit_squared;
+                    (x.is_finite() && theta.is_finite(), far)
+                },
+            )
             // Not `all`/`any`: they may stop early and leave particles unmoved.
             .reduce(|| (true, false), |a, b| (a.0 && b.0, a.1 || b.1));
         self.particle_moved_far = moved_far || !have_references;
@@ -1089,6 +1128,19 @@ impl<B: Boundary> Simulation<B> {
         };
         self.boundary.advance(&reading, self.time_step)
     }
+}
+
+/// Where a step completes the particles' net forces and torques from the per-slot loads
+/// (the first-body sums come with the force stage either way).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ParticleSums {
+    /// A pass of their own in [`Stage::Sums`], external loads added in
+    /// [`Stage::ExternalLoads`]: the net forces are complete before the integrator runs
+    /// ([`Simulation::step_with`], whose callback may read them).
+    InSumsStage,
+    /// Inside the integrator's pass, particle by particle, external loads included (the
+    /// usual step; timed as [`Stage::Integrate`]).
+    InIntegrator,
 }
 
 /// Keep `values[i]` where `keep[i]`, in order.

@@ -1,6 +1,7 @@
 //! The ring boundary and the sample preparation procedures: the stress servo reaches its
 //! target, contact and boundary stresses agree at equilibrium, pore-pressure loads on the
-//! ring enter the total stress exactly, results do not depend on the thread count, the
+//! ring enter the total stress exactly, results do not depend on the thread count or on
+//! where the net forces are completed (`run` or `step_with`), the
 //! contact events track the contact set exactly, floater removal loosens a sample, and bad
 //! input is rejected with the field named.
 
@@ -192,6 +193,90 @@ fn one_and_two_threads_give_bitwise_identical_results() {
     let forces = |s: &Simulation<Ring>| s.contacts().iter().collect::<Vec<_>>();
     assert_eq!(forces(&one), forces(&two));
     assert_eq!(one.boundary_stress(), two.boundary_stress());
+}
+
+/// The usual step completes each particle's net force inside the integrator's pass;
+/// `step_with` completes it in a pass of its own before its callback. Both add the same
+/// terms in the same order (first-body slots, second-body slots, external load), so with
+/// external loads on particles and walls they give the same bits, on 2 threads as on 1.
+#[test]
+fn run_and_step_with_sum_the_forces_in_the_same_order() {
+    let mut start = mixed_sample();
+    let n = start.particles().len();
+    let scale = 1e-3 * start.params().contact.normal_stiffness * 1e-6;
+    for (i, f) in start.external_forces_mut().iter_mut().enumerate() {
+        let phase = i as f64 * 0.37;
+        *f = DVec2::new(phase.cos(), phase.sin()) * scale;
+    }
+    for (i, t) in start.external_torques_mut().iter_mut().enumerate() {
+        *t = (i as f64 * 0.11).sin() * scale * 1e-4;
+    }
+    for (k, f) in start.wall_external_forces_mut().iter_mut().enumerate() {
+        *f = DVec2::new(0.0, (k as f64).cos()) * scale;
+    }
+    let steps = 1000;
+    let bits = |v: &[DVec2]| {
+        v.iter()
+            .flat_map(|x| [x.x.to_bits(), x.y.to_bits()])
+            .collect::<Vec<_>>()
+    };
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut plain = start.clone();
+        let mut hooked = start.clone();
+        pool.install(|| plain.run(steps)).unwrap();
+        pool.install(|| {
+            for _ in 0..steps {
+                hooked.step_with(|_| Ok::<(), DemError>(())).unwrap();
+            }
+        });
+        let active = plain.contacts().len();
+        assert!(active > n, "the test exercises contacts: {active}");
+        // The first particle where the two differ, if any (a short message on failure).
+        let first_difference = |a: &[u64], b: &[u64]| a.iter().zip(b).position(|(x, y)| x != y);
+        let torques = |s: &Simulation<Ring>| {
+            s.net_torques()
+                .iter()
+                .map(|t| t.to_bits())
+                .collect::<Vec<_>>()
+        };
+        let spins = |s: &Simulation<Ring>| {
+            s.particles()
+                .angular_velocities()
+                .iter()
+                .map(|w| w.to_bits())
+                .collect::<Vec<_>>()
+        };
+        for (name, a, b) in [
+            (
+                "net force",
+                bits(plain.net_forces()),
+                bits(hooked.net_forces()),
+            ),
+            ("net torque", torques(&plain), torques(&hooked)),
+            (
+                "centre",
+                bits(plain.particles().centres()),
+                bits(hooked.particles().centres()),
+            ),
+            (
+                "velocity",
+                bits(plain.particles().velocities()),
+                bits(hooked.particles().velocities()),
+            ),
+            ("angular velocity", spins(&plain), spins(&hooked)),
+        ] {
+            assert_eq!(
+                first_difference(&a, &b),
+                None,
+                "{name} differs on {threads} thread(s)"
+            );
+        }
+        assert_eq!(plain.boundary_stress(), hooked.boundary_stress());
+    }
 }
 
 #[test]
