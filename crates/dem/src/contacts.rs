@@ -471,12 +471,15 @@ impl ContactSet {
         let n = self.particle_count;
         debug_assert_eq!(force.len(), n);
         self.normal_stiffness = ctx.contact.normal_stiffness;
-        // Disjoint pieces of the slot arrays: one contiguous block of particles per thread
-        // (balanced by slot count), so each thread keeps working on the same particles from
-        // stage to stage and step to step, in its own cache. The block boundaries do not
+        // Disjoint pieces of the slot arrays: contiguous blocks of particles balanced by slot
+        // count, [`PIECES_PER_THREAD`] per thread, handed out one by one. Each thread starts
+        // on its own contiguous share (rayon's split runs the first half on the calling
+        // thread), so it keeps working on the same particles from stage to stage and step
+        // to step, in its own cache; a thread that finishes early (or gets the core for
+        // longer) takes the pieces the other has not started. The block boundaries do not
         // change any result: each particle's sums run over its own slots only.
         let first_start = &self.first_start;
-        let blocks = rayon::current_num_threads().clamp(1, n.max(1));
+        let blocks = pieces_for(n);
         let total = first_start[n] as usize;
         let mut bounds = Vec::with_capacity(blocks + 1);
         bounds.push(0usize);
@@ -511,6 +514,7 @@ impl ContactSet {
         let bonded = self.bonded;
         let events: Vec<(Vec<u32>, Vec<u32>)> = pieces
             .into_par_iter()
+            .with_max_len(1)
             .map(|(p0, force, torque, states, geometry, loads, pairs)| {
                 let block = Block {
                     first_body: p0,
@@ -659,7 +663,22 @@ impl ContactSet {
     }
 }
 
-/// One thread's share of the force stage: a contiguous run of particles and their slots.
+/// Pieces per thread of the parallel passes over the particles (force stage, integrator):
+/// enough for a thread that finishes early to take work from one that was held up, few
+/// enough that each piece is tens of microseconds of work on the 10,000-grain systems.
+pub(crate) const PIECES_PER_THREAD: usize = 8;
+
+/// Number of pieces for a parallel pass over `n` particles on the current rayon pool: one
+/// on a single thread, [`PIECES_PER_THREAD`] per thread otherwise, at most `n`.
+pub(crate) fn pieces_for(n: usize) -> usize {
+    match rayon::current_num_threads() {
+        0 | 1 => 1,
+        threads => threads * PIECES_PER_THREAD,
+    }
+    .clamp(1, n.max(1))
+}
+
+/// One piece of the force stage: a contiguous run of particles and their slots.
 struct Block<'s> {
     first_body: usize,
     force: &'s mut [DVec2],

@@ -33,8 +33,8 @@ use glam::DVec2;
 use poredem_geometry::{BroadPhase, SupportForm};
 use rayon::prelude::*;
 
-use crate::boundary::{Boundary, BoundaryReading};
-use crate::contacts::{ContactSet, ForceContext};
+use crate::boundary::{Boundary, BoundaryReading, WallSet};
+use crate::contacts::{ContactSet, ForceContext, pieces_for};
 use crate::params::{DampingFrame, DemParameters, check_non_negative, check_positive};
 use crate::{DemError, ParticleSet, Tensor2};
 
@@ -111,6 +111,10 @@ impl StageTimers {
 
     fn add(&mut self, stage: Stage, since: Instant) {
         self.totals[stage.index()] += since.elapsed();
+    }
+
+    fn add_duration(&mut self, stage: Stage, duration: Duration) {
+        self.totals[stage.index()] += duration;
     }
 }
 
@@ -758,9 +762,9 @@ impl<B: Boundary> Simulation<B> {
         self.finish_stages(origin, moment, ParticleSums::InIntegrator)
     }
 
-    /// Stages 1–2: broad phase, forces, sums (the particles' own only with
-    /// [`ParticleSums::InSumsStage`]). Returns the wall-load origin and the first moment
-    /// of the wall contact forces about it.
+    /// Stages 1–2: broad phase, forces, and with [`ParticleSums::InSumsStage`] the sums.
+    /// Returns the wall-load origin and the first moment of the wall contact forces about
+    /// it (zero when the sums are left to the integrator's region).
     fn force_stages(&mut self, particle_sums: ParticleSums) -> (DVec2, Tensor2) {
         self.contacts.begin_step();
         let start = Instant::now();
@@ -771,39 +775,68 @@ impl<B: Boundary> Simulation<B> {
         self.stage_forces();
         self.timers.add(Stage::Forces, start);
 
-        let start = Instant::now();
         let origin = self.boundary.walls().centroid();
-        let moment = self.stage_sums(origin, particle_sums);
+        if particle_sums == ParticleSums::InIntegrator {
+            return (origin, Tensor2::ZERO);
+        }
+        let start = Instant::now();
+        let moment = self.stage_sums(origin);
         self.timers.add(Stage::Sums, start);
         (origin, moment)
     }
 
-    /// Stages 3–5: external loads, integration, boundary.
+    /// Stages 3–5: external loads, integration, boundary. With
+    /// [`ParticleSums::InIntegrator`] the walls' part of stages 2b–5 (sums, external loads,
+    /// boundary) runs beside the integrator's parallel pass, which does the particles'
+    /// part; the stage timers then count the walls' work in their stages and the rest of
+    /// that region as [`Stage::Integrate`].
     fn finish_stages(
         &mut self,
         origin: DVec2,
         mut moment: Tensor2,
         particle_sums: ParticleSums,
     ) -> Result<(), DemError> {
+        if particle_sums == ParticleSums::InIntegrator {
+            let start = Instant::now();
+            let (finite, walls) = self.stage_integrate(Some(origin));
+            let walls = walls.expect("the walls ran beside the integrator");
+            let region = start.elapsed();
+            self.timers.add_duration(Stage::Sums, walls.sums);
+            self.timers
+                .add_duration(Stage::ExternalLoads, walls.external_loads);
+            self.timers.add_duration(Stage::Boundary, walls.boundary);
+            self.timers.add_duration(
+                Stage::Integrate,
+                region.saturating_sub(walls.sums + walls.external_loads + walls.boundary),
+            );
+            if !finite {
+                return Err(self.diverged());
+            }
+            return walls.result;
+        }
         let start = Instant::now();
-        moment += self.stage_external_loads(origin, particle_sums);
+        moment += self.stage_external_loads(origin);
         self.timers.add(Stage::ExternalLoads, start);
 
         let start = Instant::now();
-        let finite = self.stage_integrate(particle_sums);
+        let (finite, _) = self.stage_integrate(None);
         self.timers.add(Stage::Integrate, start);
         if !finite {
-            return Err(DemError::Diverged {
-                step: self.steps,
-                quantity: "particle position or velocity",
-                time_step: self.time_step,
-            });
+            return Err(self.diverged());
         }
 
         let start = Instant::now();
         let result = self.stage_boundary(moment);
         self.timers.add(Stage::Boundary, start);
         result
+    }
+
+    fn diverged(&self) -> DemError {
+        DemError::Diverged {
+            step: self.steps,
+            quantity: "particle position or velocity",
+            time_step: self.time_step,
+        }
     }
 
     /// Stage 1. Bonded mode keeps its slots: no candidates to find.
@@ -965,22 +998,21 @@ impl<B: Boundary> Simulation<B> {
         );
     }
 
-    /// Stage 2b: the wall sums, and the particles' second-body sums unless the integrator
-    /// does them. Returns `Σ f ⊗ (x_c − origin)` over wall contacts.
-    fn stage_sums(&mut self, origin: DVec2, particle_sums: ParticleSums) -> Tensor2 {
-        if particle_sums == ParticleSums::InSumsStage {
-            self.contacts
-                .add_second_body_loads(&mut self.net_force, &mut self.net_torque);
-        }
+    /// Stage 2b as a stage of its own ([`ParticleSums::InSumsStage`]): the particles'
+    /// second-body sums and the wall sums. Returns `Σ f ⊗ (x_c − origin)` over wall
+    /// contacts.
+    fn stage_sums(&mut self, origin: DVec2) -> Tensor2 {
+        self.contacts
+            .add_second_body_loads(&mut self.net_force, &mut self.net_torque);
         self.contacts
             .gather_wall_loads(&mut self.wall_force, origin)
     }
 
-    /// Stage 3: the wall loads, and the particle loads unless the integrator adds them.
-    /// Returns the first moment of the external wall loads about `origin`.
-    fn stage_external_loads(&mut self, origin: DVec2, particle_sums: ParticleSums) -> Tensor2 {
+    /// Stage 3 as a stage of its own ([`ParticleSums::InSumsStage`]): particle and wall
+    /// loads. Returns the first moment of the external wall loads about `origin`.
+    fn stage_external_loads(&mut self, origin: DVec2) -> Tensor2 {
         let ext = &self.external;
-        if ext.particles_used && particle_sums == ParticleSums::InSumsStage {
+        if ext.particles_used {
             self.net_force
                 .par_iter_mut()
                 .zip(self.net_torque.par_iter_mut())
@@ -991,27 +1023,7 @@ impl<B: Boundary> Simulation<B> {
                     *t += *et;
                 });
         }
-        let walls = self.boundary.walls();
-        let mut moment = Tensor2::ZERO;
-        if !ext.walls_used {
-            return moment;
-        }
-        for k in 0..walls.segment_count() {
-            let (force, torque) = (ext.wall_force[k], ext.wall_torque[k]);
-            if force == DVec2::ZERO && torque == 0.0 {
-                continue;
-            }
-            self.wall_force[k] += force;
-            let shape = walls.shape(k);
-            let along = walls.direction(k);
-            let inward = along.perp();
-            // A line load q(s)·ν normal to the segment (ν = e⊥, s from the midpoint m)
-            // has resultant `force` and moment `torque` = ∫ s q ds about m, so
-            // ∫ t ⊗ (x − o) ds = force ⊗ (m − o) + torque · (ν ⊗ e).
-            moment += Tensor2::outer(force, shape.centre() - origin)
-                + Tensor2::outer(inward, along).scaled(torque);
-        }
-        moment
+        external_wall_loads(ext, self.boundary.walls(), &mut self.wall_force, origin)
     }
 
     /// Stage 4. Returns `false` if any new state is non-finite; flags a particle that
@@ -1022,7 +1034,15 @@ impl<B: Boundary> Simulation<B> {
     /// slot order, then the external load: the order of the separate stages, so the same
     /// bits — in the same parallel pass that updates it, which saves a pass over the
     /// particles and a fork–join per step.
-    fn stage_integrate(&mut self, particle_sums: ParticleSums) -> bool {
+    ///
+    /// `walls_beside: Some(origin)` is the usual step ([`ParticleSums::InIntegrator`]): the
+    /// particles' sums are completed here, and the walls' part of the step ([`WallWork`])
+    /// runs as a second task of the same region (rayon's `join`), on the other thread if
+    /// it is free — the walls' sums and the boundary's motion need the contact loads but
+    /// not the particles' update, and the particles need the walls only through the
+    /// affine velocity, read here before the walls move. Returns whether the particles'
+    /// new state is finite, and the walls' outcome.
+    fn stage_integrate(&mut self, walls_beside: Option<DVec2>) -> (bool, Option<WallOutcome>) {
         if self.forms.len() != self.particles.len() {
             self.refresh_forms();
         }
@@ -1049,84 +1069,214 @@ impl<B: Boundary> Simulation<B> {
         let resync = self.steps.is_multiple_of(AXIS_RESYNC_STEPS);
         let (centre, angle, velocity, omega, inverse_mass, inverse_inertia, a, b) =
             self.particles.integrator_view();
-        let gather = (particle_sums == ParticleSums::InIntegrator).then_some(&self.contacts);
+        let gather = walls_beside.is_some().then_some(&self.contacts);
         let external = (self.external.particles_used && gather.is_some())
             .then_some((&self.external.force[..], &self.external.torque[..]));
         let have_references = references.len() >= centre.len();
-        // One contiguous share per thread, as in the force stage (same particles, same core).
-        let per_thread = centre.len().div_ceil(rayon::current_num_threads()).max(1);
-        let (finite, moved_far) = centre
-            .par_iter_mut()
-            .zip(angle.par_iter_mut())
-            .zip(velocity.par_iter_mut())
-            .zip(omega.par_iter_mut())
-            .zip(forms.par_iter_mut().zip(axes.par_iter_mut()))
-            .zip(
-                self.net_force
-                    .par_iter_mut()
-                    .zip(self.net_torque.par_iter_mut()),
-            )
-            .enumerate()
-            .with_min_len(per_thread)
-            .map(
-                |(i, (((((x, theta), v), w), (form, axis)), (force, torque)))| {
-                    if let Some(contacts) = gather {
-                        let (mut f, mut t) = contacts.with_second_body_loads(i, *force, *torque);
-                        if let Some((external_force, external_torque)) = external {
-                            f += external_force[i];
-                            t += external_torque[i];
+        // Contiguous pieces as in the force stage (each thread starts on the same particles).
+        let piece_len = centre.len().div_ceil(pieces_for(centre.len())).max(1);
+        let (net_force, net_torque) = (&mut self.net_force, &mut self.net_torque);
+        let walls = walls_beside.map(|origin| WallWork {
+            contacts: &self.contacts,
+            external: &self.external,
+            boundary: &mut self.boundary,
+            wall_force: &mut self.wall_force,
+            total_stress: &mut self.total_stress,
+            origin,
+            thickness: self.params.thickness,
+            time_step: dt,
+        });
+        let mut particles = move || {
+            centre
+                .par_iter_mut()
+                .zip(angle.par_iter_mut())
+                .zip(velocity.par_iter_mut())
+                .zip(omega.par_iter_mut())
+                .zip(forms.par_iter_mut().zip(axes.par_iter_mut()))
+                .zip(net_force.par_iter_mut().zip(net_torque.par_iter_mut()))
+                .enumerate()
+                .with_min_len(piece_len)
+                .with_max_len(piece_len)
+                .map(
+                    |(i, (((((x, theta), v), w), (form, axis)), (force, torque)))| {
+                        if let Some(contacts) = gather {
+                            let (mut f, mut t) =
+                                contacts.with_second_body_loads(i, *force, *torque);
+                            if let Some((external_force, external_torque)) = external {
+                                f += external_force[i];
+                                t += external_torque[i];
+                            }
+                            (*force, *torque) = (f, t);
                         }
-                        (*force, *torque) = (f, t);
-                    }
-                    let (force, torque) = (*force, *torque);
-                    // Eqs 3.31–3.32 as corrected in SPEC §3.
-                    let impulse = force * (dt * inverse_mass[i]);
-                    *v = match &affine {
-                        Some(field) => (*v * keep + impulse + field.at(*x) * affine_pull) * scale,
-                        None => (*v * keep + impulse) * scale,
-                    };
-                    *w = (*w * keep_w + torque * (dt * inverse_inertia[i])) * scale_w;
-                    *x += *v * dt;
-                    *theta += *w * dt;
-                    if a[i] != b[i] {
-                        // Rotate the tracked axis by ωΔt (Taylor series, no sin/cos) and
-                        // rebuild the ellipse's support form from it.
-                        let turn = *w * dt;
-                        if resync || turn.abs() > AXIS_TAYLOR_LIMIT {
-                            *axis = DVec2::from_angle(*theta);
-                        } else {
-                            let t2 = turn * turn;
-                            let c = 1.0 - t2 * (0.5 - t2 / 24.0);
-                            let s = turn * (1.0 - t2 * (1.0 / 6.0 - t2 / 120.0));
-                            *axis = DVec2::new(axis.x * c - axis.y * s, axis.x * s + axis.y * c);
+                        let (force, torque) = (*force, *torque);
+                        // Eqs 3.31–3.32 as corrected in SPEC §3.
+                        let impulse = force * (dt * inverse_mass[i]);
+                        *v = match &affine {
+                            Some(field) => {
+                                (*v * keep + impulse + field.at(*x) * affine_pull) * scale
+                            }
+                            None => (*v * keep + impulse) * scale,
+                        };
+                        *w = (*w * keep_w + torque * (dt * inverse_inertia[i])) * scale_w;
+                        *x += *v * dt;
+                        *theta += *w * dt;
+                        if a[i] != b[i] {
+                            // Rotate the tracked axis by ωΔt (Taylor series, no sin/cos) and
+                            // rebuild the ellipse's support form from it.
+                            let turn = *w * dt;
+                            if resync || turn.abs() > AXIS_TAYLOR_LIMIT {
+                                *axis = DVec2::from_angle(*theta);
+                            } else {
+                                let t2 = turn * turn;
+                                let c = 1.0 - t2 * (0.5 - t2 / 24.0);
+                                let s = turn * (1.0 - t2 * (1.0 / 6.0 - t2 / 120.0));
+                                *axis =
+                                    DVec2::new(axis.x * c - axis.y * s, axis.x * s + axis.y * c);
+                            }
+                            *form = SupportForm::from_axis(*axis, a[i], b[i]);
                         }
-                        *form = SupportForm::from_axis(*axis, a[i], b[i]);
-                    }
-                    let far = have_references && x.distance_squared(references[i]) > limit_squared;
-                    (x.is_finite() && theta.is_finite(), far)
-                },
-            )
-            // Not `all`/`any`: they may stop early and leave particles unmoved.
-            .reduce(|| (true, false), |a, b| (a.0 && b.0, a.1 || b.1));
+                        let far =
+                            have_references && x.distance_squared(references[i]) > limit_squared;
+                        (x.is_finite() && theta.is_finite(), far)
+                    },
+                )
+                // Not `all`/`any`: they may stop early and leave particles unmoved.
+                .reduce(|| (true, false), |a, b| (a.0 && b.0, a.1 || b.1))
+        };
+        // The particles' pass first: the calling thread starts on it (on the same pieces
+        // as in the force stage) and a free thread takes the walls, then particle pieces.
+        let ((finite, moved_far), walls) = match walls {
+            Some(work) => {
+                let (particles, walls) = rayon::join(particles, || work.run());
+                (particles, Some(walls))
+            }
+            None => (particles(), None),
+        };
         self.particle_moved_far = moved_far || !have_references;
-        finite
+        (finite, walls)
     }
 
     /// Stage 5.
     fn stage_boundary(&mut self, moment: Tensor2) -> Result<(), DemError> {
-        let area = self.boundary.walls().enclosed_area().unwrap_or(0.0);
-        self.total_stress = if area > 0.0 {
-            moment.scaled(1.0 / (area * self.params.thickness))
-        } else {
-            Tensor2::ZERO
-        };
-        let reading = BoundaryReading {
-            total_stress: self.total_stress,
-            segment_forces: &self.wall_force,
-            area,
-            thickness: self.params.thickness,
-        };
-        self.boundary.advance(&reading, self.time_step)
+        advance_boundary(
+            &mut self.boundary,
+            &mut self.total_stress,
+            moment,
+            &self.wall_force,
+            self.params.thickness,
+            self.time_step,
+        )
+    }
+}
+
+/// Add the caller's wall loads to `wall_force`; returns their first moment about `origin`.
+fn external_wall_loads(
+    ext: &ExternalLoads,
+    walls: &WallSet,
+    wall_force: &mut [DVec2],
+    origin: DVec2,
+) -> Tensor2 {
+    let mut moment = Tensor2::ZERO;
+    if !ext.walls_used {
+        return moment;
+    }
+    debug_assert_eq!(wall_force.len(), walls.segment_count());
+    for (k, total) in wall_force.iter_mut().enumerate() {
+        let (force, torque) = (ext.wall_force[k], ext.wall_torque[k]);
+        if force == DVec2::ZERO && torque == 0.0 {
+            continue;
+        }
+        *total += force;
+        let shape = walls.shape(k);
+        let along = walls.direction(k);
+        let inward = along.perp();
+        // A line load q(s)·ν normal to the segment (ν = e⊥, s from the midpoint m)
+        // has resultant `force` and moment `torque` = ∫ s q ds about m, so
+        // ∫ t ⊗ (x − o) ds = force ⊗ (m − o) + torque · (ν ⊗ e).
+        moment += Tensor2::outer(force, shape.centre() - origin)
+            + Tensor2::outer(inward, along).scaled(torque);
+    }
+    moment
+}
+
+/// The total boundary stress from the first moment of the wall loads (eq 2.12), and the
+/// boundary's move over the step.
+fn advance_boundary<B: Boundary>(
+    boundary: &mut B,
+    total_stress: &mut Tensor2,
+    moment: Tensor2,
+    wall_force: &[DVec2],
+    thickness: f64,
+    time_step: f64,
+) -> Result<(), DemError> {
+    let area = boundary.walls().enclosed_area().unwrap_or(0.0);
+    *total_stress = if area > 0.0 {
+        moment.scaled(1.0 / (area * thickness))
+    } else {
+        Tensor2::ZERO
+    };
+    let reading = BoundaryReading {
+        total_stress: *total_stress,
+        segment_forces: wall_force,
+        area,
+        thickness,
+    };
+    boundary.advance(&reading, time_step)
+}
+
+/// The walls' part of a step after the force stage — sums of the contact loads, the
+/// caller's wall loads, the boundary's move — over the fields it touches only, so that it
+/// can run beside the integrator's pass over the particles.
+struct WallWork<'a, B> {
+    contacts: &'a ContactSet,
+    external: &'a ExternalLoads,
+    boundary: &'a mut B,
+    wall_force: &'a mut [DVec2],
+    total_stress: &'a mut Tensor2,
+    origin: DVec2,
+    thickness: f64,
+    time_step: f64,
+}
+
+/// What [`WallWork::run`] did: the boundary's result and the time of each part.
+struct WallOutcome {
+    result: Result<(), DemError>,
+    sums: Duration,
+    external_loads: Duration,
+    boundary: Duration,
+}
+
+impl<B: Boundary> WallWork<'_, B> {
+    /// The same operations, in the same order, as stages 2b, 3 and 5 for the walls.
+    fn run(self) -> WallOutcome {
+        let start = Instant::now();
+        let mut moment = self
+            .contacts
+            .gather_wall_loads(self.wall_force, self.origin);
+        let sums = start.elapsed();
+        let start = Instant::now();
+        moment += external_wall_loads(
+            self.external,
+            self.boundary.walls(),
+            self.wall_force,
+            self.origin,
+        );
+        let external_loads = start.elapsed();
+        let start = Instant::now();
+        let result = advance_boundary(
+            self.boundary,
+            self.total_stress,
+            moment,
+            self.wall_force,
+            self.thickness,
+            self.time_step,
+        );
+        WallOutcome {
+            result,
+            sums,
+            external_loads,
+            boundary: start.elapsed(),
+        }
     }
 }
 
