@@ -663,10 +663,13 @@ impl ContactSet {
     }
 }
 
-/// Pieces per thread of the parallel passes over the particles (force stage, integrator):
-/// enough for a thread that finishes early to take work from one that was held up, few
-/// enough that each piece is tens of microseconds of work on the 10,000-grain systems.
-pub(crate) const PIECES_PER_THREAD: usize = 8;
+/// Pieces per thread of the parallel passes over the particles (force stage, integrator).
+/// Small pieces (about 12 µs of force-stage work each on the 10,000-grain ring system) keep
+/// the idle tail of a region short: a rayon worker left without work spins only briefly
+/// before it sleeps, and waking it costs more than a piece. Measured on that system, 32
+/// per thread cut the sleeps from 2–4 to 0.3–1.4 per step against 8 per thread
+/// (docs/dem.md, Performance).
+pub(crate) const PIECES_PER_THREAD: usize = 32;
 
 /// Number of pieces for a parallel pass over `n` particles on the current rayon pool: one
 /// on a single thread, [`PIECES_PER_THREAD`] per thread otherwise, at most `n`.
