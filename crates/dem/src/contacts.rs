@@ -471,12 +471,15 @@ impl ContactSet {
         let n = self.particle_count;
         debug_assert_eq!(force.len(), n);
         self.normal_stiffness = ctx.contact.normal_stiffness;
-        // Disjoint pieces of the slot arrays: one contiguous block of particles per thread
-        // (balanced by slot count), so each thread keeps working on the same particles from
-        // stage to stage and step to step, in its own cache. The block boundaries do not
+        // Disjoint pieces of the slot arrays: contiguous blocks of particles balanced by slot
+        // count, [`PIECES_PER_THREAD`] per thread, handed out one by one. Each thread starts
+        // on its own contiguous share (rayon's split runs the first half on the calling
+        // thread), so it keeps working on the same particles from stage to stage and step
+        // to step, in its own cache; a thread that finishes early (or gets the core for
+        // longer) takes the pieces the other has not started. The block boundaries do not
         // change any result: each particle's sums run over its own slots only.
         let first_start = &self.first_start;
-        let blocks = rayon::current_num_threads().clamp(1, n.max(1));
+        let blocks = pieces_for(n);
         let total = first_start[n] as usize;
         let mut bounds = Vec::with_capacity(blocks + 1);
         bounds.push(0usize);
@@ -511,6 +514,7 @@ impl ContactSet {
         let bonded = self.bonded;
         let events: Vec<(Vec<u32>, Vec<u32>)> = pieces
             .into_par_iter()
+            .with_max_len(1)
             .map(|(p0, force, torque, states, geometry, loads, pairs)| {
                 let block = Block {
                     first_body: p0,
@@ -543,7 +547,9 @@ impl ContactSet {
 
     /// Stage 2b: each particle adds the loads of the slots where it is the second body, in
     /// increasing slot order, to the first-body sums of [`ContactSet::compute_forces`].
-    /// No shared writes, so any number of threads gives the same bits.
+    /// No shared writes, so any number of threads gives the same bits. (The usual step
+    /// does this inside the integrator's pass instead, through
+    /// [`ContactSet::with_second_body_loads`], in the same order.)
     pub(crate) fn add_second_body_loads(&self, force: &mut [DVec2], torque: &mut [f64]) {
         debug_assert_eq!(force.len(), self.particle_count);
         force
@@ -556,18 +562,30 @@ impl ContactSet {
                     .max(1),
             )
             .for_each(|(body, (f, t))| {
-                let second = &self.second_slots
-                    [self.second_start[body] as usize..self.second_start[body + 1] as usize];
-                let mut sum_force = *f;
-                let mut sum_torque = *t;
-                for &slot in second {
-                    let load = &self.loads[slot as usize];
-                    sum_force += load.force;
-                    sum_torque += load.torque_b;
-                }
-                *f = sum_force;
-                *t = sum_torque;
+                (*f, *t) = self.with_second_body_loads(body, *f, *t);
             });
+    }
+
+    /// `(force, torque)` of particle `body` plus the loads of the slots where it is the
+    /// second body, added one by one in increasing slot order (the fixed order that makes
+    /// the sums independent of the thread count).
+    #[inline]
+    pub(crate) fn with_second_body_loads(
+        &self,
+        body: usize,
+        force: DVec2,
+        torque: f64,
+    ) -> (DVec2, f64) {
+        let second = &self.second_slots
+            [self.second_start[body] as usize..self.second_start[body + 1] as usize];
+        let mut sum_force = force;
+        let mut sum_torque = torque;
+        for &slot in second {
+            let load = &self.loads[slot as usize];
+            sum_force += load.force;
+            sum_torque += load.torque_b;
+        }
+        (sum_force, sum_torque)
     }
 
     /// Stage 2c: force on each wall segment, and `Σ f ⊗ (x_c − origin)` over wall contacts.
@@ -645,7 +663,25 @@ impl ContactSet {
     }
 }
 
-/// One thread's share of the force stage: a contiguous run of particles and their slots.
+/// Pieces per thread of the parallel passes over the particles (force stage, integrator).
+/// Small pieces (about 12 µs of force-stage work each on the 10,000-grain ring system) keep
+/// the idle tail of a region short: a rayon worker left without work spins only briefly
+/// before it sleeps, and waking it costs more than a piece. Measured on that system, 32
+/// per thread cut the sleeps from 2–4 to 0.3–1.4 per step against 8 per thread
+/// (docs/dem.md, Performance).
+pub(crate) const PIECES_PER_THREAD: usize = 32;
+
+/// Number of pieces for a parallel pass over `n` particles on the current rayon pool: one
+/// on a single thread, [`PIECES_PER_THREAD`] per thread otherwise, at most `n`.
+pub(crate) fn pieces_for(n: usize) -> usize {
+    match rayon::current_num_threads() {
+        0 | 1 => 1,
+        threads => threads * PIECES_PER_THREAD,
+    }
+    .clamp(1, n.max(1))
+}
+
+/// One piece of the force stage: a contiguous run of particles and their slots.
 struct Block<'s> {
     first_body: usize,
     force: &'s mut [DVec2],
