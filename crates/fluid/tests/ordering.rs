@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{Rng, disordered_grid, rel};
+use common::{Rng, disordered_grid, fluid_balance, pressure_gap, rel};
 use glam::DVec2;
 use poredem_fluid::{Conduit, Fluid, FluidParams, Network, SolverOptions};
 
@@ -164,10 +164,6 @@ fn fluid_on(network: Network) -> Fluid {
     fluid
 }
 
-fn balance(fluid: &Fluid) -> f64 {
-    fluid.total_fluid() + fluid.boundary_outflow()
-}
-
 /// Δt·k / (V/B_f) ≈ 10³ here, the ill-conditioned regime of coupled runs.
 const DT: f64 = 1e-7;
 
@@ -186,28 +182,13 @@ fn squeeze(fluids: &mut [&mut Fluid], rng: &mut Rng) {
     }
 }
 
-/// The largest |a − b| over the largest |a|.
-fn relative_gap(a: &[f64], b: &[f64]) -> f64 {
-    let scale = a.iter().map(|u| u.abs()).fold(0.0, f64::max);
-    assert!(
-        scale > 1e3,
-        "the pressure field vanished: max |u| = {scale} Pa"
-    );
-    let gap = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
-    gap / scale
-}
-
 #[test]
 fn a_carried_elimination_order_gives_the_pressures_of_a_fresh_ordering_and_skips_amd() {
     let mut rng = Rng::new(5);
     let network = start(&mut rng);
     let mut fresh = fluid_on(network.clone());
     let mut carried = fluid_on(network);
-    let initial = balance(&fresh);
+    let initial = fluid_balance(&fresh);
     let changes = 60;
     let mut worst = 0.0f64;
     for step in 0..changes {
@@ -221,14 +202,14 @@ fn a_carried_elimination_order_gives_the_pressures_of_a_fresh_ordering_and_skips
         squeeze(&mut [&mut fresh, &mut carried], &mut rng);
         fresh.step(DT).unwrap();
         carried.step(DT).unwrap();
-        let gap = relative_gap(&fresh.pressures(), &carried.pressures());
+        let gap = pressure_gap(&fresh.pressures(), &carried.pressures());
         worst = worst.max(gap);
         // Any elimination order solves the same system; they differ by rounding amplified
         // by the condition number (~10⁴ here) and carried through w = V(1 + u/B_f), whose
         // u/B_f ~ 10⁻⁴ loses four digits: measured 7e-10, allowed 1e-8.
         assert!(gap <= 1e-8, "step {step}: {gap:e} of max |u|");
-        assert!(rel(balance(&carried), initial) < 1e-12, "step {step}");
-        assert!(rel(balance(&fresh), initial) < 1e-12, "step {step}");
+        assert!(rel(fluid_balance(&carried), initial) < 1e-12, "step {step}");
+        assert!(rel(fluid_balance(&fresh), initial) < 1e-12, "step {step}");
     }
     eprintln!(
         "largest pressure difference: {worst:.2e} of max |u|; {} fresh AMD orderings in {changes} pattern changes",
@@ -268,7 +249,7 @@ fn a_carried_order_that_fills_the_factor_is_replaced_by_a_fresh_amd_ordering() {
     fresh.step(DT).unwrap();
     scrambled.step(DT).unwrap();
     assert_eq!(scrambled.amd_orderings(), 2, "the scrambled order was kept");
-    assert!(relative_gap(&fresh.pressures(), &scrambled.pressures()) <= 1e-8);
+    assert!(pressure_gap(&fresh.pressures(), &scrambled.pressures()) <= 1e-8);
     // A predecessor list of the wrong length is a typed error.
     let (next, _, _) = change(scrambled.network(), &mut rng);
     let n = next.n_pores();
@@ -333,6 +314,6 @@ fn a_resumed_fluid_with_a_carried_order_steps_bit_for_bit_like_the_original() {
             original.boundary_outflow().to_bits(),
             resumed.boundary_outflow().to_bits()
         );
-        assert!(relative_gap(&original.pressures(), &reordered.pressures()) <= 1e-8);
+        assert!(pressure_gap(&original.pressures(), &reordered.pressures()) <= 1e-8);
     }
 }

@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{Rng, disordered_grid};
+use common::{Rng, disordered_grid, fluid_balance, pressure_gap};
 use glam::DVec2;
 use poredem_fluid::{
     Conduit, Fluid, FluidParams, LinearSolver, Network, PCG_MAX_ITERATIONS, SolverOptions,
@@ -144,29 +144,6 @@ impl Skeleton {
     }
 }
 
-fn balance(fluid: &Fluid) -> f64 {
-    fluid.total_fluid() + fluid.boundary_outflow()
-}
-
-fn max_abs(u: &[f64]) -> f64 {
-    u.iter().map(|x| x.abs()).fold(0.0, f64::max)
-}
-
-/// The largest |a − b| over the largest |b|.
-fn relative_gap(a: &[f64], b: &[f64]) -> f64 {
-    let scale = max_abs(b);
-    assert!(
-        scale > 1e3,
-        "the pressure field vanished: max |u| = {scale}"
-    );
-    let gap = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
-    gap / scale
-}
-
 fn bits(fluid: &Fluid) -> Vec<u64> {
     fluid
         .fluid_content()
@@ -193,7 +170,7 @@ fn stale_factor_pcg_gives_the_pressures_of_a_fresh_factorisation_every_step() {
         direct.step(DT).unwrap();
         let report = pcg.step(DT).unwrap();
         assert!(report.factorised || report.cg_iterations <= PCG_MAX_ITERATIONS);
-        worst = worst.max(relative_gap(&pcg.pressures(), &direct.pressures()));
+        worst = worst.max(pressure_gap(&direct.pressures(), &pcg.pressures()));
     }
     println!(
         "worst gap {worst:.2e} of max |u|; {} factorisations, {} PCG solves, {} iterations over {steps} steps",
@@ -294,7 +271,7 @@ fn a_pattern_change_refactorises_and_an_equal_pattern_keeps_the_stale_factor() {
         &fewer,
         &drained,
     );
-    let before = balance(&pcg);
+    let before = fluid_balance(&pcg);
     let w = pcg.fluid_content().to_vec();
     let factorisations = pcg.numeric_factorisations();
     pcg.replace_network(other, w, None).unwrap();
@@ -304,7 +281,7 @@ fn a_pattern_change_refactorises_and_an_equal_pattern_keeps_the_stale_factor() {
     assert_eq!(pcg.numeric_factorisations(), factorisations + 1);
     pcg.update_geometry(&squeezed, None).unwrap();
     assert!(!pcg.step(DT).unwrap().factorised);
-    let after = balance(&pcg);
+    let after = fluid_balance(&pcg);
     assert!(((after - before) / before).abs() <= 1e-12);
 }
 
@@ -319,13 +296,13 @@ fn fluid_is_conserved_to_rounding_by_stale_factor_steps_whatever_the_tolerance()
             max_iterations: PCG_MAX_ITERATIONS,
         };
         let mut pcg = fluid_with(network, solver, &mut rng);
-        let initial = balance(&pcg);
+        let initial = fluid_balance(&pcg);
         let mut outflow_seen = false;
         for step in 1..=600 {
             skeleton.apply(step, &mut [&mut pcg]);
             let report = pcg.step(DT).unwrap();
             outflow_seen |= report.boundary_flux != 0.0;
-            let drift = ((balance(&pcg) - initial) / initial).abs();
+            let drift = ((fluid_balance(&pcg) - initial) / initial).abs();
             assert!(
                 drift <= 1e-12,
                 "tolerance {tolerance:e}, step {step}: Σw + outflow drifted by {drift:e}"

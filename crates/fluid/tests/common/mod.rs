@@ -1,9 +1,9 @@
-//! Shared helpers of the integration tests: a small deterministic random generator and
-//! synthetic lattice networks.
+//! Shared helpers of the integration tests: a small deterministic random generator,
+//! synthetic lattice networks and the comparisons of two fluids' states.
 #![allow(dead_code)]
 
 use glam::DVec2;
-use poredem_fluid::Network;
+use poredem_fluid::{Fluid, Network};
 
 /// SplitMix64: deterministic, dependency-free, good enough for test inputs.
 pub struct Rng(u64);
@@ -82,4 +82,25 @@ pub fn disordered_grid(nx: usize, ny: usize, a: f64, area: f64, rng: &mut Rng) -
 /// Relative difference |a − b| / |b|.
 pub fn rel(a: f64, b: f64) -> f64 {
     ((a - b) / b).abs()
+}
+
+/// Fluid in the pores plus what left through drained pores: invariant under any step.
+pub fn fluid_balance(fluid: &Fluid) -> f64 {
+    fluid.total_fluid() + fluid.boundary_outflow()
+}
+
+/// The largest |other − reference| over the largest |reference|; the reference field
+/// must not have vanished (max |u| > 1 kPa), or the ratio would mean nothing.
+pub fn pressure_gap(reference: &[f64], other: &[f64]) -> f64 {
+    let scale = reference.iter().map(|u| u.abs()).fold(0.0, f64::max);
+    assert!(
+        scale > 1e3,
+        "the pressure field vanished: max |u| = {scale} Pa"
+    );
+    let gap = reference
+        .iter()
+        .zip(other)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    gap / scale
 }
