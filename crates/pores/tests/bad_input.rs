@@ -353,19 +353,24 @@ fn nested_scene(small: Ellipse) -> Vec<Ellipse> {
     particles
 }
 
+/// `build` on the scene fails with particle `body` unlocated (nested in another member).
+fn assert_build_refuses_unlocated(particles: &[Ellipse], ring: &[DVec2], body: u32) {
+    let contacts = common::find_contacts(particles, ring);
+    let err = PoreNetwork::build(particles, ring, &contacts).unwrap_err();
+    assert_eq!(
+        err,
+        PoreError::Unlocated {
+            body: Body::Particle(body)
+        }
+    );
+}
+
 #[test]
 fn a_floater_inside_another_floater_is_refused_not_subtracted_twice() {
     let ring = square_ring(5.0);
     // Inside the big floater (centre 0.54 from its centre, radius 0.3 < 1 − 0.54).
     let particles = nested_scene(Ellipse::disc(DVec2::new(-3.5, -3.2), 0.3).unwrap());
-    let contacts = common::find_contacts(&particles, &ring);
-    let err = PoreNetwork::build(&particles, &ring, &contacts).unwrap_err();
-    assert_eq!(
-        err,
-        PoreError::Unlocated {
-            body: Body::Particle(6)
-        }
-    );
+    assert_build_refuses_unlocated(&particles, &ring, 6);
     // Beside it instead, the single pore around the triangle holds every floater and its
     // area is the ring's less each body once.
     let apart = nested_scene(Ellipse::disc(DVec2::new(-1.0, 3.0), 0.3).unwrap());
@@ -379,14 +384,7 @@ fn a_floater_inside_another_floater_is_refused_not_subtracted_twice() {
 fn a_floater_inside_a_particle_of_a_floating_cluster_is_refused() {
     let ring = square_ring(5.0);
     let particles = nested_scene(Ellipse::disc(DVec2::new(2.4, -3.1), 0.15).unwrap());
-    let contacts = common::find_contacts(&particles, &ring);
-    let err = PoreNetwork::build(&particles, &ring, &contacts).unwrap_err();
-    assert_eq!(
-        err,
-        PoreError::Unlocated {
-            body: Body::Particle(6)
-        }
-    );
+    assert_build_refuses_unlocated(&particles, &ring, 6);
 }
 
 #[test]
