@@ -23,7 +23,11 @@
 //! the sample, after building the coupled test, after the first step, at the end and once
 //! the test is dropped. With
 //! `POREDEM_BENCH_KEEP_SAMPLE` set, the sample checkpoint is kept in `target/bench/` so the
-//! child can be re-run alone under a heap profiler.
+//! child can be re-run alone under a heap profiler. Run alone
+//! (`POREDEM_BENCH_MEMORY_SAMPLE=target/bench/driver-sample.ckpt` with the same
+//! `POREDEM_BENCH_PARTICLES` and `POREDEM_BENCH_STEPS`), the child also prints on stderr its
+//! coupled milliseconds per step, by stage, and the solver's counts: a quick way to
+//! compare solver settings on one prepared sample without preparing it again.
 
 use std::time::Instant;
 
@@ -109,8 +113,34 @@ fn memory_child(sample_path: &str) {
         let built = status_bytes("VmRSS").unwrap_or(0);
         test.step().expect("step");
         let first = status_bytes("VmRSS").unwrap_or(0);
+        if let Some(c) = test.coupling.as_mut() {
+            c.reset_timers();
+        }
+        let t0 = Instant::now();
         for _ in 0..steps {
             test.step().expect("step");
+        }
+        let seconds = t0.elapsed().as_secs_f64();
+        if let Some(c) = &test.coupling {
+            // On stderr, for running the child alone (`POREDEM_BENCH_KEEP_SAMPLE`): the
+            // parent reads only the JSON line on stdout.
+            let per_step = |d: std::time::Duration| 1e3 * d.as_secs_f64() / steps as f64;
+            let t = c.timers();
+            let f = c.fluid();
+            eprintln!(
+                "child: {steps} coupled steps, {:.3} ms/step; solve {:.3}, pores {:.3}, \
+                 transfer {:.3}, loads {:.3} ms/step; {} pattern changes, {} numeric \
+                 factorisations, {} PCG solves, {} PCG iterations",
+                1e3 * seconds / steps as f64,
+                per_step(t.flow),
+                per_step(t.pores),
+                per_step(t.transfer),
+                per_step(t.loads),
+                c.counts().pattern_rebuilds,
+                f.numeric_factorisations(),
+                f.pcg_solves(),
+                f.pcg_iterations()
+            );
         }
         (built, first, status_bytes("VmRSS").unwrap_or(0))
     });
