@@ -563,25 +563,43 @@ impl SpdSystem {
 
     /// y = A x, from the stored upper triangle.
     pub fn multiply(&self, x: &[f64], y: &mut [f64]) {
+        self.product::<false>(x, y, &mut []);
+    }
+
+    /// y = A x from the stored upper triangle, and with `WITH_ABS` also |A||x| into `abs`,
+    /// each summed in the same order (column by column; a column's own entries into one
+    /// accumulator, added last), so the two share their rounding pattern.
+    fn product<const WITH_ABS: bool>(&self, x: &[f64], y: &mut [f64], abs: &mut [f64]) {
         let a = self.matrix();
         let col_ptr = a.symbolic().col_ptr();
         let row_idx = a.symbolic().row_idx();
         let val = a.val();
         y.iter_mut().for_each(|v| *v = 0.0);
+        abs.iter_mut().for_each(|v| *v = 0.0);
         for j in 0..self.pattern.n() {
             let xj = x[j];
-            let mut acc = 0.0;
-            for p in col_ptr[j]..col_ptr[j + 1] {
-                let i = row_idx[p];
-                let v = val[p];
+            let (mut acc, mut acc_abs) = (0.0, 0.0);
+            for k in col_ptr[j]..col_ptr[j + 1] {
+                let i = row_idx[k];
+                let v = val[k];
                 if i == j {
                     acc += v * xj;
+                    if WITH_ABS {
+                        acc_abs += (v * xj).abs();
+                    }
                 } else {
                     y[i] += v * xj;
                     acc += v * x[i];
+                    if WITH_ABS {
+                        abs[i] += (v * xj).abs();
+                        acc_abs += (v * x[i]).abs();
+                    }
                 }
             }
             y[j] += acc;
+            if WITH_ABS {
+                abs[j] += acc_abs;
+            }
         }
     }
 
@@ -672,31 +690,7 @@ impl SpdSystem {
         abs: &mut [f64],
         tolerance: f64,
     ) -> bool {
-        let a = self.matrix();
-        let col_ptr = a.symbolic().col_ptr();
-        let row_idx = a.symbolic().row_idx();
-        let val = a.val();
-        r.iter_mut().for_each(|v| *v = 0.0);
-        abs.iter_mut().for_each(|v| *v = 0.0);
-        for j in 0..self.pattern.n() {
-            let xj = x[j];
-            let (mut acc, mut acc_abs) = (0.0, 0.0);
-            for k in col_ptr[j]..col_ptr[j + 1] {
-                let i = row_idx[k];
-                let v = val[k];
-                if i == j {
-                    acc += v * xj;
-                    acc_abs += (v * xj).abs();
-                } else {
-                    r[i] += v * xj;
-                    abs[i] += (v * xj).abs();
-                    acc += v * x[i];
-                    acc_abs += (v * x[i]).abs();
-                }
-            }
-            r[j] += acc;
-            abs[j] += acc_abs;
-        }
+        self.product::<true>(x, r, abs);
         let mut meets = true;
         for ((ri, &bi), &ai) in r.iter_mut().zip(b).zip(abs.iter()) {
             *ri = bi - *ri;
