@@ -757,6 +757,31 @@ impl<B: Boundary> Simulation<B> {
         Ok(())
     }
 
+    /// Advance one time step like [`Simulation::step_with`], for a `between` that reads the
+    /// step's contacts, positions and boundary but not the particles' net forces: the
+    /// particles' sums then complete inside the integrator's pass, as in
+    /// [`Simulation::step`], which saves the separate sums pass and one fork–join per step.
+    /// Inside `between`, [`Simulation::net_forces`] and [`Simulation::net_torques`] hold
+    /// only each particle's first-body contact sums; after the step they are complete.
+    /// Everything `between` writes through [`Simulation::external_forces_mut`] and its
+    /// siblings acts in this very step, summed in the same order as by
+    /// [`Simulation::step_with`], so the two give the same bits.
+    ///
+    /// # Errors
+    /// As [`Simulation::step_with`].
+    pub fn step_with_contacts<E: From<DemError>>(
+        &mut self,
+        between: impl FnOnce(&mut Self) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let (origin, moment) = self.force_stages(ParticleSums::InIntegrator);
+        let start = Instant::now();
+        between(self)?;
+        self.timers.add(Stage::ExternalLoads, start);
+        self.finish_stages(origin, moment, ParticleSums::InIntegrator)?;
+        self.advance_clock();
+        Ok(())
+    }
+
     fn step_stages(&mut self) -> Result<(), DemError> {
         let (origin, moment) = self.force_stages(ParticleSums::InIntegrator);
         self.finish_stages(origin, moment, ParticleSums::InIntegrator)

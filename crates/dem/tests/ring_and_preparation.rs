@@ -10,7 +10,7 @@ use std::sync::OnceLock;
 
 use glam::DVec2;
 use poredem_dem::{
-    CompactionSettings, ContactPair, DemError, DemParameters, EquilibriumReport, FixedWalls,
+    Body, CompactionSettings, ContactPair, DemError, DemParameters, EquilibriumReport, FixedWalls,
     FloaterRemoval, Gradation, MoistTampingSettings, ParticleSet, Ring, RingControl, SampleSpec,
     Simulation, generate_sample, isotropic_compaction, moist_tamping,
 };
@@ -276,6 +276,84 @@ fn run_and_step_with_sum_the_forces_in_the_same_order() {
             );
         }
         assert_eq!(plain.boundary_stress(), hooked.boundary_stress());
+    }
+}
+
+#[test]
+fn step_with_contacts_gives_the_bits_of_step_with_when_between_sets_the_loads() {
+    // `between` sets every particle's and wall's external load from the step's contacts
+    // and positions, as the fluid coupling does; both entry points must then integrate the
+    // same loads in the same order.
+    let start = mixed_sample();
+    let scale = 1e-3 * start.params().contact.normal_stiffness * 1e-6;
+    fn set_loads(sim: &mut Simulation<Ring>, scale: f64) {
+        let mut contacts_of = vec![0usize; sim.particles().len()];
+        for c in sim.contacts().iter() {
+            for body in [c.pair.a, c.pair.b] {
+                if let Body::Particle(i) = body {
+                    contacts_of[i] += 1;
+                }
+            }
+        }
+        let centres = sim.particles().centres().to_vec();
+        for (i, f) in sim.external_forces_mut().iter_mut().enumerate() {
+            let phase = 1e4 * centres[i].x + contacts_of[i] as f64;
+            *f = DVec2::new(phase.cos(), phase.sin()) * scale;
+        }
+        for (i, t) in sim.external_torques_mut().iter_mut().enumerate() {
+            *t = (1e4 * centres[i].y).sin() * scale * 1e-4;
+        }
+        let walls = sim.wall_external_forces_mut();
+        for (k, f) in walls.iter_mut().enumerate() {
+            *f = DVec2::new(0.0, (k as f64 + contacts_of.len() as f64).cos()) * scale;
+        }
+    }
+    let bits = |s: &Simulation<Ring>| {
+        let p = s.particles();
+        p.centres()
+            .iter()
+            .chain(p.velocities())
+            .chain(s.net_forces())
+            .flat_map(|x| [x.x.to_bits(), x.y.to_bits()])
+            .chain(p.angular_velocities().iter().map(|w| w.to_bits()))
+            .chain(s.net_torques().iter().map(|t| t.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut summed_first = start.clone();
+        let mut summed_in_pass = start.clone();
+        pool.install(|| {
+            for _ in 0..600 {
+                summed_first
+                    .step_with(|sim| {
+                        set_loads(sim, scale);
+                        Ok::<(), DemError>(())
+                    })
+                    .unwrap();
+                summed_in_pass
+                    .step_with_contacts(|sim| {
+                        set_loads(sim, scale);
+                        Ok::<(), DemError>(())
+                    })
+                    .unwrap();
+            }
+        });
+        let (active, n) = (summed_first.contacts().len(), start.particles().len());
+        eprintln!("{threads} thread(s): {active} contacts for {n} particles after 600 steps");
+        assert!(active > n / 2, "the test exercises contacts: {active} for {n} particles");
+        assert_eq!(
+            bits(&summed_first),
+            bits(&summed_in_pass),
+            "{threads} thread(s)"
+        );
+        assert_eq!(
+            summed_first.boundary_stress(),
+            summed_in_pass.boundary_stress()
+        );
     }
 }
 

@@ -1,8 +1,10 @@
 //! The particle–fluid coupling of one step (thesis 3.5 fig 3.9, SPEC §5, §7, §9).
 //!
 //! Owns the pore network and the pore fluid of a running DEM simulation and the schedule
-//! that ties them to it. Called inside [`Simulation::step_with`], i.e. after the step's
-//! contact forces are known and before the particles are integrated, it does, in order:
+//! that ties them to it. Called inside [`Simulation::step_with_contacts`] (or
+//! [`Simulation::step_with`]), i.e. after the step's contact forces are known and before
+//! the particles are integrated, it does, in order (it reads contacts, positions and the
+//! boundary, never the particles' net forces, so the cheaper `step_with_contacts` serves):
 //!
 //! 1. **pores** — the DEM contacts that appeared and vanished this step (overlap > 0 is
 //!    a contact in both crates) go to [`PoreNetwork::update`] with the particle poses and
@@ -288,7 +290,8 @@ impl PoreFluidCoupling {
         Ok(coupling)
     }
 
-    /// Couple one step: call it inside [`Simulation::step_with`] (see the module docs).
+    /// Couple one step: call it inside [`Simulation::step_with_contacts`] or
+    /// [`Simulation::step_with`] (see the module docs).
     ///
     /// # Errors
     /// [`DriverError::Pores`] when the network cannot follow the contacts (the message

@@ -724,7 +724,7 @@ impl ShearTest {
         match &mut self.coupling {
             Some(coupling) => self
                 .simulation
-                .step_with(|simulation| coupling.couple(simulation))?,
+                .step_with_contacts(|simulation| coupling.couple(simulation))?,
             None => self.simulation.step()?,
         }
         self.stress_sum += self.simulation.boundary_stress();

@@ -437,7 +437,7 @@ pub fn skempton_point(
     loop {
         let (mut sum, mut u_sum, mut count) = (Tensor2::ZERO, 0.0, 0u32);
         for _ in 0..criterion.check_interval {
-            sim.step_with(|s| coupling.couple(s))?;
+            sim.step_with_contacts(|s| coupling.couple(s))?;
             sum += sim.boundary_stress();
             u_sum += coupling.mean_pressure();
             count += 1;
@@ -742,7 +742,7 @@ pub fn undrained_oedometer_response(
     let criterion = tight(settings.relative_step);
     let (mut p0, mut u0) = (0.0, 0.0);
     for _ in 0..criterion.check_interval {
-        sim.step_with(|s| coupling.couple(s))?;
+        sim.step_with_contacts(|s| coupling.couple(s))?;
         p0 += sim.boundary().platen_stress();
         u0 += coupling.mean_pressure();
     }
@@ -756,7 +756,7 @@ pub fn undrained_oedometer_response(
     loop {
         let (mut stress_sum, mut u_sum) = (0.0, 0.0);
         for _ in 0..criterion.check_interval {
-            sim.step_with(|s| coupling.couple(s))?;
+            sim.step_with_contacts(|s| coupling.couple(s))?;
             stress_sum += sim.boundary().platen_stress();
             u_sum += coupling.mean_pressure();
         }
@@ -939,7 +939,7 @@ pub fn consolidation(
     };
     let mut next = 0usize;
     while next < settings.time_factors.len() {
-        sim.step_with(|s| coupling.couple(s))?;
+        sim.step_with_contacts(|s| coupling.couple(s))?;
         result.steps += 1;
         let tv = time_factor_of(sim.time());
         let platen = sim.boundary().platen_stress();
@@ -991,7 +991,7 @@ pub fn consolidation(
     let budget = 10 * result.steps.max(1);
     loop {
         for _ in 0..settings.series_interval {
-            sim.step_with(|s| coupling.couple(s))?;
+            sim.step_with_contacts(|s| coupling.couple(s))?;
         }
         result.tail_steps += settings.series_interval;
         result.fluid_balance_error = result
