@@ -13,7 +13,10 @@
 //! Both read the stress the boundary measured (the total boundary stress, averaged over
 //! the last check interval of an equilibrium run), not the servo's target, and the
 //! strain from the exact wall geometry; equilibrium is the criterion of
-//! [`EquilibriumCriterion`], tightened so its residual is far below the step.
+//! [`EquilibriumCriterion`], tightened so its residual is far below the step. The two
+//! settings types have the same fields and one private `StressStep` carries their
+//! validation and the two-level procedure, so the measurements differ only in what they
+//! read at each level.
 
 use serde::{Deserialize, Serialize};
 
@@ -22,7 +25,8 @@ use crate::preparation::{
     CompactionSettings, oedometer_servo, quasi_static_servo, settle, settle_oedometer,
 };
 use crate::{
-    DemError, EquilibriumCriterion, ObserverAction, Oedometer, Ring, ServoSettings, Simulation,
+    Boundary, DemError, EquilibriumCriterion, EquilibriumReport, ObserverAction, Oedometer, Ring,
+    ServoSettings, Simulation,
 };
 
 /// Settings of [`measure_bulk_modulus`].
@@ -52,15 +56,10 @@ impl BulkModulusSettings {
         base_stress: f64,
         stress_step: f64,
     ) -> Result<Self, DemError> {
-        check_positive("base_stress", base_stress)?;
-        let settings = Self {
-            base_stress,
-            stress_step,
-            servo: quasi_static_servo(simulation, base_stress, 1e-2)?,
-            equilibrium: tight_equilibrium(stress_step / base_stress),
-        };
-        settings.validate()?;
-        Ok(settings)
+        StressStep::for_sample(base_stress, stress_step, |stress| {
+            quasi_static_servo(simulation, stress, 1e-2)
+        })
+        .map(Self::from_step)
     }
 
     /// Check every field.
@@ -68,12 +67,132 @@ impl BulkModulusSettings {
     /// # Errors
     /// [`DemError::InvalidParameter`] naming the field.
     pub fn validate(&self) -> Result<(), DemError> {
+        self.step().validate()
+    }
+}
+
+/// The fields both settings types share — a base stress, a step, the servo for both
+/// levels and the equilibrium at each — with the procedure around them.
+#[derive(Clone, Copy, Debug)]
+struct StressStep {
+    base_stress: f64,
+    stress_step: f64,
+    servo: ServoSettings,
+    equilibrium: EquilibriumCriterion,
+}
+
+/// One level of a [`StressStep`] at equilibrium: the report of the settle and what the
+/// measurement read there.
+struct SettledLevel<T> {
+    report: EquilibriumReport,
+    reading: T,
+}
+
+impl StressStep {
+    /// The servo `servo_at(base_stress)` and an equilibrium tight against the step;
+    /// `base_stress` is checked before the servo is derived from it.
+    fn for_sample(
+        base_stress: f64,
+        stress_step: f64,
+        servo_at: impl FnOnce(f64) -> Result<ServoSettings, DemError>,
+    ) -> Result<Self, DemError> {
+        check_positive("base_stress", base_stress)?;
+        let step = Self {
+            base_stress,
+            stress_step,
+            servo: servo_at(base_stress)?,
+            equilibrium: tight_equilibrium(stress_step / base_stress),
+        };
+        step.validate()?;
+        Ok(step)
+    }
+
+    fn validate(&self) -> Result<(), DemError> {
         check_positive("base_stress", self.base_stress)?;
         check_step("stress_step", self.stress_step, self.base_stress)?;
         self.servo.validate()?;
         self.equilibrium.validate()
     }
+
+    /// The settle settings of the level at `stress` (no affine approach: the sample is
+    /// already dense).
+    fn level(&self, stress: f64) -> CompactionSettings {
+        CompactionSettings {
+            stress,
+            servo: self.servo,
+            equilibrium: self.equilibrium,
+            affine_until: 0.0,
+        }
+    }
+
+    /// Refuse an unbonded sample, validate, then `settle_at` the base stress and at base
+    /// plus step, calling `read` at each equilibrium.
+    fn measure<B: Boundary, T>(
+        &self,
+        simulation: &mut Simulation<B>,
+        procedure: &'static str,
+        settle_at: impl Fn(
+            &mut Simulation<B>,
+            &CompactionSettings,
+            &'static str,
+        ) -> Result<EquilibriumReport, DemError>,
+        mut read: impl FnMut(&mut Simulation<B>) -> Result<T, DemError>,
+    ) -> Result<[SettledLevel<T>; 2], DemError> {
+        if !simulation.is_bonded() {
+            return Err(DemError::NotBonded { procedure });
+        }
+        self.validate()?;
+        let mut settle_and_read = |stress: f64| -> Result<SettledLevel<T>, DemError> {
+            let report = settle_at(simulation, &self.level(stress), procedure)?;
+            let reading = read(simulation)?;
+            Ok(SettledLevel { report, reading })
+        };
+        let before = settle_and_read(self.base_stress)?;
+        let after = settle_and_read(self.base_stress + self.stress_step)?;
+        Ok([before, after])
+    }
 }
+
+/// Conversions between a public settings type and its [`StressStep`]; the types have
+/// the same fields.
+macro_rules! stress_step_conversions {
+    ($settings:ty) => {
+        impl $settings {
+            fn from_step(step: StressStep) -> Self {
+                let StressStep {
+                    base_stress,
+                    stress_step,
+                    servo,
+                    equilibrium,
+                } = step;
+                Self {
+                    base_stress,
+                    stress_step,
+                    servo,
+                    equilibrium,
+                }
+            }
+
+            fn step(&self) -> StressStep {
+                let Self {
+                    base_stress,
+                    stress_step,
+                    servo,
+                    equilibrium,
+                } = *self;
+                StressStep {
+                    base_stress,
+                    stress_step,
+                    servo,
+                    equilibrium,
+                }
+            }
+        }
+    };
+}
+
+stress_step_conversions!(BulkModulusSettings);
+stress_step_conversions!(ConstrainedModulusSettings);
 
 /// An equilibrium criterion whose stress residual is 1e-3 of a relative step.
 pub(crate) fn tight_equilibrium(relative_step: f64) -> EquilibriumCriterion {
@@ -132,29 +251,15 @@ pub fn measure_bulk_modulus(
     simulation: &mut Simulation<Ring>,
     settings: &BulkModulusSettings,
 ) -> Result<BulkModulusReport, DemError> {
-    const PROCEDURE: &str = "measure_bulk_modulus";
-    if !simulation.is_bonded() {
-        return Err(DemError::NotBonded {
-            procedure: PROCEDURE,
-        });
-    }
-    settings.validate()?;
-    let level = |stress: f64| CompactionSettings {
-        stress,
-        servo: settings.servo,
-        equilibrium: settings.equilibrium,
-        affine_until: 0.0,
-    };
-    let before = settle(simulation, &level(settings.base_stress), PROCEDURE)?;
-    let area_before = simulation.boundary().area();
-    let after = settle(
-        simulation,
-        &level(settings.base_stress + settings.stress_step),
-        PROCEDURE,
-    )?;
-    let area_after = simulation.boundary().area();
+    let [before, after] =
+        settings
+            .step()
+            .measure(simulation, "measure_bulk_modulus", settle, |sim| {
+                Ok(sim.boundary().area())
+            })?;
+    let (area_before, area_after) = (before.reading, after.reading);
     let volumetric_strain = (area_before - area_after) / area_before;
-    let (p0, p1) = (before.stress.mean(), after.stress.mean());
+    let (p0, p1) = (before.report.stress.mean(), after.report.stress.mean());
     Ok(BulkModulusReport {
         bulk_modulus: (p1 - p0) / volumetric_strain,
         mean_stress_before: p0,
@@ -163,7 +268,7 @@ pub fn measure_bulk_modulus(
         area_after,
         volumetric_strain,
         bonds: simulation.contacts().len(),
-        steps: before.steps + after.steps,
+        steps: before.report.steps + after.report.steps,
     })
 }
 
@@ -193,15 +298,10 @@ impl ConstrainedModulusSettings {
         base_stress: f64,
         stress_step: f64,
     ) -> Result<Self, DemError> {
-        check_positive("base_stress", base_stress)?;
-        let settings = Self {
-            base_stress,
-            stress_step,
-            servo: oedometer_servo(simulation, base_stress, 1e-2)?,
-            equilibrium: tight_equilibrium(stress_step / base_stress),
-        };
-        settings.validate()?;
-        Ok(settings)
+        StressStep::for_sample(base_stress, stress_step, |stress| {
+            oedometer_servo(simulation, stress, 1e-2)
+        })
+        .map(Self::from_step)
     }
 
     /// Check every field.
@@ -209,10 +309,7 @@ impl ConstrainedModulusSettings {
     /// # Errors
     /// [`DemError::InvalidParameter`] naming the field.
     pub fn validate(&self) -> Result<(), DemError> {
-        check_positive("base_stress", self.base_stress)?;
-        check_step("stress_step", self.stress_step, self.base_stress)?;
-        self.servo.validate()?;
-        self.equilibrium.validate()
+        self.step().validate()
     }
 }
 
@@ -275,28 +372,15 @@ pub fn measure_constrained_modulus(
     simulation: &mut Simulation<Oedometer>,
     settings: &ConstrainedModulusSettings,
 ) -> Result<ConstrainedModulusReport, DemError> {
-    const PROCEDURE: &str = "measure_constrained_modulus";
-    if !simulation.is_bonded() {
-        return Err(DemError::NotBonded {
-            procedure: PROCEDURE,
-        });
-    }
-    settings.validate()?;
-    let level = |stress: f64| CompactionSettings {
-        stress,
-        servo: settings.servo,
-        equilibrium: settings.equilibrium,
-        affine_until: 0.0,
-    };
-    let before = settle_oedometer(simulation, &level(settings.base_stress), PROCEDURE)?;
-    let (stress0, lateral0, height_before) =
-        average_platen_state(simulation, settings.equilibrium)?;
-    let after = settle_oedometer(
+    let equilibrium = settings.equilibrium;
+    let [before, after] = settings.step().measure(
         simulation,
-        &level(settings.base_stress + settings.stress_step),
-        PROCEDURE,
+        "measure_constrained_modulus",
+        settle_oedometer,
+        |sim| average_platen_state(sim, equilibrium),
     )?;
-    let (stress1, lateral1, height_after) = average_platen_state(simulation, settings.equilibrium)?;
+    let (stress0, lateral0, height_before) = before.reading;
+    let (stress1, lateral1, height_after) = after.reading;
     let settlement = height_before - height_after;
     let vertical_strain = settlement / height_before;
     Ok(ConstrainedModulusReport {
@@ -310,6 +394,6 @@ pub fn measure_constrained_modulus(
         settlement,
         vertical_strain,
         bonds: simulation.contacts().len(),
-        steps: before.steps + after.steps,
+        steps: before.report.steps + after.report.steps,
     })
 }
