@@ -16,6 +16,11 @@
 //! Every procedure validates its settings (errors name the field) and reports what it
 //! reached; none silently returns a sample out of equilibrium: if the step budget runs out,
 //! the error [`DemError::NotInEquilibrium`] carries the last measures.
+//!
+//! The ring and the oedometer differ only in their controls and in which stress they
+//! servo: one equilibrium loop serves [`settle`] and [`settle_oedometer`], one rate-cap and
+//! step-stiffness derivation serves [`quasi_static_servo`] and [`oedometer_servo`], and one
+//! remapping loop serves both affine approaches.
 
 use glam::DVec2;
 use poredem_geometry::{Ellipse, contact};
@@ -25,8 +30,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::params::{check_at_least_one, check_non_negative, check_positive, check_unit_open};
 use crate::{
-    ContactDamping, DemError, DemParameters, EquilibriumMeasures, Gradation, ObserverAction,
-    Oedometer, ParticleSet, PlatenControl, Ring, RingControl, ServoSettings, Simulation, Tensor2,
+    Boundary, ContactDamping, DemError, DemParameters, EquilibriumMeasures, Gradation,
+    ObserverAction, Oedometer, ParticleSet, PlatenControl, Ring, RingControl, ServoSettings,
+    Simulation, Tensor2,
 };
 
 /// What to generate: count, sizes, shapes, how densely, where.
@@ -406,33 +412,65 @@ pub fn quasi_static_servo(
     stress: f64,
     inertial_number: f64,
 ) -> Result<ServoSettings, DemError> {
-    check_positive("stress", stress)?;
-    check_positive("inertial_number", inertial_number)?;
-    let particles = simulation.particles();
-    let params = simulation.params();
+    let basis = ServoBasis::of(simulation, stress, inertial_number)?;
     let ring = simulation.boundary();
     let radius = ring.initial_radius() * ring.stretch().max_element();
-    let mass: f64 = particles.masses().iter().sum();
-    let solid = particles.total_area().max(f64::MIN_POSITIVE);
-    let d50 = median_equivalent_diameter(particles);
-    let grain_density = mass / (solid * params.thickness);
-    let max_strain_rate = inertial_number / (d50 * (grain_density / stress).sqrt());
-    let dashpot = match params.contact.damping {
-        ContactDamping::StiffnessProportional { beta } => beta * params.contact.normal_stiffness,
-        ContactDamping::MassProportional { normal_rate, .. } => {
-            let mut masses = particles.masses().to_vec();
-            masses.sort_by(f64::total_cmp);
-            normal_rate * masses.get(masses.len() / 2).copied().unwrap_or(0.0)
-        }
-    };
-    let step_stiffness = params.contact.normal_stiffness + dashpot / simulation.time_step();
-    let kappa = step_stiffness / (stress * params.thickness);
+    let d50 = basis.median_diameter;
     let wall_particles = (std::f64::consts::PI * radius / d50).max(1.0);
-    let gain = 0.3 * std::f64::consts::TAU / (wall_particles * kappa * simulation.time_step());
-    let bulk = 0.5 * params.contact.normal_stiffness;
-    let areal_density = mass / ring.area().max(f64::MIN_POSITIVE);
-    let crossing = 2.0 * radius / (bulk / areal_density).sqrt();
-    ServoSettings::new(gain, 2.0 * crossing, max_strain_rate)
+    let gain =
+        0.3 * std::f64::consts::TAU / (wall_particles * basis.kappa * simulation.time_step());
+    let crossing = 2.0 * radius / basis.wave_speed(ring.area());
+    ServoSettings::new(gain, 2.0 * crossing, basis.max_strain_rate)
+}
+
+/// What [`quasi_static_servo`] and [`oedometer_servo`] derive alike from the sample.
+struct ServoBasis {
+    /// Median equivalent diameter D50 (m).
+    median_diameter: f64,
+    /// Rate cap `ε̇_max = I / (D50 sqrt(ρ/σ))` (1/s).
+    max_strain_rate: f64,
+    /// `κ = (k_n + c_n/Δt)/(σ t)`: a wall contact's stiffness within one step, relative
+    /// to the target stress (1/m).
+    kappa: f64,
+    /// Total particle mass (kg).
+    mass: f64,
+    /// `K ≈ k_n/2`, the 2D bulk stiffness per unit thickness (N/m).
+    bulk_stiffness: f64,
+}
+
+impl ServoBasis {
+    /// # Errors
+    /// [`DemError::InvalidParameter`] naming `stress` or `inertial_number`.
+    fn of<B: Boundary>(
+        simulation: &Simulation<B>,
+        stress: f64,
+        inertial_number: f64,
+    ) -> Result<Self, DemError> {
+        check_positive("stress", stress)?;
+        check_positive("inertial_number", inertial_number)?;
+        let particles = simulation.particles();
+        let params = simulation.params();
+        let mass: f64 = particles.masses().iter().sum();
+        let solid = particles.total_area().max(f64::MIN_POSITIVE);
+        let d50 = median_equivalent_diameter(particles);
+        let grain_density = mass / (solid * params.thickness);
+        let max_strain_rate = inertial_number / (d50 * (grain_density / stress).sqrt());
+        let step_stiffness = params.contact.normal_stiffness
+            + normal_dashpot(particles, params) / simulation.time_step();
+        Ok(Self {
+            median_diameter: d50,
+            max_strain_rate,
+            kappa: step_stiffness / (stress * params.thickness),
+            mass,
+            bulk_stiffness: 0.5 * params.contact.normal_stiffness,
+        })
+    }
+
+    /// Pressure-wave speed `c = sqrt(K/ρ_A)` with the areal mass density over `area`.
+    fn wave_speed(&self, area: f64) -> f64 {
+        let areal_density = self.mass / area.max(f64::MIN_POSITIVE);
+        (self.bulk_stiffness / areal_density).sqrt()
+    }
 }
 
 /// Median area-equivalent diameter `2 sqrt(ab)` of the particles (m).
@@ -461,25 +499,54 @@ pub fn settle(
     simulation
         .boundary_mut()
         .set_control(RingControl::isotropic(settings.stress, settings.servo))?;
-    let criterion = settings.equilibrium;
     let target = settings.stress;
+    settle_at_control(
+        simulation,
+        settings.equilibrium,
+        procedure,
+        |_| 0.0,
+        |stress, _| (stress.xx - target).abs().max((stress.yy - target).abs()) / target,
+    )
+}
+
+/// Run check intervals of `criterion` under the control already set until the
+/// unbalanced-force ratio, the kinetic-energy ratio and the stress error are all within
+/// it. Over each interval the boundary stress and `control_stress` are averaged;
+/// `stress_error` gets both means. The report carries the mean boundary stress.
+///
+/// # Errors
+/// [`DemError::NotInEquilibrium`] naming `procedure` when the budget runs out;
+/// [`DemError::Diverged`].
+fn settle_at_control<B: Boundary>(
+    simulation: &mut Simulation<B>,
+    criterion: EquilibriumCriterion,
+    procedure: &'static str,
+    control_stress: impl Fn(&Simulation<B>) -> f64 + Sync,
+    stress_error: impl Fn(Tensor2, f64) -> f64,
+) -> Result<EquilibriumReport, DemError> {
     let mut steps = 0u64;
     loop {
         let mut sum = Tensor2::ZERO;
+        let mut control_sum = 0.0;
         let mut count = 0u32;
-        let mut average = |sim: &Simulation<Ring>| {
+        let mut average = |sim: &Simulation<B>| {
             sum += sim.boundary_stress();
+            control_sum += control_stress(sim);
             count += 1;
             Ok(ObserverAction::Continue)
         };
         let interval = criterion.check_interval.min(criterion.max_steps - steps);
         steps += simulation.run_with(interval, &mut [&mut average])?;
-        let stress = sum.scaled(1.0 / f64::from(count.max(1)));
-        let stress_error = (stress.xx - target).abs().max((stress.yy - target).abs()) / target;
+        let scale = 1.0 / f64::from(count.max(1));
+        let stress = sum.scaled(scale);
+        let stress_error = stress_error(stress, control_sum * scale);
         let measures = simulation.equilibrium();
-        let report = || {
+        if measures.unbalanced_force_ratio <= criterion.max_unbalanced_force_ratio
+            && measures.kinetic_energy_ratio <= criterion.max_kinetic_energy_ratio
+            && stress_error <= criterion.stress_tolerance
+        {
             let coordination = simulation.coordination();
-            EquilibriumReport {
+            return Ok(EquilibriumReport {
                 steps,
                 measures,
                 stress,
@@ -487,13 +554,7 @@ pub fn settle(
                 void_ratio: simulation.void_ratio().unwrap_or(f64::NAN),
                 floaters: coordination.floaters,
                 gamma: coordination.gamma,
-            }
-        };
-        if measures.unbalanced_force_ratio <= criterion.max_unbalanced_force_ratio
-            && measures.kinetic_energy_ratio <= criterion.max_kinetic_energy_ratio
-            && stress_error <= criterion.stress_tolerance
-        {
-            return Ok(report());
+            });
         }
         if steps >= criterion.max_steps {
             return Err(DemError::NotInEquilibrium {
@@ -532,21 +593,47 @@ pub fn affine_approach(
             vertical_rate: rate,
         })?;
     let centre = simulation.boundary().centre();
+    affine_steps(
+        simulation,
+        settings,
+        procedure,
+        centre,
+        |sim| sim.boundary_stress().mean(),
+        |sim| sim.boundary().stretch(),
+    )
+}
+
+/// The loop of an affine approach under the strain-rate control already set: step,
+/// scaling the particle positions about `origin` by the step's change of `stretch` (per
+/// axis), until `loading_stress` reaches `affine_until · σ`. Returns the steps taken.
+///
+/// # Errors
+/// [`DemError::NotInEquilibrium`] naming `procedure` if the step budget of
+/// `settings.equilibrium` runs out first; [`DemError::Diverged`].
+fn affine_steps<B: Boundary>(
+    simulation: &mut Simulation<B>,
+    settings: &CompactionSettings,
+    procedure: &'static str,
+    origin: DVec2,
+    loading_stress: impl Fn(&Simulation<B>) -> f64,
+    stretch: impl Fn(&Simulation<B>) -> DVec2,
+) -> Result<u64, DemError> {
+    let threshold = settings.affine_until * settings.stress;
     let mut steps = 0u64;
-    while simulation.boundary_stress().mean() < threshold {
+    while loading_stress(simulation) < threshold {
         if steps >= settings.equilibrium.max_steps {
             return Err(DemError::NotInEquilibrium {
                 procedure,
                 steps,
                 unbalanced_force_ratio: f64::NAN,
                 kinetic_energy_ratio: f64::NAN,
-                stress_error: 1.0 - simulation.boundary_stress().mean() / settings.stress,
+                stress_error: 1.0 - loading_stress(simulation) / settings.stress,
             });
         }
-        let before = simulation.boundary().stretch();
+        let before = stretch(simulation);
         simulation.step()?;
-        let ratio = simulation.boundary().stretch() / before;
-        simulation.particles_mut().scale_positions(centre, ratio)?;
+        let ratio = stretch(simulation) / before;
+        simulation.particles_mut().scale_positions(origin, ratio)?;
         steps += 1;
     }
     Ok(steps)
@@ -906,25 +993,12 @@ pub fn oedometer_servo(
     stress: f64,
     inertial_number: f64,
 ) -> Result<ServoSettings, DemError> {
-    check_positive("stress", stress)?;
-    check_positive("inertial_number", inertial_number)?;
-    let particles = simulation.particles();
-    let params = simulation.params();
+    let basis = ServoBasis::of(simulation, stress, inertial_number)?;
     let box_ = simulation.boundary();
-    let mass: f64 = particles.masses().iter().sum();
-    let solid = particles.total_area().max(f64::MIN_POSITIVE);
-    let d50 = median_equivalent_diameter(particles);
-    let grain_density = mass / (solid * params.thickness);
-    let max_strain_rate = inertial_number / (d50 * (grain_density / stress).sqrt());
-    let step_stiffness = params.contact.normal_stiffness
-        + normal_dashpot(simulation.particles(), params) / simulation.time_step();
-    let kappa = step_stiffness / (stress * params.thickness);
     let height = box_.height();
-    let gain = 0.3 * d50 / (kappa * height * simulation.time_step());
-    let bulk = 0.5 * params.contact.normal_stiffness;
-    let areal_density = mass / box_.area().max(f64::MIN_POSITIVE);
-    let crossing = height / (bulk / areal_density).sqrt();
-    ServoSettings::new(gain, 4.0 * crossing, max_strain_rate)
+    let gain = 0.3 * basis.median_diameter / (basis.kappa * height * simulation.time_step());
+    let crossing = height / basis.wave_speed(box_.area());
+    ServoSettings::new(gain, 4.0 * crossing, basis.max_strain_rate)
 }
 
 /// Normal dashpot coefficient of a median particle's contact (N·s/m).
@@ -959,49 +1033,14 @@ pub fn settle_oedometer(
             stress: settings.stress,
             servo: settings.servo,
         })?;
-    let criterion = settings.equilibrium;
     let target = settings.stress;
-    let mut steps = 0u64;
-    loop {
-        let mut sum = Tensor2::ZERO;
-        let mut platen = 0.0;
-        let mut count = 0u32;
-        let mut average = |sim: &Simulation<Oedometer>| {
-            sum += sim.boundary_stress();
-            platen += sim.boundary().platen_stress();
-            count += 1;
-            Ok(ObserverAction::Continue)
-        };
-        let interval = criterion.check_interval.min(criterion.max_steps - steps);
-        steps += simulation.run_with(interval, &mut [&mut average])?;
-        let scale = 1.0 / f64::from(count.max(1));
-        let stress_error = (platen * scale - target).abs() / target;
-        let measures = simulation.equilibrium();
-        if measures.unbalanced_force_ratio <= criterion.max_unbalanced_force_ratio
-            && measures.kinetic_energy_ratio <= criterion.max_kinetic_energy_ratio
-            && stress_error <= criterion.stress_tolerance
-        {
-            let coordination = simulation.coordination();
-            return Ok(EquilibriumReport {
-                steps,
-                measures,
-                stress: sum.scaled(scale),
-                stress_error,
-                void_ratio: simulation.void_ratio().unwrap_or(f64::NAN),
-                floaters: coordination.floaters,
-                gamma: coordination.gamma,
-            });
-        }
-        if steps >= criterion.max_steps {
-            return Err(DemError::NotInEquilibrium {
-                procedure,
-                steps,
-                unbalanced_force_ratio: measures.unbalanced_force_ratio,
-                kinetic_energy_ratio: measures.kinetic_energy_ratio,
-                stress_error,
-            });
-        }
-    }
+    settle_at_control(
+        simulation,
+        settings.equilibrium,
+        procedure,
+        |sim| sim.boundary().platen_stress(),
+        |_, platen| (platen - target).abs() / target,
+    )
 }
 
 /// One-dimensional compaction in the oedometer to the platen stress `settings.stress`:
@@ -1018,32 +1057,21 @@ pub fn oedometer_compaction(
 ) -> Result<EquilibriumReport, DemError> {
     const PROCEDURE: &str = "oedometer_compaction";
     settings.validate()?;
-    let threshold = settings.affine_until * settings.stress;
     let mut approach = 0u64;
-    if threshold > 0.0 {
+    if settings.affine_until * settings.stress > 0.0 {
         let rate = settings.servo.max_strain_rate;
         simulation
             .boundary_mut()
             .set_control(PlatenControl::StrainRate { rate })?;
         let bottom = simulation.boundary().lower_left();
-        while simulation.boundary().platen_stress() < threshold {
-            if approach >= settings.equilibrium.max_steps {
-                return Err(DemError::NotInEquilibrium {
-                    procedure: PROCEDURE,
-                    steps: approach,
-                    unbalanced_force_ratio: f64::NAN,
-                    kinetic_energy_ratio: f64::NAN,
-                    stress_error: 1.0 - simulation.boundary().platen_stress() / settings.stress,
-                });
-            }
-            let before = simulation.boundary().height();
-            simulation.step()?;
-            let ratio = simulation.boundary().height() / before;
-            simulation
-                .particles_mut()
-                .scale_positions(bottom, DVec2::new(1.0, ratio))?;
-            approach += 1;
-        }
+        approach = affine_steps(
+            simulation,
+            settings,
+            PROCEDURE,
+            bottom,
+            |sim| sim.boundary().platen_stress(),
+            |sim| DVec2::new(1.0, sim.boundary().height()),
+        )?;
     }
     let mut report = settle_oedometer(simulation, settings, PROCEDURE)?;
     report.steps += approach;
