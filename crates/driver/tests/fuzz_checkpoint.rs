@@ -11,8 +11,11 @@
 //! Case counts are sized so the file runs in a few seconds in release mode;
 //! `POREDEM_FUZZ_CASES=<n>` runs `n` cases per property instead.
 
+mod common;
+
 use std::path::Path;
 
+use common::fuzz_config;
 use poredem::DriverError;
 use poredem::checkpoint::{FORMAT_VERSION, read_checkpoint, write_checkpoint};
 use proptest::prelude::*;
@@ -30,22 +33,6 @@ fn peak_virtual_memory() -> Option<u64> {
 }
 
 // ---------------------------------------------------------------------------------------
-
-/// Cases per property: `POREDEM_FUZZ_CASES` if set, else `default`.
-fn cases(default: u32) -> u32 {
-    std::env::var("POREDEM_FUZZ_CASES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(default)
-}
-
-fn config(default: u32) -> ProptestConfig {
-    ProptestConfig {
-        cases: cases(default),
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    }
-}
 
 /// A state with the shapes a run checkpoints: counters, float arrays (every bit pattern,
 /// NaN payloads and signed zeros included), strings, nested options and vectors.
@@ -148,7 +135,7 @@ fn crc_of(payload: &[u8]) -> [u8; 4] {
 }
 
 proptest! {
-    #![proptest_config(config(400))]
+    #![proptest_config(fuzz_config(400))]
 
     /// Write then read: the state comes back bit for bit, and writing it again gives the
     /// same bytes.
@@ -242,7 +229,7 @@ proptest! {
 
 proptest! {
     // Each case writes and reads one file per byte of a checkpoint.
-    #![proptest_config(config(64))]
+    #![proptest_config(fuzz_config(64))]
 
     /// Every proper prefix of a valid file is refused, as not a checkpoint (inside the
     /// magic) or as truncated, naming the field the file ends in.
@@ -262,7 +249,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(config(3000))]
+    #![proptest_config(fuzz_config(3000))]
 
     /// Random bytes, with or without a valid magic and header in front, are refused.
     #[test]

@@ -10,27 +10,14 @@
 //! Case counts are sized so the file runs in a few seconds in release mode;
 //! `POREDEM_FUZZ_CASES=<n>` runs `n` cases per property instead.
 
+mod common;
+
+use common::fuzz_config;
 use poredem::DriverError;
 use poredem::config::RunConfig;
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use toml::{Table, Value};
-
-/// Cases per property: `POREDEM_FUZZ_CASES` if set, else `default`.
-fn cases(default: u32) -> u32 {
-    std::env::var("POREDEM_FUZZ_CASES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(default)
-}
-
-fn config(default: u32) -> ProptestConfig {
-    ProptestConfig {
-        cases: cases(default),
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    }
-}
 
 /// The allowed values of one config field, as its doc comment states them.
 #[derive(Clone, Copy, Debug)]
@@ -482,7 +469,7 @@ fn accepted(kind: Kind, value: &Value) -> bool {
 }
 
 proptest! {
-    #![proptest_config(config(3000))]
+    #![proptest_config(fuzz_config(3000))]
 
     /// Arbitrary bytes (as the lossy UTF-8 a file read would give) never panic the
     /// parser.
