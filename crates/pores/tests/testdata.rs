@@ -6,9 +6,9 @@
 
 mod common;
 
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeSet, HashMap};
 
-use common::{Case, IdKey, json_key, load_file, parse_case, pore_id_key};
+use common::{Case, IdKey, json_key, load_file, parse_case, pore_id_key, walk_id_key};
 use poredem_pores::{Body, PoreNetwork, track_groups};
 
 const FILES: [&str; 8] = [
@@ -33,58 +33,46 @@ fn ids(v: &serde_json::Value) -> Vec<i64> {
     ids
 }
 
+/// The test-vector ids of `particles`, sorted.
+fn particle_ids(particles: impl Iterator<Item = u32>, case: &Case) -> Vec<i64> {
+    let mut ids: Vec<i64> = particles.map(|p| case.id_of[&Body::Particle(p)]).collect();
+    ids.sort_unstable();
+    ids
+}
+
 /// Check one configuration; returns the largest relative area error against the
 /// reference construction and the area identity's relative residual.
 fn check_configuration(file: &str, case: &Case, net: &PoreNetwork) -> (f64, f64) {
     let e = &case.expected;
     let label = format!("{file}:{}", case.name);
-    assert_eq!(
-        net.n_pores(),
-        e["n_pores"].as_u64().unwrap() as usize,
-        "{label}: pores"
-    );
-    assert_eq!(
-        net.null_faces().count(),
-        e["n_null_faces"].as_u64().unwrap() as usize,
-        "{label}: null faces"
-    );
-    let mut floaters: Vec<i64> = net
-        .floaters()
-        .map(|(p, _)| case.id_of[&Body::Particle(p)])
-        .collect();
-    floaters.sort_unstable();
-    assert_eq!(floaters, ids(&e["floaters"]), "{label}: floaters");
-    assert_eq!(
-        net.holes().count(),
-        e["n_floating_clusters"].as_u64().unwrap() as usize,
-        "{label}: floating clusters"
-    );
-    assert_eq!(
-        net.dangling_particles().count(),
-        e["n_dangling"].as_u64().unwrap() as usize,
-        "{label}: dangling particles"
-    );
     let euler = net.euler_counts();
-    assert_eq!(
-        euler.vertices,
-        e["euler"]["V"].as_u64().unwrap() as usize,
-        "{label}: V"
-    );
-    assert_eq!(
-        euler.edges,
-        e["euler"]["E"].as_u64().unwrap() as usize,
-        "{label}: E"
-    );
-    assert_eq!(
-        euler.faces,
-        e["euler"]["F"].as_u64().unwrap() as usize,
-        "{label}: F"
-    );
-    assert_eq!(
-        euler.components,
-        e["euler"]["C"].as_u64().unwrap() as usize,
-        "{label}: C"
-    );
+    let counts = [
+        ("pores", net.n_pores(), &e["n_pores"]),
+        ("null faces", net.null_faces().count(), &e["n_null_faces"]),
+        (
+            "floating clusters",
+            net.holes().count(),
+            &e["n_floating_clusters"],
+        ),
+        (
+            "dangling particles",
+            net.dangling_particles().count(),
+            &e["n_dangling"],
+        ),
+        ("V", euler.vertices, &e["euler"]["V"]),
+        ("E", euler.edges, &e["euler"]["E"]),
+        ("F", euler.faces, &e["euler"]["F"]),
+        ("C", euler.components, &e["euler"]["C"]),
+    ];
+    for (what, count, expected) in counts {
+        assert_eq!(
+            count,
+            expected.as_u64().unwrap() as usize,
+            "{label}: {what}"
+        );
+    }
+    let floaters = particle_ids(net.floaters().map(|(p, _)| p), case);
+    assert_eq!(floaters, ids(&e["floaters"]), "{label}: floaters");
     assert!(euler.holds(), "{label}: Euler");
 
     let mine: HashMap<IdKey, usize> = (0..net.n_pores())
@@ -117,12 +105,7 @@ fn check_configuration(file: &str, case: &Case, net: &PoreNetwork) -> (f64, f64)
             (centroid.x - cx).abs() < 1e-9 && (centroid.y - cy).abs() < 1e-9,
             "{label}: centroid {centroid} vs ({cx}, {cy})"
         );
-        let mut pore_floaters: Vec<i64> = net
-            .pore(j)
-            .floaters()
-            .map(|p| case.id_of[&Body::Particle(p)])
-            .collect();
-        pore_floaters.sort_unstable();
+        let pore_floaters = particle_ids(net.pore(j).floaters(), case);
         let expected_floaters = p.get("floaters").map(ids).unwrap_or_default();
         assert_eq!(
             pore_floaters, expected_floaters,
@@ -131,14 +114,7 @@ fn check_configuration(file: &str, case: &Case, net: &PoreNetwork) -> (f64, f64)
         let mut holes: Vec<IdKey> = net
             .pore(j)
             .holes()
-            .map(|h| {
-                let mut k: IdKey = h
-                    .boundary()
-                    .map(|e| (case.id_of[&e.from], case.id_of[&e.to]))
-                    .collect();
-                k.sort_unstable();
-                k
-            })
+            .map(|h| walk_id_key(h.boundary(), &case.id_of))
             .collect();
         holes.sort();
         let mut expected_holes: Vec<IdKey> = p
@@ -153,12 +129,7 @@ fn check_configuration(file: &str, case: &Case, net: &PoreNetwork) -> (f64, f64)
         .null_faces()
         .map(|f| {
             assert_eq!(f.walk_area(), 0.0, "{label}: null face area");
-            let mut k: IdKey = f
-                .boundary()
-                .map(|e| (case.id_of[&e.from], case.id_of[&e.to]))
-                .collect();
-            k.sort_unstable();
-            k
+            walk_id_key(f.boundary(), &case.id_of)
         })
         .collect();
     nulls.sort();
@@ -191,6 +162,20 @@ struct Loaded {
     cases: Vec<Case>,
     networks: Vec<PoreNetwork>,
     file: serde_json::Value,
+}
+
+impl Loaded {
+    /// The indices of the cases `transition` goes from and to, found by name.
+    fn transition_ends(&self, transition: &serde_json::Value) -> (usize, usize) {
+        let index_of = |end: &str| {
+            let name = transition[end].as_str().unwrap();
+            self.cases
+                .iter()
+                .position(|c| c.name == name)
+                .unwrap_or_else(|| panic!("transition {end}: no case named {name}"))
+        };
+        (index_of("from"), index_of("to"))
+    }
 }
 
 fn load(file: &str) -> Loaded {
@@ -291,17 +276,8 @@ fn two_step_cases_give_the_geometric_truth_groups_both_from_scratch_and_incremen
         let Some(transitions) = loaded.file["transitions"].as_array() else {
             continue;
         };
-        let index: BTreeMap<&str, usize> = loaded
-            .cases
-            .iter()
-            .enumerate()
-            .map(|(i, c)| (c.name.as_str(), i))
-            .collect();
         for t in transitions {
-            let (a, b) = (
-                index[t["from"].as_str().unwrap()],
-                index[t["to"].as_str().unwrap()],
-            );
+            let (a, b) = loaded.transition_ends(t);
             let (old, new) = (&loaded.networks[a], &loaded.networks[b]);
             let (old_case, new_case) = (&loaded.cases[a], &loaded.cases[b]);
             let expected = expected_groups(t);
@@ -402,17 +378,8 @@ fn fluid_contents_of_the_churn_case_match_the_reference_and_conserve_the_total()
 /// fluid (w = pore area at zero pressure, scaled to make it non-trivial) is conserved.
 fn check_thesis_figure(file: &str) {
     let loaded = load(file);
-    let index: BTreeMap<&str, usize> = loaded
-        .cases
-        .iter()
-        .enumerate()
-        .map(|(i, c)| (c.name.as_str(), i))
-        .collect();
     for t in loaded.file["transitions"].as_array().unwrap() {
-        let (a, b) = (
-            index[t["from"].as_str().unwrap()],
-            index[t["to"].as_str().unwrap()],
-        );
+        let (a, b) = loaded.transition_ends(t);
         let (old_case, new_case) = (&loaded.cases[a], &loaded.cases[b]);
         let old = &loaded.networks[a];
         let new = updated(old, old_case, new_case);

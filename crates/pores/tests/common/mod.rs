@@ -13,7 +13,7 @@ use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use glam::DVec2;
 use poredem_geometry::{Ellipse, contact, crossings, segment_crossings};
-use poredem_pores::{Body, PoreError, PoreNetwork};
+use poredem_pores::{Body, HalfEdge, PoreError, PoreNetwork};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -123,6 +123,13 @@ pub fn json_key(v: &serde_json::Value) -> IdKey {
         .iter()
         .map(|e| (e[0].as_i64().unwrap(), e[1].as_i64().unwrap()))
         .collect();
+    key.sort_unstable();
+    key
+}
+
+/// A walk's key in test-vector ids: its half-edges as sorted id pairs.
+pub fn walk_id_key(walk: impl Iterator<Item = HalfEdge>, id_of: &HashMap<Body, i64>) -> IdKey {
+    let mut key: IdKey = walk.map(|h| (id_of[&h.from], id_of[&h.to])).collect();
     key.sort_unstable();
     key
 }
@@ -283,34 +290,10 @@ pub fn ring_polygon(radius: f64, n: usize) -> Vec<DVec2> {
         .collect()
 }
 
-/// Uniform cell grid over bounding circles: candidate pairs `i < j` with
-/// `|c_i − c_j| < a_i + a_j`.
+/// Candidate pairs `i < j` with `|c_i − c_j| < a_i + a_j` (bounding circles overlapping),
+/// sorted.
 pub fn candidate_pairs(particles: &[Ellipse]) -> Vec<(usize, usize)> {
-    let max_a = particles.iter().map(|p| p.a()).fold(0.0, f64::max);
-    let cell = 2.0 * max_a;
-    let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
-    let key = |p: DVec2| ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64);
-    for (i, p) in particles.iter().enumerate() {
-        grid.entry(key(p.centre())).or_default().push(i);
-    }
-    let mut pairs = Vec::new();
-    for (i, p) in particles.iter().enumerate() {
-        let (kx, ky) = key(p.centre());
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                if let Some(cell) = grid.get(&(kx + dx, ky + dy)) {
-                    for &j in cell {
-                        if j > i {
-                            let q = &particles[j];
-                            if p.centre().distance(q.centre()) < p.a() + q.a() {
-                                pairs.push((i, j));
-                            }
-                        }
-                    }
-                }
-            }
-        }
-    }
+    let mut pairs = near_pairs(particles, 0.0);
     pairs.sort_unstable();
     pairs
 }
@@ -352,7 +335,8 @@ fn random_shape(spec: &PackingSpec, rng: &mut ChaCha8Rng, centre: DVec2) -> Elli
     }
 }
 
-/// Pairs `i < j` whose bounding circles come within `margin` of each other.
+/// Pairs `i < j` whose bounding circles come within `margin` of each other, found on a
+/// uniform cell grid of cell size `2 max a + margin`.
 pub fn near_pairs(particles: &[Ellipse], margin: f64) -> Vec<(usize, usize)> {
     let max_a = particles.iter().map(|p| p.a()).fold(0.0, f64::max);
     let cell = 2.0 * max_a + margin;
@@ -558,6 +542,15 @@ pub fn contact_changes(old: &[[Body; 2]], new: &[[Body; 2]]) -> (Vec<[Body; 2]>,
     )
 }
 
+/// The particles in contact with particle `i`, in the order of `contacts`.
+pub fn contact_partners(contacts: &[[Body; 2]], i: usize) -> impl Iterator<Item = usize> + '_ {
+    contacts.iter().filter_map(move |c| match c {
+        [Body::Particle(a), Body::Particle(b)] if *a as usize == i => Some(*b as usize),
+        [Body::Particle(a), Body::Particle(b)] if *b as usize == i => Some(*a as usize),
+        _ => None,
+    })
+}
+
 /// A random motion that tends to change the topology: move a particle towards its
 /// nearest non-contact neighbour until they overlap slightly (a contact forms), away from
 /// a contact partner until they separate (a contact breaks), or jitter a few particles.
@@ -572,15 +565,7 @@ pub fn random_motion(packing: &Packing, rng: &mut ChaCha8Rng) -> Option<Packing>
     match choice {
         0..=3 => {
             // Make a contact with the nearest particle not in contact.
-            let in_contact: BTreeSet<usize> = packing
-                .contacts
-                .iter()
-                .filter_map(|c| match c {
-                    [Body::Particle(a), Body::Particle(b)] if *a as usize == i => Some(*b as usize),
-                    [Body::Particle(a), Body::Particle(b)] if *b as usize == i => Some(*a as usize),
-                    _ => None,
-                })
-                .collect();
+            let in_contact: BTreeSet<usize> = contact_partners(&packing.contacts, i).collect();
             let j = (0..n)
                 .filter(|&j| j != i && !in_contact.contains(&j))
                 .min_by(|&a, &b| {
@@ -714,15 +699,7 @@ impl QuasiStatic {
         let n = packing.particles.len();
         let i = self.rng.random_range(0..n);
         let p = packing.particles[i];
-        let partners: Vec<usize> = packing
-            .contacts
-            .iter()
-            .filter_map(|c| match c {
-                [Body::Particle(a), Body::Particle(b)] if *a as usize == i => Some(*b as usize),
-                [Body::Particle(a), Body::Particle(b)] if *b as usize == i => Some(*a as usize),
-                _ => None,
-            })
-            .collect();
+        let partners: Vec<usize> = contact_partners(&packing.contacts, i).collect();
         let step = self.step * p.b();
         if self.rng.random::<f64>() < 0.5 || partners.is_empty() {
             let j = (0..n)
