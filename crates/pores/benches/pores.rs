@@ -11,6 +11,9 @@
 //!   linear normal + incremental tangential springs, moments, and a leapfrog update —
 //!   single-threaded, as the pore update is.
 //!
+//! `PORES_THREAD_SCAN=1` runs only the per-step update at 250 to 10,000 discs on pools of
+//! one and two threads (the parallel area pass's threshold) and exits.
+//!
 //! After criterion's own report, a summary prints medians (std::time, 101 repetitions)
 //! and the ratio of the per-step pore update to the DEM proxy, and to the 1.5 ms a dry
 //! DEM step on 10,000 discs is expected to take (SPEC / issue 4).
@@ -387,6 +390,49 @@ fn summary(packing: &Packing) {
     );
 }
 
+/// Medians of 301 updates (7 blocks of 43) without contact changes on one and two threads, interleaved
+/// step by step, at sizes from 250 to 10,000 discs.
+fn thread_scan() {
+    let pools: Vec<rayon::ThreadPool> = [1, 2]
+        .iter()
+        .map(|&n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+        })
+        .collect();
+    println!("discs  visits  update 1 thread (µs)  2 threads (µs)  2/1 speed-up");
+    for n in [250, 500, 1_000, 1_500, 2_000, 3_000, 5_000, 10_000] {
+        let packing = common::lattice_assembly(n, 278.min(n / 8).max(32), 2024);
+        let mut steppers: Vec<Stepper> = (0..2).map(|_| Stepper::new(&packing, 0)).collect();
+        let visits = 2 * (steppers[0].net.n_contacts() + steppers[0].net.n_segments());
+        let mut times = [Vec::new(), Vec::new()];
+        // Blocks of 43 steps, alternating pools, each block timed inside its pool (as the
+        // driver runs a whole step inside its pool).
+        for _ in 0..7 {
+            for (k, pool) in pools.iter().enumerate() {
+                let (stepper, times) = (&mut steppers[k], &mut times[k]);
+                pool.install(|| {
+                    for _ in 0..43 {
+                        let t = Instant::now();
+                        stepper.step();
+                        times.push(t.elapsed().as_secs_f64() * 1e6);
+                    }
+                });
+            }
+        }
+        for t in &mut times {
+            t.sort_by(f64::total_cmp);
+        }
+        let (one, two) = (times[0][150], times[1][150]);
+        println!(
+            "{n:>5}  {visits:>6}  {one:>20.1}  {two:>14.1}  {:>12.2}",
+            one / two
+        );
+    }
+}
+
 fn main() {
     let started = Instant::now();
     let packing = assembly();
@@ -417,6 +463,13 @@ fn main() {
             "update with {k} changes: median {p:.1} µs; DEM proxy {d:.1} µs; ratio {:.2}",
             p / d
         );
+        return;
+    }
+    // `PORES_THREAD_SCAN=1`: the per-step update (no contact changed) at several sizes on
+    // pools of one and two threads, interleaved, and exit (the crossover that sets
+    // `PARALLEL_AREA_MIN_VISITS`).
+    if std::env::var_os("PORES_THREAD_SCAN").is_some() {
+        thread_scan();
         return;
     }
     let mut criterion = Criterion::default().configure_from_args();

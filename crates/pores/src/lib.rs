@@ -131,14 +131,22 @@
 //! Flat arrays indexed by half-edge, face slot and node; an update allocates nothing in
 //! steady state. The per-step cost is one pass over all crossing points and face visits
 //! (one division and a short polynomial per visit for the sector angle) plus work
-//! proportional to the faces through changed contacts. `cargo xtask bench pores` measures
-//! it on 10,000 discs; the figures are in `docs/pores.md`.
+//! proportional to the faces through changed contacts. The area pass (areas, centroids and
+//! classes of every face) runs on the caller's rayon pool in contiguous runs of faces once
+//! the network has [`PARALLEL_AREA_MIN_VISITS`] face visits; each face's numbers come from
+//! its own walk by the same operations and the per-particle sums run afterwards in slot
+//! order, so every result is bitwise independent of the thread count.
+//! `cargo xtask bench pores` measures it on 10,000 discs; the figures are in
+//! `docs/pores.md`.
 //!
 //! ## Dependencies
 //! `poredem-geometry` (outline crossings, sectors, caps), `glam` (vectors), `serde`
 //! (output types the driver writes), `thiserror` (the one error enum), `pulp` (runtime
 //! choice of the vector unit, AVX2 where present, for the sweep-angle loop of the area
-//! pass without `unsafe`; already in the workspace through faer, with the same features).
+//! pass without `unsafe`; already in the workspace through faer, with the same features),
+//! `rayon` (the area pass in contiguous runs of faces on the caller's thread pool, above
+//! [`PARALLEL_AREA_MIN_VISITS`] face visits; already in the workspace through the DEM's
+//! force stage and faer).
 
 #![warn(missing_docs)]
 
@@ -166,6 +174,8 @@ pub use body::Body;
 pub use error::{PoreError, RingDefect};
 pub use groups::track_groups;
 pub use labels::DrainedBoundary;
+
+pub use measure::PARALLEL_AREA_MIN_VISITS;
 pub use network::{FaceClass, PoreNetwork};
 pub use sum::{CompensatedSum, compensated_sum};
 pub use transition::{Churn, Group, GroupKind, PoreSource, Transition};

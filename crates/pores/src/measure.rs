@@ -25,6 +25,8 @@ use std::f64::consts::TAU;
 use glam::DVec2;
 use poredem_geometry::{Crossings, Ellipse, contact, crossings, segment_crossings};
 
+use rayon::prelude::*;
+
 use crate::network::{FaceClass, PoreNetwork};
 
 /// A face against the ring whose area is at most this fraction of its first particle's
@@ -116,7 +118,7 @@ fn sweeps_from_terms(cross: &[f64], dot: &[f64], norm: &[f64], sweep: &mut [f64]
 
 /// Per-visit and per-face buffers of the area pass (pure scratch, refilled by every pass):
 /// the sweep terms, sector weight `ab/2` and node of each visit of every live face in slot
-/// order, then its sweep; per live face its polygon sums.
+/// order, then its sweep; per face slot whether its walk visits a segment.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct AreaScratch {
     cross: Vec<f64>,
@@ -129,8 +131,8 @@ pub(crate) struct AreaScratch {
 }
 
 impl AreaScratch {
-    /// Room for `n` visits; entries are overwritten, not cleared.
-    fn reserve_visits(&mut self, n: usize) {
+    /// Room for `n` visits and `n_slots` faces; entries are overwritten, not cleared.
+    fn reserve(&mut self, n: usize, n_slots: usize) {
         if self.cross.len() < n {
             self.cross.resize(n, 0.0);
             self.dot.resize(n, 0.0);
@@ -139,7 +141,63 @@ impl AreaScratch {
             self.node.resize(n, 0);
             self.sweep.resize(n, 0.0);
         }
-        self.has_segment.clear();
+        if self.has_segment.len() < n_slots {
+            self.has_segment.resize(n_slots, false);
+        }
+    }
+
+    /// The per-visit buffers, all of them, as one splittable set of slices, and the
+    /// per-slot segment flags.
+    fn visits_and_flags(&mut self) -> (Visits<'_>, &mut [bool]) {
+        let visits = Visits {
+            cross: &mut self.cross,
+            dot: &mut self.dot,
+            norm: &mut self.norm,
+            half_ab: &mut self.half_ab,
+            node: &mut self.node,
+            sweep: &mut self.sweep,
+        };
+        (visits, &mut self.has_segment)
+    }
+}
+
+/// A contiguous run of the per-visit buffers of [`AreaScratch`], indexed from 0.
+struct Visits<'a> {
+    cross: &'a mut [f64],
+    dot: &'a mut [f64],
+    norm: &'a mut [f64],
+    half_ab: &'a mut [f64],
+    node: &'a mut [u32],
+    sweep: &'a mut [f64],
+}
+
+impl<'a> Visits<'a> {
+    /// The first `k` visits and the rest.
+    fn split_at(self, k: usize) -> (Visits<'a>, Visits<'a>) {
+        let (cross, cross_rest) = self.cross.split_at_mut(k);
+        let (dot, dot_rest) = self.dot.split_at_mut(k);
+        let (norm, norm_rest) = self.norm.split_at_mut(k);
+        let (half_ab, half_ab_rest) = self.half_ab.split_at_mut(k);
+        let (node, node_rest) = self.node.split_at_mut(k);
+        let (sweep, sweep_rest) = self.sweep.split_at_mut(k);
+        (
+            Visits {
+                cross,
+                dot,
+                norm,
+                half_ab,
+                node,
+                sweep,
+            },
+            Visits {
+                cross: cross_rest,
+                dot: dot_rest,
+                norm: norm_rest,
+                half_ab: half_ab_rest,
+                node: node_rest,
+                sweep: sweep_rest,
+            },
+        )
     }
 
     #[inline(always)]
@@ -157,6 +215,56 @@ impl AreaScratch {
         self.node[k] = node;
     }
 }
+
+/// The per-face results of the area pass for a contiguous run of face slots (taken out of
+/// [`crate::network::Faces`] for the pass, so the pieces can write them while the walks
+/// are read), indexed from the run's first slot.
+struct FaceResults<'a> {
+    polygon_area: &'a mut [f64],
+    centroid: &'a mut [DVec2],
+    walk_area: &'a mut [f64],
+    geometric_class: &'a mut [FaceClass],
+    has_segment: &'a mut [bool],
+}
+
+impl<'a> FaceResults<'a> {
+    /// The first `k` slots and the rest.
+    fn split_at(self, k: usize) -> (FaceResults<'a>, FaceResults<'a>) {
+        let (polygon_area, polygon_area_rest) = self.polygon_area.split_at_mut(k);
+        let (centroid, centroid_rest) = self.centroid.split_at_mut(k);
+        let (walk_area, walk_area_rest) = self.walk_area.split_at_mut(k);
+        let (geometric_class, geometric_class_rest) = self.geometric_class.split_at_mut(k);
+        let (has_segment, has_segment_rest) = self.has_segment.split_at_mut(k);
+        (
+            FaceResults {
+                polygon_area,
+                centroid,
+                walk_area,
+                geometric_class,
+                has_segment,
+            },
+            FaceResults {
+                polygon_area: polygon_area_rest,
+                centroid: centroid_rest,
+                walk_area: walk_area_rest,
+                geometric_class: geometric_class_rest,
+                has_segment: has_segment_rest,
+            },
+        )
+    }
+}
+
+/// Fewest face visits (half-edges of the live walks, about six per particle) for which
+/// the area pass is split across the rayon pool; below it the pass runs as one piece on
+/// the calling thread, where the fork, the join and waking a sleeping worker would cost
+/// more than the second core saves. Chosen from the crossover of one- and two-thread
+/// pools measured with the split forced at every size (docs/pores.md, Performance).
+pub const PARALLEL_AREA_MIN_VISITS: usize = 4_096;
+
+/// Pieces per thread of the parallel area pass: contiguous runs of face slots with about
+/// the same number of visits, handed out one by one, so a thread that gets its core for
+/// longer takes the pieces the other has not started.
+const AREA_PIECES_PER_THREAD: usize = 4;
 
 /// `atan(c / q)` for `q > 0` and `|c| ≤ q` (the half-angle arguments above), in one
 /// division: the classic odd minimax polynomial of fdlibm on `|t| ≤ 7/16`, and
@@ -368,7 +476,7 @@ impl PoreNetwork {
         walk: &[u32],
         tails: &[u32],
         points: &[DVec2],
-        visits: &mut AreaScratch,
+        visits: &mut Visits<'_>,
         first_visit: usize,
         is_exterior: bool,
     ) -> Result<WalkPolygon, PoreError> {
@@ -450,33 +558,137 @@ impl PoreNetwork {
         Ok(())
     }
 
-    /// Measure every live face and check for triple overlaps, in three passes: polygon
-    /// sums and sweep terms face by face, every sweep angle in one branch-free loop, then
-    /// each face's sectors and class. Sums run in the same order as a single pass would,
-    /// so the results do not depend on the split.
+    /// Measure every live face and check for triple overlaps. The face slots are cut into
+    /// contiguous pieces (one, below [`PARALLEL_AREA_MIN_VISITS`] visits or on one
+    /// thread), each measured in three passes: polygon sums and sweep terms face by face,
+    /// every sweep angle in one branch-free loop, then each face's sectors and class. A
+    /// face's numbers come from its own walk by the same operations whatever the pieces;
+    /// the per-particle sweep sums of the triple-overlap check then run over all visits in
+    /// slot order, on the calling thread. So the results, and the error reported (that of
+    /// the first face in slot order), do not depend on the split or the thread count.
     pub(crate) fn measure_all_faces(&mut self) -> Result<(), PoreError> {
         let mut visits = std::mem::take(&mut self.scratch.area);
-        let result = self.measure_all_faces_with(&mut visits);
+        let mut results = (
+            std::mem::take(&mut self.faces.polygon_area),
+            std::mem::take(&mut self.faces.centroid),
+            std::mem::take(&mut self.faces.walk_area),
+            std::mem::take(&mut self.faces.geometric_class),
+        );
+        let result = self.measure_all_faces_with(&mut visits, &mut results);
+        (
+            self.faces.polygon_area,
+            self.faces.centroid,
+            self.faces.walk_area,
+            self.faces.geometric_class,
+        ) = results;
         self.scratch.area = visits;
         result
     }
 
-    fn measure_all_faces_with(&mut self, visits: &mut AreaScratch) -> Result<(), PoreError> {
+    fn measure_all_faces_with(
+        &mut self,
+        scratch: &mut AreaScratch,
+        (polygon_area, centroid, walk_area, geometric_class): &mut (
+            Vec<f64>,
+            Vec<DVec2>,
+            Vec<f64>,
+            Vec<FaceClass>,
+        ),
+    ) -> Result<(), PoreError> {
+        let n_slots = self.faces.n_slots();
         // The live walks hold fewer entries than the pool (which keeps retired walks).
-        visits.reserve_visits(self.faces.pool.len());
+        scratch.reserve(self.faces.pool.len(), n_slots);
+        let (mut visits, has_segment) = scratch.visits_and_flags();
+        let mut results = FaceResults {
+            polygon_area: &mut polygon_area[..n_slots],
+            centroid: &mut centroid[..n_slots],
+            walk_area: &mut walk_area[..n_slots],
+            geometric_class: &mut geometric_class[..n_slots],
+            has_segment: &mut has_segment[..n_slots],
+        };
+        let threads = rayon::current_num_threads();
+        let n_visits = if threads > 1 {
+            // Piece boundaries: runs of slots with about the same number of visits.
+            let n_visits: usize = (0..n_slots)
+                .filter(|&f| self.faces.live[f])
+                .map(|f| self.faces.len[f] as usize)
+                .sum();
+            if n_visits >= PARALLEL_AREA_MIN_VISITS {
+                let n_pieces = threads * AREA_PIECES_PER_THREAD;
+                let mut pieces = Vec::with_capacity(n_pieces);
+                let (mut first_slot, mut done, mut in_piece, mut cut) = (0, 0, 0, 1);
+                for f in 0..n_slots {
+                    if self.faces.live[f] {
+                        in_piece += self.faces.len[f] as usize;
+                    }
+                    if f + 1 == n_slots || (done + in_piece) * n_pieces >= n_visits * cut {
+                        let (r, r_rest) = results.split_at(f + 1 - first_slot);
+                        let (v, v_rest) = visits.split_at(in_piece);
+                        (results, visits) = (r_rest, v_rest);
+                        pieces.push((first_slot..f + 1, r, v));
+                        (first_slot, done, in_piece) = (f + 1, done + in_piece, 0);
+                        while done * n_pieces >= n_visits * cut {
+                            cut += 1;
+                        }
+                    }
+                }
+                let outcomes: Vec<Result<usize, PoreError>> = pieces
+                    .into_par_iter()
+                    .with_max_len(1)
+                    .map(|(slots, results, visits)| self.measure_faces(slots, results, visits))
+                    .collect();
+                for outcome in outcomes {
+                    outcome?;
+                }
+                n_visits
+            } else {
+                self.measure_faces(0..n_slots, results, visits)?
+            }
+        } else {
+            self.measure_faces(0..n_slots, results, visits)?
+        };
+
+        let mut node_sweep = std::mem::take(&mut self.scratch.node_sweep);
+        node_sweep.clear();
+        node_sweep.resize(self.space.n_nodes(), 0.0);
+        for (&node, &sweep) in scratch.node[..n_visits].iter().zip(&scratch.sweep) {
+            node_sweep[node as usize] += sweep;
+        }
+        let mut result = Ok(());
+        for node in 0..self.space.n_particles {
+            if node_sweep[node as usize] > TAU + 1e-9 {
+                result = Err(self.triple_overlap_at(node));
+                break;
+            }
+        }
+        self.scratch.node_sweep = node_sweep;
+        result
+    }
+
+    /// The area pass over the live faces among `slots` (one piece): their visits fill
+    /// `visits` from its start, their results go to `results` (indexed from
+    /// `slots.start`). Returns the number of visits.
+    fn measure_faces(
+        &self,
+        slots: std::ops::Range<usize>,
+        results: FaceResults<'_>,
+        mut visits: Visits<'_>,
+    ) -> Result<usize, PoreError> {
+        let first_slot = slots.start;
         let mut n_visits = 0;
-        for f in 0..self.faces.n_slots() {
+        for f in slots.clone() {
             if !self.faces.live[f] {
                 continue;
             }
             let is_exterior = f as u32 == self.exterior;
             let (walk, tails, points) = self.faces.walk_tails_points(f as u32);
             let m =
-                self.measure_walk_polygon(walk, tails, points, visits, n_visits, is_exterior)?;
+                self.measure_walk_polygon(walk, tails, points, &mut visits, n_visits, is_exterior)?;
             n_visits += walk.len();
-            self.faces.polygon_area[f] = m.polygon_area;
-            self.faces.centroid[f] = m.centroid;
-            visits.has_segment.push(m.has_segment);
+            let i = f - first_slot;
+            results.polygon_area[i] = m.polygon_area;
+            results.centroid[i] = m.centroid;
+            results.has_segment[i] = m.has_segment;
         }
         sweeps_from_terms(
             &visits.cross[..n_visits],
@@ -484,15 +696,8 @@ impl PoreNetwork {
             &visits.norm[..n_visits],
             &mut visits.sweep[..n_visits],
         );
-
-        let mut node_sweep = std::mem::take(&mut self.scratch.node_sweep);
-        node_sweep.clear();
-        node_sweep.resize(self.space.n_nodes(), 0.0);
-        for (&node, &sweep) in visits.node[..n_visits].iter().zip(&visits.sweep) {
-            node_sweep[node as usize] += sweep;
-        }
-        let (mut start, mut live_face) = (0, 0);
-        for f in 0..self.faces.n_slots() {
+        let mut start = 0;
+        for f in slots {
             if !self.faces.live[f] {
                 continue;
             }
@@ -505,21 +710,13 @@ impl PoreNetwork {
                 sectors += half_ab * sweep;
             }
             start = end;
-            let walk_area = self.faces.polygon_area[f] - sectors;
-            let has_segment = visits.has_segment[live_face];
-            live_face += 1;
-            self.faces.walk_area[f] = walk_area;
-            self.faces.geometric_class[f] = self.class_of_walk(f as u32, walk_area, has_segment);
+            let i = f - first_slot;
+            let walk_area = results.polygon_area[i] - sectors;
+            results.walk_area[i] = walk_area;
+            results.geometric_class[i] =
+                self.class_of_walk(f as u32, walk_area, results.has_segment[i]);
         }
-        let mut result = Ok(());
-        for node in 0..self.space.n_particles {
-            if node_sweep[node as usize] > TAU + 1e-9 {
-                result = Err(self.triple_overlap_at(node));
-                break;
-            }
-        }
-        self.scratch.node_sweep = node_sweep;
-        result
+        Ok(n_visits)
     }
 
     /// The class of live face `f` with walk area `walk_area`. Only a walk of zero area can
