@@ -19,6 +19,9 @@
 //!   fresh factorisation, against one dry DEM step of the same assembly (target: ≤ 30 %).
 //!   `POREDEM_BENCH_ASSEMBLY_ONLY=1` runs this part alone.
 //!
+//! - `FLUID_LOADS_THREAD_SCAN=1`: only [`poredem_fluid::pressure_loads_closed`] on synthetic
+//!   arcs of 250 to 10,000 discs, on one and two threads (the parallel threshold).
+//!
 //! After the criterion groups a summary prints medians of repeated timings in this run and
 //! ratios: Cholesky vs CG, and the steady solve vs OpenPNM's figures — from a same-run
 //! `bench/openpnm/run.sh` if its summary.json is found (`$OPENPNM_SUMMARY`, default
@@ -704,7 +707,99 @@ fn assembly_step_ratio() {
     factorisation_kinds("factorisation kinds, assembly network", &fresh, dt, 51);
 }
 
+/// Synthetic exposed arcs of `n_bodies` discs on a jittered grid: 2–7 arcs per disc with
+/// gaps between them (the contact lenses), listed interleaved across bodies as a face walk
+/// lists them, on 1,000 pores.
+fn synthetic_arcs(n_bodies: usize) -> (Vec<poredem_fluid::ExposedArc>, Vec<glam::DVec2>) {
+    let mut state = 0x2545_f491_4f6c_dd1d_u64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let side = (n_bodies as f64).sqrt().ceil() as usize;
+    let mut centres = Vec::with_capacity(n_bodies);
+    let mut arcs = Vec::new();
+    for body in 0..n_bodies {
+        let c = glam::DVec2::new(
+            (body % side) as f64 + 0.1 * uniform(),
+            (body / side) as f64 + 0.1 * uniform(),
+        );
+        centres.push(c);
+        let pieces = 2 + body % 6;
+        let t0 = std::f64::consts::TAU * uniform();
+        let step = std::f64::consts::TAU / pieces as f64;
+        for k in 0..pieces {
+            let (a, b) = (t0 + k as f64 * step, t0 + (k as f64 + 0.8) * step);
+            arcs.push(poredem_fluid::ExposedArc {
+                body,
+                pore: (uniform() * 1_000.0) as usize,
+                start: c + 0.5 * glam::DVec2::new(a.cos(), a.sin()),
+                end: c + 0.5 * glam::DVec2::new(b.cos(), b.sin()),
+            });
+        }
+    }
+    // Interleave the bodies' arcs in blocks, as consecutive pore walks do.
+    for chunk in arcs.chunks_mut(64) {
+        chunk.reverse();
+    }
+    (arcs, centres)
+}
+
+/// `FLUID_LOADS_THREAD_SCAN=1`: medians of 301 `pressure_loads_closed` calls (7 blocks of
+/// 43 per pool, alternating, each timed inside its pool) on pools of one and two threads,
+/// at sizes from 250 to 10,000 bodies (the crossover that sets `PARALLEL_LOADS_MIN_ARCS`).
+fn loads_thread_scan() {
+    let pools: Vec<rayon::ThreadPool> = [1, 2]
+        .iter()
+        .map(|&n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+        })
+        .collect();
+    println!("bodies   arcs  loads 1 thread (µs)  2 threads (µs)  2/1 speed-up");
+    for n in [250, 500, 1_000, 1_500, 2_000, 3_000, 5_000, 10_000] {
+        let (arcs, centres) = synthetic_arcs(n);
+        let closed = vec![true; n];
+        let pressures: Vec<f64> = (0..1_000).map(|p| 1e3 * (p % 17) as f64).collect();
+        let mut times = [Vec::new(), Vec::new()];
+        for _ in 0..7 {
+            for (k, pool) in pools.iter().enumerate() {
+                let times = &mut times[k];
+                pool.install(|| {
+                    for _ in 0..43 {
+                        let t = Instant::now();
+                        black_box(
+                            poredem_fluid::pressure_loads_closed(
+                                &arcs, &centres, &closed, &pressures, 1e-3,
+                            )
+                            .unwrap(),
+                        );
+                        times.push(t.elapsed().as_secs_f64() * 1e6);
+                    }
+                });
+            }
+        }
+        for t in &mut times {
+            t.sort_by(f64::total_cmp);
+        }
+        let (one, two) = (times[0][150], times[1][150]);
+        println!(
+            "{n:>6}  {:>5}  {one:>19.1}  {two:>14.1}  {:>12.2}",
+            arcs.len(),
+            one / two
+        );
+    }
+}
+
 fn main() {
+    if std::env::var_os("FLUID_LOADS_THREAD_SCAN").is_some() {
+        loads_thread_scan();
+        return;
+    }
     // `POREDEM_BENCH_ASSEMBLY_ONLY=1`: only the disc-assembly comparison (the slow parts,
     // the criterion groups and the OpenPNM summary, are skipped).
     if std::env::var_os("POREDEM_BENCH_ASSEMBLY_ONLY").is_none() {

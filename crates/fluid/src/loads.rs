@@ -10,10 +10,13 @@
 //! Invariants: the result has one entry per body, bodies with no arc get zero; arcs that
 //! close an outline under one uniform pressure sum to zero force and torque (to rounding);
 //! a floater whose whole outline faces one pore (start = end) gets no load. Indices and
-//! coordinates are checked, so the output is never NaN for finite pressures.
+//! coordinates are checked, so the output is never NaN for finite pressures. Every body's
+//! load is summed in a fixed order (its arcs as listed, then its gaps by angle), so it is
+//! bitwise independent of the thread count of the parallel sums.
 
 use glam::DVec2;
 use poredem_geometry::{ArcLoad, arc_pressure_load};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FluidError, Result, require_len, require_positive};
@@ -79,6 +82,30 @@ pub fn pressure_loads(
     pressures: &[f64],
     thickness: f64,
 ) -> Result<Vec<ArcLoad>> {
+    validate_load_inputs(arcs, reference_points, pressures, thickness)?;
+    let mut loads = vec![ArcLoad::default(); reference_points.len()];
+    for a in arcs {
+        let load = arc_pressure_load(
+            reference_points[a.body],
+            a.start,
+            a.end,
+            pressures[a.pore],
+            thickness,
+        );
+        let total = &mut loads[a.body];
+        total.force += load.force;
+        total.torque += load.torque;
+    }
+    Ok(loads)
+}
+
+/// The checks of [`pressure_loads`], in its order.
+fn validate_load_inputs(
+    arcs: &[ExposedArc],
+    reference_points: &[DVec2],
+    pressures: &[f64],
+    thickness: f64,
+) -> Result<()> {
     require_positive("thickness", thickness)?;
     validate_arcs(arcs, reference_points.len(), pressures.len())?;
     if let Some(index) = reference_points.iter().position(|c| !c.is_finite()) {
@@ -95,21 +122,19 @@ pub fn pressure_loads(
             allowed: "finite",
         });
     }
-    let mut loads = vec![ArcLoad::default(); reference_points.len()];
-    for a in arcs {
-        let load = arc_pressure_load(
-            reference_points[a.body],
-            a.start,
-            a.end,
-            pressures[a.pore],
-            thickness,
-        );
-        let total = &mut loads[a.body];
-        total.force += load.force;
-        total.torque += load.torque;
-    }
-    Ok(loads)
+    Ok(())
 }
+
+/// Fewest exposed arcs for which [`pressure_loads_closed`] sums the bodies' loads on the
+/// rayon pool; below it one piece runs on the calling thread, where the fork, the join
+/// and waking a sleeping worker would cost more than the second core saves. Chosen from
+/// the crossover of one- and two-thread pools measured with the split forced at every
+/// size (docs/fluid.md, Performance).
+pub const PARALLEL_LOADS_MIN_ARCS: usize = 4_096;
+
+/// Pieces per thread of the parallel load sums: contiguous runs of bodies with about the
+/// same number of arcs, handed out one by one.
+const LOADS_PIECES_PER_THREAD: usize = 4;
 
 /// Like [`pressure_loads`], and also loads the gaps between consecutive exposed arcs of
 /// every body with `closed_outline[body]` (particles; not ring segments): the stretch of
@@ -128,6 +153,11 @@ pub fn pressure_loads(
 /// their centre), through a monotone key of the angle rather than the angle itself. A body
 /// with one arc whose start equals its end (a floater) has no gap.
 ///
+/// From [`PARALLEL_LOADS_MIN_ARCS`] arcs on, the bodies are summed on the caller's rayon
+/// pool in contiguous runs; each body's arcs are added in their order in `arcs` (as
+/// [`pressure_loads`] adds them), then its gaps in angular order, so the result is bitwise
+/// the same on any number of threads.
+///
 /// # Errors
 /// As [`pressure_loads`], plus [`FluidError::LengthMismatch`] for `closed_outline`.
 pub fn pressure_loads_closed(
@@ -142,55 +172,118 @@ pub fn pressure_loads_closed(
         reference_points.len(),
         closed_outline.len(),
     )?;
-    let mut loads = pressure_loads(arcs, reference_points, pressures, thickness)?;
+    validate_load_inputs(arcs, reference_points, pressures, thickness)?;
     let n_bodies = reference_points.len();
-    // Group the arcs of closed bodies (counting sort by body).
+    // Group the arcs by body (counting sort, stable: each body's arcs stay in their order
+    // in `arcs`, the order `pressure_loads` adds them in).
     let mut start = vec![0usize; n_bodies + 1];
-    for a in arcs.iter().filter(|a| closed_outline[a.body]) {
+    for a in arcs {
         start[a.body + 1] += 1;
     }
     for b in 0..n_bodies {
         start[b + 1] += start[b];
     }
     let mut next = start.clone();
-    let mut grouped = vec![0usize; start[n_bodies]];
-    for (i, a) in arcs
-        .iter()
-        .enumerate()
-        .filter(|(_, a)| closed_outline[a.body])
-    {
-        grouped[next[a.body]] = i;
+    let mut grouped = vec![(0.0, 0usize); arcs.len()];
+    for (i, a) in arcs.iter().enumerate() {
+        grouped[next[a.body]] = (0.0, i);
         next[a.body] += 1;
     }
-    // The angular key of each grouped arc's start, computed once per arc (evaluated inside
-    // the comparator, `atan2` cost two calls per comparison, most of this function's time).
-    let mut angle = vec![0.0; arcs.len()];
-    for body in 0..n_bodies {
-        let c = reference_points[body];
-        for &i in &grouped[start[body]..start[body + 1]] {
-            angle[i] = pseudo_angle(arcs[i].start - c);
+    let mut loads = vec![ArcLoad::default(); n_bodies];
+    let inputs = LoadInputs {
+        arcs,
+        reference_points,
+        closed_outline,
+        pressures,
+        thickness,
+        start: &start,
+    };
+    let threads = rayon::current_num_threads();
+    if threads > 1 && arcs.len() >= PARALLEL_LOADS_MIN_ARCS {
+        // Contiguous runs of bodies with about the same number of arcs.
+        let n_pieces = threads * LOADS_PIECES_PER_THREAD;
+        let mut pieces = Vec::with_capacity(n_pieces);
+        let (mut loads_rest, mut grouped_rest) = (&mut loads[..], &mut grouped[..]);
+        let mut first_body = 0;
+        for piece in 1..=n_pieces {
+            let target = arcs.len() * piece / n_pieces;
+            let end_body = if piece == n_pieces {
+                n_bodies
+            } else {
+                start
+                    .partition_point(|&s| s < target)
+                    .clamp(first_body, n_bodies)
+            };
+            let (l, l_rest) = std::mem::take(&mut loads_rest).split_at_mut(end_body - first_body);
+            let count = start[end_body] - start[first_body];
+            let (g, g_rest) = std::mem::take(&mut grouped_rest).split_at_mut(count);
+            (loads_rest, grouped_rest) = (l_rest, g_rest);
+            pieces.push((first_body, l, g));
+            first_body = end_body;
         }
-    }
-    for body in 0..n_bodies {
-        let group = &mut grouped[start[body]..start[body + 1]];
-        if group.is_empty() {
-            continue;
-        }
-        let c = reference_points[body];
-        group.sort_by(|&i, &j| angle[i].total_cmp(&angle[j]));
-        let m = group.len();
-        for k in 0..m {
-            let (this, following) = (&arcs[group[k]], &arcs[group[(k + 1) % m]]);
-            if this.end == following.start {
-                continue;
-            }
-            let u = 0.5 * (pressures[this.pore] + pressures[following.pore]);
-            let load = arc_pressure_load(c, this.end, following.start, u, thickness);
-            loads[body].force += load.force;
-            loads[body].torque += load.torque;
-        }
+        pieces
+            .into_par_iter()
+            .with_max_len(1)
+            .for_each(|(first_body, loads, grouped)| inputs.sum_bodies(first_body, loads, grouped));
+    } else {
+        inputs.sum_bodies(0, &mut loads, &mut grouped);
     }
     Ok(loads)
+}
+
+/// The inputs of [`pressure_loads_closed`] and the start of each body's run of arcs in
+/// the grouped order.
+struct LoadInputs<'a> {
+    arcs: &'a [ExposedArc],
+    reference_points: &'a [DVec2],
+    closed_outline: &'a [bool],
+    pressures: &'a [f64],
+    thickness: f64,
+    start: &'a [usize],
+}
+
+impl LoadInputs<'_> {
+    /// The loads of bodies `first_body..first_body + loads.len()`, whose arcs (indices
+    /// into `arcs`, in their order there) fill `grouped` (the key slot is scratch): each
+    /// body's arcs added one by one in that order, then, for a closed outline, the gaps
+    /// between its arcs by increasing angle of their start. Each body's sums involve its
+    /// own arcs only, so the split into pieces does not change a bit.
+    fn sum_bodies(&self, first_body: usize, loads: &mut [ArcLoad], grouped: &mut [(f64, usize)]) {
+        let offset = self.start[first_body];
+        for (k, total) in loads.iter_mut().enumerate() {
+            let body = first_body + k;
+            let group = &mut grouped[self.start[body] - offset..self.start[body + 1] - offset];
+            let c = self.reference_points[body];
+            for &(_, i) in group.iter() {
+                let a = &self.arcs[i];
+                let load =
+                    arc_pressure_load(c, a.start, a.end, self.pressures[a.pore], self.thickness);
+                total.force += load.force;
+                total.torque += load.torque;
+            }
+            if !self.closed_outline[body] || group.is_empty() {
+                continue;
+            }
+            // The angular key of each arc's start, computed once per arc (evaluated inside
+            // the comparator, `atan2` cost two calls per comparison). The sort is stable,
+            // so arcs with the same key keep their order in `arcs`.
+            for entry in group.iter_mut() {
+                entry.0 = pseudo_angle(self.arcs[entry.1].start - c);
+            }
+            group.sort_by(|x, y| x.0.total_cmp(&y.0));
+            let m = group.len();
+            for k in 0..m {
+                let (this, following) = (&self.arcs[group[k].1], &self.arcs[group[(k + 1) % m].1]);
+                if this.end == following.start {
+                    continue;
+                }
+                let u = 0.5 * (self.pressures[this.pore] + self.pressures[following.pore]);
+                let load = arc_pressure_load(c, this.end, following.start, u, self.thickness);
+                total.force += load.force;
+                total.torque += load.torque;
+            }
+        }
+    }
 }
 
 /// A key in [0, 4) that increases with the polar angle of `d` measured counter-clockwise

@@ -6,8 +6,9 @@ mod common;
 use common::{Rng, rel};
 use glam::DVec2;
 use poredem_fluid::{
-    BoundarySegment, ExposedArc, Fluid, FluidError, FluidParams, Network, SolverOptions,
-    fluid_stiffness, pressure_loads, pressure_loads_closed, pressure_loads_closed_with_boundary,
+    BoundarySegment, ExposedArc, Fluid, FluidError, FluidParams, Network, PARALLEL_LOADS_MIN_ARCS,
+    SolverOptions, fluid_stiffness, pressure_loads, pressure_loads_closed,
+    pressure_loads_closed_with_boundary,
 };
 use poredem_geometry::{Ellipse, crossings};
 
@@ -545,6 +546,97 @@ fn closed_outline_gaps_carry_the_mean_pressure_of_their_neighbours_in_any_listin
         assert!(
             force.length() > 1e-6 * scale || body % 6 == 0,
             "body {body}"
+        );
+    }
+}
+
+/// Loads of `arcs` on a pool of `threads` threads.
+fn closed_loads_on(
+    threads: usize,
+    arcs: &[ExposedArc],
+    centres: &[DVec2],
+    closed: &[bool],
+    pressures: &[f64],
+) -> Vec<poredem_fluid::ArcLoad> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| pressure_loads_closed(arcs, centres, closed, pressures, T).unwrap())
+}
+
+#[test]
+fn closed_loads_are_bitwise_the_same_on_one_thread_and_on_two_and_balance_uniform_pressure() {
+    // 2,000 bodies, 2–7 arcs each with gaps between them (the contact lenses), listed
+    // interleaved across bodies as a face walk lists them; every fifth body open (a
+    // segment: its arcs only, no gaps).
+    let mut rng = Rng::new(31);
+    let (mut shapes, mut arcs, mut closed) = (Vec::new(), Vec::new(), Vec::new());
+    for body in 0..2_000 {
+        let centre = DVec2::new(rng.range(-0.1, 0.1), rng.range(-0.1, 0.1));
+        let a = rng.range(1e-4, 3e-4);
+        let b = if body % 3 == 0 {
+            a
+        } else {
+            a * rng.range(0.4, 1.0)
+        };
+        let shape = Ellipse::new(centre, rng.range(0.0, 3.0), a, b).unwrap();
+        let pieces = 2 + body % 6;
+        for mut arc in closed_arcs(&shape, body, pieces, 0, &mut rng) {
+            // End a little before the next arc starts: a gap.
+            let (t0, t1) = (shape.anomaly_of(arc.start), shape.anomaly_of(arc.end));
+            let sweep = (t1 - t0).rem_euclid(std::f64::consts::TAU);
+            arc.end = shape.outline_point(t0 + 0.8 * sweep);
+            arc.pore = rng.next_u64() as usize % 500;
+            arcs.push(arc);
+        }
+        shapes.push(shape);
+        closed.push(body % 5 != 4);
+    }
+    // Interleave the bodies' arcs (a fixed shuffle).
+    for i in (1..arcs.len()).rev() {
+        arcs.swap(i, rng.next_u64() as usize % (i + 1));
+    }
+    assert!(
+        arcs.len() >= PARALLEL_LOADS_MIN_ARCS,
+        "{} arcs: the parallel path is not taken",
+        arcs.len()
+    );
+    let centres: Vec<DVec2> = shapes.iter().map(|s| s.centre()).collect();
+    let varied: Vec<f64> = (0..500).map(|_| rng.range(-2e4, 8e4)).collect();
+    let bits = |loads: &[poredem_fluid::ArcLoad]| -> Vec<[u64; 3]> {
+        loads
+            .iter()
+            .map(|l| [l.force.x.to_bits(), l.force.y.to_bits(), l.torque.to_bits()])
+            .collect()
+    };
+    let one = closed_loads_on(1, &arcs, &centres, &closed, &varied);
+    let two = closed_loads_on(2, &arcs, &centres, &closed, &varied);
+    assert_eq!(bits(&one), bits(&two));
+    // An open body's load is its arcs' sum in their listed order, as `pressure_loads`.
+    let plain = pressure_loads(&arcs, &centres, &varied, T).unwrap();
+    for body in (0..shapes.len()).filter(|&b| !closed[b]) {
+        assert_eq!(
+            bits(&one[body..=body]),
+            bits(&plain[body..=body]),
+            "body {body}"
+        );
+    }
+    // Under one uniform pressure the gaps close every closed outline: no net load.
+    let u = 5e4;
+    let uniform = closed_loads_on(2, &arcs, &centres, &closed, &[u; 500]);
+    for body in (0..shapes.len()).filter(|&b| closed[b]) {
+        let scale = u * T * shapes[body].a();
+        let load = uniform[body];
+        assert!(
+            load.force.length() < 1e-12 * scale,
+            "body {body}: {}",
+            load.force
+        );
+        assert!(
+            load.torque.abs() < 1e-12 * scale * shapes[body].a(),
+            "body {body}: {}",
+            load.torque
         );
     }
 }
