@@ -126,11 +126,12 @@ fn validate_load_inputs(
 }
 
 /// Fewest exposed arcs for which [`pressure_loads_closed`] sums the bodies' loads on the
-/// rayon pool; below it one piece runs on the calling thread, where the fork, the join
-/// and waking a sleeping worker would cost more than the second core saves. Chosen from
-/// the crossover of one- and two-thread pools measured with the split forced at every
-/// size (docs/fluid.md, Performance).
-pub const PARALLEL_LOADS_MIN_ARCS: usize = 4_096;
+/// rayon pool; below it one piece runs on the calling thread. Chosen by measurement on
+/// the project machine: with the split forced at every size, 2 threads gained nothing up
+/// to 13,500 arcs (0.76–1.03×), 1.03–1.10× at 22,496 and 1.20–1.39× at 44,996 (docs/fluid.md,
+/// Performance), so the split starts between the last size without and the first with a
+/// gain.
+pub const PARALLEL_LOADS_MIN_ARCS: usize = 16_384;
 
 /// Pieces per thread of the parallel load sums: contiguous runs of bodies with about the
 /// same number of arcs, handed out one by one.

@@ -567,12 +567,12 @@ fn closed_loads_on(
 
 #[test]
 fn closed_loads_are_bitwise_the_same_on_one_thread_and_on_two_and_balance_uniform_pressure() {
-    // 2,000 bodies, 2–7 arcs each with gaps between them (the contact lenses), listed
+    // 4,000 bodies, 2–7 arcs each with gaps between them (the contact lenses), listed
     // interleaved across bodies as a face walk lists them; every fifth body open (a
     // segment: its arcs only, no gaps).
     let mut rng = Rng::new(31);
     let (mut shapes, mut arcs, mut closed) = (Vec::new(), Vec::new(), Vec::new());
-    for body in 0..2_000 {
+    for body in 0..4_000 {
         let centre = DVec2::new(rng.range(-0.1, 0.1), rng.range(-0.1, 0.1));
         let a = rng.range(1e-4, 3e-4);
         let b = if body % 3 == 0 {
@@ -587,7 +587,7 @@ fn closed_loads_are_bitwise_the_same_on_one_thread_and_on_two_and_balance_unifor
             let (t0, t1) = (shape.anomaly_of(arc.start), shape.anomaly_of(arc.end));
             let sweep = (t1 - t0).rem_euclid(std::f64::consts::TAU);
             arc.end = shape.outline_point(t0 + 0.8 * sweep);
-            arc.pore = rng.next_u64() as usize % 500;
+            arc.pore = rng.next_u64() as usize % 1_000;
             arcs.push(arc);
         }
         shapes.push(shape);
@@ -603,7 +603,7 @@ fn closed_loads_are_bitwise_the_same_on_one_thread_and_on_two_and_balance_unifor
         arcs.len()
     );
     let centres: Vec<DVec2> = shapes.iter().map(|s| s.centre()).collect();
-    let varied: Vec<f64> = (0..500).map(|_| rng.range(-2e4, 8e4)).collect();
+    let varied: Vec<f64> = (0..1_000).map(|_| rng.range(-2e4, 8e4)).collect();
     let bits = |loads: &[poredem_fluid::ArcLoad]| -> Vec<[u64; 3]> {
         loads
             .iter()
@@ -624,7 +624,7 @@ fn closed_loads_are_bitwise_the_same_on_one_thread_and_on_two_and_balance_unifor
     }
     // Under one uniform pressure the gaps close every closed outline: no net load.
     let u = 5e4;
-    let uniform = closed_loads_on(2, &arcs, &centres, &closed, &[u; 500]);
+    let uniform = closed_loads_on(2, &arcs, &centres, &closed, &[u; 1_000]);
     for body in (0..shapes.len()).filter(|&b| closed[b]) {
         let scale = u * T * shapes[body].a();
         let load = uniform[body];

@@ -254,12 +254,14 @@ impl<'a> FaceResults<'a> {
     }
 }
 
-/// Fewest face visits (half-edges of the live walks, about six per particle) for which
+/// Fewest face visits (live half-edges, 3.0–3.4 per disc in a packed assembly) for which
 /// the area pass is split across the rayon pool; below it the pass runs as one piece on
-/// the calling thread, where the fork, the join and waking a sleeping worker would cost
-/// more than the second core saves. Chosen from the crossover of one- and two-thread
-/// pools measured with the split forced at every size (docs/pores.md, Performance).
-pub const PARALLEL_AREA_MIN_VISITS: usize = 4_096;
+/// the calling thread. Chosen by measurement on the project machine: with the split forced
+/// at every size, 2 threads timed the update 0.65–0.82× of 1 thread up to 1,000 discs and
+/// within the noise of it (0.92–1.11×, one run 1.41×) from 2,000 to 10,000 discs (30,756
+/// visits), so the split is kept for networks above the largest size measured
+/// (docs/pores.md, Performance).
+pub const PARALLEL_AREA_MIN_VISITS: usize = 32_768;
 
 /// Pieces per thread of the parallel area pass: contiguous runs of face slots with about
 /// the same number of visits, handed out one by one, so a thread that gets its core for

@@ -24,7 +24,7 @@ fn jittered(particles: &[Ellipse], seed: u64) -> Vec<Ellipse> {
         .collect()
 }
 
-/// Every byte of the network after a build and eight updates (areas, centroids, classes,
+/// Every byte of the network after a build and four updates (areas, centroids, classes,
 /// crossing points, the transition), run on a pool of `threads` threads; each update
 /// toggles 25 particle–particle contacts (they vanish, then reappear).
 fn run_on(threads: usize, packing: &Packing) -> Vec<String> {
@@ -44,7 +44,7 @@ fn run_on(threads: usize, packing: &Packing) -> Vec<String> {
             .take(25)
             .collect();
         let mut states = vec![serde_json::to_string(&net).unwrap()];
-        for step in 0..8u64 {
+        for step in 0..4u64 {
             let poses = jittered(&packing.particles, step);
             let (appeared, vanished): (&[[Body; 2]], &[[Body; 2]]) = if step % 2 == 0 {
                 (&[], &toggled)
@@ -61,7 +61,7 @@ fn run_on(threads: usize, packing: &Packing) -> Vec<String> {
 
 #[test]
 fn area_pass_gives_the_same_bits_on_one_thread_and_on_two() {
-    let packing = common::lattice_assembly(2_000, 120, 5);
+    let packing = common::lattice_assembly(11_000, 278, 5);
     let net = PoreNetwork::build(&packing.particles, &packing.ring, &packing.contacts).unwrap();
     // Every live half-edge (contacts and hinges, two each) is one visit of a face walk.
     let visits = 2 * (net.n_contacts() + net.n_segments());
