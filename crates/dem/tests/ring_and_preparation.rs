@@ -344,7 +344,10 @@ fn step_with_contacts_gives_the_bits_of_step_with_when_between_sets_the_loads() 
         });
         let (active, n) = (summed_first.contacts().len(), start.particles().len());
         eprintln!("{threads} thread(s): {active} contacts for {n} particles after 600 steps");
-        assert!(active > n / 2, "the test exercises contacts: {active} for {n} particles");
+        assert!(
+            active > n / 2,
+            "the test exercises contacts: {active} for {n} particles"
+        );
         assert_eq!(
             bits(&summed_first),
             bits(&summed_in_pass),
