@@ -748,13 +748,7 @@ impl<B: Boundary> Simulation<B> {
     ) -> Result<(), E> {
         // `between` sees complete contact sums, so the particles' sums run as a pass of
         // their own here.
-        let (origin, moment) = self.force_stages(ParticleSums::InSumsStage);
-        let start = Instant::now();
-        between(self)?;
-        self.timers.add(Stage::ExternalLoads, start);
-        self.finish_stages(origin, moment, ParticleSums::InSumsStage)?;
-        self.advance_clock();
-        Ok(())
+        self.step_around(ParticleSums::InSumsStage, between)
     }
 
     /// Advance one time step like [`Simulation::step_with`], for a `between` that reads the
@@ -773,11 +767,22 @@ impl<B: Boundary> Simulation<B> {
         &mut self,
         between: impl FnOnce(&mut Self) -> Result<(), E>,
     ) -> Result<(), E> {
-        let (origin, moment) = self.force_stages(ParticleSums::InIntegrator);
+        self.step_around(ParticleSums::InIntegrator, between)
+    }
+
+    /// One step with `between` run after the force stages (and, with
+    /// [`ParticleSums::InSumsStage`], the sums) and before the external loads and the
+    /// integration.
+    fn step_around<E: From<DemError>>(
+        &mut self,
+        particle_sums: ParticleSums,
+        between: impl FnOnce(&mut Self) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let (origin, moment) = self.force_stages(particle_sums);
         let start = Instant::now();
         between(self)?;
         self.timers.add(Stage::ExternalLoads, start);
-        self.finish_stages(origin, moment, ParticleSums::InIntegrator)?;
+        self.finish_stages(origin, moment, particle_sums)?;
         self.advance_clock();
         Ok(())
     }

@@ -199,6 +199,14 @@ fn one_and_two_threads_give_bitwise_identical_results() {
 /// `step_with` completes it in a pass of its own before its callback. Both add the same
 /// terms in the same order (first-body slots, second-body slots, external load), so with
 /// external loads on particles and walls they give the same bits, on 2 threads as on 1.
+/// A rayon pool of `threads` threads.
+fn pool_of(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}
+
 #[test]
 fn run_and_step_with_sum_the_forces_in_the_same_order() {
     let mut start = mixed_sample();
@@ -221,10 +229,7 @@ fn run_and_step_with_sum_the_forces_in_the_same_order() {
             .collect::<Vec<_>>()
     };
     for threads in [1, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+        let pool = pool_of(threads);
         let mut plain = start.clone();
         let mut hooked = start.clone();
         pool.install(|| plain.run(steps)).unwrap();
@@ -320,10 +325,7 @@ fn step_with_contacts_gives_the_bits_of_step_with_when_between_sets_the_loads() 
             .collect::<Vec<_>>()
     };
     for threads in [1, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+        let pool = pool_of(threads);
         let mut summed_first = start.clone();
         let mut summed_in_pass = start.clone();
         pool.install(|| {
