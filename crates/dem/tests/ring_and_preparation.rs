@@ -162,11 +162,7 @@ fn one_and_two_threads_give_bitwise_identical_results() {
     );
     let run = |threads: usize| {
         let mut sim = start.clone();
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| sim.run(1500)).unwrap();
+        pool_of(threads).install(|| sim.run(1500)).unwrap();
         sim
     };
     let one = run(1);
