@@ -6,8 +6,8 @@ mod common;
 use common::{Rng, rel};
 use glam::DVec2;
 use poredem_fluid::{
-    BoundarySegment, ExposedArc, Fluid, FluidError, FluidParams, Network, PARALLEL_LOADS_MIN_ARCS,
-    SolverOptions, fluid_stiffness, pressure_loads, pressure_loads_closed,
+    ArcLoad, BoundarySegment, ExposedArc, Fluid, FluidError, FluidParams, Network,
+    PARALLEL_LOADS_MIN_ARCS, SolverOptions, fluid_stiffness, pressure_loads, pressure_loads_closed,
     pressure_loads_closed_with_boundary,
 };
 use poredem_geometry::{Ellipse, crossings};
@@ -16,6 +16,22 @@ const T: f64 = 4.4e-4;
 
 /// Splits the outline of `shape` into `pieces` arcs at random eccentric anomalies, each
 /// facing a pore numbered from `first_pore`.
+/// Asserts that `load` on `shape` under a uniform pressure `u` vanishes: force below
+/// `tol` of u·t·a and torque below `tol` of u·t·a² (a = the semi-major axis).
+fn assert_unloaded(body: usize, load: &ArcLoad, shape: &Ellipse, u: f64, tol: f64) {
+    let scale = u * T * shape.a();
+    assert!(
+        load.force.length() < tol * scale,
+        "body {body}: {}",
+        load.force
+    );
+    assert!(
+        load.torque.abs() < tol * scale * shape.a(),
+        "body {body}: {}",
+        load.torque
+    );
+}
+
 fn closed_arcs(
     shape: &Ellipse,
     body: usize,
@@ -59,17 +75,7 @@ fn uniform_pressure_gives_zero_net_force_and_torque_on_every_closed_outline() {
     let u = 5e4;
     let loads = pressure_loads(&arcs, &centres, &[u; 8], T).unwrap();
     for (body, load) in loads.iter().enumerate() {
-        let scale = u * T * shapes[body].a();
-        assert!(
-            load.force.length() < 1e-13 * scale,
-            "body {body}: {}",
-            load.force
-        );
-        assert!(
-            load.torque.abs() < 1e-13 * scale * shapes[body].a(),
-            "body {body}: {}",
-            load.torque
-        );
+        assert_unloaded(body, load, &shapes[body], u, 1e-13);
     }
     // Different pressures on the same arcs do load the bodies.
     let varied: Vec<f64> = (0..8).map(|p| 1e4 * p as f64).collect();
@@ -626,17 +632,6 @@ fn closed_loads_are_bitwise_the_same_on_one_thread_and_on_two_and_balance_unifor
     let u = 5e4;
     let uniform = closed_loads_on(2, &arcs, &centres, &closed, &[u; 1_000]);
     for body in (0..shapes.len()).filter(|&b| closed[b]) {
-        let scale = u * T * shapes[body].a();
-        let load = uniform[body];
-        assert!(
-            load.force.length() < 1e-12 * scale,
-            "body {body}: {}",
-            load.force
-        );
-        assert!(
-            load.torque.abs() < 1e-12 * scale * shapes[body].a(),
-            "body {body}: {}",
-            load.torque
-        );
+        assert_unloaded(body, &uniform[body], &shapes[body], u, 1e-12);
     }
 }

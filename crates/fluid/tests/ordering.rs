@@ -5,9 +5,9 @@
 
 mod common;
 
-use common::{Rng, disordered_grid, fluid_balance, pressure_gap, rel};
+use common::{Rng, disordered_grid, fluid_balance, network_with, pressure_gap, rel};
 use glam::DVec2;
-use poredem_fluid::{Conduit, Fluid, FluidParams, Network, SolverOptions};
+use poredem_fluid::{Fluid, FluidParams, Network, SolverOptions};
 
 /// A 24 × 24 disordered grid with diagonals (a 2D pore graph with more than four
 /// neighbours per pore, like a granular one), the bottom row drained.
@@ -34,18 +34,8 @@ fn rebuild(
     pairs: &[[usize; 2]],
     drained: impl Fn(usize) -> bool,
 ) -> Network {
-    let conduits = pairs
-        .iter()
-        .map(|&pores| Conduit {
-            pores,
-            length: centroids[pores[0]].distance(centroids[pores[1]]),
-        })
-        .collect();
     let drained: Vec<usize> = (0..areas.len()).filter(|&p| drained(p)).collect();
-    Network::new(areas, centroids, conduits)
-        .unwrap()
-        .with_drained(&drained)
-        .unwrap()
+    network_with(areas, centroids, pairs, &drained)
 }
 
 /// How a [`change`] moves the fluid contents.

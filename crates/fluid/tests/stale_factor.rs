@@ -7,11 +7,9 @@
 
 mod common;
 
-use common::{Rng, disordered_grid, fluid_balance, pressure_gap};
-use glam::DVec2;
+use common::{Rng, disordered_grid, fluid_balance, network_with, pressure_gap};
 use poredem_fluid::{
-    Conduit, Fluid, FluidParams, LinearSolver, Network, PCG_MAX_ITERATIONS, SolverOptions,
-    TimeScheme,
+    Fluid, FluidParams, LinearSolver, Network, PCG_MAX_ITERATIONS, SolverOptions, TimeScheme,
 };
 
 const NX: usize = 28;
@@ -47,25 +45,6 @@ fn grid_drained(rng: &mut Rng, drained: bool) -> Network {
         &pairs,
         &drained,
     )
-}
-
-fn network_with(
-    areas: Vec<f64>,
-    centroids: Vec<DVec2>,
-    pairs: &[[usize; 2]],
-    drained: &[usize],
-) -> Network {
-    let conduits = pairs
-        .iter()
-        .map(|&pores| Conduit {
-            pores,
-            length: centroids[pores[0]].distance(centroids[pores[1]]),
-        })
-        .collect();
-    Network::new(areas, centroids, conduits)
-        .unwrap()
-        .with_drained(drained)
-        .unwrap()
 }
 
 fn fluid_with(network: Network, solver: LinearSolver, rng: &mut Rng) -> Fluid {

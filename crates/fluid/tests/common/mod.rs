@@ -79,6 +79,27 @@ pub fn disordered_grid(nx: usize, ny: usize, a: f64, area: f64, rng: &mut Rng) -
     Network::from_centroids(areas, centroids, &grid_pairs(nx, ny)).expect("valid grid")
 }
 
+/// A network on `centroids` whose conduits join `pairs` with lengths the centroid
+/// distances, the listed pores drained.
+pub fn network_with(
+    areas: Vec<f64>,
+    centroids: Vec<DVec2>,
+    pairs: &[[usize; 2]],
+    drained: &[usize],
+) -> Network {
+    let conduits = pairs
+        .iter()
+        .map(|&pores| poredem_fluid::Conduit {
+            pores,
+            length: centroids[pores[0]].distance(centroids[pores[1]]),
+        })
+        .collect();
+    Network::new(areas, centroids, conduits)
+        .unwrap()
+        .with_drained(drained)
+        .unwrap()
+}
+
 /// Relative difference |a − b| / |b|.
 pub fn rel(a: f64, b: f64) -> f64 {
     ((a - b) / b).abs()
