@@ -344,6 +344,9 @@ impl PoreNetwork {
             net: self,
             face: 0,
             visit: 0,
+            tails: &[],
+            points: &[],
+            pore: NONE,
             floater: 0,
         }
     }
@@ -393,12 +396,21 @@ impl PoreNetwork {
     }
 }
 
-/// Iterator over [`PoreNetwork::exposed_arcs`].
+/// Iterator over [`PoreNetwork::exposed_arcs`]. It reads each walk's tails and crossing
+/// points from the face pool in order (the copies the crossing pass keeps beside every
+/// walk), so a face costs one sequential pass and one pore lookup.
 #[derive(Clone, Debug)]
 pub struct ExposedArcs<'a> {
     net: &'a PoreNetwork,
+    /// Next face slot to open.
     face: usize,
+    /// Next visit of the open face.
     visit: usize,
+    /// Tail nodes and crossing points of the open face's walk (empty: none open).
+    tails: &'a [u32],
+    points: &'a [DVec2],
+    /// Pore of the open face.
+    pore: u32,
     floater: usize,
 }
 
@@ -408,35 +420,41 @@ impl Iterator for ExposedArcs<'_> {
     fn next(&mut self) -> Option<ExposedArc> {
         let net = self.net;
         let faces = &net.faces;
-        while self.face < faces.n_slots() {
-            let f = self.face;
-            let class = faces.class[f];
-            if !faces.live[f] || !(class == FaceClass::Pore || class == FaceClass::Hole) {
-                self.face += 1;
-                self.visit = 0;
-                continue;
-            }
-            let walk = faces.walk(f as u32);
-            let n = walk.len();
+        loop {
+            let n = self.points.len();
             while self.visit < n {
                 let i = self.visit;
                 self.visit += 1;
-                let h_out = walk[i];
-                let h_in = walk[(i + n - 1) % n];
-                let (start, end) = (net.cross[h_out as usize], net.cross[h_in as usize]);
+                // The arc of visit i runs from the crossing point where the walk leaves
+                // the body (its own half-edge) back to where it arrived (the previous one).
+                let start = self.points[i];
+                let end = self.points[if i == 0 { n - 1 } else { i - 1 }];
                 if start == end {
                     continue;
                 }
                 return Some(ExposedArc {
-                    body: net.space.body_of(net.tail_node(h_out)),
-                    pore: net.pore_of_face(f as u32),
+                    body: net.space.body_of(self.tails[i]),
+                    pore: self.pore,
                     start,
                     end,
                     whole_outline: false,
                 });
             }
-            self.face += 1;
+            // Open the next pore or hole walk.
+            let Some(f) = (self.face..faces.n_slots()).find(|&f| {
+                faces.live[f] && matches!(faces.class[f], FaceClass::Pore | FaceClass::Hole)
+            }) else {
+                self.face = faces.n_slots();
+                self.points = &[];
+                self.tails = &[];
+                break;
+            };
+            self.face = f + 1;
             self.visit = 0;
+            let (_, tails, points) = faces.walk_tails_points(f as u32);
+            self.tails = tails;
+            self.points = points;
+            self.pore = net.pore_of_face(f as u32);
         }
         if self.floater < net.floaters.len() {
             let p = net.floaters[self.floater];
