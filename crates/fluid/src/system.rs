@@ -31,10 +31,11 @@
 //! 2e-15, about 9ε; see `transient.rs` for what it means for the pressures).
 //!
 //! Invariants: the pattern depends only on the number of pores, the conduit pore pairs and
-//! the fixed mask; the symbolic factorisation (elimination tree, supernodes) is computed
-//! once per pattern and reused for every numeric factorisation while the pattern is
-//! unchanged. Values are refilled in place through the precomputed slot map, so a step
-//! allocates nothing.
+//! the fixed mask; its analysis (elimination order, elimination tree, column pointers of
+//! L) is computed once per pattern and reused for every numeric factorisation while the
+//! pattern is unchanged. Values are refilled in place through the precomputed slot map,
+//! and the factor's buffers outlive pattern changes, so a step allocates only when the
+//! system outgrows every earlier one.
 //!
 //! **Elimination order.** The fill-reducing order is kept beside the pattern. A fresh AMD
 //! ordering is computed for a new system, or when a new pattern comes without a map from
@@ -47,26 +48,33 @@
 //! it is part of the serialized state ([`SpdSystem::elimination_order`]): restoring it
 //! gives the same factor, bit for bit.
 //!
-//! faer 0.24 API used: `amd::order_maybe_unsorted` for a fresh ordering (the call
-//! `factorize_symbolic_cholesky` makes for `SymmetricOrdering::Amd`), then
-//! `factorize_symbolic_cholesky` with `SymmetricOrdering::Custom` once per pattern, then
-//! `SymbolicCholesky::factorize_numeric_llt` and `LltRef::solve_in_place_with_conj` per
-//! step, with the factor values and workspace kept between steps and the parallelism
-//! passed explicitly. The high-level `SymbolicLlt::try_new` / `Llt::try_new_with_symbolic`
-//! pair wraps exactly these calls but allocates the factor and workspace on every call and
-//! reads faer's process-wide parallelism setting, which a library should not change; and
-//! `SparseColMat::new_from_argsort` would allocate a fresh value array per step where the
-//! slot map refills the existing one.
+//! faer 0.24 API used: `amd::order_maybe_unsorted` for a fresh ordering; then, at every
+//! numeric factorisation, `permute_self_adjoint_to_unsorted` (P A Pᵀ),
+//! `simplicial::prefactorize_symbolic_cholesky` (elimination tree and column counts) and
+//! `simplicial::factorize_simplicial_numeric_llt_with_row_idx` (the up-looking LLᵀ, which
+//! finds each row's pattern as it goes); the solves gather by P and call the sparse
+//! triangular solves with L and Lᵀ. These are the calls faer's `SymbolicCholesky` makes for
+//! its simplicial kind (the one it picks for these planar networks, and the faster one: see
+//! docs/fluid.md "Simplicial or supernodal"), with the same arithmetic, so L is the same bit
+//! for bit. What the lower level saves: `factorize_symbolic_cholesky` computes the row
+//! pattern of L once more in a pass of its own (and checks it), and allocates a new
+//! analysis on every pattern change; here the numeric pass fills the pattern and every
+//! buffer is reused. On the 10,000-disc coupled run, where the pattern changes at nearly
+//! every step, that took the fluid stage from 4.2–4.4 to 3.4 ms per step. The high-level
+//! `Llt` types also read faer's process-wide parallelism setting, which a library should
+//! not change; and `SparseColMat::new_from_argsort` would allocate a fresh value array per
+//! step where the slot map refills the existing one.
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::solvers::LltError;
 use faer::perm::PermRef;
-use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
-    factorize_symbolic_cholesky,
+use faer::sparse::linalg::amd;
+use faer::sparse::linalg::cholesky::simplicial;
+use faer::sparse::linalg::triangular_solve::{
+    solve_lower_triangular_in_place, solve_lower_triangular_transpose_in_place,
 };
-use faer::sparse::linalg::{SupernodalThreshold, amd};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use faer::sparse::utils::{permute_self_adjoint_scratch, permute_self_adjoint_to_unsorted};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
 use crate::error::{FluidError, Result};
@@ -80,11 +88,6 @@ pub(crate) const NONE: usize = usize::MAX;
 /// AMD ordering is computed. The numeric factorisation and the solves cost about in
 /// proportion to the fill, so the bound caps their extra cost at 25 %.
 pub const REORDER_FILL_RATIO: f64 = 1.25;
-
-/// Which numeric Cholesky faer computes: simplicial (column by column) or supernodal
-/// (dense blocks). Measured on the 8,197-pore network of the 10,000-disc assembly and the
-/// 5,002-pore OpenPNM network (`benches/fluid.rs`, docs/fluid.md "Performance").
-const FACTORISATION_KIND: SupernodalThreshold = SupernodalThreshold::AUTO;
 
 /// Sparsity pattern of the free-pore system and the slot map of every conduit.
 #[derive(Clone, Debug)]
@@ -201,23 +204,265 @@ impl Pattern {
     }
 }
 
-/// Numeric Cholesky factor with its symbolic analysis and workspace.
+/// Simplicial Cholesky factor L of P A Pᵀ (P the elimination order), with the analysis of
+/// the current pattern and every buffer the factorisations and solves use. The buffers
+/// outlive pattern changes (a new analysis refills them), so a step allocates only when
+/// the system grows past every earlier size.
 struct Factor {
-    symbolic: SymbolicCholesky<usize>,
+    /// Whether the analysis below belongs to the current pattern and order.
+    analysed: bool,
+    /// The elimination order: position → free row, and its inverse.
+    perm_fwd: Vec<usize>,
+    perm_inv: Vec<usize>,
+    /// Upper triangle of P A Pᵀ, refilled from the assembled values at every numeric
+    /// factorisation (faer's permutation, the one its `SymbolicCholesky` applies).
+    permuted_col_ptr: Vec<usize>,
+    permuted_row_idx: Vec<usize>,
+    permuted_values: Vec<f64>,
+    /// Elimination tree and column counts of P A Pᵀ (recomputed with every numeric
+    /// factorisation: faer hands out the tree only from the call that fills it).
+    etree: Vec<isize>,
+    col_counts: Vec<usize>,
+    /// Columns of L: pointers from the analysis, row indices and values from the numeric
+    /// factorisation (diagonal first in each column).
+    l_col_ptr: Vec<usize>,
+    l_row_idx: Vec<usize>,
     l_values: Vec<f64>,
+    /// Right-hand side in elimination order during a solve.
+    permuted_rhs: Vec<f64>,
     workspace: MemBuffer,
+    workspace_req: StackReq,
     /// The assembled values the numeric factor was computed from; empty before the first
-    /// numeric factorisation of this symbolic one.
+    /// numeric factorisation of this analysis.
     source: Vec<f64>,
     /// Whether `source` equals the current assembled values (the factor is exact, not
     /// stale).
     numeric_ready: bool,
 }
 
+impl Default for Factor {
+    fn default() -> Self {
+        Self {
+            analysed: false,
+            perm_fwd: Vec::new(),
+            perm_inv: Vec::new(),
+            permuted_col_ptr: Vec::new(),
+            permuted_row_idx: Vec::new(),
+            permuted_values: Vec::new(),
+            etree: Vec::new(),
+            col_counts: Vec::new(),
+            l_col_ptr: Vec::new(),
+            l_row_idx: Vec::new(),
+            l_values: Vec::new(),
+            permuted_rhs: Vec::new(),
+            workspace: MemBuffer::new(StackReq::EMPTY),
+            workspace_req: StackReq::EMPTY,
+            source: Vec::new(),
+            numeric_ready: false,
+        }
+    }
+}
+
 impl Factor {
-    /// Whether a numeric factorisation has been computed (exact or stale).
+    /// Whether a numeric factorisation of the current analysis exists (exact or stale).
     fn has_numeric(&self) -> bool {
-        !self.source.is_empty()
+        self.analysed && !self.source.is_empty()
+    }
+
+    /// Forgets the analysis and the numeric factor; the buffers stay for the next one.
+    fn invalidate(&mut self) {
+        self.analysed = false;
+        self.source.clear();
+        self.numeric_ready = false;
+    }
+
+    /// Entries of L for the analysed pattern.
+    fn l_nnz(&self) -> usize {
+        self.l_col_ptr.last().copied().unwrap_or(0)
+    }
+
+    /// Makes the workspace hold at least `req`.
+    fn reserve_workspace(&mut self, req: StackReq) {
+        let needed = self.workspace_req.or(req);
+        if needed != self.workspace_req {
+            self.workspace = MemBuffer::new(needed);
+            self.workspace_req = needed;
+        }
+    }
+
+    /// Fills the upper triangle of P A Pᵀ from `a` and recomputes its elimination tree
+    /// and column counts; calls `then` with the tree.
+    fn permute_and_prefactorize<R>(
+        &mut self,
+        a: SparseColMatRef<'_, usize, f64>,
+        then: impl FnOnce(simplicial::EliminationTreeRef<'_, usize>, Parts<'_>) -> R,
+    ) -> R {
+        let n = self.perm_fwd.len();
+        let perm = PermRef::new_checked(&self.perm_fwd, &self.perm_inv, n);
+        permute_self_adjoint_to_unsorted(
+            &mut self.permuted_values,
+            &mut self.permuted_col_ptr,
+            &mut self.permuted_row_idx,
+            a,
+            perm,
+            Side::Upper,
+            Side::Upper,
+            MemStack::new(&mut self.workspace),
+        );
+        let permuted = SymbolicSparseColMatRef::new_unsorted_checked(
+            n,
+            n,
+            &self.permuted_col_ptr,
+            None,
+            &self.permuted_row_idx,
+        );
+        let etree = simplicial::prefactorize_symbolic_cholesky(
+            &mut self.etree,
+            &mut self.col_counts,
+            permuted,
+            MemStack::new(&mut self.workspace),
+        );
+        then(
+            etree,
+            Parts {
+                permuted: SparseColMatRef::new(permuted, &self.permuted_values),
+                col_counts: &self.col_counts,
+                l_col_ptr: &mut self.l_col_ptr,
+                l_row_idx: &mut self.l_row_idx,
+                l_values: &mut self.l_values,
+                workspace: &mut self.workspace,
+            },
+        )
+    }
+
+    /// Analyses pattern `a` in elimination order `order` (position → free row) — the
+    /// permutation, the elimination tree and the column pointers of L — and, if L then
+    /// holds at most `max_l_nnz` entries, factorises `a`'s values with that same tree and
+    /// returns the outcome. `None`: over the bound, nothing analysed.
+    fn analyse(
+        &mut self,
+        a: SparseColMatRef<'_, usize, f64>,
+        order: &[usize],
+        max_l_nnz: f64,
+    ) -> Option<std::result::Result<(), LltError>> {
+        let n = order.len();
+        let nnz = a.symbolic().row_idx().len();
+        self.invalidate();
+        self.perm_fwd.clear();
+        self.perm_fwd.extend_from_slice(order);
+        self.perm_inv.resize(n, 0);
+        for (position, &row) in order.iter().enumerate() {
+            self.perm_inv[row] = position;
+        }
+        self.permuted_col_ptr.resize(n + 1, 0);
+        self.permuted_row_idx.resize(nnz, 0);
+        self.permuted_values.resize(nnz, 0.0);
+        self.etree.resize(n, 0);
+        self.col_counts.resize(n, 0);
+        self.permuted_rhs.resize(n, 0.0);
+        self.reserve_workspace(StackReq::any_of(&[
+            permute_self_adjoint_scratch::<usize>(n),
+            simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(n, nnz),
+            simplicial::factorize_simplicial_numeric_llt_scratch::<usize, f64>(n),
+        ]));
+        let outcome = self.permute_and_prefactorize(a, |etree, parts| {
+            parts.l_col_ptr.clear();
+            parts.l_col_ptr.push(0);
+            let mut total = 0;
+            for &count in parts.col_counts {
+                total += count;
+                parts.l_col_ptr.push(total);
+            }
+            if total as f64 > max_l_nnz {
+                return None;
+            }
+            parts.l_row_idx.resize(total, 0);
+            parts.l_values.resize(total, 0.0);
+            trim_excess(parts.l_row_idx);
+            trim_excess(parts.l_values);
+            Some(parts.factorize(etree))
+        });
+        self.analysed = outcome.is_some();
+        outcome
+    }
+
+    /// Numeric factorisation of `a` on the analysed pattern: row indices and values of L.
+    fn refactorize(
+        &mut self,
+        a: SparseColMatRef<'_, usize, f64>,
+    ) -> std::result::Result<(), LltError> {
+        debug_assert!(self.analysed);
+        self.permute_and_prefactorize(a, |etree, parts| parts.factorize(etree))
+    }
+
+    /// Solves L Lᵀ (P x) = P rhs in place.
+    fn solve_in_place(&mut self, rhs: &mut [f64], par: Par) {
+        let n = self.perm_fwd.len();
+        for (x, &row) in self.permuted_rhs.iter_mut().zip(&self.perm_fwd) {
+            *x = rhs[row];
+        }
+        let l = SparseColMatRef::new(
+            SymbolicSparseColMatRef::new_unsorted_checked(
+                n,
+                n,
+                &self.l_col_ptr,
+                None,
+                &self.l_row_idx,
+            ),
+            &self.l_values,
+        );
+        solve_lower_triangular_in_place(
+            l,
+            Conj::No,
+            MatMut::from_column_major_slice_mut(&mut self.permuted_rhs, n, 1),
+            par,
+        );
+        solve_lower_triangular_transpose_in_place(
+            l,
+            Conj::Yes,
+            MatMut::from_column_major_slice_mut(&mut self.permuted_rhs, n, 1),
+            par,
+        );
+        for (&x, &row) in self.permuted_rhs.iter().zip(&self.perm_fwd) {
+            rhs[row] = x;
+        }
+    }
+}
+
+/// The borrowed pieces of a [`Factor`] its numeric factorisation works on.
+struct Parts<'a> {
+    permuted: SparseColMatRef<'a, usize, f64>,
+    col_counts: &'a [usize],
+    l_col_ptr: &'a mut Vec<usize>,
+    l_row_idx: &'a mut Vec<usize>,
+    l_values: &'a mut Vec<f64>,
+    workspace: &'a mut MemBuffer,
+}
+
+impl Parts<'_> {
+    /// faer's up-looking simplicial LLᵀ of the permuted matrix, filling the row indices
+    /// and values of L under the column pointers of the analysis.
+    fn factorize(
+        self,
+        etree: simplicial::EliminationTreeRef<'_, usize>,
+    ) -> std::result::Result<(), LltError> {
+        simplicial::factorize_simplicial_numeric_llt_with_row_idx::<usize, f64>(
+            self.l_values,
+            self.l_row_idx,
+            self.l_col_ptr,
+            etree,
+            self.permuted,
+            Default::default(),
+            MemStack::new(self.workspace),
+        )
+        .map(|_| ())
+    }
+}
+
+/// Gives back capacity beyond twice the length (a factor that shrank a lot).
+fn trim_excess<T>(v: &mut Vec<T>) {
+    if v.capacity() > 2 * v.len() {
+        v.shrink_to_fit();
     }
 }
 
@@ -225,7 +470,7 @@ impl Factor {
 pub(crate) struct SpdSystem {
     pattern: Pattern,
     values: Vec<f64>,
-    factor: Option<Factor>,
+    factor: Factor,
     par: Par,
     /// Elimination order of the current pattern (free rows, first eliminated first), or
     /// `None` to compute a fresh AMD ordering at the next factorisation.
@@ -261,7 +506,7 @@ impl SpdSystem {
         Self {
             pattern,
             values: vec![0.0; nnz],
-            factor: None,
+            factor: Factor::default(),
             par,
             order: None,
             amd_fill_per_row: 0.0,
@@ -312,7 +557,7 @@ impl SpdSystem {
                 });
             }
         }
-        self.factor = None;
+        self.factor.invalidate();
         self.order = state.order;
         self.amd_fill_per_row = state.amd_fill_per_row;
         Ok(())
@@ -332,7 +577,7 @@ impl SpdSystem {
     pub fn set_pattern_tracked(&mut self, pattern: Pattern, previous: Option<&[usize]>) -> bool {
         let same = self.pattern.same_structure(&pattern);
         if !same {
-            self.factor = None;
+            self.factor.invalidate();
             self.values = vec![0.0; pattern.nnz()];
             self.order = match (self.order.take(), previous) {
                 (Some(order), Some(previous)) => {
@@ -340,8 +585,8 @@ impl SpdSystem {
                 }
                 _ => None,
             };
-        } else if let Some(f) = &mut self.factor {
-            f.numeric_ready = false;
+        } else {
+            self.factor.numeric_ready = false;
         }
         self.pattern = pattern;
         same
@@ -375,83 +620,59 @@ impl SpdSystem {
                 v[slot] -= ck;
             }
         }
-        if let Some(f) = &mut self.factor {
-            f.numeric_ready = false;
-        }
+        self.factor.numeric_ready = false;
     }
 
     fn matrix(&self) -> SparseColMatRef<'_, usize, f64> {
         SparseColMatRef::new(self.pattern.symbolic.as_ref(), &self.values)
     }
 
-    /// Numeric Cholesky factorisation of the assembled values; computes the symbolic
-    /// factorisation first if this pattern has none yet.
+    /// Numeric Cholesky factorisation of the assembled values; analyses the pattern first
+    /// (elimination order, tree, column pointers) if it has no analysis yet.
     pub fn factorize(&mut self) -> Result<()> {
-        if self.pattern.n() == 0 {
+        let n = self.pattern.n();
+        if n == 0 {
             return Ok(());
         }
-        if self.factor.is_none() {
-            let n = self.pattern.n();
-            let carried = match self.order.take() {
-                Some(order) => {
-                    let symbolic = self.symbolic_with(&order)?;
-                    let bound = REORDER_FILL_RATIO * self.amd_fill_per_row * n as f64;
-                    (symbolic.len_val() as f64 <= bound).then_some((symbolic, order))
-                }
-                None => None,
-            };
-            let (symbolic, order) = match carried {
-                Some(kept) => kept,
+        let matrix = SparseColMatRef::new(self.pattern.symbolic.as_ref(), &self.values);
+        let result = if self.factor.analysed {
+            self.factor.refactorize(matrix)
+        } else {
+            let bound = REORDER_FILL_RATIO * self.amd_fill_per_row * n as f64;
+            let carried = self.order.take().and_then(|order| {
+                let result = self.factor.analyse(matrix, &order, bound)?;
+                self.order = Some(order);
+                Some(result)
+            });
+            let result = match carried {
+                Some(result) => result,
                 None => {
                     let order = self.amd_order()?;
-                    let symbolic = self.symbolic_with(&order)?;
-                    self.amd_fill_per_row = symbolic.len_val() as f64 / n as f64;
+                    let result = self
+                        .factor
+                        .analyse(matrix, &order, f64::INFINITY)
+                        .expect("an unbounded analysis always factorises");
+                    self.amd_fill_per_row = self.factor.l_nnz() as f64 / n as f64;
                     self.amd_count += 1;
-                    (symbolic, order)
+                    self.order = Some(order);
+                    result
                 }
             };
-            self.order = Some(order);
-            let req = StackReq::or(
-                symbolic.factorize_numeric_llt_scratch::<f64>(self.par, Default::default()),
-                symbolic.solve_in_place_scratch::<f64>(1, self.par),
-            );
-            let l_values = vec![0.0; symbolic.len_val()];
             self.symbolic_count += 1;
-            self.factor = Some(Factor {
-                symbolic,
-                l_values,
-                workspace: MemBuffer::new(req),
-                source: Vec::new(),
-                numeric_ready: false,
-            });
-        }
-        let par = self.par;
-        let matrix = SparseColMatRef::new(self.pattern.symbolic.as_ref(), &self.values);
-        let f = self.factor.as_mut().expect("factor was just created");
-        let result = f
-            .symbolic
-            .factorize_numeric_llt::<f64>(
-                &mut f.l_values,
-                matrix,
-                Side::Upper,
-                Default::default(),
-                par,
-                MemStack::new(&mut f.workspace),
-                Default::default(),
-            )
-            .map_err(|e| match e {
+            result
+        };
+        self.numeric_count += 1;
+        let f = &mut self.factor;
+        f.source.clear();
+        if let Err(e) = result {
+            // A failed factorisation leaves no usable factor behind.
+            f.numeric_ready = false;
+            return Err(match e {
                 LltError::NonPositivePivot { index } => {
                     FluidError::NotPositiveDefinite { row: index }
                 }
             });
-        self.numeric_count += 1;
-        if let Err(e) = result {
-            // A failed factorisation leaves no usable factor behind.
-            f.source.clear();
-            f.numeric_ready = false;
-            return Err(e);
         }
-        f.source.clear();
         f.source.extend_from_slice(&self.values);
         f.numeric_ready = true;
         Ok(())
@@ -460,7 +681,7 @@ impl SpdSystem {
     /// Whether a numeric factor of the current pattern exists, exact or stale (computed
     /// from earlier values): the preconditioner [`SpdSystem::solve_pcg`] needs.
     pub fn has_factor(&self) -> bool {
-        self.pattern.n() > 0 && self.factor.as_ref().is_some_and(Factor::has_numeric)
+        self.pattern.n() > 0 && self.factor.has_numeric()
     }
 
     /// The assembled values the current numeric factor was computed from, or `None`
@@ -468,9 +689,8 @@ impl SpdSystem {
     /// factor (see [`SpdSystem::restore_factor`]).
     pub fn factor_source(&self) -> Option<&[f64]> {
         self.factor
-            .as_ref()
-            .filter(|f| !f.source.is_empty())
-            .map(|f| f.source.as_slice())
+            .has_numeric()
+            .then_some(self.factor.source.as_slice())
     }
 
     /// Recomputes the numeric factor from `source`, values saved by
@@ -518,27 +738,6 @@ impl SpdSystem {
         Ok(fwd)
     }
 
-    /// The symbolic factorisation of the current pattern in elimination order `order`.
-    fn symbolic_with(&self, order: &[usize]) -> Result<SymbolicCholesky<usize>> {
-        let n = order.len();
-        let mut inv = vec![0usize; n];
-        for (position, &row) in order.iter().enumerate() {
-            inv[row] = position;
-        }
-        factorize_symbolic_cholesky(
-            self.pattern.symbolic.as_ref(),
-            Side::Upper,
-            SymmetricOrdering::Custom(PermRef::new_checked(order, &inv, n)),
-            CholeskySymbolicParams {
-                supernodal_flop_ratio_threshold: FACTORISATION_KIND,
-                ..Default::default()
-            },
-        )
-        .map_err(|e| FluidError::LinearAlgebra {
-            message: format!("{e:?}"),
-        })
-    }
-
     /// Solves A x = rhs in place with the current factorisation ([`SpdSystem::factorize`]
     /// must have succeeded since the last assembly).
     pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
@@ -547,18 +746,11 @@ impl SpdSystem {
         if n == 0 {
             return;
         }
-        let par = self.par;
-        let f = self
-            .factor
-            .as_mut()
-            .expect("solve_in_place called before factorize");
-        debug_assert!(f.numeric_ready, "solve_in_place called on stale factor");
-        LltRef::new(&f.symbolic, &f.l_values).solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(rhs, n, 1),
-            par,
-            MemStack::new(&mut f.workspace),
+        debug_assert!(
+            self.factor.numeric_ready,
+            "solve_in_place called on a stale or missing factor"
         );
+        self.factor.solve_in_place(rhs, self.par);
     }
 
     /// y = A x, from the stored upper triangle.
@@ -701,18 +893,12 @@ impl SpdSystem {
 
     /// z = M⁻¹ r with the current (possibly stale) factor M = L Lᵀ.
     fn precondition(&mut self, r: &[f64], z: &mut [f64]) {
-        let n = self.pattern.n();
-        z.copy_from_slice(r);
-        let f = self
-            .factor
-            .as_mut()
-            .expect("precondition called without a factor");
-        LltRef::new(&f.symbolic, &f.l_values).solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(z, n, 1),
-            Par::Seq,
-            MemStack::new(&mut f.workspace),
+        debug_assert!(
+            self.factor.has_numeric(),
+            "precondition called without a factor"
         );
+        z.copy_from_slice(r);
+        self.factor.solve_in_place(z, Par::Seq);
     }
 
     /// Jacobi-preconditioned conjugate gradients on A x = b, starting from the given `x`
