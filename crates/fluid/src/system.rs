@@ -224,9 +224,12 @@ struct Factor {
     etree: Vec<isize>,
     col_counts: Vec<usize>,
     /// Columns of L: pointers from the analysis, row indices and values from the numeric
-    /// factorisation (diagonal first in each column).
+    /// factorisation (diagonal first in each column). After a successful numeric
+    /// factorisation the pointers and row indices move into `l_structure`, checked once,
+    /// so the solves that follow (several per step in PCG) do not check them again.
     l_col_ptr: Vec<usize>,
     l_row_idx: Vec<usize>,
+    l_structure: Option<SymbolicSparseColMat<usize>>,
     l_values: Vec<f64>,
     /// Right-hand side in elimination order during a solve.
     permuted_rhs: Vec<f64>,
@@ -253,6 +256,7 @@ impl Default for Factor {
             col_counts: Vec::new(),
             l_col_ptr: Vec::new(),
             l_row_idx: Vec::new(),
+            l_structure: None,
             l_values: Vec::new(),
             permuted_rhs: Vec::new(),
             workspace: MemBuffer::new(StackReq::EMPTY),
@@ -278,7 +282,33 @@ impl Factor {
 
     /// Entries of L for the analysed pattern.
     fn l_nnz(&self) -> usize {
-        self.l_col_ptr.last().copied().unwrap_or(0)
+        match &self.l_structure {
+            Some(structure) => structure.row_idx().len(),
+            None => self.l_col_ptr.last().copied().unwrap_or(0),
+        }
+    }
+
+    /// Moves L's pointers and row indices back out of `l_structure` for a new
+    /// factorisation to refill.
+    fn open_structure(&mut self) {
+        if let Some(structure) = self.l_structure.take() {
+            let (_, _, col_ptr, _, row_idx) = structure.into_parts();
+            self.l_col_ptr = col_ptr;
+            self.l_row_idx = row_idx;
+        }
+    }
+
+    /// Moves L's pointers and row indices into `l_structure` (after a successful numeric
+    /// factorisation), checking them once.
+    fn close_structure(&mut self) {
+        let n = self.perm_fwd.len();
+        self.l_structure = Some(SymbolicSparseColMat::new_unsorted_checked(
+            n,
+            n,
+            std::mem::take(&mut self.l_col_ptr),
+            None,
+            std::mem::take(&mut self.l_row_idx),
+        ));
     }
 
     /// Makes the workspace hold at least `req`.
@@ -348,6 +378,7 @@ impl Factor {
         let n = order.len();
         let nnz = a.symbolic().row_idx().len();
         self.invalidate();
+        self.open_structure();
         self.perm_fwd.clear();
         self.perm_fwd.extend_from_slice(order);
         self.perm_inv.resize(n, 0);
@@ -383,6 +414,9 @@ impl Factor {
             Some(parts.factorize(etree))
         });
         self.analysed = outcome.is_some();
+        if let Some(Ok(())) = outcome {
+            self.close_structure();
+        }
         outcome
     }
 
@@ -392,7 +426,12 @@ impl Factor {
         a: SparseColMatRef<'_, usize, f64>,
     ) -> std::result::Result<(), LltError> {
         debug_assert!(self.analysed);
-        self.permute_and_prefactorize(a, |etree, parts| parts.factorize(etree))
+        self.open_structure();
+        let result = self.permute_and_prefactorize(a, |etree, parts| parts.factorize(etree));
+        if result.is_ok() {
+            self.close_structure();
+        }
+        result
     }
 
     /// Solves L Lᵀ (P x) = P rhs in place.
@@ -401,16 +440,11 @@ impl Factor {
         for (x, &row) in self.permuted_rhs.iter_mut().zip(&self.perm_fwd) {
             *x = rhs[row];
         }
-        let l = SparseColMatRef::new(
-            SymbolicSparseColMatRef::new_unsorted_checked(
-                n,
-                n,
-                &self.l_col_ptr,
-                None,
-                &self.l_row_idx,
-            ),
-            &self.l_values,
-        );
+        let structure = self
+            .l_structure
+            .as_ref()
+            .expect("a solve follows a successful numeric factorisation");
+        let l = SparseColMatRef::new(structure.as_ref(), &self.l_values);
         solve_lower_triangular_in_place(
             l,
             Conj::No,
