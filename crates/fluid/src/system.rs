@@ -1082,3 +1082,104 @@ pub(crate) fn parallelism(threads: usize) -> Par {
         n => Par::rayon(n),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An nx × ny lattice of pores with conduits to the right and upwards; conductances
+    /// vary with the position so the values are not all alike.
+    fn lattice(nx: usize, ny: usize) -> (usize, Vec<Conduit>, Vec<f64>) {
+        let mut conduits = Vec::new();
+        let mut conductances = Vec::new();
+        for j in 0..ny {
+            for i in 0..nx {
+                let p = j * nx + i;
+                for q in [(i + 1 < nx).then(|| p + 1), (j + 1 < ny).then(|| p + nx)]
+                    .into_iter()
+                    .flatten()
+                {
+                    conduits.push(Conduit {
+                        pores: [p, q],
+                        length: 1.0,
+                    });
+                    conductances.push(1.0 + 0.37 * ((p * 7 + q * 3) % 11) as f64);
+                }
+            }
+        }
+        (nx * ny, conduits, conductances)
+    }
+
+    fn solve(system: &mut SpdSystem, n_pores: usize, conduits: &[Conduit], k: &[f64]) -> Vec<f64> {
+        system.assemble(|row| 0.5 + (row % 5) as f64, conduits, k, 3.0);
+        system.factorize().unwrap();
+        let mut x: Vec<f64> = (0..system.pattern().n())
+            .map(|i| (i as f64).sin())
+            .collect();
+        assert_eq!(x.len(), n_pores);
+        system.solve_in_place(&mut x);
+        x
+    }
+
+    #[test]
+    fn factor_buffers_reused_across_pattern_changes_give_a_fresh_systems_bits() {
+        // Growing and shrinking systems: every buffer of the reused factor is refilled,
+        // so nothing of an earlier, larger factor may leak into a later solution.
+        let sizes = [(6, 6), (3, 3), (9, 8), (5, 5), (9, 9), (2, 7)];
+        let (n0, c0, _) = lattice(sizes[0].0, sizes[0].1);
+        let mut reused = SpdSystem::new(Pattern::new(n0, &c0, &vec![false; n0]), Par::Seq);
+        for &(nx, ny) in &sizes {
+            let (n, conduits, k) = lattice(nx, ny);
+            let pattern = || Pattern::new(n, &conduits, &vec![false; n]);
+            reused.set_pattern_tracked(pattern(), None);
+            let mut fresh = SpdSystem::new(pattern(), Par::Seq);
+            let from_reused = solve(&mut reused, n, &conduits, &k);
+            let from_fresh = solve(&mut fresh, n, &conduits, &k);
+            assert_eq!(from_reused, from_fresh, "{nx} x {ny} lattice");
+            // And the solution solves the system: A x = b to rounding.
+            let b: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+            let mut ax = vec![0.0; n];
+            fresh.multiply(&from_fresh, &mut ax);
+            for (lhs, rhs) in ax.iter().zip(&b) {
+                assert!(
+                    (lhs - rhs).abs() <= 1e-12 * (1.0 + rhs.abs()),
+                    "{lhs} vs {rhs}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_system_that_is_not_positive_definite_is_a_typed_error_and_a_valid_one_then_factorises() {
+        let (n, conduits, k) = lattice(4, 3);
+        let mut system = SpdSystem::new(Pattern::new(n, &conduits, &vec![false; n]), Par::Seq);
+        // A strongly negative storage term on one row makes A indefinite.
+        system.assemble(
+            |row| if row == 5 { -100.0 } else { 1.0 },
+            &conduits,
+            &k,
+            1.0,
+        );
+        match system.factorize() {
+            Err(FluidError::NotPositiveDefinite { .. }) => {}
+            other => panic!("expected NotPositiveDefinite, got {other:?}"),
+        }
+        assert!(
+            !system.has_factor(),
+            "a failed factorisation leaves no factor"
+        );
+        assert!(system.factor_source().is_none());
+        // The same pattern with valid values factorises and solves.
+        let x = solve(&mut system, n, &conduits, &k);
+        let b: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+        let mut ax = vec![0.0; n];
+        system.multiply(&x, &mut ax);
+        for (lhs, rhs) in ax.iter().zip(&b) {
+            assert!(
+                (lhs - rhs).abs() <= 1e-12 * (1.0 + rhs.abs()),
+                "{lhs} vs {rhs}"
+            );
+        }
+        assert!(system.has_factor());
+    }
+}
