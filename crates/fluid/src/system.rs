@@ -1121,6 +1121,19 @@ mod tests {
         x
     }
 
+    /// A x equals the right-hand side `solve` used (sin i) to rounding.
+    fn assert_solves(system: &SpdSystem, x: &[f64]) {
+        let mut ax = vec![0.0; x.len()];
+        system.multiply(x, &mut ax);
+        for (i, lhs) in ax.iter().enumerate() {
+            let rhs = (i as f64).sin();
+            assert!(
+                (lhs - rhs).abs() <= 1e-12 * (1.0 + rhs.abs()),
+                "{lhs} vs {rhs}"
+            );
+        }
+    }
+
     #[test]
     fn factor_buffers_reused_across_pattern_changes_give_a_fresh_systems_bits() {
         // Growing and shrinking systems: every buffer of the reused factor is refilled,
@@ -1136,16 +1149,7 @@ mod tests {
             let from_reused = solve(&mut reused, n, &conduits, &k);
             let from_fresh = solve(&mut fresh, n, &conduits, &k);
             assert_eq!(from_reused, from_fresh, "{nx} x {ny} lattice");
-            // And the solution solves the system: A x = b to rounding.
-            let b: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
-            let mut ax = vec![0.0; n];
-            fresh.multiply(&from_fresh, &mut ax);
-            for (lhs, rhs) in ax.iter().zip(&b) {
-                assert!(
-                    (lhs - rhs).abs() <= 1e-12 * (1.0 + rhs.abs()),
-                    "{lhs} vs {rhs}"
-                );
-            }
+            assert_solves(&fresh, &from_fresh);
         }
     }
 
@@ -1171,15 +1175,7 @@ mod tests {
         assert!(system.factor_source().is_none());
         // The same pattern with valid values factorises and solves.
         let x = solve(&mut system, n, &conduits, &k);
-        let b: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
-        let mut ax = vec![0.0; n];
-        system.multiply(&x, &mut ax);
-        for (lhs, rhs) in ax.iter().zip(&b) {
-            assert!(
-                (lhs - rhs).abs() <= 1e-12 * (1.0 + rhs.abs()),
-                "{lhs} vs {rhs}"
-            );
-        }
+        assert_solves(&system, &x);
         assert!(system.has_factor());
     }
 }
