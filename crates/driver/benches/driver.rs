@@ -28,6 +28,8 @@
 //! `POREDEM_BENCH_PARTICLES` and `POREDEM_BENCH_STEPS`), the child also prints on stderr its
 //! coupled milliseconds per step, by stage, and the solver's counts: a quick way to
 //! compare solver settings on one prepared sample without preparing it again.
+//! `POREDEM_BENCH_CHILD_THREADS` (default 1) sets the child's pool size, to compare thread
+//! counts the same way.
 
 use std::time::Instant;
 
@@ -105,7 +107,7 @@ fn memory_child(sample_path: &str) {
     let mut run_config = config.clone();
     run_config.experiment = ExperimentKind::Undrained;
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
+        .num_threads(env_or("POREDEM_BENCH_CHILD_THREADS", 1))
         .build()
         .expect("thread pool");
     let (rss_after_building_test, rss_after_first_step, rss_at_end) = pool.install(|| {
@@ -129,14 +131,15 @@ fn memory_child(sample_path: &str) {
             let f = c.fluid();
             eprintln!(
                 "child: {steps} coupled steps, {:.3} ms/step; solve {:.3}, pores {:.3}, \
-                 transfer {:.3}, loads {:.3} ms/step; {} pattern changes, {} numeric \
-                 factorisations, {} PCG solves, {} PCG iterations",
+                 transfer {:.3}, loads {:.3} ms/step; {} pattern changes, {} fresh AMD \
+                 orderings, {} numeric factorisations, {} PCG solves, {} PCG iterations",
                 1e3 * seconds / steps as f64,
                 per_step(t.flow),
                 per_step(t.pores),
                 per_step(t.transfer),
                 per_step(t.loads),
                 c.counts().pattern_rebuilds,
+                f.amd_orderings(),
                 f.numeric_factorisations(),
                 f.pcg_solves(),
                 f.pcg_iterations()
