@@ -15,7 +15,11 @@
 //!    symbolic factorisation kept when the pattern is unchanged, the elimination order
 //!    carried over through the pore groups when it changed); otherwise only the pore volumes
 //!    and conduit lengths change ([`Fluid::update_geometry`]), so squeezing a pore raises
-//!    its pressure at once;
+//!    its pressure at once. Beside the transfer, on a second pool thread when there is
+//!    one, the exposed arcs are gathered and the pressure-independent part of the loads is
+//!    planned ([`LoadPlan`]: each body's arcs, the gaps inside its contacts sorted by
+//!    angle, the boundary's covered stretches). Both read the pore network only, so the
+//!    results are bitwise those of running them in sequence;
 //! 3. **stiffness** — on a topology change (and every [`STIFFNESS_REFRESH_STEPS`]) the
 //!    fluid stiffness `k_f = Σ B_f ℓ² t / A` per particle becomes the DEM's extra
 //!    stiffness and Δt is recomputed (SPEC §9), so the coupled run is stable by
@@ -23,10 +27,10 @@
 //! 4. **flow** — every `flow_interval` steps one implicit step of the accumulated time
 //!    (sub-cycling amortises the factorisation; between flow steps each pore is locally
 //!    undrained, which is exact for w);
-//! 5. **loads** — pressure forces and torques on every particle (closed outlines: the
-//!    lens arcs inside contacts carry the mean of the two pores' pressures, so a uniform
-//!    pressure gives no net force) and every ring segment, written into the DEM's external
-//!    inputs. The stretches of the boundary under grains (wall contacts, covered corners)
+//! 5. **loads** — the plan summed with the new pressures: pressure forces and torques on
+//!    every particle (closed outlines: the lens arcs inside contacts carry the mean of the
+//!    two pores' pressures, so a uniform pressure gives no net force) and every ring
+//!    segment, written into the DEM's external inputs. The stretches of the boundary under grains (wall contacts, covered corners)
 //!    carry the mean pressure of the pores either side too, so the fluid loads the whole
 //!    boundary and the ring reads the *total* stress `p′ + u`; its servo controls it.
 //!
@@ -50,7 +54,7 @@ use std::time::{Duration, Instant};
 use glam::DVec2;
 use poredem_dem::{Body as DemBody, Boundary, ContactPair, Simulation};
 use poredem_fluid::{
-    BoundarySegment, Conduit, ExposedArc, Fluid, FluidParams, FluidStiffness, Network,
+    BoundarySegment, Conduit, ExposedArc, Fluid, FluidParams, FluidStiffness, LoadPlan, Network,
     SolverOptions,
 };
 use poredem_geometry::Ellipse;
@@ -84,12 +88,15 @@ pub struct CouplingTimers {
     pub transfer: Duration,
     /// Implicit flow solves.
     pub flow: Duration,
-    /// Exposed arcs, the fluid stiffness, and the pressure forces and torques.
+    /// Exposed arcs and the load plan, the fluid stiffness, and the pressure forces and
+    /// torques. The arcs and the plan run beside the transfer: on a pool of two or more
+    /// threads the two overlap, so the stages can add up to more than the wall-clock time.
     pub loads: Duration,
 }
 
 impl CouplingTimers {
-    /// Sum of all stages.
+    /// Sum of all stages (more than the wall-clock time when transfer and load plan
+    /// overlapped).
     pub fn total(&self) -> Duration {
         self.pores + self.transfer + self.flow + self.loads
     }
@@ -146,11 +153,14 @@ pub struct PoreFluidCoupling {
     shapes: Vec<Ellipse>,
     appeared: Vec<[Body; 2]>,
     vanished: Vec<[Body; 2]>,
-    arcs: Vec<ExposedArc>,
-    reference_points: Vec<DVec2>,
-    closed_outline: Vec<bool>,
-    /// The boundary polygon's segments in chain order (scratch, refilled every load).
+    /// The boundary polygon's segments in chain order and their reference points
+    /// (scratch, refilled every step).
     boundary_chain: Vec<BoundarySegment>,
+    segment_centres: Vec<DVec2>,
+    /// The exposed arcs of every body and the pressure-independent part of their loads,
+    /// rebuilt every step from the pore network.
+    #[serde(skip)]
+    load_plan: LoadPlan,
     new_content: Vec<f64>,
     lengths: Vec<f64>,
     /// For each new pore, an old pore it descends from (scratch of a topology change).
@@ -169,18 +179,6 @@ fn pores_body(body: DemBody) -> Body {
 
 fn pores_pair(pair: &ContactPair) -> [Body; 2] {
     [pores_body(pair.a), pores_body(pair.b)]
-}
-
-/// Give back a reused buffer's excess capacity once it is more than a quarter above its
-/// length, keeping an eighth as headroom. The exposed arcs are gathered from an iterator
-/// of unknown length, so `Vec`'s doubling would otherwise leave up to half of this, one
-/// of a run's largest buffers (about 2 MB on 10,000 discs), unused for the whole run; the
-/// count changes by a few arcs per step, so the trim reallocates rarely.
-fn trim_excess<T>(buffer: &mut Vec<T>) {
-    let len = buffer.len();
-    if buffer.capacity() > len + len / 4 {
-        buffer.shrink_to(len + len / 8);
-    }
 }
 
 fn particle_shapes<B: Boundary>(simulation: &Simulation<B>, shapes: &mut Vec<Ellipse>) {
@@ -276,16 +274,22 @@ impl PoreFluidCoupling {
             shapes,
             appeared: Vec::new(),
             vanished: Vec::new(),
-            arcs: Vec::new(),
-            reference_points: Vec::new(),
-            closed_outline: Vec::new(),
             boundary_chain: Vec::new(),
+            segment_centres: Vec::new(),
+            load_plan: LoadPlan::default(),
             new_content: Vec::new(),
             lengths,
             predecessors: Vec::new(),
             previous_pore: Vec::new(),
         };
-        coupling.gather_arcs(simulation);
+        coupling.gather_boundary(simulation);
+        plan_loads(
+            &coupling.network,
+            &coupling.shapes,
+            &coupling.segment_centres,
+            &coupling.boundary_chain,
+            &mut coupling.load_plan,
+        )?;
         coupling.refresh_stiffness(simulation)?;
         Ok(coupling)
     }
@@ -343,59 +347,63 @@ impl PoreFluidCoupling {
         self.counts.churn.accumulate(&churn);
         self.timers.pores += start.elapsed();
 
-        let start = Instant::now();
         let topology_changed = !self.appeared.is_empty()
             || !self.vanished.is_empty()
             || !self.network.transition().is_identity();
-        if topology_changed {
-            self.network
-                .transfer_fluid(self.fluid.fluid_content(), &mut self.new_content)?;
-            let network = fluid_network(
-                &self.network,
-                &self.drainage,
-                self.min_conduit_length,
-                &mut self.lengths,
-            )?;
-            // The pore groups tell which old pore each new one comes from, so the solver
-            // can carry its elimination order over instead of reordering from scratch.
-            self.network
-                .transition()
-                .predecessors_into(&mut self.predecessors);
-            self.previous_pore.clear();
-            self.previous_pore
-                .extend(self.predecessors.iter().map(|&p| {
-                    if p == u32::MAX {
-                        usize::MAX
-                    } else {
-                        p as usize
-                    }
-                }));
-            let change = self.fluid.replace_network_tracked(
-                network,
-                std::mem::take(&mut self.new_content),
-                None,
-                &self.previous_pore,
-            )?;
-            self.counts.topology_changes += 1;
-            if change == poredem_fluid::PatternChange::Rebuilt {
-                self.counts.pattern_rebuilds += 1;
-            }
-        } else {
-            self.lengths.clear();
-            self.lengths.extend(
-                self.network
-                    .conduits()
-                    .map(|c| c.length.max(self.min_conduit_length)),
-            );
-            self.fluid
-                .update_geometry(self.network.pore_areas(), Some(&self.lengths))?;
-        }
-        self.timers.transfer += start.elapsed();
+        // The fluid takes the new network while the exposed arcs are gathered and the load
+        // plan is built: both read the pore network only and write disjoint state, so on a
+        // pool of two or more threads they run side by side, with the same bits as in
+        // sequence (each branch is sequential and reads the same inputs).
+        self.gather_boundary(simulation);
+        let Self {
+            network,
+            fluid,
+            drainage,
+            min_conduit_length,
+            lengths,
+            new_content,
+            predecessors,
+            previous_pore,
+            counts,
+            timers,
+            boundary_chain,
+            segment_centres,
+            load_plan,
+            shapes,
+            ..
+        } = self;
+        let (transfer, plan) = rayon::join(
+            || {
+                let start = Instant::now();
+                let result = transfer_to_fluid(
+                    network,
+                    fluid,
+                    topology_changed,
+                    drainage,
+                    *min_conduit_length,
+                    lengths,
+                    new_content,
+                    predecessors,
+                    previous_pore,
+                    counts,
+                );
+                (result, start.elapsed())
+            },
+            || {
+                let start = Instant::now();
+                let result =
+                    plan_loads(network, shapes, segment_centres, boundary_chain, load_plan);
+                (result, start.elapsed())
+            },
+        );
+        timers.transfer += transfer.1;
+        timers.loads += plan.1;
+        transfer.0?;
+        plan.0?;
 
         // The stiffness (and with it Δt) is refreshed before the flow step, so the flow
         // advances by the Δt this DEM step integrates with and the two clocks agree.
         let start = Instant::now();
-        self.gather_arcs(simulation);
         self.steps_since_stiffness += 1;
         if topology_changed || self.steps_since_stiffness >= STIFFNESS_REFRESH_STEPS {
             self.refresh_stiffness(simulation)?;
@@ -420,37 +428,14 @@ impl PoreFluidCoupling {
         Ok(())
     }
 
-    fn gather_arcs<B: Boundary>(&mut self, simulation: &Simulation<B>) {
+    /// Refills the boundary chain and the ring segments' reference points from the
+    /// simulation's current state.
+    fn gather_boundary<B: Boundary>(&mut self, simulation: &Simulation<B>) {
         let n = self.shapes.len();
-        self.arcs.clear();
-        self.arcs
-            .extend(self.network.exposed_arcs().map(|a| ExposedArc {
-                body: match a.body {
-                    Body::Particle(i) => i as usize,
-                    Body::Segment(k) => n + k as usize,
-                },
-                pore: a.pore as usize,
-                start: a.start,
-                end: a.end,
-            }));
-        trim_excess(&mut self.arcs);
         let walls = simulation.boundary().walls();
-        self.reference_points.clear();
-        self.reference_points
-            .extend(self.shapes.iter().map(|e| e.centre()));
-        self.reference_points
+        self.segment_centres.clear();
+        self.segment_centres
             .extend((0..walls.segment_count()).map(|k| walls.shape(k).centre()));
-        self.closed_outline.clear();
-        self.closed_outline.resize(n, true);
-        self.closed_outline.resize(n + walls.segment_count(), false);
-    }
-
-    fn apply_loads<B: Boundary>(
-        &mut self,
-        simulation: &mut Simulation<B>,
-    ) -> Result<(), DriverError> {
-        let n = self.shapes.len();
-        let walls = simulation.boundary().walls();
         self.boundary_chain.clear();
         self.boundary_chain
             .extend((0..walls.segment_count()).map(|k| {
@@ -461,12 +446,14 @@ impl PoreFluidCoupling {
                     end,
                 }
             }));
-        let loads = self.fluid.pressure_loads_closed_with_boundary(
-            &self.arcs,
-            &self.reference_points,
-            &self.closed_outline,
-            &self.boundary_chain,
-        )?;
+    }
+
+    fn apply_loads<B: Boundary>(
+        &mut self,
+        simulation: &mut Simulation<B>,
+    ) -> Result<(), DriverError> {
+        let n = self.shapes.len();
+        let loads = self.fluid.planned_loads(&self.load_plan)?;
         let (particles, walls) = loads.split_at(n);
         for (f, l) in simulation.external_forces_mut().iter_mut().zip(particles) {
             *f = l.force;
@@ -487,9 +474,10 @@ impl PoreFluidCoupling {
         &mut self,
         simulation: &mut Simulation<B>,
     ) -> Result<(), DriverError> {
-        self.stiffness = self
-            .fluid
-            .fluid_stiffness(&self.arcs, self.reference_points.len())?;
+        self.stiffness = self.fluid.fluid_stiffness(
+            self.load_plan.arcs(),
+            self.load_plan.reference_points().len(),
+        )?;
         let n = self.shapes.len();
         simulation
             .extra_stiffness_mut()
@@ -579,6 +567,86 @@ fn ring_points(walls: &poredem_dem::WallSet, ring: &mut Vec<DVec2>) -> Result<()
                 )],
             });
         }
+    }
+    Ok(())
+}
+
+/// Rebuilds `plan` from the exposed arcs of `network` with the fluid crate's body
+/// numbering: the particles (closed outlines, about their centres), then the ring
+/// segments (open, about `segment_centres`), loaded along `boundary`.
+fn plan_loads(
+    network: &PoreNetwork,
+    shapes: &[Ellipse],
+    segment_centres: &[DVec2],
+    boundary: &[BoundarySegment],
+    plan: &mut LoadPlan,
+) -> Result<(), DriverError> {
+    let n = shapes.len();
+    plan.rebuild(
+        network.exposed_arcs().map(|a| ExposedArc {
+            body: match a.body {
+                Body::Particle(i) => i as usize,
+                Body::Segment(k) => n + k as usize,
+            },
+            pore: a.pore as usize,
+            start: a.start,
+            end: a.end,
+        }),
+        shapes
+            .iter()
+            .map(|e| e.centre())
+            .chain(segment_centres.iter().copied()),
+        std::iter::repeat_n(true, n).chain(std::iter::repeat_n(false, segment_centres.len())),
+        boundary,
+        network.pore_areas().len(),
+    )?;
+    Ok(())
+}
+
+/// Stage 2 of the module docs: on a topology change the fluid contents move to the new
+/// pores and the fluid takes the new network; otherwise only its pore volumes and conduit
+/// lengths change.
+#[allow(clippy::too_many_arguments)]
+fn transfer_to_fluid(
+    network: &PoreNetwork,
+    fluid: &mut Fluid,
+    topology_changed: bool,
+    drainage: &[DrainedBoundary],
+    min_conduit_length: f64,
+    lengths: &mut Vec<f64>,
+    new_content: &mut Vec<f64>,
+    predecessors: &mut Vec<u32>,
+    previous_pore: &mut Vec<usize>,
+    counts: &mut CouplingCounts,
+) -> Result<(), DriverError> {
+    if topology_changed {
+        network.transfer_fluid(fluid.fluid_content(), new_content)?;
+        let fluid_network = fluid_network(network, drainage, min_conduit_length, lengths)?;
+        // The pore groups tell which old pore each new one comes from, so the solver can
+        // carry its elimination order over instead of reordering from scratch.
+        network.transition().predecessors_into(predecessors);
+        previous_pore.clear();
+        previous_pore.extend(predecessors.iter().map(|&p| {
+            if p == u32::MAX {
+                usize::MAX
+            } else {
+                p as usize
+            }
+        }));
+        let change = fluid.replace_network_tracked(
+            fluid_network,
+            std::mem::take(new_content),
+            None,
+            previous_pore,
+        )?;
+        counts.topology_changes += 1;
+        if change == poredem_fluid::PatternChange::Rebuilt {
+            counts.pattern_rebuilds += 1;
+        }
+    } else {
+        lengths.clear();
+        lengths.extend(network.conduits().map(|c| c.length.max(min_conduit_length)));
+        fluid.update_geometry(network.pore_areas(), Some(lengths))?;
     }
     Ok(())
 }

@@ -1,7 +1,8 @@
 //! The coupled undrained test against the physics it must obey: exact fluid mass balance
 //! while contacts form and break, Terzaghi's effective stress principle (p = p′ + ū), the
 //! volume change of a closed sample equal to the fluid's compression, flow sub-cycling
-//! that does not change the result, and a run directory with every promised file.
+//! that does not change the result, the same bits on one thread and on two, and a run
+//! directory with every promised file.
 
 use std::sync::OnceLock;
 
@@ -59,6 +60,26 @@ fn undrained_shear_keeps_the_fluid_mass_exactly_while_contacts_form_and_break() 
         last.pore_pressure > 0.02 * config.sample.confining_stress,
         "{last:?}"
     );
+}
+
+#[test]
+fn the_undrained_time_series_is_bitwise_the_same_on_one_thread_and_on_two() {
+    // On two threads the fluid's network transfer and the load plan run side by side, and
+    // the DEM's force pass is split: none of it may change a bit of the result.
+    let config = small_config(ExperimentKind::Undrained);
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| shear(&config).1)
+    };
+    let (one, two) = (on(1), on(2));
+    assert!(one.len() > 10, "{} rows", one.len());
+    // `Row` compares its floats with `==`: the same values, and no NaN, on both.
+    assert_eq!(one, two);
+    let last = one.last().unwrap();
+    assert!(last.pore_pressure > 0.0, "{last:?}");
 }
 
 #[test]

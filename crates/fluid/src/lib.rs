@@ -114,9 +114,10 @@
 //! - `thiserror`: the one error enum, [`FluidError`].
 //! - `csv`: the `pores.csv`/`throats.csv` reader and writer (quoting, headers, errors with
 //!   positions), rather than hand-splitting lines.
-//! - `rayon`: the per-body sums of [`pressure_loads_closed`] on the caller's thread pool,
-//!   in contiguous runs of bodies, above [`PARALLEL_LOADS_MIN_ARCS`] arcs; each body's
-//!   sums keep their order, so the loads are bitwise independent of the thread count.
+//! - `rayon`: the per-body plans and sums of the closed-outline loads ([`LoadPlan`],
+//!   [`pressure_loads_closed`]) on the caller's thread pool, in contiguous runs of bodies,
+//!   above [`PARALLEL_LOADS_MIN_ARCS`] arcs; each body's sums keep their order, so the
+//!   loads are bitwise independent of the thread count.
 //!   Already in the workspace (the DEM's force stage, faer).
 //!
 //! Development only: `proptest` (mass-balance property tests on random networks),
@@ -147,7 +148,7 @@ mod transient;
 pub use conduit::{ConduitLaw, ConduitSize, pipe_conductance, slit_conductance};
 pub use error::{FluidError, Result};
 pub use loads::{
-    BoundarySegment, ExposedArc, FluidStiffness, PARALLEL_LOADS_MIN_ARCS, SmallestPore,
+    BoundarySegment, ExposedArc, FluidStiffness, LoadPlan, PARALLEL_LOADS_MIN_ARCS, SmallestPore,
     fluid_stiffness, pressure_loads, pressure_loads_closed, pressure_loads_closed_with_boundary,
 };
 pub use network::{Conduit, Network};

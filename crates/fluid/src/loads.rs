@@ -13,6 +13,14 @@
 //! coordinates are checked, so the output is never NaN for finite pressures. Every body's
 //! load is summed in a fixed order (its arcs as listed, then its gaps by angle), so it is
 //! bitwise independent of the thread count of the parallel sums.
+//!
+//! **Plan, then sum.** The closed-outline loads split into a pressure-independent
+//! [`LoadPlan`] (the arcs grouped by body, the gaps between them found by sorting each
+//! body's arcs by angle, the boundary's covered stretches) and one pass that multiplies in
+//! the pressures ([`LoadPlan::loads`]). The one-shot functions build a plan and sum it; a
+//! coupled step builds the plan while the fluid is still taking the new network and only
+//! sums once the pressures are solved. Both give the same bits: the sum calls
+//! [`arc_pressure_load`] on the same points and pressures in the same order.
 
 use glam::DVec2;
 use poredem_geometry::{ArcLoad, arc_pressure_load};
@@ -133,10 +141,6 @@ fn validate_load_inputs(
 /// gain.
 pub const PARALLEL_LOADS_MIN_ARCS: usize = 16_384;
 
-/// Pieces per thread of the parallel load sums: contiguous runs of bodies with about the
-/// same number of arcs, handed out one by one.
-const LOADS_PIECES_PER_THREAD: usize = 4;
-
 /// Like [`pressure_loads`], and also loads the gaps between consecutive exposed arcs of
 /// every body with `closed_outline[body]` (particles; not ring segments): the stretch of
 /// outline hidden inside a contact lens, from one arc's `end` to the next arc's `start`
@@ -168,121 +172,336 @@ pub fn pressure_loads_closed(
     pressures: &[f64],
     thickness: f64,
 ) -> Result<Vec<ArcLoad>> {
-    require_len(
-        "closed_outline",
-        reference_points.len(),
-        closed_outline.len(),
-    )?;
-    validate_load_inputs(arcs, reference_points, pressures, thickness)?;
-    let n_bodies = reference_points.len();
-    // Group the arcs by body (counting sort, stable: each body's arcs stay in their order
-    // in `arcs`, the order `pressure_loads` adds them in).
-    let mut start = vec![0usize; n_bodies + 1];
-    for a in arcs {
-        start[a.body + 1] += 1;
-    }
-    for b in 0..n_bodies {
-        start[b + 1] += start[b];
-    }
-    let mut next = start.clone();
-    let mut grouped = vec![(0.0, 0usize); arcs.len()];
-    for (i, a) in arcs.iter().enumerate() {
-        grouped[next[a.body]] = (0.0, i);
-        next[a.body] += 1;
-    }
-    let mut loads = vec![ArcLoad::default(); n_bodies];
-    let inputs = LoadInputs {
+    pressure_loads_closed_with_boundary(
         arcs,
         reference_points,
         closed_outline,
+        &[],
         pressures,
         thickness,
-        start: &start,
-    };
-    let threads = rayon::current_num_threads();
-    if threads > 1 && arcs.len() >= PARALLEL_LOADS_MIN_ARCS {
-        // Contiguous runs of bodies with about the same number of arcs.
-        let n_pieces = threads * LOADS_PIECES_PER_THREAD;
-        let mut pieces = Vec::with_capacity(n_pieces);
-        let (mut loads_rest, mut grouped_rest) = (&mut loads[..], &mut grouped[..]);
-        let mut first_body = 0;
-        for piece in 1..=n_pieces {
-            let target = arcs.len() * piece / n_pieces;
-            let end_body = if piece == n_pieces {
-                n_bodies
-            } else {
-                start
-                    .partition_point(|&s| s < target)
-                    .clamp(first_body, n_bodies)
-            };
-            let (l, l_rest) = std::mem::take(&mut loads_rest).split_at_mut(end_body - first_body);
-            let count = start[end_body] - start[first_body];
-            let (g, g_rest) = std::mem::take(&mut grouped_rest).split_at_mut(count);
-            (loads_rest, grouped_rest) = (l_rest, g_rest);
-            pieces.push((first_body, l, g));
-            first_body = end_body;
-        }
-        pieces
-            .into_par_iter()
-            .with_max_len(1)
-            .for_each(|(first_body, loads, grouped)| inputs.sum_bodies(first_body, loads, grouped));
-    } else {
-        inputs.sum_bodies(0, &mut loads, &mut grouped);
-    }
-    Ok(loads)
+    )
 }
 
-/// The inputs of [`pressure_loads_closed`] and the start of each body's run of arcs in
-/// the grouped order.
-struct LoadInputs<'a> {
+/// Pieces per thread of the parallel load plans and sums: contiguous runs of bodies with
+/// about the same number of arcs, handed out one by one.
+const LOADS_PIECES_PER_THREAD: usize = 4;
+
+/// The gap inside a contact on a body's outline, from the end of arc `first` to the start
+/// of arc `second` (indices into the plan's arcs), loaded by the mean pressure of their
+/// pores.
+#[derive(Clone, Copy, Debug)]
+struct Gap {
+    first: u32,
+    second: u32,
+}
+
+/// A stretch of the boundary under a grain: its body, end points and the two pores whose
+/// mean pressure loads it.
+#[derive(Clone, Copy, Debug)]
+struct BoundaryStretch {
+    body: usize,
+    start: DVec2,
+    end: DVec2,
+    pores: [usize; 2],
+}
+
+/// The gaps of a contiguous run of bodies, each body's by angle.
+#[derive(Clone, Debug, Default)]
+struct PlanPiece {
+    /// `gaps[gap_start[k]..gap_start[k + 1]]` belong to the piece's body k.
+    gap_start: Vec<u32>,
+    gaps: Vec<Gap>,
+    /// Scratch: (angular key, arc) of one body's arcs.
+    keyed: Vec<(f64, u32)>,
+}
+
+/// The pressure-independent part of [`pressure_loads_closed_with_boundary`], holding its
+/// inputs: the exposed arcs and the bodies' reference points and closed-outline flags,
+/// each body's chords in summation order (its arcs as listed, then the gaps between them
+/// by angle) and the stretches of the boundary under grains. Built from the geometry
+/// alone, so a caller can build it while the pressures are still being solved for, then
+/// turn any pressures into loads with [`LoadPlan::loads`] (one pass, no sorting). The
+/// loads are bitwise those of [`pressure_loads_closed_with_boundary`] on the same inputs,
+/// whatever the thread count.
+///
+/// The buffers are kept between rebuilds, so a step allocates only when the plan grows.
+#[derive(Clone, Debug, Default)]
+pub struct LoadPlan {
+    arcs: Vec<ExposedArc>,
+    reference_points: Vec<DVec2>,
+    closed_outline: Vec<bool>,
+    n_pores: usize,
+    /// Contiguous runs of bodies (one unless the build was split over threads).
+    pieces: Vec<PlanPiece>,
+    /// First body of each piece, and the body count after the last.
+    piece_start: Vec<usize>,
+    /// Boundary stretches, added after the pieces' sums in this order.
+    boundary: Vec<BoundaryStretch>,
+    /// Scratch of the build: the start of each body's run of arcs in `order`.
+    start: Vec<u32>,
+    /// Scratch of the build: the arcs grouped by body (a stable counting sort).
+    order: Vec<u32>,
+}
+
+impl LoadPlan {
+    /// Rebuilds the plan for `n_pores` pores from `arcs`, one reference point and one
+    /// closed-outline flag per body, and the boundary polygon in chain order (empty for
+    /// none); see [`pressure_loads_closed`] and [`pressure_loads_closed_with_boundary`]
+    /// for what each part loads. From [`PARALLEL_LOADS_MIN_ARCS`] arcs on, the bodies are
+    /// planned on the caller's rayon pool in contiguous runs.
+    ///
+    /// # Errors
+    /// [`FluidError::LengthMismatch`] for `closed_outline`; [`FluidError::ArcIndexOutOfRange`]
+    /// and [`FluidError::NonFinitePoint`] for an arc, a reference point or a boundary
+    /// segment (body or pore out of range, non-finite point); [`FluidError::InvalidParameter`]
+    /// for 2³² − 1 arcs or more. On error the plan has no bodies.
+    pub fn rebuild(
+        &mut self,
+        arcs: impl IntoIterator<Item = ExposedArc>,
+        reference_points: impl IntoIterator<Item = DVec2>,
+        closed_outline: impl IntoIterator<Item = bool>,
+        boundary: &[BoundarySegment],
+        n_pores: usize,
+    ) -> Result<()> {
+        self.arcs.clear();
+        self.arcs.extend(arcs);
+        trim_excess(&mut self.arcs);
+        self.reference_points.clear();
+        self.reference_points.extend(reference_points);
+        self.closed_outline.clear();
+        self.closed_outline.extend(closed_outline);
+        self.n_pores = n_pores;
+        let result = self.plan(boundary);
+        if result.is_err() {
+            self.n_pores = 0;
+            self.reference_points.clear();
+            self.closed_outline.clear();
+            self.arcs.clear();
+            self.pieces.clear();
+            self.piece_start.clear();
+            self.boundary.clear();
+        }
+        result
+    }
+
+    fn plan(&mut self, boundary: &[BoundarySegment]) -> Result<()> {
+        let arcs = &self.arcs;
+        let n_bodies = self.reference_points.len();
+        require_len("closed_outline", n_bodies, self.closed_outline.len())?;
+        if arcs.len() >= u32::MAX as usize {
+            return Err(FluidError::InvalidParameter {
+                name: "exposed arcs of a load plan",
+                value: arcs.len() as f64,
+                allowed: "below 2^32 - 1",
+            });
+        }
+        validate_arcs(arcs, n_bodies, self.n_pores)?;
+        if let Some(index) = self.reference_points.iter().position(|c| !c.is_finite()) {
+            return Err(FluidError::NonFinitePoint {
+                what: "body reference point",
+                index,
+            });
+        }
+        // Group the arcs by body (counting sort, stable: each body's arcs stay in their
+        // order in `arcs`, the order `pressure_loads` adds them in).
+        let start = &mut self.start;
+        start.clear();
+        start.resize(n_bodies + 1, 0);
+        for a in arcs {
+            start[a.body + 1] += 1;
+        }
+        for b in 0..n_bodies {
+            start[b + 1] += start[b];
+        }
+        self.order.clear();
+        self.order.resize(arcs.len(), 0);
+        let mut next = start.clone();
+        for (i, a) in arcs.iter().enumerate() {
+            self.order[next[a.body] as usize] = i as u32;
+            next[a.body] += 1;
+        }
+        let threads = rayon::current_num_threads();
+        let n_pieces = if threads > 1 && arcs.len() >= PARALLEL_LOADS_MIN_ARCS {
+            threads * LOADS_PIECES_PER_THREAD
+        } else {
+            1
+        };
+        // Contiguous runs of bodies with about the same number of arcs.
+        self.piece_start.clear();
+        self.piece_start.push(0);
+        for k in 1..n_pieces {
+            let target = (arcs.len() * k / n_pieces) as u32;
+            let previous = *self.piece_start.last().expect("starts at 0");
+            self.piece_start.push(
+                start
+                    .partition_point(|&s| s < target)
+                    .clamp(previous, n_bodies),
+            );
+        }
+        self.piece_start.push(n_bodies);
+        self.pieces.resize_with(n_pieces, PlanPiece::default);
+        self.pieces.truncate(n_pieces);
+        let inputs = PlanInputs {
+            arcs,
+            reference_points: &self.reference_points,
+            closed_outline: &self.closed_outline,
+            start: &self.start,
+            order: &self.order,
+        };
+        let piece_start = &self.piece_start;
+        if n_pieces == 1 {
+            inputs.plan_bodies(0..n_bodies, &mut self.pieces[0]);
+        } else {
+            self.pieces
+                .par_iter_mut()
+                .with_max_len(1)
+                .enumerate()
+                .for_each(|(k, piece)| {
+                    inputs.plan_bodies(piece_start[k]..piece_start[k + 1], piece)
+                });
+        }
+        self.boundary.clear();
+        plan_boundary(arcs, &self.reference_points, boundary, &mut self.boundary)
+    }
+
+    /// The exposed arcs the plan was built from.
+    pub fn arcs(&self) -> &[ExposedArc] {
+        &self.arcs
+    }
+
+    /// The bodies' reference points the plan was built from (one per body).
+    pub fn reference_points(&self) -> &[DVec2] {
+        &self.reference_points
+    }
+
+    /// The loads of `pressures` (one per pore, Pa) through thickness `thickness` (m), one
+    /// per body: each body's arcs in their order in the plan's arcs, then its gaps by angle
+    /// (on the caller's rayon pool when the plan was built in pieces), then the boundary
+    /// stretches.
+    ///
+    /// # Errors
+    /// [`FluidError::InvalidParameter`] for t not > 0; [`FluidError::LengthMismatch`]
+    /// unless there is one pressure per pore; [`FluidError::InvalidPoreValue`] for a
+    /// pressure that is not finite.
+    pub fn loads(&self, pressures: &[f64], thickness: f64) -> Result<Vec<ArcLoad>> {
+        require_positive("thickness", thickness)?;
+        require_len("pressures", self.n_pores, pressures.len())?;
+        if let Some((pore, &value)) = pressures.iter().enumerate().find(|(_, u)| !u.is_finite()) {
+            return Err(FluidError::InvalidPoreValue {
+                pore,
+                name: "pressure",
+                value,
+                allowed: "finite",
+            });
+        }
+        let mut loads = vec![ArcLoad::default(); self.reference_points.len()];
+        // Every exposed arc in its order in `arcs`, streaming through them: each body's
+        // accumulator sees its own arcs in the order of the (stable) grouping.
+        for a in &self.arcs {
+            let c = self.reference_points[a.body];
+            let load = arc_pressure_load(c, a.start, a.end, pressures[a.pore], thickness);
+            loads[a.body].force += load.force;
+            loads[a.body].torque += load.torque;
+        }
+        // Then each closed body's gaps by angle.
+        let sum_piece = |first_body: usize, piece: &PlanPiece, loads: &mut [ArcLoad]| {
+            for (k, total) in loads.iter_mut().enumerate() {
+                let c = self.reference_points[first_body + k];
+                let gaps = piece.gap_start[k] as usize..piece.gap_start[k + 1] as usize;
+                for gap in &piece.gaps[gaps] {
+                    let (this, following) = (
+                        &self.arcs[gap.first as usize],
+                        &self.arcs[gap.second as usize],
+                    );
+                    let u = 0.5 * (pressures[this.pore] + pressures[following.pore]);
+                    let load = arc_pressure_load(c, this.end, following.start, u, thickness);
+                    total.force += load.force;
+                    total.torque += load.torque;
+                }
+            }
+        };
+        if self.pieces.len() == 1 {
+            sum_piece(0, &self.pieces[0], &mut loads);
+        } else {
+            let mut work = Vec::with_capacity(self.pieces.len());
+            let mut rest = &mut loads[..];
+            for (k, piece) in self.pieces.iter().enumerate() {
+                let first_body = self.piece_start[k];
+                let (l, l_rest) =
+                    std::mem::take(&mut rest).split_at_mut(self.piece_start[k + 1] - first_body);
+                rest = l_rest;
+                work.push((first_body, piece, l));
+            }
+            work.into_par_iter()
+                .with_max_len(1)
+                .for_each(|(first_body, piece, loads)| sum_piece(first_body, piece, loads));
+        }
+        for s in &self.boundary {
+            let u = 0.5 * (pressures[s.pores[0]] + pressures[s.pores[1]]);
+            let load =
+                arc_pressure_load(self.reference_points[s.body], s.start, s.end, u, thickness);
+            loads[s.body].force += load.force;
+            loads[s.body].torque += load.torque;
+        }
+        Ok(loads)
+    }
+}
+
+/// Gives back a reused buffer's excess capacity once it is more than a quarter above its
+/// length, keeping an eighth as headroom. The arcs may come from an iterator of unknown
+/// length, so `Vec`'s doubling would otherwise leave up to half of the buffer (one of a
+/// coupled run's largest, about 2 MB on 10,000 discs) unused for the whole run; the count
+/// changes by a few arcs per step, so the trim reallocates rarely.
+fn trim_excess<T>(buffer: &mut Vec<T>) {
+    let len = buffer.len();
+    if buffer.capacity() > len + len / 4 {
+        buffer.shrink_to(len + len / 8);
+    }
+}
+
+/// The inputs of a [`LoadPlan`] build, the start of each body's run in `order` and the
+/// arcs grouped by body.
+struct PlanInputs<'a> {
     arcs: &'a [ExposedArc],
     reference_points: &'a [DVec2],
     closed_outline: &'a [bool],
-    pressures: &'a [f64],
-    thickness: f64,
-    start: &'a [usize],
+    start: &'a [u32],
+    order: &'a [u32],
 }
 
-impl LoadInputs<'_> {
-    /// The loads of bodies `first_body..first_body + loads.len()`, whose arcs (indices
-    /// into `arcs`, in their order there) fill `grouped` (the key slot is scratch): each
-    /// body's arcs added one by one in that order, then, for a closed outline, the gaps
-    /// between its arcs by increasing angle of their start. Each body's sums involve its
-    /// own arcs only, so the split into pieces does not change a bit.
-    fn sum_bodies(&self, first_body: usize, loads: &mut [ArcLoad], grouped: &mut [(f64, usize)]) {
-        let offset = self.start[first_body];
-        for (k, total) in loads.iter_mut().enumerate() {
-            let body = first_body + k;
-            let group = &mut grouped[self.start[body] - offset..self.start[body + 1] - offset];
-            let c = self.reference_points[body];
-            for &(_, i) in group.iter() {
-                let a = &self.arcs[i];
-                let load =
-                    arc_pressure_load(c, a.start, a.end, self.pressures[a.pore], self.thickness);
-                total.force += load.force;
-                total.torque += load.torque;
-            }
-            if !self.closed_outline[body] || group.is_empty() {
-                continue;
-            }
-            // The angular key of each arc's start, computed once per arc (evaluated inside
-            // the comparator, `atan2` cost two calls per comparison). The sort is stable,
-            // so arcs with the same key keep their order in `arcs`.
-            for entry in group.iter_mut() {
-                entry.0 = pseudo_angle(self.arcs[entry.1].start - c);
-            }
-            group.sort_by(|x, y| x.0.total_cmp(&y.0));
-            let m = group.len();
-            for k in 0..m {
-                let (this, following) = (&self.arcs[group[k].1], &self.arcs[group[(k + 1) % m].1]);
-                if this.end == following.start {
-                    continue;
+impl PlanInputs<'_> {
+    /// The gaps of `bodies` with closed outlines: between consecutive arcs by increasing
+    /// angle of their start. Each body's gaps involve its own arcs only, so the split into
+    /// pieces does not change a bit.
+    fn plan_bodies(&self, bodies: std::ops::Range<usize>, piece: &mut PlanPiece) {
+        piece.gap_start.clear();
+        piece.gaps.clear();
+        piece.gap_start.push(0);
+        for body in bodies {
+            let group = &self.order[self.start[body] as usize..self.start[body + 1] as usize];
+            if self.closed_outline[body] && !group.is_empty() {
+                // The angular key of each arc's start, computed once per arc (evaluated
+                // inside the comparator, `atan2` cost two calls per comparison). The sort
+                // is stable, so arcs with the same key keep their order in `arcs`.
+                let c = self.reference_points[body];
+                let keyed = &mut piece.keyed;
+                keyed.clear();
+                keyed.extend(
+                    group
+                        .iter()
+                        .map(|&i| (pseudo_angle(self.arcs[i as usize].start - c), i)),
+                );
+                keyed.sort_by(|x, y| x.0.total_cmp(&y.0));
+                let m = keyed.len();
+                for k in 0..m {
+                    let (first, second) = (keyed[k].1, keyed[(k + 1) % m].1);
+                    if self.arcs[first as usize].end == self.arcs[second as usize].start {
+                        continue;
+                    }
+                    piece.gaps.push(Gap { first, second });
                 }
-                let u = 0.5 * (self.pressures[this.pore] + self.pressures[following.pore]);
-                let load = arc_pressure_load(c, this.end, following.start, u, self.thickness);
-                total.force += load.force;
-                total.torque += load.torque;
             }
+            piece.gap_start.push(piece.gaps.len() as u32);
         }
     }
 }
@@ -345,8 +564,26 @@ pub fn pressure_loads_closed_with_boundary(
     pressures: &[f64],
     thickness: f64,
 ) -> Result<Vec<ArcLoad>> {
-    let mut loads =
-        pressure_loads_closed(arcs, reference_points, closed_outline, pressures, thickness)?;
+    require_positive("thickness", thickness)?;
+    let mut plan = LoadPlan::default();
+    plan.rebuild(
+        arcs.iter().copied(),
+        reference_points.iter().copied(),
+        closed_outline.iter().copied(),
+        boundary,
+        pressures.len(),
+    )?;
+    plan.loads(pressures, thickness)
+}
+
+/// The boundary stretches of [`pressure_loads_closed_with_boundary`], in their summation
+/// order.
+fn plan_boundary(
+    arcs: &[ExposedArc],
+    reference_points: &[DVec2],
+    boundary: &[BoundarySegment],
+    stretches: &mut Vec<BoundaryStretch>,
+) -> Result<()> {
     let n_bodies = reference_points.len();
     let mut position_of = vec![usize::MAX; n_bodies];
     for (k, s) in boundary.iter().enumerate() {
@@ -368,7 +605,7 @@ pub fn pressure_loads_closed_with_boundary(
     }
     let segments = boundary.len();
     if segments == 0 {
-        return Ok(loads);
+        return Ok(());
     }
     // Chain parameter of a point on segment k: k + its fraction along the segment.
     let parameter = |k: usize, p: DVec2| {
@@ -392,7 +629,7 @@ pub fn pressure_loads_closed_with_boundary(
         })
         .collect();
     if intervals.is_empty() {
-        return Ok(loads);
+        return Ok(());
     }
     intervals.sort_by(|a, b| a.0.total_cmp(&b.0));
     let signed_area: f64 = boundary
@@ -411,7 +648,6 @@ pub fn pressure_loads_closed_with_boundary(
         if to <= from {
             continue;
         }
-        let u = 0.5 * (pressures[this.2] + pressures[following.2]);
         let mut x = from;
         while x < to {
             let segment_end = x.floor() + 1.0;
@@ -421,15 +657,17 @@ pub fn pressure_loads_closed_with_boundary(
                 let d = s.end - s.start;
                 let (p, q) = (s.start + d * (x - x.floor()), s.start + d * (y - x.floor()));
                 let (m_point, n_point) = if against_chain { (q, p) } else { (p, q) };
-                let load =
-                    arc_pressure_load(reference_points[s.body], m_point, n_point, u, thickness);
-                loads[s.body].force += load.force;
-                loads[s.body].torque += load.torque;
+                stretches.push(BoundaryStretch {
+                    body: s.body,
+                    start: m_point,
+                    end: n_point,
+                    pores: [this.2, following.2],
+                });
             }
             x = segment_end;
         }
     }
-    Ok(loads)
+    Ok(())
 }
 
 /// The smallest pore met by [`fluid_stiffness`] and the stiffness it gives.
@@ -575,6 +813,15 @@ impl Fluid {
             &self.pressures(),
             self.params().thickness,
         )
+    }
+
+    /// The loads of the current excess pressures through `plan` (built for this fluid's
+    /// pores); see [`LoadPlan::loads`].
+    ///
+    /// # Errors
+    /// As [`LoadPlan::loads`].
+    pub fn planned_loads(&self, plan: &LoadPlan) -> Result<Vec<ArcLoad>> {
+        plan.loads(&self.pressures(), self.params().thickness)
     }
 
     /// Fluid stiffness on `n_bodies` bodies from their exposed arcs, with this fluid's

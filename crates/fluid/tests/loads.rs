@@ -6,7 +6,7 @@ mod common;
 use common::{Rng, rel};
 use glam::DVec2;
 use poredem_fluid::{
-    ArcLoad, BoundarySegment, ExposedArc, Fluid, FluidError, FluidParams, Network,
+    ArcLoad, BoundarySegment, ExposedArc, Fluid, FluidError, FluidParams, LoadPlan, Network,
     PARALLEL_LOADS_MIN_ARCS, SolverOptions, fluid_stiffness, pressure_loads, pressure_loads_closed,
     pressure_loads_closed_with_boundary,
 };
@@ -571,14 +571,14 @@ fn closed_loads_on(
     pool.install(|| pressure_loads_closed(arcs, centres, closed, pressures, T).unwrap())
 }
 
-#[test]
-fn closed_loads_are_bitwise_the_same_on_one_thread_and_on_two_and_balance_uniform_pressure() {
-    // 4,000 bodies, 2–7 arcs each with gaps between them (the contact lenses), listed
-    // interleaved across bodies as a face walk lists them; every fifth body open (a
-    // segment: its arcs only, no gaps).
-    let mut rng = Rng::new(31);
+/// `n` bodies (discs and ellipses), 2–7 arcs each with gaps between them (the contact
+/// lenses) facing random pores among 1,000, listed interleaved across bodies as a face
+/// walk lists them; every fifth body open (a segment: its arcs only, no gaps). Returns the
+/// shapes, the arcs and the closed-outline flags.
+fn gapped_bodies(n: usize, seed: u64) -> (Vec<Ellipse>, Vec<ExposedArc>, Vec<bool>) {
+    let mut rng = Rng::new(seed);
     let (mut shapes, mut arcs, mut closed) = (Vec::new(), Vec::new(), Vec::new());
-    for body in 0..4_000 {
+    for body in 0..n {
         let centre = DVec2::new(rng.range(-0.1, 0.1), rng.range(-0.1, 0.1));
         let a = rng.range(1e-4, 3e-4);
         let b = if body % 3 == 0 {
@@ -603,6 +603,22 @@ fn closed_loads_are_bitwise_the_same_on_one_thread_and_on_two_and_balance_unifor
     for i in (1..arcs.len()).rev() {
         arcs.swap(i, rng.next_u64() as usize % (i + 1));
     }
+    (shapes, arcs, closed)
+}
+
+/// The bits of every load (force x, y, torque).
+fn bits(loads: &[ArcLoad]) -> Vec<[u64; 3]> {
+    loads
+        .iter()
+        .map(|l| [l.force.x.to_bits(), l.force.y.to_bits(), l.torque.to_bits()])
+        .collect()
+}
+
+#[test]
+fn closed_loads_are_bitwise_the_same_on_one_thread_and_on_two_and_balance_uniform_pressure() {
+    // 4,000 bodies: enough arcs for the parallel path.
+    let (shapes, arcs, closed) = gapped_bodies(4_000, 31);
+    let mut rng = Rng::new(32);
     assert!(
         arcs.len() >= PARALLEL_LOADS_MIN_ARCS,
         "{} arcs: the parallel path is not taken",
@@ -610,12 +626,6 @@ fn closed_loads_are_bitwise_the_same_on_one_thread_and_on_two_and_balance_unifor
     );
     let centres: Vec<DVec2> = shapes.iter().map(|s| s.centre()).collect();
     let varied: Vec<f64> = (0..1_000).map(|_| rng.range(-2e4, 8e4)).collect();
-    let bits = |loads: &[poredem_fluid::ArcLoad]| -> Vec<[u64; 3]> {
-        loads
-            .iter()
-            .map(|l| [l.force.x.to_bits(), l.force.y.to_bits(), l.torque.to_bits()])
-            .collect()
-    };
     let one = closed_loads_on(1, &arcs, &centres, &closed, &varied);
     let two = closed_loads_on(2, &arcs, &centres, &closed, &varied);
     assert_eq!(bits(&one), bits(&two));
@@ -634,4 +644,118 @@ fn closed_loads_are_bitwise_the_same_on_one_thread_and_on_two_and_balance_unifor
     for body in (0..shapes.len()).filter(|&b| closed[b]) {
         assert_unloaded(body, &uniform[body], &shapes[body], u, 1e-12);
     }
+}
+
+#[test]
+fn one_load_plan_rebuilt_for_each_geometry_gives_any_pressures_the_one_shot_loads_bit_for_bit_and_is_linear_in_them()
+ {
+    // A plan reused across assemblies of different sizes (growing, shrinking, one with a
+    // boundary polygon) keeps nothing of the earlier ones: its loads equal a fresh
+    // computation's, for several pressure fields on one build.
+    let mut plan = LoadPlan::default();
+    let mut rng = Rng::new(7);
+    for (n, seed) in [(300, 1), (1_500, 2), (40, 3)] {
+        let (shapes, arcs, closed) = gapped_bodies(n, seed);
+        let centres: Vec<DVec2> = shapes.iter().map(|s| s.centre()).collect();
+        plan.rebuild(
+            arcs.iter().copied(),
+            centres.iter().copied(),
+            closed.iter().copied(),
+            &[],
+            1_000,
+        )
+        .unwrap();
+        assert_eq!(plan.arcs(), &arcs[..]);
+        let p1: Vec<f64> = (0..1_000).map(|_| rng.range(-2e4, 8e4)).collect();
+        let p2: Vec<f64> = (0..1_000).map(|_| rng.range(0.0, 3e4)).collect();
+        for p in [&p1, &p2] {
+            let one_shot = pressure_loads_closed(&arcs, &centres, &closed, p, T).unwrap();
+            assert_eq!(
+                bits(&plan.loads(p, T).unwrap()),
+                bits(&one_shot),
+                "{n} bodies"
+            );
+        }
+        // Loads are linear in the pressures: L(2 p1 − 3 p2) = 2 L(p1) − 3 L(p2).
+        let combined: Vec<f64> = p1.iter().zip(&p2).map(|(a, b)| 2.0 * a - 3.0 * b).collect();
+        let (l1, l2, lc) = (
+            plan.loads(&p1, T).unwrap(),
+            plan.loads(&p2, T).unwrap(),
+            plan.loads(&combined, T).unwrap(),
+        );
+        for (body, shape) in shapes.iter().enumerate() {
+            let scale = 2e5 * T * shape.a();
+            let force = 2.0 * l1[body].force - 3.0 * l2[body].force;
+            let torque = 2.0 * l1[body].torque - 3.0 * l2[body].torque;
+            assert!(
+                (lc[body].force - force).length() < 1e-12 * scale,
+                "body {body}"
+            );
+            assert!(
+                (lc[body].torque - torque).abs() < 1e-12 * scale * shape.a(),
+                "body {body}"
+            );
+        }
+    }
+    let (boundary, arcs) = covered_rectangle();
+    let refs: Vec<DVec2> = boundary.iter().map(|s| 0.5 * (s.start + s.end)).collect();
+    let closed = vec![false; 4];
+    plan.rebuild(
+        arcs.iter().copied(),
+        refs.iter().copied(),
+        closed.iter().copied(),
+        &boundary,
+        7,
+    )
+    .unwrap();
+    let pressures: Vec<f64> = (0..7).map(|p| 1e3 * (p as f64 + 1.0)).collect();
+    let one_shot =
+        pressure_loads_closed_with_boundary(&arcs, &refs, &closed, &boundary, &pressures, T)
+            .unwrap();
+    assert_eq!(bits(&plan.loads(&pressures, T).unwrap()), bits(&one_shot));
+}
+
+#[test]
+fn a_load_plan_rejects_bad_pressures_and_is_empty_after_a_failed_rebuild() {
+    let (boundary, arcs) = covered_rectangle();
+    let refs: Vec<DVec2> = boundary.iter().map(|s| 0.5 * (s.start + s.end)).collect();
+    let mut plan = LoadPlan::default();
+    plan.rebuild(
+        arcs.iter().copied(),
+        refs.iter().copied(),
+        [false; 4],
+        &boundary,
+        7,
+    )
+    .unwrap();
+    assert!(matches!(
+        plan.loads(&[1e3; 6], T),
+        Err(FluidError::LengthMismatch { .. })
+    ));
+    let mut nan = vec![1e3; 7];
+    nan[4] = f64::NAN;
+    assert!(matches!(
+        plan.loads(&nan, T),
+        Err(FluidError::InvalidPoreValue { pore: 4, .. })
+    ));
+    assert!(matches!(
+        plan.loads(&[1e3; 7], 0.0),
+        Err(FluidError::InvalidParameter { .. })
+    ));
+    // An arc naming pore 7 of 7: a typed error, and the plan keeps nothing of it.
+    let mut bad = arcs.clone();
+    bad[2].pore = 7;
+    let err = plan
+        .rebuild(bad, refs.iter().copied(), [false; 4], &boundary, 7)
+        .unwrap_err();
+    assert!(matches!(
+        err,
+        FluidError::ArcIndexOutOfRange {
+            arc: 2,
+            what: "pore",
+            ..
+        }
+    ));
+    assert!(plan.arcs().is_empty() && plan.reference_points().is_empty());
+    assert!(plan.loads(&[], T).unwrap().is_empty());
 }
