@@ -85,9 +85,11 @@ pub(crate) const NONE: usize = usize::MAX;
 
 /// A carried-over elimination order is kept while its factor holds at most this many
 /// times the entries per row of the last fresh AMD ordering's factor; beyond it a fresh
-/// AMD ordering is computed. The numeric factorisation and the solves cost about in
-/// proportion to the fill, so the bound caps their extra cost at 25 %.
-pub const REORDER_FILL_RATIO: f64 = 1.25;
+/// AMD ordering is computed. Chosen by measurement (docs/fluid.md, "Changing topology"):
+/// on the 10,000-disc coupled run, where the pattern changes at nearly every step, the
+/// solve stage was cheapest for bounds of 1.05–1.15 (a fresh ordering every 12–30 steps)
+/// and 7–9 % dearer at 1.25; at 1.0 nearly every step reorders, at 1.5 the fill costs more.
+pub const REORDER_FILL_RATIO: f64 = 1.1;
 
 /// Sparsity pattern of the free-pore system and the slot map of every conduit.
 #[derive(Clone, Debug)]
