@@ -112,8 +112,8 @@ pub use params::{
 pub use particles::ParticleSet;
 pub use preparation::{
     CompactionSettings, EquilibriumCriterion, EquilibriumReport, FloaterRemoval,
-    MoistTampingReport, MoistTampingSettings, PluviationReport, PluviationSettings, SampleSpec,
-    generate_oedometer_sample, generate_sample, isotropic_compaction, moist_tamping,
+    MoistTampingReport, MoistTampingSettings, PluviationReport, PluviationSettings, Recompaction,
+    SampleSpec, generate_oedometer_sample, generate_sample, isotropic_compaction, moist_tamping,
     oedometer_compaction, pluviation, settle, settle_oedometer,
 };
 pub use simulation::{

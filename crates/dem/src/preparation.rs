@@ -5,8 +5,10 @@
 //! - [`generate_sample`]: random non-overlapping placement from a [`Gradation`] in a ring
 //!   sized for a requested packing fraction;
 //! - [`isotropic_compaction`]: mode 1 to an isotropic stress σ_c, until equilibrium;
-//! - [`moist_tamping`]: ±5 % diameter expand/shrink cycles under σ_c, then floater
-//!   removal ([`FloaterRemoval`]: all / two per pore / one per pore / none → samples A–D);
+//! - [`moist_tamping`]: ±5 % diameter expand/shrink cycles under σ_c, each shrink
+//!   followed by the servo or by mode-2 loading and relaxation in turn ([`Recompaction`]),
+//!   then floater removal ([`FloaterRemoval`]: all / two per pore / one per pore / none →
+//!   samples A–D);
 //! - [`pluviation`]: compaction with friction 10, then friction lowered to 0.5 in stages
 //!   under σ_c;
 //! - [`settle`]: the equilibrium criterion — unbalanced-force ratio, kinetic-energy
@@ -672,6 +674,25 @@ pub enum FloaterRemoval {
     All,
 }
 
+/// How [`moist_tamping`] shrinks the particles back and returns the sample to σ_c.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum Recompaction {
+    /// The shrink is ramped under the stress servo (mode 1), which closes the ring with
+    /// the particles as they shrink, so few contacts open (the default).
+    Servo,
+    /// Thesis 4.2.3 step 4–5 with mode 2: the ring is held still while the particles
+    /// shrink, so contacts open and floaters form; then it alternates `phase_steps` steps
+    /// of isotropic compression at the servo's rate cap with `phase_steps` steps held
+    /// still (relaxation) until the mean boundary stress reaches σ_c, and the servo then
+    /// settles the sample. At 400 discs this left about twice the floaters of
+    /// [`Recompaction::Servo`] at the same void ratio (docs/guide.md).
+    Alternating {
+        /// Steps of each loading and each relaxation phase, ≥ 1.
+        phase_steps: u64,
+    },
+}
+
 /// Settings of [`moist_tamping`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -687,10 +708,13 @@ pub struct MoistTampingSettings {
     pub ramp_steps: u64,
     /// Floaters removed at the end.
     pub removal: FloaterRemoval,
+    /// How each shrink returns the sample to σ_c.
+    pub recompaction: Recompaction,
 }
 
 impl MoistTampingSettings {
-    /// Thesis values: 3 cycles of +5 %, ramped over 2,000 steps, the given removal.
+    /// Thesis values: 3 cycles of +5 %, ramped over 2,000 steps, the given removal; the
+    /// shrink under the servo ([`Recompaction::Servo`]).
     pub fn thesis(compaction: CompactionSettings, removal: FloaterRemoval) -> Self {
         Self {
             compaction,
@@ -698,6 +722,7 @@ impl MoistTampingSettings {
             expansion: 0.05,
             ramp_steps: 2000,
             removal,
+            recompaction: Recompaction::Servo,
         }
     }
 
@@ -712,6 +737,9 @@ impl MoistTampingSettings {
         check_at_least_one("moist_tamping.ramp_steps", self.ramp_steps)?;
         if let FloaterRemoval::PerPore { count } = self.removal {
             check_at_least_one("moist_tamping.removal.count", count as u64)?;
+        }
+        if let Recompaction::Alternating { phase_steps } = self.recompaction {
+            check_at_least_one("moist_tamping.recompaction.phase_steps", phase_steps)?;
         }
         Ok(())
     }
@@ -756,6 +784,54 @@ fn ramp_sizes(
     Ok(())
 }
 
+/// Mode 2 loading and relaxation in turn (thesis 4.2.3): `phase_steps` steps of isotropic
+/// compression at the servo's rate cap, then `phase_steps` steps with the ring held still,
+/// until the mean boundary stress at the end of a relaxation reaches σ_c. The first
+/// relaxation comes before any loading.
+///
+/// # Errors
+/// [`DemError::NotInEquilibrium`] when σ_c is not reached within the equilibrium
+/// criterion's step budget; [`DemError::Diverged`].
+fn alternate_to_stress(
+    simulation: &mut Simulation<Ring>,
+    compaction: &CompactionSettings,
+    phase_steps: u64,
+) -> Result<(), DemError> {
+    let rate = compaction.servo.max_strain_rate;
+    let budget = compaction.equilibrium.max_steps;
+    let mut steps = 0;
+    simulation.boundary_mut().set_control(RingControl::Fixed)?;
+    simulation.run(phase_steps)?;
+    steps += phase_steps;
+    loop {
+        let stress = simulation.boundary_stress();
+        if 0.5 * (stress.xx + stress.yy) >= compaction.stress {
+            return Ok(());
+        }
+        if steps >= budget {
+            let measures = simulation.equilibrium();
+            return Err(DemError::NotInEquilibrium {
+                procedure: "moist_tamping (alternating recompaction)",
+                steps,
+                unbalanced_force_ratio: measures.unbalanced_force_ratio,
+                kinetic_energy_ratio: measures.kinetic_energy_ratio,
+                stress_error: (compaction.stress - 0.5 * (stress.xx + stress.yy))
+                    / compaction.stress,
+            });
+        }
+        simulation
+            .boundary_mut()
+            .set_control(RingControl::StrainRate {
+                lateral_rate: rate,
+                vertical_rate: rate,
+            })?;
+        simulation.run(phase_steps)?;
+        simulation.boundary_mut().set_control(RingControl::Fixed)?;
+        simulation.run(phase_steps)?;
+        steps += 2 * phase_steps;
+    }
+}
+
 /// The moist-tamping loose structure (thesis 4.2.3): compact to σ_c; then `cycles` times
 /// grow every diameter by `expansion`, relax under σ_c, shrink back, relax; then remove
 /// floaters by `removal` and relax again. The strain reference is reset at the end.
@@ -778,7 +854,14 @@ pub fn moist_tamping(
         report
             .cycles
             .push(settle(simulation, compaction, "moist_tamping (expanded)")?);
-        ramp_sizes(simulation, 1.0 / grow, settings.ramp_steps)?;
+        match settings.recompaction {
+            Recompaction::Servo => ramp_sizes(simulation, 1.0 / grow, settings.ramp_steps)?,
+            Recompaction::Alternating { phase_steps } => {
+                simulation.boundary_mut().set_control(RingControl::Fixed)?;
+                ramp_sizes(simulation, 1.0 / grow, settings.ramp_steps)?;
+                alternate_to_stress(simulation, compaction, phase_steps)?;
+            }
+        }
         report
             .cycles
             .push(settle(simulation, compaction, "moist_tamping (shrunk)")?);

@@ -11,8 +11,8 @@ use std::sync::OnceLock;
 use glam::DVec2;
 use poredem_dem::{
     Body, CompactionSettings, ContactPair, DemError, DemParameters, EquilibriumReport, FixedWalls,
-    FloaterRemoval, Gradation, MoistTampingSettings, ParticleSet, Ring, RingControl, SampleSpec,
-    Simulation, generate_sample, isotropic_compaction, moist_tamping,
+    FloaterRemoval, Gradation, MoistTampingSettings, ParticleSet, Recompaction, Ring, RingControl,
+    SampleSpec, Simulation, generate_sample, isotropic_compaction, moist_tamping,
 };
 use poredem_geometry::Ellipse;
 
@@ -520,4 +520,18 @@ fn bad_input_is_rejected_with_the_field_named() {
             ..
         })
     ));
+    // Moist tamping's alternating recompaction needs phases of at least one step.
+    let compaction = CompactionSettings::for_sample(&sim, CONFINING, 1e-2).unwrap();
+    let mut tamping = MoistTampingSettings::thesis(compaction, FloaterRemoval::None);
+    tamping.recompaction = Recompaction::Alternating { phase_steps: 0 };
+    assert!(matches!(
+        tamping.validate(),
+        Err(DemError::InvalidCount {
+            field: "moist_tamping.recompaction.phase_steps",
+            value: 0,
+            ..
+        })
+    ));
+    tamping.recompaction = Recompaction::Alternating { phase_steps: 1 };
+    assert!(tamping.validate().is_ok());
 }

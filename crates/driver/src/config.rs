@@ -73,6 +73,18 @@ pub enum FloaterRemoval {
     None,
 }
 
+/// How moist tamping returns the sample to σ_c after each shrink.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TampingRecompaction {
+    /// The shrink is ramped under the stress servo (mode 1).
+    Servo,
+    /// The ring is held still while the particles shrink, then alternates mode-2
+    /// compression and relaxation phases of `sample.tamping_phase_steps` steps until σ_c
+    /// (thesis 4.2.3); more floaters.
+    Alternating,
+}
+
 /// Conduit law of the pore network.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -111,6 +123,11 @@ pub struct SampleConfig {
     pub floater_removal: FloaterRemoval,
     /// Expand/shrink cycles of moist tamping (-); 1 to 50.
     pub tamping_cycles: u32,
+    /// How moist tamping returns the sample to σ_c after each shrink.
+    pub tamping_recompaction: TampingRecompaction,
+    /// Steps of each loading and each relaxation phase of the alternating recompaction
+    /// (-); 1 to 1e7.
+    pub tamping_phase_steps: u64,
     /// Isotropic confining stress σ_c the sample is consolidated to (Pa); (0, 1e9].
     pub confining_stress: f64,
     /// Isotropic stress σ_p the sample is prepared at (Pa); 0 means σ_c, else (0, 1e9].
@@ -138,6 +155,8 @@ impl Default for SampleConfig {
             preparation: Preparation::MoistTamped,
             floater_removal: FloaterRemoval::All,
             tamping_cycles: 3,
+            tamping_recompaction: TampingRecompaction::Servo,
+            tamping_phase_steps: 3000,
             confining_stress: 100e3,
             preparation_stress: 0.0,
             thickness: 0.0,
@@ -432,6 +451,12 @@ impl RunConfig {
         v.closed("sample.uniformity", s.uniformity, 1.0, 3.0, "-");
         v.closed("sample.aspect_ratio", s.aspect_ratio, 1.0, 3.0, "-");
         v.count("sample.tamping_cycles", s.tamping_cycles as f64, 1.0, 50.0);
+        v.count(
+            "sample.tamping_phase_steps",
+            s.tamping_phase_steps as f64,
+            1.0,
+            1e7,
+        );
         v.open_closed(
             "sample.confining_stress",
             s.confining_stress,

@@ -9,8 +9,8 @@
 
 use poredem_dem::{
     BiaxialSettings, CompactionSettings, ContactDamping, DemParameters, FloaterRemoval, Gradation,
-    MoistTampingSettings, PluviationSettings, Ring, RingControl, SampleSpec, Simulation, Tensor2,
-    generate_sample, isotropic_compaction, moist_tamping, pluviation,
+    MoistTampingSettings, PluviationSettings, Recompaction, Ring, RingControl, SampleSpec,
+    Simulation, Tensor2, generate_sample, isotropic_compaction, moist_tamping, pluviation,
 };
 use poredem_fluid::{ConduitLaw, FluidParams, SolverOptions};
 use poredem_micro::{AnalysisConfig, Analyzer, Assembly, ContactRecord, Descriptors};
@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use crate::DriverError;
 use crate::config::{
     ConduitLawKind, Drainage, ExperimentKind, FloaterRemoval as ConfigRemoval, Preparation,
-    RunConfig,
+    RunConfig, TampingRecompaction,
 };
 use crate::coupling::{DrainageCondition, PoreFluidCoupling};
 use crate::scaling::Scaling;
@@ -117,6 +117,12 @@ pub fn prepare(
             };
             let mut settings = MoistTampingSettings::thesis(compaction, removal);
             settings.cycles = s.tamping_cycles as usize;
+            settings.recompaction = match s.tamping_recompaction {
+                TampingRecompaction::Servo => Recompaction::Servo,
+                TampingRecompaction::Alternating => Recompaction::Alternating {
+                    phase_steps: s.tamping_phase_steps,
+                },
+            };
             let report = moist_tamping(&mut simulation, &settings)?;
             removed = report.removed;
             report.sample

@@ -12,11 +12,12 @@
 //! (58 removed instead of 16) and e = 0.425, and the sample liquefies (q(10 %) =
 //! 0.05 q_peak with the default `loading.damping_frame = "affine"`). The prepared samples
 //! and the loose coupled run are shared between the tests through `OnceLock`. Every
-//! assertion prints the measured values.
+//! assertion prints the measured values. Moist tamping with the thesis' mode-2
+//! recompaction leaves more floaters than with the servo, at the same void ratio.
 
 use std::sync::OnceLock;
 
-use poredem::config::{ExperimentKind, RunConfig};
+use poredem::config::{ExperimentKind, FloaterRemoval, RunConfig, TampingRecompaction};
 use poredem::experiment::{Row, ShearTest, dem_parameters, gradation, prepare};
 use poredem::scaling::Scaling;
 use poredem_dem::{
@@ -261,4 +262,33 @@ fn the_coupled_test_is_stronger_at_its_peak_than_constant_volume() {
     // The fluid is compressible (B_f/n against the skeleton's stiffness), so the coupled
     // sample contracts a little and ū lags the constant-volume sample's loss of p′.
     assert!(q_coupled > 1.1 * q_cv, "{report}");
+}
+
+#[test]
+fn mode_2_recompaction_leaves_more_floaters_than_the_servo_at_the_same_void_ratio() {
+    // Sample D (no floater removed) at 400 discs and 100 kPa, tamped twice from the same
+    // random assembly. Measured over seeds 1–3: 19, 16, 16 floaters with the servo against
+    // 41, 41, 36 with the alternating recompaction, void ratios within 0.003.
+    let mut config = small_config(ExperimentKind::Prepare);
+    config.sample.floater_removal = FloaterRemoval::None;
+    let servo = prepare(&config, &Scaling::of(&config)).unwrap().1;
+    config.sample.tamping_recompaction = TampingRecompaction::Alternating;
+    let alternating = prepare(&config, &Scaling::of(&config)).unwrap().1;
+    assert!(
+        2 * alternating.floaters >= 3 * servo.floaters,
+        "floaters: {} alternating, {} servo",
+        alternating.floaters,
+        servo.floaters
+    );
+    assert!(
+        (alternating.void_ratio - servo.void_ratio).abs() < 0.02,
+        "e: {} alternating, {} servo",
+        alternating.void_ratio,
+        servo.void_ratio
+    );
+    // Both end in equilibrium at σ_c.
+    for sample in [&servo, &alternating] {
+        let error = (sample.mean_stress - config.sample.confining_stress).abs();
+        assert!(error < 0.02 * config.sample.confining_stress, "{sample:?}");
+    }
 }

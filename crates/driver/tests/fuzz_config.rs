@@ -128,6 +128,20 @@ const FIELDS: &[(&str, &str, Kind)] = &[
             max: U32,
         },
     ),
+    (
+        "sample",
+        "tamping_recompaction",
+        Kind::Choice(&["servo", "alternating"]),
+    ),
+    (
+        "sample",
+        "tamping_phase_steps",
+        Kind::Count {
+            lo: 1,
+            hi: 10_000_000,
+            max: U64,
+        },
+    ),
     ("sample", "confining_stress", open_closed(0.0, 1e9)),
     (
         "sample",
