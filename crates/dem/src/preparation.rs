@@ -587,13 +587,11 @@ pub fn affine_approach(
     if threshold <= 0.0 || simulation.boundary_stress().mean() >= threshold {
         return Ok(0);
     }
-    let rate = settings.servo.max_strain_rate;
     simulation
         .boundary_mut()
-        .set_control(RingControl::StrainRate {
-            lateral_rate: rate,
-            vertical_rate: rate,
-        })?;
+        .set_control(RingControl::isotropic_strain_rate(
+            settings.servo.max_strain_rate,
+        ))?;
     let centre = simulation.boundary().centre();
     affine_steps(
         simulation,
@@ -821,10 +819,7 @@ fn alternate_to_stress(
         }
         simulation
             .boundary_mut()
-            .set_control(RingControl::StrainRate {
-                lateral_rate: rate,
-                vertical_rate: rate,
-            })?;
+            .set_control(RingControl::isotropic_strain_rate(rate))?;
         simulation.run(phase_steps)?;
         simulation.boundary_mut().set_control(RingControl::Fixed)?;
         simulation.run(phase_steps)?;

@@ -116,21 +116,32 @@ fn validate_load_inputs(
 ) -> Result<()> {
     require_positive("thickness", thickness)?;
     validate_arcs(arcs, reference_points.len(), pressures.len())?;
-    if let Some(index) = reference_points.iter().position(|c| !c.is_finite()) {
-        return Err(FluidError::NonFinitePoint {
+    validate_reference_points(reference_points)?;
+    validate_pressures(pressures)
+}
+
+/// Every body reference point finite, or [`FluidError::NonFinitePoint`] for the first.
+fn validate_reference_points(reference_points: &[DVec2]) -> Result<()> {
+    match reference_points.iter().position(|c| !c.is_finite()) {
+        Some(index) => Err(FluidError::NonFinitePoint {
             what: "body reference point",
             index,
-        });
+        }),
+        None => Ok(()),
     }
-    if let Some((pore, &value)) = pressures.iter().enumerate().find(|(_, u)| !u.is_finite()) {
-        return Err(FluidError::InvalidPoreValue {
+}
+
+/// Every pressure finite, or [`FluidError::InvalidPoreValue`] for the first.
+fn validate_pressures(pressures: &[f64]) -> Result<()> {
+    match pressures.iter().enumerate().find(|(_, u)| !u.is_finite()) {
+        Some((pore, &value)) => Err(FluidError::InvalidPoreValue {
             pore,
             name: "pressure",
             value,
             allowed: "finite",
-        });
+        }),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// Fewest exposed arcs for which [`pressure_loads_closed`] sums the bodies' loads on the
@@ -296,12 +307,7 @@ impl LoadPlan {
             });
         }
         validate_arcs(arcs, n_bodies, self.n_pores)?;
-        if let Some(index) = self.reference_points.iter().position(|c| !c.is_finite()) {
-            return Err(FluidError::NonFinitePoint {
-                what: "body reference point",
-                index,
-            });
-        }
+        validate_reference_points(&self.reference_points)?;
         // Group the arcs by body (counting sort, stable: each body's arcs stay in their
         // order in `arcs`, the order `pressure_loads` adds them in).
         let start = &mut self.start;
@@ -386,14 +392,7 @@ impl LoadPlan {
     pub fn loads(&self, pressures: &[f64], thickness: f64) -> Result<Vec<ArcLoad>> {
         require_positive("thickness", thickness)?;
         require_len("pressures", self.n_pores, pressures.len())?;
-        if let Some((pore, &value)) = pressures.iter().enumerate().find(|(_, u)| !u.is_finite()) {
-            return Err(FluidError::InvalidPoreValue {
-                pore,
-                name: "pressure",
-                value,
-                allowed: "finite",
-            });
-        }
+        validate_pressures(pressures)?;
         let mut loads = vec![ArcLoad::default(); self.reference_points.len()];
         // Every exposed arc in its order in `arcs`, streaming through them: each body's
         // accumulator sees its own arcs in the order of the (stable) grouping.

@@ -136,6 +136,14 @@ impl RingControl {
         }
     }
 
+    /// Mode 2 with the same compression-positive strain rate (1/s) in both directions.
+    pub fn isotropic_strain_rate(rate: f64) -> Self {
+        Self::StrainRate {
+            lateral_rate: rate,
+            vertical_rate: rate,
+        }
+    }
+
     /// The constant-volume method: mode 2 with `ε̇_11 = −ε̇_22` (eq 3.47).
     pub fn constant_volume(vertical_rate: f64) -> Self {
         Self::StrainRate {
