@@ -59,6 +59,7 @@ fn set_threads(threads: usize) {
     poredem run my.toml --out runs/my         run it (timeseries.csv, run.json, snapshots/, plots/)\n  \
     poredem resume runs/my                    continue it after a kill, bit for bit\n  \
     poredem suite void-ratio --scale 400,0.05 a thesis programme at small scale\n  \
+    poredem suite void-ratio --base my.toml   every case starting from your config\n  \
     poredem plot runs/my                      redraw the figures from timeseries.csv"
 )]
 struct Cli {
@@ -91,6 +92,11 @@ enum Command {
         /// Output directory (default runs/suite-<name>).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// A config every case starts from instead of the built-in run's (material,
+        /// fluid, preparation settings, numerics); the suite still sets the experiment,
+        /// the fields it varies, the particles and the strain.
+        #[arg(long, value_name = "CONFIG")]
+        base: Option<PathBuf>,
     },
     /// Continue a stopped run (killed, crashed, out of time) from its last checkpoint;
     /// the time series comes out bit for bit as an uninterrupted run's.
@@ -168,8 +174,17 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
             let dir = out.unwrap_or_else(|| config.run_directory());
             run(&config, dir, cli.quiet)
         }
-        Some(Command::Suite { name, scale, out }) => {
+        Some(Command::Suite {
+            name,
+            scale,
+            out,
+            base,
+        }) => {
             let scale = scale.unwrap_or_default();
+            let template = match &base {
+                Some(path) => poredem::config::RunConfig::load(path)?,
+                None => poredem::config::RunConfig::builtin(),
+            };
             let dir = out.unwrap_or_else(|| PathBuf::from(format!("runs/suite-{name}")));
             if !cli.quiet {
                 eprintln!(
@@ -179,7 +194,7 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
                     dir.display()
                 );
             }
-            let result = poredem::suite::run_suite(&name, scale, &dir)?;
+            let result = poredem::suite::run_suite_from(&name, scale, &template, &dir)?;
             for (case, outcome) in &result.cases {
                 match outcome {
                     Ok(rows) => {

@@ -53,8 +53,8 @@ pub struct Case {
     pub config: RunConfig,
 }
 
-fn base(scale: SuiteScale, experiment: ExperimentKind) -> RunConfig {
-    let mut config = RunConfig::builtin();
+fn base(template: &RunConfig, scale: SuiteScale, experiment: ExperimentKind) -> RunConfig {
+    let mut config = template.clone();
     config.experiment = experiment;
     config.sample.particles = scale.particles;
     config.loading.axial_strain = scale.axial_strain;
@@ -63,13 +63,38 @@ fn base(scale: SuiteScale, experiment: ExperimentKind) -> RunConfig {
     config
 }
 
-/// The cases of suite `name`.
+/// The cases of suite `name`, each starting from the built-in run's config.
 ///
 /// # Errors
 /// [`DriverError::InvalidConfig`] for an unknown suite (listing the known ones) or a
 /// case config out of range.
 pub fn cases(name: &str, scale: SuiteScale) -> Result<Vec<Case>, DriverError> {
-    let undrained = || base(scale, ExperimentKind::Undrained);
+    cases_from(name, scale, &RunConfig::builtin())
+}
+
+/// The cases of suite `name`, each starting from `template`: the suite then sets the
+/// experiment, the fields it varies, the particle count and the final strain, and keeps
+/// every other value (material, fluid, preparation settings, numerics).
+///
+/// # Errors
+/// As [`cases`], plus [`DriverError::InvalidConfig`] naming `sample.file` when the
+/// template starts from a prepared sample (each case prepares its own).
+pub fn cases_from(
+    name: &str,
+    scale: SuiteScale,
+    template: &RunConfig,
+) -> Result<Vec<Case>, DriverError> {
+    if !template.sample.file.as_os_str().is_empty() {
+        return Err(DriverError::InvalidConfig {
+            file: format!("suite {name}"),
+            problems: vec![format!(
+                "sample.file = {:?}: a suite's template must not name a prepared sample \
+                 (allowed: empty; each case prepares its own)",
+                template.sample.file
+            )],
+        });
+    }
+    let undrained = || base(template, scale, ExperimentKind::Undrained);
     let mut cases = Vec::new();
     match name {
         // Samples A–D: floaters all / two per pore / one per pore / none removed
@@ -114,7 +139,7 @@ pub fn cases(name: &str, scale: SuiteScale) -> Result<Vec<Case>, DriverError> {
             });
             cases.push(Case {
                 name: "constant-volume".into(),
-                config: base(scale, ExperimentKind::ConstantVolume),
+                config: base(template, scale, ExperimentKind::ConstantVolume),
             });
         }
         // Conduit diameters I–V = 320/160/80/32/16 µm (figs 5.1–5.7): closed undrained
@@ -144,7 +169,7 @@ pub fn cases(name: &str, scale: SuiteScale) -> Result<Vec<Case>, DriverError> {
         // figs 6.17 and 6.19.
         "state-lines" => {
             for kpa in [50.0, 100.0, 200.0, 400.0] {
-                let mut config = base(scale, ExperimentKind::Drained);
+                let mut config = base(template, scale, ExperimentKind::Drained);
                 config.sample.preparation = Preparation::Pluviated;
                 config.sample.confining_stress = kpa * 1e3;
                 cases.push(Case {
@@ -196,7 +221,20 @@ pub struct SuiteResult {
 /// Unknown suite, unwritable directory; a failing case is reported in the result (the
 /// others still run) and makes the whole call an error only when every case failed.
 pub fn run_suite(name: &str, scale: SuiteScale, dir: &Path) -> Result<SuiteResult, DriverError> {
-    let cases = cases(name, scale)?;
+    run_suite_from(name, scale, &RunConfig::builtin(), dir)
+}
+
+/// Like [`run_suite`], with every case starting from `template` (see [`cases_from`]).
+///
+/// # Errors
+/// As [`run_suite`] and [`cases_from`].
+pub fn run_suite_from(
+    name: &str,
+    scale: SuiteScale,
+    template: &RunConfig,
+    dir: &Path,
+) -> Result<SuiteResult, DriverError> {
+    let cases = cases_from(name, scale, template)?;
     crate::output::atomic::ensure_writable_dir(dir).map_err(|e| DriverError::io(dir, e))?;
     let outcomes: Vec<(String, Result<Vec<Row>, String>)> = cases
         .par_iter()
@@ -336,6 +374,33 @@ mod tests {
             diameters[2].to_bits(),
             RunConfig::builtin().fluid.conduit_diameter.to_bits()
         );
+        // A template's values reach every case; the suite's own fields override it.
+        let mut template = RunConfig::builtin();
+        template.sample.tamping_recompaction = crate::config::TampingRecompaction::Alternating;
+        template.material.friction = 0.3;
+        template.sample.floater_removal = FloaterRemoval::None;
+        for case in cases_from("void-ratio", SuiteScale::default(), &template).unwrap() {
+            let c = &case.config;
+            assert_eq!(
+                c.sample.tamping_recompaction,
+                crate::config::TampingRecompaction::Alternating
+            );
+            assert_eq!(c.material.friction, 0.3);
+            assert_eq!(c.sample.particles, SuiteScale::default().particles);
+            c.validate("case").unwrap();
+        }
+        let removals: Vec<FloaterRemoval> =
+            cases_from("void-ratio", SuiteScale::default(), &template)
+                .unwrap()
+                .iter()
+                .map(|c| c.config.sample.floater_removal)
+                .collect();
+        assert_eq!(removals[0], FloaterRemoval::All);
+        template.sample.file = "prepared/sample.bin".into();
+        let error = cases_from("void-ratio", SuiteScale::default(), &template)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("sample.file"), "{error}");
         let error = cases("void-ratios", SuiteScale::default())
             .unwrap_err()
             .to_string();
