@@ -388,6 +388,33 @@ fn appeared_and_vanished_lists_track_the_contact_set_exactly() {
 }
 
 #[test]
+fn an_alternating_recompaction_that_cannot_reach_the_stress_in_its_budget_is_a_typed_error() {
+    // Phases longer than the whole step budget: after the first relaxation the shrunk
+    // sample carries (almost) no stress, and the budget is already spent.
+    let mut sim = generate_sample(&spec(60, 3), &params()).unwrap();
+    let mut settings = CompactionSettings::for_sample(&sim, CONFINING, 1e-2).unwrap();
+    settings.equilibrium.max_kinetic_energy_ratio = 1e-3;
+    settings.equilibrium.max_steps = 200_000;
+    let mut tamping = MoistTampingSettings::thesis(settings, FloaterRemoval::None);
+    tamping.cycles = 1;
+    tamping.ramp_steps = 200;
+    tamping.recompaction = Recompaction::Alternating {
+        phase_steps: 200_000,
+    };
+    match moist_tamping(&mut sim, &tamping) {
+        Err(DemError::NotInEquilibrium {
+            procedure, steps, ..
+        }) => {
+            assert_eq!(procedure, "moist_tamping (alternating recompaction)");
+            assert_eq!(steps, 200_000);
+        }
+        other => panic!("expected the alternating recompaction to run out: {other:?}"),
+    }
+    // The state is finite: the error is a diagnosis, not a blow-up.
+    assert!(sim.void_ratio().unwrap().is_finite());
+}
+
+#[test]
 fn removing_floaters_loosens_a_moist_tamped_sample() {
     let mut base = generate_sample(&spec(400, 5), &params()).unwrap();
     let mut settings = CompactionSettings::for_sample(&base, CONFINING, 1e-2).unwrap();
