@@ -26,8 +26,10 @@ const MAX_KIND_LEN: usize = 256;
 /// checkpointed type changes shape (2: the shearing state and prepared samples with the
 /// void ratio before consolidation; 3: the pore fluid with its Cholesky elimination order,
 /// the global damping's frame and the pore network's nesting-check scratch; 4: the pore
-/// fluid with the matrix values its stale Cholesky factor was computed from).
-pub const FORMAT_VERSION: u32 = 4;
+/// fluid with the matrix values its stale Cholesky factor was computed from; 5: the
+/// coupling without its copy of the exposed arcs, which the load plan now rebuilds every
+/// step, and the sample config with the moist-tamping recompaction keys).
+pub const FORMAT_VERSION: u32 = 5;
 
 /// Write `state` of kind `kind` to `path` atomically.
 ///

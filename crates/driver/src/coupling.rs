@@ -30,9 +30,10 @@
 //! 5. **loads** — the plan summed with the new pressures: pressure forces and torques on
 //!    every particle (closed outlines: the lens arcs inside contacts carry the mean of the
 //!    two pores' pressures, so a uniform pressure gives no net force) and every ring
-//!    segment, written into the DEM's external inputs. The stretches of the boundary under grains (wall contacts, covered corners)
-//!    carry the mean pressure of the pores either side too, so the fluid loads the whole
-//!    boundary and the ring reads the *total* stress `p′ + u`; its servo controls it.
+//!    segment, written into the DEM's external inputs. The stretches of the boundary
+//!    under grains (wall contacts, covered corners) carry the mean pressure of the pores
+//!    either side too, so the fluid loads the whole boundary and the ring reads the
+//!    *total* stress `p′ + u`; its servo controls it.
 //!
 //! Bonded samples ([`Simulation::bond_contacts`]): a bond is a permanent spring that
 //! carries tension, so a bonded pair may stand a few nanometres apart while the DEM still
@@ -153,9 +154,10 @@ pub struct PoreFluidCoupling {
     shapes: Vec<Ellipse>,
     appeared: Vec<[Body; 2]>,
     vanished: Vec<[Body; 2]>,
-    /// The boundary polygon's segments in chain order and their reference points
-    /// (scratch, refilled every step).
+    /// The boundary polygon's segments in chain order (scratch, refilled every step).
     boundary_chain: Vec<BoundarySegment>,
+    /// The ring segments' reference points (scratch, refilled every step).
+    #[serde(skip)]
     segment_centres: Vec<DVec2>,
     /// The exposed arcs of every body and the pressure-independent part of their loads,
     /// rebuilt every step from the pore network.

@@ -346,7 +346,6 @@ impl LoadPlan {
         }
         self.piece_start.push(n_bodies);
         self.pieces.resize_with(n_pieces, PlanPiece::default);
-        self.pieces.truncate(n_pieces);
         let inputs = PlanInputs {
             arcs,
             reference_points: &self.reference_points,
