@@ -114,7 +114,7 @@ pub use preparation::{
     CompactionSettings, EquilibriumCriterion, EquilibriumReport, FloaterRemoval,
     MoistTampingReport, MoistTampingSettings, PluviationReport, PluviationSettings, Recompaction,
     SampleSpec, generate_oedometer_sample, generate_sample, isotropic_compaction, moist_tamping,
-    oedometer_compaction, pluviation, settle, settle_oedometer,
+    oedometer_compaction, pluviation, settle, settle_oedometer, wave_crossing_time,
 };
 pub use simulation::{
     Coordination, EquilibriumMeasures, Observer, ObserverAction, Simulation, Stage, StageTimers,

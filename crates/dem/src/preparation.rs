@@ -415,14 +415,33 @@ pub fn quasi_static_servo(
     inertial_number: f64,
 ) -> Result<ServoSettings, DemError> {
     let basis = ServoBasis::of(simulation, stress, inertial_number)?;
-    let ring = simulation.boundary();
-    let radius = ring.initial_radius() * ring.stretch().max_element();
     let d50 = basis.median_diameter;
-    let wall_particles = (std::f64::consts::PI * radius / d50).max(1.0);
+    let wall_particles = (std::f64::consts::PI * ring_radius(simulation.boundary()) / d50).max(1.0);
     let gain =
         0.3 * std::f64::consts::TAU / (wall_particles * basis.kappa * simulation.time_step());
-    let crossing = 2.0 * radius / basis.wave_speed(ring.area());
-    ServoSettings::new(gain, 2.0 * crossing, basis.max_strain_rate)
+    ServoSettings::new(
+        gain,
+        2.0 * wave_crossing_time(simulation),
+        basis.max_strain_rate,
+    )
+}
+
+/// The ring's current largest radius (m).
+fn ring_radius(ring: &Ring) -> f64 {
+    ring.initial_radius() * ring.stretch().max_element()
+}
+
+/// Time `T_w = 2R/c` a pressure wave needs to cross the sample in the ring (s): R the
+/// ring's largest radius, `c = sqrt(K/ρ_A)` with `K ≈ k_n/2` the 2D bulk stiffness per
+/// unit thickness and ρ_A the particles' mass over the ring's area. It sets the servo's
+/// integral time ([`quasi_static_servo`]) and the phases of
+/// [`Recompaction::Alternating`]; it grows with the square root of the particle count.
+pub fn wave_crossing_time(simulation: &Simulation<Ring>) -> f64 {
+    let ring = simulation.boundary();
+    let mass: f64 = simulation.particles().masses().iter().sum();
+    let areal_density = mass / ring.area().max(f64::MIN_POSITIVE);
+    let wave_speed = (0.5 * simulation.params().contact.normal_stiffness / areal_density).sqrt();
+    2.0 * ring_radius(ring) / wave_speed
 }
 
 /// What [`quasi_static_servo`] and [`oedometer_servo`] derive alike from the sample.
@@ -673,22 +692,36 @@ pub enum FloaterRemoval {
 }
 
 /// How [`moist_tamping`] shrinks the particles back and returns the sample to σ_c.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub enum Recompaction {
     /// The shrink is ramped under the stress servo (mode 1), which closes the ring with
-    /// the particles as they shrink, so few contacts open (the default).
+    /// the particles as they shrink, so few contacts open: at 2,000 discs it left 1.3 %
+    /// floaters, too few for samples A–D to differ (docs/guide.md).
     Servo,
     /// Thesis 4.2.3 step 4–5 with mode 2: the ring is held still while the particles
-    /// shrink, so contacts open and floaters form; then it alternates `phase_steps` steps
-    /// of isotropic compression at the servo's rate cap with `phase_steps` steps held
-    /// still (relaxation) until the mean boundary stress reaches σ_c, and the servo then
-    /// settles the sample. At 400 discs this left about twice the floaters of
-    /// [`Recompaction::Servo`] at the same void ratio (docs/guide.md).
+    /// shrink, so contacts open and floaters form; then it alternates phases of isotropic
+    /// compression at the servo's rate cap with phases held still (relaxation) until the
+    /// mean boundary stress reaches σ_c, and the servo then settles the sample. Each phase
+    /// lasts `phase_crossings` times the wave-crossing time [`wave_crossing_time`] of the
+    /// shrunk sample, so a phase means the same to the sample at every size: in fixed
+    /// steps, 3,000-step phases left 10 % floaters at 400 discs but 0.2 % at 10,000, where
+    /// 3,000 steps are 2.6 crossings (docs/guide.md). [`MoistTampingSettings::thesis`]
+    /// uses [`Recompaction::THESIS_PHASE_CROSSINGS`].
     Alternating {
-        /// Steps of each loading and each relaxation phase, ≥ 1.
-        phase_steps: u64,
+        /// Length of each loading and each relaxation phase in wave-crossing times,
+        /// finite and in (0, 1e4].
+        phase_crossings: f64,
     },
+}
+
+impl Recompaction {
+    /// Phase length of [`MoistTampingSettings::thesis`], in wave-crossing times. Measured
+    /// at σ_c = 100 kPa, κ = 1000, no floater removed (docs/guide.md, `prepare`): phases
+    /// of 2.6 crossings left 0.2 % floaters at 10,000 discs, 4.3 crossings 7.5 % on average
+    /// at 400 discs, 5.7 crossings 7.1 % at 2,000 discs, 8.5 crossings 8.0 % at 10,000 and
+    /// 12.8 crossings 9.3 % at 400 discs.
+    pub const THESIS_PHASE_CROSSINGS: f64 = 10.0;
 }
 
 /// Settings of [`moist_tamping`].
@@ -711,8 +744,9 @@ pub struct MoistTampingSettings {
 }
 
 impl MoistTampingSettings {
-    /// Thesis values: 3 cycles of +5 %, ramped over 2,000 steps, the given removal; the
-    /// shrink under the servo ([`Recompaction::Servo`]).
+    /// Thesis values: 3 cycles of +5 %, ramped over 2,000 steps, the given removal; each
+    /// shrink followed by the thesis' mode-2 recompaction ([`Recompaction::Alternating`]
+    /// with [`Recompaction::THESIS_PHASE_CROSSINGS`]).
     pub fn thesis(compaction: CompactionSettings, removal: FloaterRemoval) -> Self {
         Self {
             compaction,
@@ -720,7 +754,9 @@ impl MoistTampingSettings {
             expansion: 0.05,
             ramp_steps: 2000,
             removal,
-            recompaction: Recompaction::Servo,
+            recompaction: Recompaction::Alternating {
+                phase_crossings: Recompaction::THESIS_PHASE_CROSSINGS,
+            },
         }
     }
 
@@ -736,8 +772,14 @@ impl MoistTampingSettings {
         if let FloaterRemoval::PerPore { count } = self.removal {
             check_at_least_one("moist_tamping.removal.count", count as u64)?;
         }
-        if let Recompaction::Alternating { phase_steps } = self.recompaction {
-            check_at_least_one("moist_tamping.recompaction.phase_steps", phase_steps)?;
+        if let Recompaction::Alternating { phase_crossings } = self.recompaction
+            && !(phase_crossings > 0.0 && phase_crossings <= 1e4)
+        {
+            return Err(DemError::InvalidParameter {
+                field: "moist_tamping.recompaction.phase_crossings",
+                value: phase_crossings,
+                allowed: "in (0, 1e4]",
+            });
         }
         Ok(())
     }
@@ -782,10 +824,10 @@ fn ramp_sizes(
     Ok(())
 }
 
-/// Mode 2 loading and relaxation in turn (thesis 4.2.3): `phase_steps` steps of isotropic
-/// compression at the servo's rate cap, then `phase_steps` steps with the ring held still,
-/// until the mean boundary stress at the end of a relaxation reaches σ_c. The first
-/// relaxation comes before any loading.
+/// Mode 2 loading and relaxation in turn (thesis 4.2.3): phases of `phase_crossings`
+/// wave-crossing times (at least one step) of isotropic compression at the servo's rate
+/// cap, then as many steps with the ring held still, until the mean boundary stress at
+/// the end of a relaxation reaches σ_c. The first relaxation comes before any loading.
 ///
 /// # Errors
 /// [`DemError::NotInEquilibrium`] when σ_c is not reached within the equilibrium
@@ -793,8 +835,13 @@ fn ramp_sizes(
 fn alternate_to_stress(
     simulation: &mut Simulation<Ring>,
     compaction: &CompactionSettings,
-    phase_steps: u64,
+    phase_crossings: f64,
 ) -> Result<(), DemError> {
+    let phase_steps =
+        (phase_crossings * wave_crossing_time(simulation) / simulation.time_step()).ceil();
+    // The validated phase and a finite crossing time give a finite positive count; the
+    // cast saturates, and the step budget below bounds the loop either way.
+    let phase_steps = (phase_steps as u64).max(1);
     let rate = compaction.servo.max_strain_rate;
     let budget = compaction.equilibrium.max_steps;
     let mut steps = 0;
@@ -851,10 +898,10 @@ pub fn moist_tamping(
             .push(settle(simulation, compaction, "moist_tamping (expanded)")?);
         match settings.recompaction {
             Recompaction::Servo => ramp_sizes(simulation, 1.0 / grow, settings.ramp_steps)?,
-            Recompaction::Alternating { phase_steps } => {
+            Recompaction::Alternating { phase_crossings } => {
                 simulation.boundary_mut().set_control(RingControl::Fixed)?;
                 ramp_sizes(simulation, 1.0 / grow, settings.ramp_steps)?;
-                alternate_to_stress(simulation, compaction, phase_steps)?;
+                alternate_to_stress(simulation, compaction, phase_crossings)?;
             }
         }
         report

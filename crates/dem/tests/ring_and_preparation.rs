@@ -398,15 +398,16 @@ fn an_alternating_recompaction_that_cannot_reach_the_stress_in_its_budget_is_a_t
     let mut tamping = MoistTampingSettings::thesis(settings, FloaterRemoval::None);
     tamping.cycles = 1;
     tamping.ramp_steps = 200;
+    // 3,000 crossings of this 60-disc sample are about 270,000 steps.
     tamping.recompaction = Recompaction::Alternating {
-        phase_steps: 200_000,
+        phase_crossings: 3e3,
     };
     match moist_tamping(&mut sim, &tamping) {
         Err(DemError::NotInEquilibrium {
             procedure, steps, ..
         }) => {
             assert_eq!(procedure, "moist_tamping (alternating recompaction)");
-            assert_eq!(steps, 200_000);
+            assert!(steps >= 200_000, "{steps} steps");
         }
         other => panic!("expected the alternating recompaction to run out: {other:?}"),
     }
@@ -550,15 +551,23 @@ fn bad_input_is_rejected_with_the_field_named() {
     // Moist tamping's alternating recompaction needs phases of at least one step.
     let compaction = CompactionSettings::for_sample(&sim, CONFINING, 1e-2).unwrap();
     let mut tamping = MoistTampingSettings::thesis(compaction, FloaterRemoval::None);
-    tamping.recompaction = Recompaction::Alternating { phase_steps: 0 };
-    assert!(matches!(
-        tamping.validate(),
-        Err(DemError::InvalidCount {
-            field: "moist_tamping.recompaction.phase_steps",
-            value: 0,
-            ..
-        })
-    ));
-    tamping.recompaction = Recompaction::Alternating { phase_steps: 1 };
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 1.0001e4] {
+        tamping.recompaction = Recompaction::Alternating {
+            phase_crossings: bad,
+        };
+        assert!(
+            matches!(
+                tamping.validate(),
+                Err(DemError::InvalidParameter {
+                    field: "moist_tamping.recompaction.phase_crossings",
+                    ..
+                })
+            ),
+            "{bad}"
+        );
+    }
+    tamping.recompaction = Recompaction::Alternating {
+        phase_crossings: 1e-3,
+    };
     assert!(tamping.validate().is_ok());
 }

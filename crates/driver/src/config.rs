@@ -77,11 +77,12 @@ pub enum FloaterRemoval {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TampingRecompaction {
-    /// The shrink is ramped under the stress servo (mode 1).
+    /// The shrink is ramped under the stress servo (mode 1); few floaters.
     Servo,
     /// The ring is held still while the particles shrink, then alternates mode-2
-    /// compression and relaxation phases of `sample.tamping_phase_steps` steps until σ_c
-    /// (thesis 4.2.3); more floaters.
+    /// compression and relaxation phases of `sample.tamping_phase_crossings` wave-crossing
+    /// times until σ_c
+    /// (thesis 4.2.3); more floaters (the default).
     Alternating,
 }
 
@@ -125,9 +126,10 @@ pub struct SampleConfig {
     pub tamping_cycles: u32,
     /// How moist tamping returns the sample to σ_c after each shrink.
     pub tamping_recompaction: TampingRecompaction,
-    /// Steps of each loading and each relaxation phase of the alternating recompaction
-    /// (-); 1 to 1e7.
-    pub tamping_phase_steps: u64,
+    /// Length of each loading and each relaxation phase of the alternating recompaction,
+    /// in wave-crossing times 2R/c of the sample (-); (0, 1e4]. Fixed step counts would
+    /// mean less to a larger sample: the crossing time grows with √particles.
+    pub tamping_phase_crossings: f64,
     /// Isotropic confining stress σ_c the sample is consolidated to (Pa); (0, 1e9].
     pub confining_stress: f64,
     /// Isotropic stress σ_p the sample is prepared at (Pa); 0 means σ_c, else (0, 1e9].
@@ -155,8 +157,8 @@ impl Default for SampleConfig {
             preparation: Preparation::MoistTamped,
             floater_removal: FloaterRemoval::All,
             tamping_cycles: 3,
-            tamping_recompaction: TampingRecompaction::Servo,
-            tamping_phase_steps: 3000,
+            tamping_recompaction: TampingRecompaction::Alternating,
+            tamping_phase_crossings: poredem_dem::Recompaction::THESIS_PHASE_CROSSINGS,
             confining_stress: 100e3,
             preparation_stress: 0.0,
             thickness: 0.0,
@@ -451,11 +453,12 @@ impl RunConfig {
         v.closed("sample.uniformity", s.uniformity, 1.0, 3.0, "-");
         v.closed("sample.aspect_ratio", s.aspect_ratio, 1.0, 3.0, "-");
         v.count("sample.tamping_cycles", s.tamping_cycles as f64, 1.0, 50.0);
-        v.count(
-            "sample.tamping_phase_steps",
-            s.tamping_phase_steps as f64,
-            1.0,
-            1e7,
+        v.open_closed(
+            "sample.tamping_phase_crossings",
+            s.tamping_phase_crossings,
+            0.0,
+            1e4,
+            "-",
         );
         v.open_closed(
             "sample.confining_stress",

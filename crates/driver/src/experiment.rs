@@ -120,7 +120,7 @@ pub fn prepare(
             settings.recompaction = match s.tamping_recompaction {
                 TampingRecompaction::Servo => Recompaction::Servo,
                 TampingRecompaction::Alternating => Recompaction::Alternating {
-                    phase_steps: s.tamping_phase_steps,
+                    phase_crossings: s.tamping_phase_crossings,
                 },
             };
             let report = moist_tamping(&mut simulation, &settings)?;

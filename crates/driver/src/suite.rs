@@ -376,14 +376,14 @@ mod tests {
         );
         // A template's values reach every case; the suite's own fields override it.
         let mut template = RunConfig::builtin();
-        template.sample.tamping_recompaction = crate::config::TampingRecompaction::Alternating;
+        template.sample.tamping_recompaction = crate::config::TampingRecompaction::Servo;
         template.material.friction = 0.3;
         template.sample.floater_removal = FloaterRemoval::None;
         for case in cases_from("void-ratio", SuiteScale::default(), &template).unwrap() {
             let c = &case.config;
             assert_eq!(
                 c.sample.tamping_recompaction,
-                crate::config::TampingRecompaction::Alternating
+                crate::config::TampingRecompaction::Servo
             );
             assert_eq!(c.material.friction, 0.3);
             assert_eq!(c.sample.particles, SuiteScale::default().particles);

@@ -6,14 +6,15 @@
 //!
 //! Sizes: 400 discs (the suites' default scale) at stiffness number κ = 1000 and inertial
 //! number I = 1e-3 (`scaling`: Skempton's B and the loading-to-drainage ratio ε̇·H²/c_v are
-//! the physical ones). The loose sample is sample A moist-tamped at 400 kPa (thesis sample
-//! G's stress): at this size sample A at 100 kPa (e = 0.308) softens to q(8 %) =
-//! 0.40 q_peak with ū/σ_c = 0.86 at 8 % only, while at 400 kPa tamping leaves more floaters
-//! (58 removed instead of 16) and e = 0.425, and the sample liquefies (q(10 %) =
-//! 0.05 q_peak with the default `loading.damping_frame = "affine"`). The prepared samples
-//! and the loose coupled run are shared between the tests through `OnceLock`. Every
-//! assertion prints the measured values. Moist tamping with the thesis' mode-2
-//! recompaction leaves more floaters than with the servo, at the same void ratio.
+//! the physical ones). The loose sample is the thesis' sample A: moist-tamped at 100 kPa
+//! with the mode-2 (alternating) recompaction after each shrink, every floater removed
+//! (e = 0.391). Measured on 2026-12-23: ū/σ_c = 0.985, q(10 %) = 0.10 q_peak; 1 µm conduits
+//! 29.7 kPa at the peak against 21.9 kPa with 80 µm; constant volume 18.2 kPa. With the
+//! servo recompaction (the former default) the same sample only softened, to q(8 %) =
+//! 0.40 q_peak with ū/σ_c = 0.86, and the tests used sample A at 400 kPa instead. The
+//! prepared samples and the loose coupled run are shared between the tests through
+//! `OnceLock`. Every assertion prints the measured values. Moist tamping with the thesis'
+//! mode-2 recompaction leaves more floaters than with the servo, at the same void ratio.
 
 use std::sync::OnceLock;
 
@@ -36,11 +37,9 @@ fn small_config(experiment: ExperimentKind) -> RunConfig {
     config
 }
 
-/// The loose sample: sample A consolidated to σ_c = 400 kPa.
+/// The loose sample: sample A (the built-in preparation) at σ_c = 100 kPa.
 fn loose_config(experiment: ExperimentKind) -> RunConfig {
-    let mut config = small_config(experiment);
-    config.sample.confining_stress = 400e3;
-    config
+    small_config(experiment)
 }
 
 /// The dense sample's config: σ_c = 100 kPa, sheared to 4 %.
@@ -266,16 +265,28 @@ fn the_coupled_test_is_stronger_at_its_peak_than_constant_volume() {
 
 #[test]
 fn mode_2_recompaction_leaves_more_floaters_than_the_servo_at_the_same_void_ratio() {
-    // Sample D (no floater removed) at 400 discs and 100 kPa, tamped twice from the same
-    // random assembly. Measured over seeds 1–3: 19, 16, 16 floaters with the servo against
-    // 41, 41, 36 with the alternating recompaction, void ratios within 0.003.
+    // Sample D (no floater removed) at 2,000 discs and 100 kPa, tamped twice from the same
+    // random assembly (the two preparations run side by side). Measured on 2026-12-23:
+    // 153 floaters with the alternating recompaction against 26 with the servo, void
+    // ratios 0.238 and 0.240. At 400 discs the two differ less and by seed (seeds 1–4:
+    // 27, 45, 27, 29 against 19, 16, 16, 17), too little for a robust test.
     let mut config = small_config(ExperimentKind::Prepare);
+    config.sample.particles = 2000;
     config.sample.floater_removal = FloaterRemoval::None;
-    let servo = prepare(&config, &Scaling::of(&config)).unwrap().1;
+    let mut servo_config = config.clone();
+    servo_config.sample.tamping_recompaction = TampingRecompaction::Servo;
     config.sample.tamping_recompaction = TampingRecompaction::Alternating;
-    let alternating = prepare(&config, &Scaling::of(&config)).unwrap().1;
+    let (servo, alternating) = std::thread::scope(|scope| {
+        let servo = scope.spawn(|| prepare(&servo_config, &Scaling::of(&servo_config)));
+        let alternating = prepare(&config, &Scaling::of(&config)).unwrap().1;
+        (servo.join().unwrap().unwrap().1, alternating)
+    });
+    eprintln!(
+        "2,000 discs: {} floaters, e = {:.3} alternating; {} floaters, e = {:.3} servo",
+        alternating.floaters, alternating.void_ratio, servo.floaters, servo.void_ratio
+    );
     assert!(
-        2 * alternating.floaters >= 3 * servo.floaters,
+        alternating.floaters >= 3 * servo.floaters,
         "floaters: {} alternating, {} servo",
         alternating.floaters,
         servo.floaters

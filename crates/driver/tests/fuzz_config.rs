@@ -133,15 +133,7 @@ const FIELDS: &[(&str, &str, Kind)] = &[
         "tamping_recompaction",
         Kind::Choice(&["servo", "alternating"]),
     ),
-    (
-        "sample",
-        "tamping_phase_steps",
-        Kind::Count {
-            lo: 1,
-            hi: 10_000_000,
-            max: U64,
-        },
-    ),
+    ("sample", "tamping_phase_crossings", open_closed(0.0, 1e4)),
     ("sample", "confining_stress", open_closed(0.0, 1e9)),
     (
         "sample",
