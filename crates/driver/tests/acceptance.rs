@@ -220,10 +220,11 @@ fn a_dense_sample_dilates_undrained_and_keeps_hardening() {
 
 #[test]
 fn narrower_conduits_give_a_higher_peak_strength() {
-    // The thesis' 16 µm is not narrow enough here: at 400 discs (sample A, 100 kPa) 16 µm
-    // and 80 µm gave the same peak (37.0 against 37.3 kPa), the pores equalising far
-    // faster than the loading. At 1 µm (conductance ∝ d⁴ another 6.6e4 times lower) the
-    // pore-to-pore flow lags the loading and the strength rises, as in thesis fig 5.1.
+    // The thesis' 16 µm is not narrow enough here: on this sample (400 discs, sample A,
+    // 100 kPa; the permeability suite of docs/guide.md) 16 µm and 80 µm give the same
+    // peak, 17.603 kPa, the pores equalising far faster than the loading. At 1 µm
+    // (conductance ∝ d⁴ another 6.6e4 times lower) the pore-to-pore flow lags the loading
+    // and the strength rises, as in thesis fig 5.1.
     let wide = loose_coupled();
     let mut config = loose_config(ExperimentKind::Undrained);
     config.fluid.conduit_diameter = 1e-6;
