@@ -8,8 +8,8 @@
 //! number I = 1e-3 (`scaling`: Skempton's B and the loading-to-drainage ratio ε̇·H²/c_v are
 //! the physical ones). The loose sample is the thesis' sample A: moist-tamped at 100 kPa
 //! with the mode-2 (alternating) recompaction after each shrink, every floater removed
-//! (e = 0.391). Measured on 2026-12-23: ū/σ_c = 0.985, q(10 %) = 0.10 q_peak; 1 µm conduits
-//! 29.7 kPa at the peak against 21.9 kPa with 80 µm; constant volume 18.2 kPa. With the
+//! (e = 0.370). Measured on 2026-12-23: ū/σ_c = 0.970, q(10 %) = 0.13 q_peak; 1 µm conduits
+//! 25.8 kPa at the peak against 17.6 kPa with 80 µm; constant volume 14.8 kPa. With the
 //! servo recompaction (the former default) the same sample only softened, to q(8 %) =
 //! 0.40 q_peak with ū/σ_c = 0.86, and the tests used sample A at 400 kPa instead. The
 //! prepared samples and the loose coupled run are shared between the tests through

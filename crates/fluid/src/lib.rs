@@ -156,6 +156,6 @@ pub use poredem_geometry::ArcLoad;
 pub use steady::{DarcyTest, Permeability, SteadyFlow, SteadySolver};
 pub use system::REORDER_FILL_RATIO;
 pub use transient::{
-    Fluid, FluidParams, LinearSolver, PCG_MAX_ITERATIONS, PCG_TOLERANCE, PatternChange,
-    SolverOptions, StepReport, TimeScheme,
+    Fluid, FluidParams, LinearSolver, MIN_COMPLIANT_AREA_RATIO, PCG_MAX_ITERATIONS, PCG_TOLERANCE,
+    PatternChange, SolverOptions, StepReport, TimeScheme,
 };

@@ -696,7 +696,9 @@ impl FluidStiffness {
 }
 
 /// Fluid stiffness on every body: k_f,b = Σ over its arcs of B_f ℓ² t / A_p, with ℓ the
-/// arc's chord |end − start| and A_p the area of its pore.
+/// arc's chord |end − start| and A_p the area of its pore, floored like the pressure law's
+/// compliant volume at [`crate::MIN_COMPLIANT_AREA_RATIO`]·t² (the smallest pore is
+/// reported with its true area).
 ///
 /// Why: moving the body by δ along the chord's normal changes the pore area by ≈ ℓδ, so
 /// its undrained pressure by B_f ℓδ/A, and the force on the arc by that times ℓt. The sum
@@ -733,7 +735,10 @@ pub fn fluid_stiffness(
             continue;
         }
         let area = areas[a.pore];
-        let k = bulk_modulus * (a.end - a.start).length_squared() * thickness / area;
+        // The pressure law's compliant area (MIN_COMPLIANT_AREA_RATIO): a sliver pore below
+        // it is as stiff as one at it, not stiffer.
+        let compliant_area = area.max(crate::MIN_COMPLIANT_AREA_RATIO * thickness * thickness);
+        let k = bulk_modulus * (a.end - a.start).length_squared() * thickness / compliant_area;
         per_body[a.body] += k;
         match &mut smallest {
             Some(s) if s.pore == a.pore => s.stiffness = s.stiffness.max(k),

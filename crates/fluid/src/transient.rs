@@ -69,6 +69,30 @@ pub struct FluidParams {
     pub conduit_law: ConduitLaw,
 }
 
+/// The smallest pore area the pressure law resolves, as a fraction of t² (t the
+/// thickness, one D50 by default): 1e-6, so 0.44 µm × 0.44 µm at D50 = 0.44 mm, four orders
+/// below the smallest pores of the 400–10,000-disc runs (about 1e-9 m² = 5e-3 t²).
+///
+/// Why: a pore between a particle and the two ring segments of a corner it is about to
+/// cover has no conduit (conduits cross particle–particle contacts only), so its fluid
+/// cannot leave, and its area can fall by orders of magnitude in one step as the particle
+/// closes the corner. The law u = B_f (w − V)/V then gave u = 1.5e11 Pa (area 2.6e-17 →
+/// 4.5e-22 m² in one step at 2,000 discs, B_f = 2.5 MPa), and the closed-outline load of the particle's
+/// hidden stretch at that contact launched it at 189 m/s. Below the floor the pore keeps
+/// its exact volume V (Σ w and the flow are unchanged) but its compliance is that of the
+/// floor: u = B_f (w − V)/max(V, V_min) with V_min = [`MIN_COMPLIANT_AREA_RATIO`]·t³.
+/// Above it nothing changes, bit for bit.
+pub const MIN_COMPLIANT_AREA_RATIO: f64 = 1e-6;
+
+impl FluidParams {
+    /// The compliant volume max(V, V_min) of a pore of volume `volume` (m³): the volume
+    /// the pressure law divides by ([`MIN_COMPLIANT_AREA_RATIO`]).
+    #[inline]
+    pub fn compliant_volume(&self, volume: f64) -> f64 {
+        volume.max(MIN_COMPLIANT_AREA_RATIO * self.thickness * self.thickness * self.thickness)
+    }
+}
+
 impl Default for FluidParams {
     /// Water (B_f = 2.2 GPa, μ = 1 mPa·s), a slice one D50 = 0.44 mm thick (SPEC §9) and
     /// the thesis' 80 µm Hagen–Poiseuille conduits.
@@ -385,11 +409,13 @@ impl Fluid {
             0.0
         } else {
             let v = self.volumes[pore];
-            self.params.bulk_modulus * (self.fluid_content[pore] - v) / v
+            self.params.bulk_modulus * (self.fluid_content[pore] - v)
+                / self.params.compliant_volume(v)
         }
     }
 
-    /// Sets the excess pressures u_i (Pa) by setting w_i = V_i (1 + u_i/B_f). Entries of
+    /// Sets the excess pressures u_i (Pa) by setting w_i = V_i + u_i V_c,i/B_f, with V_c
+    /// the compliant volume (V itself above [`MIN_COMPLIANT_AREA_RATIO`]). Entries of
     /// drained pores are ignored (they stay at u = 0).
     ///
     /// # Errors
@@ -414,7 +440,13 @@ impl Fluid {
             self.fluid_content[i] = if self.network.is_drained(i) {
                 self.volumes[i]
             } else {
-                self.volumes[i] * (1.0 + u / bf)
+                let v = self.volumes[i];
+                let compliant = self.params.compliant_volume(v);
+                if compliant == v {
+                    v * (1.0 + u / bf)
+                } else {
+                    v + compliant * (u / bf)
+                }
             };
         }
         self.refresh_warm_start();
@@ -619,8 +651,9 @@ impl Fluid {
         for (r, &p) in self.work_rhs.iter_mut().zip(free) {
             *r = self.fluid_content[p] - volumes[p];
         }
+        let params = &self.params;
         for (s, &p) in self.work_storage.iter_mut().zip(free) {
-            *s = volumes[p] / bf;
+            *s = params.compliant_volume(volumes[p]) / bf;
         }
         let storage = &self.work_storage;
         system.assemble(
@@ -716,7 +749,8 @@ impl Fluid {
                 self.work_u[i] = if self.network.is_drained(i) {
                     0.0
                 } else {
-                    bf * (self.fluid_content[i] - self.volumes[i]) / self.volumes[i]
+                    bf * (self.fluid_content[i] - self.volumes[i])
+                        / self.params.compliant_volume(self.volumes[i])
                 };
             }
             let u = &self.work_u;
@@ -738,7 +772,7 @@ impl Fluid {
         }
     }
 
-    /// The explicit scheme's sub-step limit h_max = min_i V_i/(B_f Σ_j k_ij) over undrained
+    /// The explicit scheme's sub-step limit h_max = min_i V_c,i/(B_f Σ_j k_ij) over undrained
     /// pores with conduits (s); infinite if there are none. Below it, forward Euler is a
     /// convex update (no over-shoot); the L² stability limit is at most 2·h_max.
     pub fn explicit_step_limit(&self) -> f64 {
@@ -750,7 +784,7 @@ impl Fluid {
         let bf = self.params.bulk_modulus;
         (0..self.network.n_pores())
             .filter(|&i| !self.network.is_drained(i) && sum_k[i] > 0.0)
-            .map(|i| self.volumes[i] / (bf * sum_k[i]))
+            .map(|i| self.params.compliant_volume(self.volumes[i]) / (bf * sum_k[i]))
             .fold(f64::INFINITY, f64::min)
     }
 

@@ -6,7 +6,9 @@ mod common;
 use common::{Rng, disordered_grid, rel};
 use faer::{Mat, Side};
 use glam::DVec2;
-use poredem_fluid::{Fluid, FluidParams, LinearSolver, Network, SolverOptions, TimeScheme};
+use poredem_fluid::{
+    Fluid, FluidParams, LinearSolver, MIN_COMPLIANT_AREA_RATIO, Network, SolverOptions, TimeScheme,
+};
 
 const SPACING: f64 = 1e-4;
 const AREA: f64 = 5e-9;
@@ -227,6 +229,55 @@ fn a_sealed_squeezed_pore_follows_du_dt_equal_minus_bf_over_v_dv_dt() {
     let v0 = a0 * t;
     let first_rate = -bf / v0 * rate * t;
     assert!(rel(fluid.pressure(0).unwrap() / (100.0 * dt), first_rate) < 1e-3);
+}
+
+/// A sealed sliver pore (a particle closing a ring corner) collapsing far below the
+/// resolved area: its pressure is bounded by the compliant-volume floor, its fluid content
+/// is untouched (Σ w exact), and above the floor the law is bit for bit B_f (w − V)/V.
+#[test]
+fn a_sealed_sliver_pore_collapsing_below_the_floor_keeps_a_bounded_pressure_and_its_fluid() {
+    let params = FluidParams::default();
+    let (bf, t) = (params.bulk_modulus, params.thickness);
+    let floor = MIN_COMPLIANT_AREA_RATIO * t * t;
+    // Formed at 50 kPa with half the floor's area, then closed in two steps to the
+    // 4.5e-22 m² of the corner pore that once gave u = 1.5e11 Pa (at B_f = 2.5 MPa).
+    let a0 = 0.5 * floor;
+    let network = Network::new(vec![a0], vec![DVec2::ZERO], vec![]).unwrap();
+    let mut fluid = Fluid::new(network, params, SolverOptions::default()).unwrap();
+    fluid.set_pressures(&[50e3]).unwrap();
+    assert!(rel(fluid.pressure(0).unwrap(), 50e3) < 1e-9);
+    let w = fluid.fluid_content()[0];
+    for area in [0.2 * floor, 4.5e-22] {
+        fluid.update_geometry(&[area], None).unwrap();
+        fluid.step(1e-7).unwrap();
+        assert_eq!(
+            fluid.fluid_content()[0].to_bits(),
+            w.to_bits(),
+            "w is conserved"
+        );
+        let v = area * t;
+        let expected = bf * (w - v) / (floor * t);
+        let u = fluid.pressure(0).unwrap();
+        assert!(
+            rel(u, expected) < 1e-12,
+            "area {area:e}: u = {u} vs {expected}"
+        );
+    }
+    // Closed, the pore's excess is bounded by its fluid over the floor's compliance,
+    // B_f·a0/floor + 50 kPa; the plain law would give B_f·w/V, 5e8 times more.
+    let u = fluid.pressure(0).unwrap();
+    let bound = bf * a0 / floor + 50e3;
+    assert!(u <= bound * (1.0 + 1e-12), "u = {u}, bound {bound}");
+    let plain = bf * (w - 4.5e-22 * t) / (4.5e-22 * t);
+    assert!(plain > 1e8 * u, "plain law {plain} against {u}");
+    // Back above the floor the law is the plain one, bit for bit.
+    let a0 = 2.0 * floor;
+    fluid.update_geometry(&[a0], None).unwrap();
+    let v = a0 * t;
+    assert_eq!(
+        fluid.pressure(0).unwrap().to_bits(),
+        (bf * (w - v) / v).to_bits()
+    );
 }
 
 /// A squeezed pore inside a connected network: as Δt → 0 the first-step rate tends to the
