@@ -706,7 +706,7 @@ pub enum Recompaction {
     /// lasts `phase_crossings` times the wave-crossing time [`wave_crossing_time`] of the
     /// shrunk sample, so a phase means the same to the sample at every size: in fixed
     /// steps, 3,000-step phases left 10 % floaters at 400 discs but 0.2 % at 10,000, where
-    /// 3,000 steps are 2.6 crossings (docs/guide.md). [`MoistTampingSettings::thesis`]
+    /// 3,000 steps are about 2.6 crossings (docs/guide.md). [`MoistTampingSettings::thesis`]
     /// uses [`Recompaction::THESIS_PHASE_CROSSINGS`].
     Alternating {
         /// Length of each loading and each relaxation phase in wave-crossing times,
@@ -718,9 +718,11 @@ pub enum Recompaction {
 impl Recompaction {
     /// Phase length of [`MoistTampingSettings::thesis`], in wave-crossing times. Measured
     /// at σ_c = 100 kPa, κ = 1000, no floater removed (docs/guide.md, `prepare`): phases
-    /// of 2.6 crossings left 0.2 % floaters at 10,000 discs, 4.3 crossings 7.5 % on average
-    /// at 400 discs, 5.7 crossings 7.1 % at 2,000 discs, 8.5 crossings 8.0 % at 10,000 and
-    /// 12.8 crossings 9.3 % at 400 discs.
+    /// of about 2.6 crossings left 0.2 % floaters at 10,000 discs, 4.3 crossings 7.5 % on
+    /// average at 400 discs, 5.7 crossings 7.1 % at 2,000 discs, about 8.5 crossings 8.0 %
+    /// at 10,000 and 12.8 crossings 9.3 % at 400 discs; 10 crossings leave 6.5–8.0 % from
+    /// 400 to 10,000 discs. (The crossing time was 234 steps at 400 discs and 522 at 2,000;
+    /// the 10,000-disc figures assume its √particles growth, about 1,170 steps.)
     pub const THESIS_PHASE_CROSSINGS: f64 = 10.0;
 }
 

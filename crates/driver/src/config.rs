@@ -81,8 +81,7 @@ pub enum TampingRecompaction {
     Servo,
     /// The ring is held still while the particles shrink, then alternates mode-2
     /// compression and relaxation phases of `sample.tamping_phase_crossings` wave-crossing
-    /// times until σ_c
-    /// (thesis 4.2.3); more floaters (the default).
+    /// times until σ_c (thesis 4.2.3); more floaters (the default).
     Alternating,
 }
 
