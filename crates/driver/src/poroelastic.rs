@@ -391,8 +391,8 @@ fn averaged_mean_stress(sim: &mut Simulation<Ring>, steps: u64) -> Result<f64, D
 /// over the last 200 steps. The servo is that of [`quasi_static_servo`] without its
 /// integral part, its gain divided by the undrained/drained stiffness ratio
 /// `1 + B_f/(n K_s)`, so the servo loop keeps its stability margin against the stiffer
-/// undrained sample; the global damping is [`UNDRAINED_DAMPING`]` · sqrt(1 + B_f/(n K_s))`
-/// of the sample's, and the viscosity [`EQUALISING_VISCOSITY`].
+/// undrained sample; the global damping is `UNDRAINED_DAMPING · sqrt(1 + B_f/(n K_s))`
+/// of the sample's, and the viscosity `EQUALISING_VISCOSITY`.
 ///
 /// # Errors
 /// [`DriverError::InvalidConfig`] for a step outside (0, 0.5), mechanics and fluid
@@ -720,7 +720,7 @@ pub struct UndrainedResponse {
 /// 1e-4, the kinetic/elastic energy ratio below 1e-10 and ū changed by less than 1e-4 of
 /// the step over the last 200 steps: the initial condition of consolidation, measured.
 /// The servo is [`oedometer_servo`]'s without its integral part, its gain divided by
-/// `1 + B_f/(n M)`; the viscosity is [`EQUALISING_VISCOSITY`].
+/// `1 + B_f/(n M)`; the viscosity is `EQUALISING_VISCOSITY`.
 ///
 /// # Errors
 /// [`DriverError::InvalidConfig`] for bad settings; mechanics and fluid errors;
@@ -800,7 +800,7 @@ pub fn undrained_oedometer_response(
 /// over the distance between their mean centroid heights), then the viscosity is set to
 /// `μ = κ T_c / (S H_d²)` for the wanted `T_c = H_d²/c_v`. The platen servo's gain is
 /// [`oedometer_servo`]'s divided by the undrained/drained ratio `1 + B_f/(n M)`; it runs
-/// without its integral part until the platen stress is within [`APPROACH_BAND`] of the
+/// without its integral part until the platen stress is within `APPROACH_BAND` of the
 /// step from its target. After the last time factor the conductances are multiplied by
 /// `tail_conductance_factor` and the run continues to the drained end state, where the
 /// final settlement is read.
