@@ -439,9 +439,15 @@ fn ring_radius(ring: &Ring) -> f64 {
 pub fn wave_crossing_time(simulation: &Simulation<Ring>) -> f64 {
     let ring = simulation.boundary();
     let mass: f64 = simulation.particles().masses().iter().sum();
-    let areal_density = mass / ring.area().max(f64::MIN_POSITIVE);
-    let wave_speed = (0.5 * simulation.params().contact.normal_stiffness / areal_density).sqrt();
-    2.0 * ring_radius(ring) / wave_speed
+    let bulk_stiffness = 0.5 * simulation.params().contact.normal_stiffness;
+    2.0 * ring_radius(ring) / wave_speed(bulk_stiffness, mass, ring.area())
+}
+
+/// Pressure-wave speed `c = sqrt(K/ρ_A)` of a 2D assembly with bulk stiffness `K` per unit
+/// thickness (N/m) and `mass` (kg) spread over `area` (m²).
+fn wave_speed(bulk_stiffness: f64, mass: f64, area: f64) -> f64 {
+    let areal_density = mass / area.max(f64::MIN_POSITIVE);
+    (bulk_stiffness / areal_density).sqrt()
 }
 
 /// What [`quasi_static_servo`] and [`oedometer_servo`] derive alike from the sample.
@@ -489,8 +495,7 @@ impl ServoBasis {
 
     /// Pressure-wave speed `c = sqrt(K/ρ_A)` with the areal mass density over `area`.
     fn wave_speed(&self, area: f64) -> f64 {
-        let areal_density = self.mass / area.max(f64::MIN_POSITIVE);
-        (self.bulk_stiffness / areal_density).sqrt()
+        wave_speed(self.bulk_stiffness, self.mass, area)
     }
 }
 

@@ -737,7 +737,7 @@ pub fn fluid_stiffness(
         let area = areas[a.pore];
         // The pressure law's compliant area (MIN_COMPLIANT_AREA_RATIO): a sliver pore below
         // it is as stiff as one at it, not stiffer.
-        let compliant_area = area.max(crate::MIN_COMPLIANT_AREA_RATIO * thickness * thickness);
+        let compliant_area = area.max(crate::transient::min_compliant_area(thickness));
         let k = bulk_modulus * (a.end - a.start).length_squared() * thickness / compliant_area;
         per_body[a.body] += k;
         match &mut smallest {

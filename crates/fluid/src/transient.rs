@@ -84,12 +84,26 @@ pub struct FluidParams {
 /// Above it nothing changes, bit for bit.
 pub const MIN_COMPLIANT_AREA_RATIO: f64 = 1e-6;
 
+/// The area below which a pore's compliance is floored, [`MIN_COMPLIANT_AREA_RATIO`]·t²
+/// (m²), for thickness `thickness` (m).
+#[inline]
+pub(crate) fn min_compliant_area(thickness: f64) -> f64 {
+    MIN_COMPLIANT_AREA_RATIO * thickness * thickness
+}
+
 impl FluidParams {
     /// The compliant volume max(V, V_min) of a pore of volume `volume` (m³): the volume
     /// the pressure law divides by ([`MIN_COMPLIANT_AREA_RATIO`]).
     #[inline]
     pub fn compliant_volume(&self, volume: f64) -> f64 {
-        volume.max(MIN_COMPLIANT_AREA_RATIO * self.thickness * self.thickness * self.thickness)
+        volume.max(min_compliant_area(self.thickness) * self.thickness)
+    }
+
+    /// The excess pressure u = B_f (w − V)/max(V, V_min) (Pa) of an undrained pore with
+    /// fluid content `fluid_content` and volume `volume` (m³).
+    #[inline]
+    pub fn excess_pressure(&self, fluid_content: f64, volume: f64) -> f64 {
+        self.bulk_modulus * (fluid_content - volume) / self.compliant_volume(volume)
     }
 }
 
@@ -408,9 +422,8 @@ impl Fluid {
         if self.network.is_drained(pore) {
             0.0
         } else {
-            let v = self.volumes[pore];
-            self.params.bulk_modulus * (self.fluid_content[pore] - v)
-                / self.params.compliant_volume(v)
+            self.params
+                .excess_pressure(self.fluid_content[pore], self.volumes[pore])
         }
     }
 
@@ -442,6 +455,7 @@ impl Fluid {
             } else {
                 let v = self.volumes[i];
                 let compliant = self.params.compliant_volume(v);
+                // Above the floor, the plain law's form (and bits) w = V (1 + u/B_f).
                 if compliant == v {
                     v * (1.0 + u / bf)
                 } else {
@@ -740,7 +754,6 @@ impl Fluid {
             1
         };
         let h = dt / substeps as f64;
-        let bf = self.params.bulk_modulus;
         let n = self.network.n_pores();
         self.work_u.resize(n, 0.0);
         let mut total_boundary = 0.0;
@@ -749,8 +762,8 @@ impl Fluid {
                 self.work_u[i] = if self.network.is_drained(i) {
                     0.0
                 } else {
-                    bf * (self.fluid_content[i] - self.volumes[i])
-                        / self.params.compliant_volume(self.volumes[i])
+                    self.params
+                        .excess_pressure(self.fluid_content[i], self.volumes[i])
                 };
             }
             let u = &self.work_u;
