@@ -144,6 +144,7 @@ mod steady;
 mod system;
 pub mod terzaghi;
 mod transient;
+mod uplooking;
 
 pub use conduit::{ConduitLaw, ConduitSize, pipe_conductance, slit_conductance};
 pub use error::{FluidError, Result};

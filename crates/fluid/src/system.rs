@@ -79,6 +79,7 @@ use faer::{Conj, MatMut, Par, Side};
 
 use crate::error::{FluidError, Result};
 use crate::network::Conduit;
+use crate::uplooking::{self, PARALLEL_FACTOR_MIN_L_NNZ, Split, UpLookingWork};
 
 /// Marker for "no slot / not a free pore".
 pub(crate) const NONE: usize = usize::MAX;
@@ -237,6 +238,11 @@ struct Factor {
     permuted_rhs: Vec<f64>,
     workspace: MemBuffer,
     workspace_req: StackReq,
+    /// The subtree split of the elimination order, kept only if it holds for the
+    /// analysed elimination tree (see `uplooking`).
+    split: Option<Split>,
+    /// Work vectors of the up-looking factorisation.
+    uplooking: UpLookingWork,
     /// The assembled values the numeric factor was computed from; empty before the first
     /// numeric factorisation of this analysis.
     source: Vec<f64>,
@@ -263,6 +269,8 @@ impl Default for Factor {
             permuted_rhs: Vec::new(),
             workspace: MemBuffer::new(StackReq::EMPTY),
             workspace_req: StackReq::EMPTY,
+            split: None,
+            uplooking: UpLookingWork::default(),
             source: Vec::new(),
             numeric_ready: false,
         }
@@ -362,20 +370,25 @@ impl Factor {
                 l_col_ptr: &mut self.l_col_ptr,
                 l_row_idx: &mut self.l_row_idx,
                 l_values: &mut self.l_values,
-                workspace: &mut self.workspace,
+                split: &mut self.split,
+                uplooking: &mut self.uplooking,
             },
         )
     }
 
     /// Analyses pattern `a` in elimination order `order` (position → free row) — the
     /// permutation, the elimination tree and the column pointers of L — and, if L then
-    /// holds at most `max_l_nnz` entries, factorises `a`'s values with that same tree and
-    /// returns the outcome. `None`: over the bound, nothing analysed.
+    /// holds at most `max_l_nnz` entries, factorises `a`'s values with that same tree
+    /// (`numeric`; otherwise the analysis alone, for [`Factor::grouped_order`]) and
+    /// returns the outcome. `split` is kept if it holds for the tree. `None`: over the
+    /// bound, nothing analysed.
     fn analyse(
         &mut self,
         a: SparseColMatRef<'_, usize, f64>,
         order: &[usize],
+        split: Option<Split>,
         max_l_nnz: f64,
+        numeric: bool,
     ) -> Option<std::result::Result<(), LltError>> {
         let n = order.len();
         let nnz = a.symbolic().row_idx().len();
@@ -396,7 +409,6 @@ impl Factor {
         self.reserve_workspace(StackReq::any_of(&[
             permute_self_adjoint_scratch::<usize>(n),
             simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(n, nnz),
-            simplicial::factorize_simplicial_numeric_llt_scratch::<usize, f64>(n),
         ]));
         let outcome = self.permute_and_prefactorize(a, |etree, parts| {
             parts.l_col_ptr.clear();
@@ -413,13 +425,28 @@ impl Factor {
             parts.l_values.resize(total, 0.0);
             trim_excess(parts.l_row_idx);
             trim_excess(parts.l_values);
-            Some(parts.factorize(etree))
+            *parts.split = split.filter(|s| s.holds_for(etree.into_inner()));
+            Some(if numeric {
+                parts.factorize(etree)
+            } else {
+                Ok(())
+            })
         });
         self.analysed = outcome.is_some();
-        if let Some(Ok(())) = outcome {
+        if numeric && let Some(Ok(())) = outcome {
             self.close_structure();
         }
         outcome
+    }
+
+    /// The current analysis' order grouped into two subtree groups and a top (see
+    /// `uplooking`), when L is large enough for the two-thread factorisation to pay and the
+    /// tree splits well enough; `None` otherwise.
+    fn grouped_order(&self) -> Option<(Vec<usize>, Split)> {
+        if self.l_nnz() < PARALLEL_FACTOR_MIN_L_NNZ {
+            return None;
+        }
+        uplooking::group_subtrees(&self.perm_fwd, &self.etree, &self.col_counts)
     }
 
     /// Numeric factorisation of `a` on the analysed pattern: row indices and values of L.
@@ -472,26 +499,31 @@ struct Parts<'a> {
     l_col_ptr: &'a mut Vec<usize>,
     l_row_idx: &'a mut Vec<usize>,
     l_values: &'a mut Vec<f64>,
-    workspace: &'a mut MemBuffer,
+    split: &'a mut Option<Split>,
+    uplooking: &'a mut UpLookingWork,
 }
 
 impl Parts<'_> {
-    /// faer's up-looking simplicial LLᵀ of the permuted matrix, filling the row indices
-    /// and values of L under the column pointers of the analysis.
+    /// The up-looking simplicial LLᵀ of the permuted matrix (faer's arithmetic, see
+    /// `uplooking`), filling the row indices and values of L under the column pointers of
+    /// the analysis; on two subtrees at once when the pool has two or more threads, L is
+    /// large and the split holds.
     fn factorize(
         self,
         etree: simplicial::EliminationTreeRef<'_, usize>,
     ) -> std::result::Result<(), LltError> {
-        simplicial::factorize_simplicial_numeric_llt_with_row_idx::<usize, f64>(
+        let parallel =
+            rayon::current_num_threads() > 1 && self.l_row_idx.len() >= PARALLEL_FACTOR_MIN_L_NNZ;
+        uplooking::factorize(
             self.l_values,
             self.l_row_idx,
             self.l_col_ptr,
-            etree,
+            etree.into_inner(),
             self.permuted,
-            Default::default(),
-            MemStack::new(self.workspace),
+            self.split.filter(|_| parallel),
+            self.uplooking,
         )
-        .map(|_| ())
+        .map_err(|e| LltError::NonPositivePivot { index: e.index })
     }
 }
 
@@ -511,6 +543,8 @@ pub(crate) struct SpdSystem {
     /// Elimination order of the current pattern (free rows, first eliminated first), or
     /// `None` to compute a fresh AMD ordering at the next factorisation.
     order: Option<Vec<usize>>,
+    /// The subtree split of `order` (see `uplooking`), if it has one.
+    split: Option<Split>,
     /// Factor entries per row of the last fresh AMD ordering (0 before the first).
     amd_fill_per_row: f64,
     /// How many symbolic factorisations have been computed (for tests and reports).
@@ -519,6 +553,8 @@ pub(crate) struct SpdSystem {
     pub amd_count: usize,
     /// How many numeric factorisations have been computed (for tests and reports).
     pub numeric_count: usize,
+    /// How many of them ran with a subtree split that held (see `uplooking`).
+    pub split_count: usize,
     /// How many systems [`SpdSystem::solve_pcg`] has solved within its iteration bound.
     pub pcg_solves: usize,
     /// Iterations of those solves, and of the ones that hit the bound.
@@ -533,6 +569,11 @@ pub(crate) struct EliminationOrder {
     pub order: Option<Vec<usize>>,
     /// Factor entries per row of the last fresh AMD ordering.
     pub amd_fill_per_row: f64,
+    /// The order's subtree split for the two-thread factorisation (absent in states
+    /// written before it existed: the factorisation then runs in one piece until the next
+    /// fresh ordering, with the same bits).
+    #[serde(default)]
+    pub split: Option<Split>,
 }
 
 impl SpdSystem {
@@ -545,10 +586,12 @@ impl SpdSystem {
             factor: Factor::default(),
             par,
             order: None,
+            split: None,
             amd_fill_per_row: 0.0,
             symbolic_count: 0,
             amd_count: 0,
             numeric_count: 0,
+            split_count: 0,
             pcg_solves: 0,
             pcg_iterations: 0,
         }
@@ -559,6 +602,7 @@ impl SpdSystem {
         EliminationOrder {
             order: self.order.clone(),
             amd_fill_per_row: self.amd_fill_per_row,
+            split: self.split,
         }
     }
 
@@ -593,8 +637,22 @@ impl SpdSystem {
                 });
             }
         }
+        if let Some(split) = state.split
+            && !(state.order.is_some()
+                && split.first_end <= split.second_end
+                && split.second_end <= n)
+        {
+            return Err(FluidError::LinearAlgebra {
+                message: format!(
+                    "elimination order: split {}..{} (allowed: with an order, \
+                     0 <= first end <= second end <= {n})",
+                    split.first_end, split.second_end
+                ),
+            });
+        }
         self.factor.invalidate();
         self.order = state.order;
+        self.split = state.split;
         self.amd_fill_per_row = state.amd_fill_per_row;
         Ok(())
     }
@@ -615,11 +673,13 @@ impl SpdSystem {
         if !same {
             self.factor.invalidate();
             self.values = vec![0.0; pattern.nnz()];
-            self.order = match (self.order.take(), previous) {
+            (self.order, self.split) = match (self.order.take(), previous) {
                 (Some(order), Some(previous)) => {
-                    Some(carried_order(&self.pattern, &order, &pattern, previous))
+                    let (order, split) =
+                        carried_order(&self.pattern, &order, self.split, &pattern, previous);
+                    (Some(order), split)
                 }
-                _ => None,
+                _ => (None, None),
             };
         } else {
             self.factor.numeric_ready = false;
@@ -675,21 +735,31 @@ impl SpdSystem {
             self.factor.refactorize(matrix)
         } else {
             let bound = REORDER_FILL_RATIO * self.amd_fill_per_row * n as f64;
+            let split = self.split;
             let carried = self.order.take().and_then(|order| {
-                let result = self.factor.analyse(matrix, &order, bound)?;
+                let result = self.factor.analyse(matrix, &order, split, bound, true)?;
                 self.order = Some(order);
                 Some(result)
             });
             let result = match carried {
                 Some(result) => result,
                 None => {
-                    let order = self.amd_order()?;
-                    let result = self
+                    let mut order = self.amd_order()?;
+                    let _ = self
                         .factor
-                        .analyse(matrix, &order, f64::INFINITY)
-                        .expect("an unbounded analysis always factorises");
+                        .analyse(matrix, &order, None, f64::INFINITY, false);
                     self.amd_fill_per_row = self.factor.l_nnz() as f64 / n as f64;
                     self.amd_count += 1;
+                    // Same tree and fill, grouped for the two-thread factorisation.
+                    self.split = None;
+                    if let Some((grouped, split)) = self.factor.grouped_order() {
+                        order = grouped;
+                        self.split = Some(split);
+                    }
+                    let result = self
+                        .factor
+                        .analyse(matrix, &order, self.split, f64::INFINITY, true)
+                        .expect("an unbounded analysis always factorises");
                     self.order = Some(order);
                     result
                 }
@@ -698,6 +768,7 @@ impl SpdSystem {
             result
         };
         self.numeric_count += 1;
+        self.split_count += usize::from(self.factor.split.is_some());
         let f = &mut self.factor;
         f.source.clear();
         if let Err(e) = result {
@@ -1010,8 +1081,15 @@ impl SpdSystem {
 /// The elimination order of `new` carried over from `order` on `old`: each new free row
 /// takes the position of the old pore it descends from (`previous[pore]`, [`NONE`] or a
 /// fixed old pore for none: after every carried row), ties in row order. A counting sort,
-/// O(rows).
-fn carried_order(old: &Pattern, order: &[usize], new: &Pattern, previous: &[usize]) -> Vec<usize> {
+/// O(rows). The split's boundaries move with the rows (a row without a predecessor lands
+/// in the top); whether the split still holds is checked on the new tree.
+fn carried_order(
+    old: &Pattern,
+    order: &[usize],
+    split: Option<Split>,
+    new: &Pattern,
+    previous: &[usize],
+) -> (Vec<usize>, Option<Split>) {
     let n_old = old.n();
     let mut position_of_old_row = vec![0usize; n_old];
     for (position, &row) in order.iter().enumerate() {
@@ -1031,13 +1109,15 @@ fn carried_order(old: &Pattern, order: &[usize], new: &Pattern, previous: &[usiz
     for k in 0..=n_old {
         start[k + 1] += start[k];
     }
+    // start[p]: the new rows placed before old position p.
+    let split = split.map(|s| s.carried(|p| start[p.min(n_old + 1)]));
     let mut carried = vec![0usize; new.n()];
     for (row, &pore) in new.free_pores.iter().enumerate() {
         let k = key(pore);
         carried[start[k]] = row;
         start[k] += 1;
     }
-    carried
+    (carried, split)
 }
 
 /// Work vectors of [`SpdSystem::solve_cg`], kept between steps.
@@ -1179,5 +1259,118 @@ mod tests {
         let x = solve(&mut system, n, &conduits, &k);
         assert_solves(&system, &x);
         assert!(system.has_factor());
+    }
+    /// faer's own up-looking factorisation of the factor's current permuted matrix.
+    fn faers_factor(f: &mut Factor) -> Vec<f64> {
+        let n = f.perm_fwd.len();
+        let permuted = SymbolicSparseColMatRef::new_unsorted_checked(
+            n,
+            n,
+            &f.permuted_col_ptr,
+            None,
+            &f.permuted_row_idx,
+        );
+        let l_col_ptr = f.l_structure.as_ref().unwrap().col_ptr().to_vec();
+        let nnz = l_col_ptr[n];
+        let (mut values, mut row_idx) = (vec![0.0; nnz], vec![0usize; nnz]);
+        let mut stack = MemBuffer::new(StackReq::any_of(&[
+            simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(
+                n,
+                f.permuted_row_idx.len(),
+            ),
+            simplicial::factorize_simplicial_numeric_llt_scratch::<usize, f64>(n),
+        ]));
+        let (mut etree, mut counts) = (vec![0isize; n], vec![0usize; n]);
+        let etree = simplicial::prefactorize_symbolic_cholesky(
+            &mut etree,
+            &mut counts,
+            permuted,
+            MemStack::new(&mut stack),
+        );
+        assert_eq!(etree.into_inner(), &f.etree[..]);
+        simplicial::factorize_simplicial_numeric_llt_with_row_idx::<usize, f64>(
+            &mut values,
+            &mut row_idx,
+            &l_col_ptr,
+            etree,
+            SparseColMatRef::new(permuted, &f.permuted_values),
+            Default::default(),
+            MemStack::new(&mut stack),
+        )
+        .unwrap();
+        assert_eq!(row_idx, f.l_structure.as_ref().unwrap().row_idx());
+        values
+    }
+
+    /// A 70 x 70 lattice (4,900 rows, L above `PARALLEL_FACTOR_MIN_L_NNZ`), factorised on a
+    /// pool of `threads`; returns the system.
+    fn large_lattice_on(threads: usize) -> (SpdSystem, usize, Vec<Conduit>, Vec<f64>) {
+        let (n, conduits, k) = lattice(70, 70);
+        let mut system = SpdSystem::new(Pattern::new(n, &conduits, &vec![false; n]), Par::Seq);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            system.assemble(|row| 0.5 + (row % 5) as f64, &conduits, &k, 3.0);
+            system.factorize().unwrap();
+        });
+        (system, n, conduits, k)
+    }
+
+    #[test]
+    fn the_up_looking_factor_is_faers_bit_for_bit_in_one_piece_and_in_two_subtree_groups() {
+        for threads in [1, 2] {
+            let (mut system, ..) = large_lattice_on(threads);
+            let split = system.factor.split.expect("the lattice's tree splits");
+            assert!(split.holds_for(&system.factor.etree));
+            assert!(split.first_end > 0 && split.second_end > split.first_end);
+            let faer = faers_factor(&mut system.factor);
+            assert_eq!(faer, system.factor.l_values, "{threads} thread(s)");
+        }
+    }
+
+    #[test]
+    fn grouping_the_order_into_subtrees_keeps_the_fill_and_the_solution() {
+        let (mut grouped, n, conduits, k) = large_lattice_on(2);
+        // The AMD order's own fill is recorded before grouping.
+        assert_eq!(
+            grouped.factor.l_nnz() as f64,
+            (grouped.amd_fill_per_row * n as f64).round()
+        );
+        let split = grouped.split.unwrap();
+        // The top (common ancestors) is a small part of the rows.
+        assert!(n - split.second_end < n / 10, "{split:?} of {n}");
+        let x = solve(&mut grouped, n, &conduits, &k);
+        assert_solves(&grouped, &x);
+    }
+
+    #[test]
+    fn a_carried_split_that_no_longer_holds_is_not_used_and_the_bits_stay_those_of_one_piece() {
+        let (mut system, n, mut conduits, mut k) = large_lattice_on(2);
+        let split = system.split.unwrap();
+        // Link a row of the first group to one of the second: their subtrees now share
+        // an ancestor below the top, so the split cannot hold on the new tree.
+        let position_of = |row: usize, order: &[usize]| order.iter().position(|&r| r == row);
+        let order = system.order.clone().unwrap();
+        let (a, b) = (order[0], order[split.first_end]);
+        conduits.push(Conduit {
+            pores: [a, b],
+            length: 1.0,
+        });
+        k.push(2.5);
+        let previous: Vec<usize> = (0..n).collect();
+        system.set_pattern_tracked(Pattern::new(n, &conduits, &vec![false; n]), Some(&previous));
+        assert_eq!(system.split, Some(split), "carried with the identity map");
+        assert_eq!(position_of(a, system.order.as_ref().unwrap()), Some(0));
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let x = pool.install(|| solve(&mut system, n, &conduits, &k));
+        assert_solves(&system, &x);
+        assert_eq!(system.factor.split, None, "the split no longer holds");
+        let faer = faers_factor(&mut system.factor);
+        assert_eq!(faer, system.factor.l_values);
     }
 }

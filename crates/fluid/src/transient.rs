@@ -906,6 +906,13 @@ impl Fluid {
         self.system.as_ref().map_or(0, |s| s.numeric_count)
     }
 
+    /// Numeric factorisations whose elimination order split into two subtree groups (run
+    /// on two threads when the pool has them; see docs/fluid.md, "Two-thread
+    /// factorisation").
+    pub fn split_factorisations(&self) -> usize {
+        self.system.as_ref().map_or(0, |s| s.split_count)
+    }
+
     /// Implicit steps solved by stale-factor PCG within the iteration bound.
     pub fn pcg_solves(&self) -> usize {
         self.system.as_ref().map_or(0, |s| s.pcg_solves)

@@ -1,0 +1,365 @@
+//! The up-looking simplicial LLᵀ factorisation of the permuted free-pore system, run on two
+//! threads over two disjoint subtrees of the elimination tree, and the planning of those
+//! subtrees.
+//!
+//! **What it computes.** Row by row, row k of L solves L₁₁ l = a (the rows of L before k,
+//! restricted to the pattern of row k, which is the reach of A's column k in the
+//! elimination tree), exactly as faer's `factorize_simplicial_numeric_llt_with_row_idx`
+//! does: the same reach order, the same operations in the same order, so for one elimination
+//! order L is the same bit for bit as faer's (tested against it).
+//!
+//! **Where the parallelism comes from.** Row k reads and writes only columns that are
+//! descendants of k in the elimination tree. So the rows of two disjoint subtrees can be
+//! factorised at the same time, and the rows above them (their common ancestors, the "top")
+//! after both. To hand each thread a contiguous piece of every array (safe code: the arrays
+//! are split with `split_at_mut`), the elimination order is grouped: positions
+//! [0, first_end) hold the first group of subtrees, [first_end, second_end) the second, and
+//! [second_end, n) the top. Any order that lists every node after its descendants has the
+//! same elimination tree and the same fill, so grouping changes the factor only by the
+//! order of rounding ([`group_subtrees`]).
+//!
+//! **Invariant.** A [`Split`] is used only after [`Split::holds_for`] has checked, on the
+//! current elimination tree, that no node of the first group has its parent in the second
+//! and no node of the second its parent in the first (so neither group's rows reach into the
+//! other's columns). A carried-over order keeps its split boundaries, but a new pattern
+//! can break that property; the factorisation then runs in one piece, with the same bits it
+//! would have on two threads. The bits never depend on the thread count.
+
+use faer::sparse::SparseColMatRef;
+
+/// Factors smaller than this many entries of L are factorised in one piece whatever the
+/// pool: the two halves would be a few tens of microseconds each, the order of rayon's
+/// fork and join.
+pub const PARALLEL_FACTOR_MIN_L_NNZ: usize = 16_384;
+
+/// A subtree grouping is kept only when it lets two threads finish in at most this fraction
+/// of the one-thread work (estimated from the column counts): below 1/0.85 ≈ 1.18× it is
+/// not worth the imbalance of the estimate.
+const MIN_PARALLEL_GAIN_FRACTION: f64 = 0.85;
+
+/// Boundaries of the two subtree groups in the elimination order: positions
+/// `[0, first_end)`, `[first_end, second_end)`, then the top `[second_end, n)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Split {
+    pub first_end: usize,
+    pub second_end: usize,
+}
+
+impl Split {
+    /// Whether the two groups are unions of whole subtrees of `etree` (parents by
+    /// position, −1 for a root), i.e. no parent link runs from one group into the other.
+    pub fn holds_for(&self, etree: &[isize]) -> bool {
+        let (a, b) = (self.first_end, self.second_end);
+        if !(a <= b && b <= etree.len()) {
+            return false;
+        }
+        let in_second = |p: isize| p >= 0 && (a..b).contains(&(p as usize));
+        let in_first = |p: isize| p >= 0 && (p as usize) < a;
+        etree[..a].iter().all(|&p| !in_second(p)) && etree[a..b].iter().all(|&p| !in_first(p))
+    }
+
+    /// The split carried to a new order: `map_position` gives each old boundary's new
+    /// position (the number of new rows placed before it).
+    pub fn carried(&self, map_position: impl Fn(usize) -> usize) -> Self {
+        Self {
+            first_end: map_position(self.first_end),
+            second_end: map_position(self.second_end),
+        }
+    }
+}
+
+/// Estimated work of column j of L: the up-looking factorisation touches each entry of a
+/// column once per later entry of it, so about count².
+fn column_work(count: usize) -> f64 {
+    let c = count as f64;
+    c * c
+}
+
+/// Groups the elimination order `order` (position → row) into two sets of disjoint
+/// subtrees of `etree` (the tree of that order, parents by position) and the top above
+/// them, and returns the grouped order with its split; `None` when no grouping would
+/// save at least `1 − MIN_PARALLEL_GAIN_FRACTION` of the work on two threads.
+///
+/// The top is grown greedily from the roots: while the heaviest subtree of the frontier
+/// outweighs all the others together, it is replaced by its children (its root joins the
+/// top). The frontier's subtrees are then dealt, heaviest first, to the lighter of the two
+/// groups. Within each group and in the top the nodes keep their relative order, so every
+/// node still comes after its descendants.
+pub fn group_subtrees(
+    order: &[usize],
+    etree: &[isize],
+    col_counts: &[usize],
+) -> Option<(Vec<usize>, Split)> {
+    let n = etree.len();
+    if n < 2 {
+        return None;
+    }
+    let work: Vec<f64> = col_counts.iter().map(|&c| column_work(c)).collect();
+    let total: f64 = work.iter().sum();
+    let mut subtree = work.clone();
+    let mut first_child = vec![usize::MAX; n];
+    let mut next_sibling = vec![usize::MAX; n];
+    let mut frontier = Vec::new();
+    // Children have smaller positions than their parents: one ascending pass sums the
+    // subtrees; children are linked in descending order, which does not matter here.
+    for j in 0..n {
+        match usize::try_from(etree[j]) {
+            Ok(p) => {
+                subtree[p] += subtree[j];
+                next_sibling[j] = first_child[p];
+                first_child[p] = j;
+            }
+            Err(_) => frontier.push(j),
+        }
+    }
+    let mut in_top = vec![false; n];
+    let mut top_work = 0.0;
+    loop {
+        let (heaviest_at, &heaviest) = frontier
+            .iter()
+            .enumerate()
+            .max_by(|x, y| subtree[*x.1].total_cmp(&subtree[*y.1]).then(y.0.cmp(&x.0)))?;
+        let others: f64 = frontier.iter().map(|&j| subtree[j]).sum::<f64>() - subtree[heaviest];
+        if subtree[heaviest] <= others || first_child[heaviest] == usize::MAX {
+            break;
+        }
+        frontier.swap_remove(heaviest_at);
+        in_top[heaviest] = true;
+        top_work += work[heaviest];
+        let mut child = first_child[heaviest];
+        while child != usize::MAX {
+            frontier.push(child);
+            child = next_sibling[child];
+        }
+    }
+    frontier.sort_by(|&x, &y| subtree[y].total_cmp(&subtree[x]).then(x.cmp(&y)));
+    // group[j]: 0 = first, 1 = second, 2 = top.
+    let mut group = vec![2u8; n];
+    let mut loads = [0.0f64; 2];
+    for &root in &frontier {
+        let g = usize::from(loads[1] < loads[0]);
+        loads[g] += subtree[root];
+        group[root] = g as u8;
+    }
+    if top_work + loads[0].max(loads[1]) > MIN_PARALLEL_GAIN_FRACTION * total {
+        return None;
+    }
+    // Descendants of a frontier root take its group (parents come later: descending pass).
+    for j in (0..n).rev() {
+        if group[j] == 2
+            && !in_top[j]
+            && let Ok(p) = usize::try_from(etree[j])
+        {
+            group[j] = group[p];
+        }
+    }
+    let mut grouped = Vec::with_capacity(n);
+    for g in 0..3u8 {
+        grouped.extend((0..n).filter(|&j| group[j] == g).map(|j| order[j]));
+    }
+    let first_end = group.iter().filter(|&&g| g == 0).count();
+    let second_end = first_end + group.iter().filter(|&&g| g == 1).count();
+    Some((
+        grouped,
+        Split {
+            first_end,
+            second_end,
+        },
+    ))
+}
+
+/// Work vectors of the factorisation, kept between calls.
+#[derive(Clone, Debug, Default)]
+pub struct UpLookingWork {
+    x: Vec<f64>,
+    visited: Vec<isize>,
+    reach: Vec<usize>,
+    next_in_column: Vec<usize>,
+}
+
+/// A failed pivot: the 1-based row of the first non-positive pivot (faer's convention).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct NonPositivePivot {
+    pub index: usize,
+}
+
+/// Up-looking LLᵀ of `a` (upper triangle of the permuted matrix, columns unsorted) into
+/// `l_row_idx`/`l_values` under the column pointers `l_col_ptr` (from the column counts of
+/// `etree`), diagonal first in each column. With `split` (which must hold for `etree`) the
+/// two groups run as two rayon tasks, then the top; without, the rows run in one piece.
+/// Either way every row is computed by the same operations, so the bits are the same.
+pub fn factorize(
+    l_values: &mut [f64],
+    l_row_idx: &mut [usize],
+    l_col_ptr: &[usize],
+    etree: &[isize],
+    a: SparseColMatRef<'_, usize, f64>,
+    split: Option<Split>,
+    work: &mut UpLookingWork,
+) -> Result<(), NonPositivePivot> {
+    let n = etree.len();
+    work.x.clear();
+    work.x.resize(n, 0.0);
+    work.visited.clear();
+    work.visited.resize(n, -1);
+    work.reach.resize(n, 0);
+    work.next_in_column.clear();
+    work.next_in_column.extend_from_slice(&l_col_ptr[..n]);
+    let Some(split) = split else {
+        return Rows::whole(l_col_ptr, etree, a, work, l_row_idx, l_values).factorize(0..n);
+    };
+    debug_assert!(split.holds_for(etree));
+    let (a_end, b_end) = (split.first_end, split.second_end);
+    let (l_a, l_b) = (l_col_ptr[a_end], l_col_ptr[b_end]);
+    let (first, second) = {
+        let (x1, x2) = work.x.split_at_mut(a_end);
+        let (v1, v2) = work.visited.split_at_mut(a_end);
+        let (r1, r2) = work.reach.split_at_mut(a_end);
+        let (c1, c2) = work.next_in_column.split_at_mut(a_end);
+        let (i1, i2) = l_row_idx.split_at_mut(l_a);
+        let (w1, w2) = l_values.split_at_mut(l_a);
+        let m = b_end - a_end;
+        let mut first = Rows {
+            base: 0,
+            l_base: 0,
+            l_col_ptr,
+            etree,
+            a,
+            x: x1,
+            visited: v1,
+            reach: r1,
+            next_in_column: c1,
+            l_row_idx: i1,
+            l_values: w1,
+        };
+        let mut second = Rows {
+            base: a_end,
+            l_base: l_a,
+            l_col_ptr,
+            etree,
+            a,
+            x: &mut x2[..m],
+            visited: &mut v2[..m],
+            reach: &mut r2[..m],
+            next_in_column: &mut c2[..m],
+            l_row_idx: &mut i2[..l_b - l_a],
+            l_values: &mut w2[..l_b - l_a],
+        };
+        rayon::join(
+            move || first.factorize(0..a_end),
+            move || second.factorize(a_end..b_end),
+        )
+    };
+    // The first failing row in row order, as one piece would report it.
+    first?;
+    second?;
+    Rows::whole(l_col_ptr, etree, a, work, l_row_idx, l_values).factorize(b_end..n)
+}
+
+/// The arrays one piece of the factorisation works on: node-indexed slices start at node
+/// `base`, L's entry slices at entry `l_base`.
+struct Rows<'a> {
+    base: usize,
+    l_base: usize,
+    l_col_ptr: &'a [usize],
+    etree: &'a [isize],
+    a: SparseColMatRef<'a, usize, f64>,
+    x: &'a mut [f64],
+    visited: &'a mut [isize],
+    reach: &'a mut [usize],
+    next_in_column: &'a mut [usize],
+    l_row_idx: &'a mut [usize],
+    l_values: &'a mut [f64],
+}
+
+impl<'a> Rows<'a> {
+    /// The whole factor as one piece.
+    fn whole(
+        l_col_ptr: &'a [usize],
+        etree: &'a [isize],
+        a: SparseColMatRef<'a, usize, f64>,
+        work: &'a mut UpLookingWork,
+        l_row_idx: &'a mut [usize],
+        l_values: &'a mut [f64],
+    ) -> Self {
+        Self {
+            base: 0,
+            l_base: 0,
+            l_col_ptr,
+            etree,
+            a,
+            x: &mut work.x,
+            visited: &mut work.visited,
+            reach: &mut work.reach,
+            next_in_column: &mut work.next_in_column,
+            l_row_idx,
+            l_values,
+        }
+    }
+
+    /// Rows `rows` of L, in order.
+    fn factorize(&mut self, rows: std::ops::Range<usize>) -> Result<(), NonPositivePivot> {
+        let (base, l_base) = (self.base, self.l_base);
+        for k in rows {
+            // The pattern of row k: every node reached from A's column k up the tree to k,
+            // in faer's order (each path pushed in front of the earlier ones).
+            let mut top = self.reach.len();
+            let mark = k as isize;
+            self.visited[k - base] = mark;
+            for &i in self.a.row_idx_of_col_raw(k) {
+                if i >= k {
+                    continue;
+                }
+                let mut i = i;
+                let mut len = 0;
+                while self.visited[i - base] != mark {
+                    self.reach[len] = i;
+                    len += 1;
+                    self.visited[i - base] = mark;
+                    i = self.etree[i] as usize;
+                }
+                self.reach.copy_within(..len, top - len);
+                top -= len;
+            }
+            for (&i, &aik) in self
+                .a
+                .row_idx_of_col_raw(k)
+                .iter()
+                .zip(self.a.val_of_col(k))
+            {
+                self.x[i - base] += aik;
+            }
+            let mut d = self.x[k - base];
+            self.x[k - base] = 0.0;
+            for t in top..self.reach.len() {
+                let j = self.reach[t];
+                let j_start = self.l_col_ptr[j];
+                let slot = &mut self.next_in_column[j - base];
+                *slot += 1;
+                let row_pos = *slot;
+                let xj = self.x[j - base];
+                self.x[j - base] = 0.0;
+                let dj = self.l_values[j_start - l_base].recip();
+                let lkj = xj * dj;
+                let range = j_start + 1 - l_base..row_pos - l_base;
+                for (&i, &lij) in self.l_row_idx[range.clone()]
+                    .iter()
+                    .zip(&self.l_values[range])
+                {
+                    self.x[i - base] -= lij * lkj;
+                }
+                d -= lkj * lkj;
+                self.l_values[row_pos - l_base] = lkj;
+                self.l_row_idx[row_pos - l_base] = k;
+            }
+            let k_start = self.l_col_ptr[k] - l_base;
+            self.l_row_idx[k_start] = k;
+            // Also a NaN pivot.
+            if d.is_nan() || d <= 0.0 {
+                return Err(NonPositivePivot { index: k + 1 });
+            }
+            self.l_values[k_start] = d.sqrt();
+        }
+        Ok(())
+    }
+}
