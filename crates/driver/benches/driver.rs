@@ -68,8 +68,13 @@ const SAMPLE_KIND: &str = "bench-prepared-sample";
 
 /// The benchmark's run configuration (the built-in default at the chosen size).
 fn bench_config() -> RunConfig {
+    config_with_particles(env_or("POREDEM_BENCH_PARTICLES", 10_000))
+}
+
+/// The benchmark's run configuration for `particles` discs before floater removal.
+fn config_with_particles(particles: usize) -> RunConfig {
     let mut config = RunConfig::builtin();
-    config.sample.particles = env_or("POREDEM_BENCH_PARTICLES", 10_000);
+    config.sample.particles = particles;
     config.sample.tamping_cycles = env_or("POREDEM_BENCH_CYCLES", 1);
     config.loading.axial_strain = 0.5;
     config
@@ -132,7 +137,8 @@ fn memory_child(sample_path: &str) {
             eprintln!(
                 "child: {steps} coupled steps, {:.3} ms/step; solve {:.3}, pores {:.3}, \
                  transfer {:.3}, loads {:.3} ms/step; {} pattern changes, {} fresh AMD \
-                 orderings, {} numeric factorisations, {} PCG solves, {} PCG iterations",
+                 orderings, {} numeric factorisations ({} split in two subtree groups), \
+                 {} PCG solves, {} PCG iterations",
                 1e3 * seconds / steps as f64,
                 per_step(t.flow),
                 per_step(t.pores),
@@ -141,6 +147,7 @@ fn memory_child(sample_path: &str) {
                 c.counts().pattern_rebuilds,
                 f.amd_orderings(),
                 f.numeric_factorisations(),
+                f.split_factorisations(),
                 f.pcg_solves(),
                 f.pcg_iterations()
             );
@@ -170,9 +177,12 @@ fn memory_child(sample_path: &str) {
 /// The parent's side: hand the sample to a fresh copy of this binary and read its figures.
 fn measure_coupled_run_memory(
     sample: &poredem_dem::Simulation<poredem_dem::Ring>,
+    config: &RunConfig,
+    steps: u64,
     dir: &std::path::Path,
+    file_name: &str,
 ) -> Option<CoupledRunMemory> {
-    let path = dir.join("driver-sample.ckpt");
+    let path = dir.join(file_name);
     if let Err(e) = write_checkpoint(&path, SAMPLE_KIND, sample) {
         eprintln!("memory child skipped: cannot write {}: {e}", path.display());
         return None;
@@ -180,6 +190,15 @@ fn measure_coupled_run_memory(
     let exe = std::env::current_exe().ok()?;
     let output = std::process::Command::new(exe)
         .env(MEMORY_SAMPLE_VAR, &path)
+        .env(
+            "POREDEM_BENCH_PARTICLES",
+            config.sample.particles.to_string(),
+        )
+        .env(
+            "POREDEM_BENCH_CYCLES",
+            config.sample.tamping_cycles.to_string(),
+        )
+        .env("POREDEM_BENCH_STEPS", steps.to_string())
         .arg("--bench")
         .output();
     if std::env::var_os("POREDEM_BENCH_KEEP_SAMPLE").is_none() {
@@ -254,10 +273,313 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// Times `repeats` blocks of `steps` steps (after one untimed step) of the dry (mode 3, no
+/// fluid) or coupled undrained test from clones of `sample`, on a pool of `threads`, and
+/// returns the median with the stage split of the last block. With `verbose`, the coupled
+/// runs print their topology and solver counts on stderr.
+#[allow(clippy::too_many_arguments)]
+fn measure_block(
+    config: &RunConfig,
+    scaling: &Scaling,
+    sample: &poredem_dem::Simulation<poredem_dem::Ring>,
+    threads: usize,
+    coupled: bool,
+    steps: u64,
+    repeats: usize,
+    verbose: bool,
+) -> Measurement {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
+    let n = sample.particles().len();
+    let mut times = Vec::new();
+    let mut split = StageSplit::default();
+    let mut strain_per_step = 0.0;
+    for _ in 0..repeats {
+        let mut run_config = config.clone();
+        run_config.experiment = if coupled {
+            ExperimentKind::Undrained
+        } else {
+            ExperimentKind::Drained
+        };
+        let mut test = pool.install(|| {
+            ShearTest::new(&run_config, scaling.clone(), sample.clone()).expect("shear")
+        });
+        // The first step records the initial row; not timed.
+        test.step().expect("step");
+        test.simulation.timers_mut().reset();
+        if let Some(c) = test.coupling.as_mut() {
+            c.reset_timers();
+        }
+        let strain0 = test.axial_strain();
+        let t0 = Instant::now();
+        pool.install(|| {
+            rayon::scope(|_| {
+                for _ in 0..steps {
+                    test.step().expect("step");
+                }
+            })
+        });
+        let seconds = t0.elapsed().as_secs_f64();
+        times.push(seconds);
+        strain_per_step = (test.axial_strain() - strain0) / steps as f64;
+        let timers = test.simulation.timers();
+        let mut s = StageSplit {
+            broad_phase: timers.get(Stage::BroadPhase).as_secs_f64(),
+            contacts_and_forces: (timers.get(Stage::Forces) + timers.get(Stage::Sums))
+                .as_secs_f64(),
+            integration_and_boundary: (timers.get(Stage::Integrate) + timers.get(Stage::Boundary))
+                .as_secs_f64(),
+            ..StageSplit::default()
+        };
+        if let Some(c) = &test.coupling {
+            if verbose {
+                eprintln!(
+                    "coupled, {threads} thread(s): {} topology changes, {} pattern changes, \
+                     {} symbolic factorisations, {} fresh AMD orderings, \
+                     {} numeric factorisations, {} stale-factor PCG solves \
+                     ({} PCG iterations) since the start",
+                    c.counts().topology_changes,
+                    c.counts().pattern_rebuilds,
+                    c.fluid().symbolic_factorisations(),
+                    c.fluid().amd_orderings(),
+                    c.fluid().numeric_factorisations(),
+                    c.fluid().pcg_solves(),
+                    c.fluid().pcg_iterations()
+                );
+            }
+            let t = c.timers();
+            s.pore_topology_and_areas = t.pores.as_secs_f64();
+            s.fluid_transfer = t.transfer.as_secs_f64();
+            s.fluid_solve = t.flow.as_secs_f64();
+            s.pressure_loads = t.loads.as_secs_f64();
+        }
+        let accounted = s.broad_phase
+            + s.contacts_and_forces
+            + s.integration_and_boundary
+            + s.pore_topology_and_areas
+            + s.fluid_transfer
+            + s.fluid_solve
+            + s.pressure_loads;
+        s.other = (seconds - accounted).max(0.0);
+        for v in [
+            &mut s.broad_phase,
+            &mut s.contacts_and_forces,
+            &mut s.integration_and_boundary,
+            &mut s.pore_topology_and_areas,
+            &mut s.fluid_transfer,
+            &mut s.fluid_solve,
+            &mut s.pressure_loads,
+            &mut s.other,
+        ] {
+            *v /= seconds;
+        }
+        split = s;
+    }
+    let median_seconds = median(times);
+    Measurement {
+        threads,
+        coupled,
+        steps,
+        median_seconds,
+        steps_per_second: steps as f64 / median_seconds,
+        particle_steps_per_second: (n as u64 * steps) as f64 / median_seconds,
+        split,
+        strain_per_step,
+    }
+}
+
+/// Environment variable listing the sizes of the step-cost scaling series.
+const SCALING_VAR: &str = "POREDEM_BENCH_SCALING";
+
+/// One size of the scaling series.
+#[derive(Serialize)]
+struct ScalingPoint {
+    /// Discs asked for before floater removal.
+    requested: usize,
+    /// Discs after floater removal (the step's particle count).
+    particles: usize,
+    void_ratio: f64,
+    preparation_seconds: f64,
+    dry_1_thread: Measurement,
+    coupled_1_thread: Measurement,
+    coupled_2_threads: Measurement,
+    /// One coupled run in a fresh process (1 thread).
+    coupled_run_memory: Option<CoupledRunMemory>,
+}
+
+/// Checkpoint kind of a scaling series' prepared sample (with its void ratio and
+/// preparation time).
+const SCALING_SAMPLE_KIND: &str = "bench-scaling-sample";
+
+/// The prepared sample of one size of the scaling series, with its void ratio and
+/// preparation time. With `POREDEM_BENCH_KEEP_SAMPLE` set it is kept at `path` and read
+/// back from there by later runs of the same build (the checkpoint's version check refuses
+/// a file from another format).
+fn scaling_sample(
+    config: &RunConfig,
+    scaling: &Scaling,
+    path: &std::path::Path,
+) -> (poredem_dem::Simulation<poredem_dem::Ring>, f64, f64) {
+    let keep = std::env::var_os("POREDEM_BENCH_KEEP_SAMPLE").is_some();
+    if keep {
+        match read_checkpoint(path, SCALING_SAMPLE_KIND) {
+            Ok(kept) => {
+                eprintln!("read the kept sample {}", path.display());
+                return kept;
+            }
+            Err(e) if path.exists() => eprintln!("not using {}: {e}", path.display()),
+            Err(_) => {}
+        }
+    }
+    let started = Instant::now();
+    let (sample, prepared) = prepare(config, scaling).expect("sample preparation");
+    let kept = (sample, prepared.void_ratio, started.elapsed().as_secs_f64());
+    if keep && let Err(e) = write_checkpoint(path, SCALING_SAMPLE_KIND, &kept) {
+        eprintln!("could not keep {}: {e}", path.display());
+    }
+    kept
+}
+
+/// Least-squares slope of ln y against ln x: the exponent b of y ∝ xᵇ.
+fn log_log_slope(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let (lx, ly): (Vec<f64>, Vec<f64>) = points.iter().map(|&(x, y)| (x.ln(), y.ln())).unzip();
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
+    sxy / sxx
+}
+
+/// The step-cost scaling series (`POREDEM_BENCH_SCALING=1000,2500,…`): for each size,
+/// prepare the benchmark's sample, time one block of dry and coupled steps on 1 thread
+/// and of coupled steps on 2 threads (`POREDEM_BENCH_STEPS`, default 200;
+/// `POREDEM_BENCH_REPEATS`, default 1), and measure one coupled run's memory in a fresh
+/// process. Prints a table with the time per particle-step and the fitted exponent of
+/// step time against particle count, and writes `target/bench/driver-scaling.json`.
+fn scaling_series(sizes: &str) {
+    let steps: u64 = env_or("POREDEM_BENCH_STEPS", 200);
+    let repeats: usize = env_or("POREDEM_BENCH_REPEATS", 1);
+    let sizes: Vec<usize> = sizes
+        .split(',')
+        .map(|s| {
+            s.trim().parse().unwrap_or_else(|_| {
+                panic!("{SCALING_VAR}: {s:?} is not a particle count (expected e.g. 1000,10000)")
+            })
+        })
+        .collect();
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench");
+    let _ = std::fs::create_dir_all(&dir);
+    let mut points = Vec::new();
+    for &requested in &sizes {
+        let config = config_with_particles(requested);
+        let scaling = Scaling::of(&config);
+        let (sample, void_ratio, preparation_seconds) = scaling_sample(
+            &config,
+            &scaling,
+            &dir.join(format!("driver-scaling-{requested}.ckpt")),
+        );
+        let block = |threads, coupled| {
+            measure_block(
+                &config, &scaling, &sample, threads, coupled, steps, repeats, false,
+            )
+        };
+        let point = ScalingPoint {
+            requested,
+            particles: sample.particles().len(),
+            void_ratio,
+            preparation_seconds,
+            dry_1_thread: block(1, false),
+            coupled_1_thread: block(1, true),
+            coupled_2_threads: block(2, true),
+            coupled_run_memory: measure_coupled_run_memory(
+                &sample,
+                &config,
+                steps,
+                &dir,
+                "driver-scaling-sample.ckpt",
+            ),
+        };
+        eprintln!(
+            "{} discs prepared in {preparation_seconds:.1} s: dry {:.3} ms/step, coupled {:.3} ms/step",
+            point.particles,
+            1e3 * point.dry_1_thread.median_seconds / steps as f64,
+            1e3 * point.coupled_1_thread.median_seconds / steps as f64
+        );
+        points.push(point);
+    }
+    println!("driver step-cost scaling: {steps} steps per block, median of {repeats}");
+    println!(
+        "{:>9} {:>6} {:>8} | {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>6} {:>6} | {:>9}",
+        "particles",
+        "e",
+        "prep s",
+        "dry ms",
+        "coupl ms",
+        "c 2thr ms",
+        "dry us/N",
+        "coupl/N",
+        "c/dry",
+        "2/1",
+        "KiB/part"
+    );
+    let ms = |m: &Measurement| 1e3 * m.median_seconds / m.steps as f64;
+    for p in &points {
+        let n = p.particles as f64;
+        println!(
+            "{:>9} {:>6.3} {:>8.1} | {:>9.3} {:>9.3} {:>9.3} | {:>8.4} {:>8.4} | {:>6.2} {:>5.2}x | {:>9}",
+            p.particles,
+            p.void_ratio,
+            p.preparation_seconds,
+            ms(&p.dry_1_thread),
+            ms(&p.coupled_1_thread),
+            ms(&p.coupled_2_threads),
+            1e3 * ms(&p.dry_1_thread) / n,
+            1e3 * ms(&p.coupled_1_thread) / n,
+            p.coupled_1_thread.median_seconds / p.dry_1_thread.median_seconds,
+            p.coupled_1_thread.median_seconds / p.coupled_2_threads.median_seconds,
+            p.coupled_run_memory
+                .as_ref()
+                .map_or("-".to_string(), |m| format!(
+                    "{:.2}",
+                    m.peak_rss as f64 / n / 1024.0
+                ))
+        );
+    }
+    let exponent = |pick: fn(&ScalingPoint) -> &Measurement| {
+        log_log_slope(
+            &points
+                .iter()
+                .map(|p| (p.particles as f64, pick(p).median_seconds))
+                .collect::<Vec<_>>(),
+        )
+    };
+    if points.len() >= 2 {
+        println!(
+            "step time ∝ N^b, least squares over the sizes: dry b = {:.3}, coupled (1 thread) b = {:.3}, \
+             coupled (2 threads) b = {:.3} (b = 1 is linear)",
+            exponent(|p| &p.dry_1_thread),
+            exponent(|p| &p.coupled_1_thread),
+            exponent(|p| &p.coupled_2_threads)
+        );
+    }
+    let path = dir.join("driver-scaling.json");
+    let json = serde_json::to_string_pretty(&points).expect("report serialises");
+    match poredem::output::atomic::write_atomic(&path, json.as_bytes()) {
+        Ok(()) => println!("written: {}", path.display()),
+        Err(e) => eprintln!("could not write {}: {e}", path.display()),
+    }
+}
+
 fn main() {
     // `cargo bench` passes `--bench`; nothing else is accepted.
     if let Ok(sample_path) = std::env::var(MEMORY_SAMPLE_VAR) {
         memory_child(&sample_path);
+        return;
+    }
+    if let Ok(sizes) = std::env::var(SCALING_VAR) {
+        scaling_series(&sizes);
         return;
     }
     let steps: u64 = env_or("POREDEM_BENCH_STEPS", 2_000);
@@ -274,105 +596,10 @@ fn main() {
     let n = sample.particles().len();
     let mut measurements = Vec::new();
     for threads in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("thread pool");
         for coupled in [false, true] {
-            let mut times = Vec::new();
-            let mut split = StageSplit::default();
-            let mut strain_per_step = 0.0;
-            for _ in 0..repeats {
-                let mut run_config = config.clone();
-                run_config.experiment = if coupled {
-                    ExperimentKind::Undrained
-                } else {
-                    ExperimentKind::Drained
-                };
-                let mut test = pool.install(|| {
-                    ShearTest::new(&run_config, scaling.clone(), sample.clone()).expect("shear")
-                });
-                // The first step records the initial row; not timed.
-                test.step().expect("step");
-                test.simulation.timers_mut().reset();
-                if let Some(c) = test.coupling.as_mut() {
-                    c.reset_timers();
-                }
-                let strain0 = test.axial_strain();
-                let t0 = Instant::now();
-                pool.install(|| {
-                    rayon::scope(|_| {
-                        for _ in 0..steps {
-                            test.step().expect("step");
-                        }
-                    })
-                });
-                let seconds = t0.elapsed().as_secs_f64();
-                times.push(seconds);
-                strain_per_step = (test.axial_strain() - strain0) / steps as f64;
-                let timers = test.simulation.timers();
-                let mut s = StageSplit {
-                    broad_phase: timers.get(Stage::BroadPhase).as_secs_f64(),
-                    contacts_and_forces: (timers.get(Stage::Forces) + timers.get(Stage::Sums))
-                        .as_secs_f64(),
-                    integration_and_boundary: (timers.get(Stage::Integrate)
-                        + timers.get(Stage::Boundary))
-                    .as_secs_f64(),
-                    ..StageSplit::default()
-                };
-                if let Some(c) = &test.coupling {
-                    eprintln!(
-                        "coupled, {threads} thread(s): {} topology changes, {} pattern changes, \
-                         {} symbolic factorisations, {} fresh AMD orderings, \
-                         {} numeric factorisations, {} stale-factor PCG solves \
-                         ({} PCG iterations) since the start",
-                        c.counts().topology_changes,
-                        c.counts().pattern_rebuilds,
-                        c.fluid().symbolic_factorisations(),
-                        c.fluid().amd_orderings(),
-                        c.fluid().numeric_factorisations(),
-                        c.fluid().pcg_solves(),
-                        c.fluid().pcg_iterations()
-                    );
-                    let t = c.timers();
-                    s.pore_topology_and_areas = t.pores.as_secs_f64();
-                    s.fluid_transfer = t.transfer.as_secs_f64();
-                    s.fluid_solve = t.flow.as_secs_f64();
-                    s.pressure_loads = t.loads.as_secs_f64();
-                }
-                let accounted = s.broad_phase
-                    + s.contacts_and_forces
-                    + s.integration_and_boundary
-                    + s.pore_topology_and_areas
-                    + s.fluid_transfer
-                    + s.fluid_solve
-                    + s.pressure_loads;
-                s.other = (seconds - accounted).max(0.0);
-                for v in [
-                    &mut s.broad_phase,
-                    &mut s.contacts_and_forces,
-                    &mut s.integration_and_boundary,
-                    &mut s.pore_topology_and_areas,
-                    &mut s.fluid_transfer,
-                    &mut s.fluid_solve,
-                    &mut s.pressure_loads,
-                    &mut s.other,
-                ] {
-                    *v /= seconds;
-                }
-                split = s;
-            }
-            let median_seconds = median(times);
-            measurements.push(Measurement {
-                threads,
-                coupled,
-                steps,
-                median_seconds,
-                steps_per_second: steps as f64 / median_seconds,
-                particle_steps_per_second: (n as u64 * steps) as f64 / median_seconds,
-                split,
-                strain_per_step,
-            });
+            measurements.push(measure_block(
+                &config, &scaling, &sample, threads, coupled, steps, repeats, true,
+            ));
         }
     }
     let find = |threads: usize, coupled: bool| {
@@ -385,7 +612,8 @@ fn main() {
     let (dry1, coupled1, coupled2) = (find(1, false), find(1, true), find(2, true));
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench");
     let _ = std::fs::create_dir_all(&dir);
-    let coupled_run_memory = measure_coupled_run_memory(&sample, &dir);
+    let coupled_run_memory =
+        measure_coupled_run_memory(&sample, &config, steps, &dir, "driver-sample.ckpt");
     let projected =
         0.1 / coupled2.strain_per_step.max(f64::MIN_POSITIVE) / coupled2.steps_per_second / 60.0;
     let report = Report {
