@@ -48,15 +48,23 @@
 //! it is part of the serialized state ([`SpdSystem::elimination_order`]): restoring it
 //! gives the same factor, bit for bit.
 //!
+//! **Two-thread factorisation.** A fresh AMD order is grouped, with the same tree and
+//! fill, into two sets of disjoint subtrees and their common ancestors (`uplooking`); the
+//! split's boundaries are carried with the order and used only while they hold on the
+//! current tree. The two groups then factorise at once on a pool of two or more threads.
+//! The bits do not depend on the thread count. Factors below
+//! `uplooking::PARALLEL_FACTOR_MIN_L_NNZ` entries are not grouped.
+//!
 //! faer 0.24 API used: `amd::order_maybe_unsorted` for a fresh ordering; then, at every
-//! numeric factorisation, `permute_self_adjoint_to_unsorted` (P A Pᵀ),
-//! `simplicial::prefactorize_symbolic_cholesky` (elimination tree and column counts) and
-//! `simplicial::factorize_simplicial_numeric_llt_with_row_idx` (the up-looking LLᵀ, which
-//! finds each row's pattern as it goes); the solves gather by P and call the sparse
-//! triangular solves with L and Lᵀ. These are the calls faer's `SymbolicCholesky` makes for
-//! its simplicial kind (the one it picks for these planar networks, and the faster one: see
-//! docs/fluid.md "Simplicial or supernodal"), with the same arithmetic, so L is the same bit
-//! for bit. What the lower level saves: `factorize_symbolic_cholesky` computes the row
+//! numeric factorisation, `permute_self_adjoint_to_unsorted` (P A Pᵀ) and
+//! `simplicial::prefactorize_symbolic_cholesky` (elimination tree and column counts); the
+//! up-looking LLᵀ itself (which finds each row's pattern as it goes) is this crate's
+//! `uplooking::factorize`, which in one piece has the arithmetic of faer's
+//! `simplicial::factorize_simplicial_numeric_llt_with_row_idx` (tested bit for bit against
+//! it) and in two groups differs from it by rounding only; the solves gather by P and call
+//! the sparse triangular solves with L and Lᵀ. These are the steps faer's
+//! `SymbolicCholesky` takes for its simplicial kind (the one it picks for these planar
+//! networks, and the faster one: see docs/fluid.md "Simplicial or supernodal"). What the lower level saves: `factorize_symbolic_cholesky` computes the row
 //! pattern of L once more in a pass of its own (and checks it), and allocates a new
 //! analysis on every pattern change; here the numeric pass fills the pattern and every
 //! buffer is reused. On the 10,000-disc coupled run, where the pattern changes at nearly
@@ -504,23 +512,21 @@ struct Parts<'a> {
 }
 
 impl Parts<'_> {
-    /// The up-looking simplicial LLᵀ of the permuted matrix (faer's arithmetic, see
-    /// `uplooking`), filling the row indices and values of L under the column pointers of
-    /// the analysis; on two subtrees at once when the pool has two or more threads, L is
-    /// large and the split holds.
+    /// The up-looking simplicial LLᵀ of the permuted matrix (see `uplooking`), filling
+    /// the row indices and values of L under the column pointers of the analysis: in two
+    /// subtree groups (as two rayon tasks) and the top when the split holds, else in one
+    /// piece with faer's arithmetic.
     fn factorize(
         self,
         etree: simplicial::EliminationTreeRef<'_, usize>,
     ) -> std::result::Result<(), LltError> {
-        let parallel =
-            rayon::current_num_threads() > 1 && self.l_row_idx.len() >= PARALLEL_FACTOR_MIN_L_NNZ;
         uplooking::factorize(
             self.l_values,
             self.l_row_idx,
             self.l_col_ptr,
             etree.into_inner(),
             self.permuted,
-            self.split.filter(|_| parallel),
+            *self.split,
             self.uplooking,
         )
         .map_err(|e| LltError::NonPositivePivot { index: e.index })
@@ -1319,15 +1325,53 @@ mod tests {
     }
 
     #[test]
-    fn the_up_looking_factor_is_faers_bit_for_bit_in_one_piece_and_in_two_subtree_groups() {
-        for threads in [1, 2] {
-            let (mut system, ..) = large_lattice_on(threads);
-            let split = system.factor.split.expect("the lattice's tree splits");
-            assert!(split.holds_for(&system.factor.etree));
-            assert!(split.first_end > 0 && split.second_end > split.first_end);
-            let faer = faers_factor(&mut system.factor);
-            assert_eq!(faer, system.factor.l_values, "{threads} thread(s)");
-        }
+    fn the_split_factor_is_the_same_on_one_and_two_threads_and_faers_to_rounding() {
+        let (mut one, ..) = large_lattice_on(1);
+        let (mut two, ..) = large_lattice_on(2);
+        let split = two.factor.split.expect("the lattice's tree splits");
+        assert!(split.holds_for(&two.factor.etree));
+        assert!(split.first_end > 0 && split.second_end > split.first_end);
+        assert_eq!(one.factor.split, Some(split));
+        let differing = |x: &[f64], y: &[f64]| x.iter().zip(y).filter(|(a, b)| a != b).count();
+        let faer_one = faers_factor(&mut one.factor);
+        assert_eq!(
+            differing(&one.factor.l_values, &two.factor.l_values),
+            0,
+            "bits on 1 and 2 threads ({} of one and {} of two differ from faer's)",
+            differing(&one.factor.l_values, &faer_one),
+            differing(&two.factor.l_values, &faer_one)
+        );
+        let faer = faers_factor(&mut two.factor);
+        let largest = faer.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let worst = faer
+            .iter()
+            .zip(&two.factor.l_values)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(worst <= 1e-13 * largest, "{worst:e} of {largest:e}");
+        // In one piece (no split) the factor is faer's bit for bit.
+        let f = &mut one.factor;
+        let n = f.perm_fwd.len();
+        let permuted = SymbolicSparseColMatRef::new_unsorted_checked(
+            n,
+            n,
+            &f.permuted_col_ptr,
+            None,
+            &f.permuted_row_idx,
+        );
+        let col_ptr = f.l_structure.as_ref().unwrap().col_ptr().to_vec();
+        let (mut values, mut row_idx) = (vec![0.0; col_ptr[n]], vec![0usize; col_ptr[n]]);
+        uplooking::factorize(
+            &mut values,
+            &mut row_idx,
+            &col_ptr,
+            &f.etree,
+            SparseColMatRef::new(permuted, &f.permuted_values),
+            None,
+            &mut UpLookingWork::default(),
+        )
+        .unwrap();
+        assert_eq!(row_idx, f.l_structure.as_ref().unwrap().row_idx());
+        assert_eq!(values, faers_factor(f), "one piece is faer's bit for bit");
     }
 
     #[test]
@@ -1371,6 +1415,9 @@ mod tests {
         assert_solves(&system, &x);
         assert_eq!(system.factor.split, None, "the split no longer holds");
         let faer = faers_factor(&mut system.factor);
-        assert_eq!(faer, system.factor.l_values);
+        assert_eq!(
+            faer, system.factor.l_values,
+            "one piece is faer's bit for bit"
+        );
     }
 }

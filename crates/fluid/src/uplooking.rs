@@ -4,9 +4,9 @@
 //!
 //! **What it computes.** Row by row, row k of L solves L₁₁ l = a (the rows of L before k,
 //! restricted to the pattern of row k, which is the reach of A's column k in the
-//! elimination tree), exactly as faer's `factorize_simplicial_numeric_llt_with_row_idx`
-//! does: the same reach order, the same operations in the same order, so for one elimination
-//! order L is the same bit for bit as faer's (tested against it).
+//! elimination tree). In one piece it does exactly what faer's
+//! `factorize_simplicial_numeric_llt_with_row_idx` does: the same reach order, the same
+//! operations in the same order, so L is the same bit for bit (tested against it).
 //!
 //! **Where the parallelism comes from.** Row k reads and writes only columns that are
 //! descendants of k in the elimination tree. So the rows of two disjoint subtrees can be
@@ -18,18 +18,27 @@
 //! same elimination tree and the same fill, so grouping changes the factor only by the
 //! order of rounding ([`group_subtrees`]).
 //!
+//! A top row's entries in a group's columns, and their updates, are a triangular solve
+//! within that group, so each group also computes them, for every top row, in its own
+//! task ([`TopPartials`]); up-looking would otherwise do them in the top rows, on one
+//! thread, and they are the bulk of the top's work (the last, longest stretch of every
+//! group column). Only the top's own block is left for after the join. The top rows add
+//! A's entries, the first group's sums and the second's, in that order, so a split factor
+//! differs from one piece's by rounding (within 1e-13 of its largest entry on the tested
+//! lattice) and is the same bit for bit on one thread and on two.
+//!
 //! **Invariant.** A [`Split`] is used only after [`Split::holds_for`] has checked, on the
 //! current elimination tree, that no node of the first group has its parent in the second
 //! and no node of the second its parent in the first (so neither group's rows reach into the
 //! other's columns). A carried-over order keeps its split boundaries, but a new pattern
-//! can break that property; the factorisation then runs in one piece, with the same bits it
-//! would have on two threads. The bits never depend on the thread count.
+//! can break that property; the factorisation then runs in one piece. Whether a split is
+//! used depends on the tree only, never on the thread count.
 
 use faer::sparse::SparseColMatRef;
 
-/// Factors smaller than this many entries of L are factorised in one piece whatever the
-/// pool: the two halves would be a few tens of microseconds each, the order of rayon's
-/// fork and join.
+/// Orders whose factor has fewer entries than this are not grouped, so they factorise in
+/// one piece (faer's bits) whatever the pool: the two halves would be a few tens of
+/// microseconds each, the order of rayon's fork and join.
 pub const PARALLEL_FACTOR_MIN_L_NNZ: usize = 16_384;
 
 /// A subtree grouping is kept only when it lets two threads finish in at most this fraction
@@ -175,6 +184,39 @@ pub struct UpLookingWork {
     visited: Vec<isize>,
     reach: Vec<usize>,
     next_in_column: Vec<usize>,
+    partials: [TopPartials; 2],
+}
+
+/// What one group contributes to the rows of the top: for top row k (position r = k − b
+/// in the top, b its first position), the sums −Σ L[i,j]·L[k,j] over the group's columns
+/// j, for every top row i ≤ k (i = k: the pivot's), in a packed lower triangle; and the
+/// top nodes where the group's part of row k's pattern leaves the group.
+#[derive(Clone, Debug, Default)]
+struct TopPartials {
+    sums: Vec<f64>,
+    exits: Vec<usize>,
+    exit_start: Vec<usize>,
+}
+
+impl TopPartials {
+    /// Ready for a top of `t` rows: sums zeroed.
+    fn reset(&mut self, t: usize) {
+        self.sums.clear();
+        self.sums.resize(t * (t + 1) / 2, 0.0);
+        self.exits.clear();
+        self.exit_start.clear();
+        self.exit_start.push(0);
+    }
+
+    /// Row r's sums (top rows 0..=r).
+    fn row(&self, r: usize) -> &[f64] {
+        &self.sums[r * (r + 1) / 2..(r + 1) * (r + 2) / 2]
+    }
+
+    /// Row r's exits.
+    fn exits_of(&self, r: usize) -> &[usize] {
+        &self.exits[self.exit_start[r]..self.exit_start[r + 1]]
+    }
 }
 
 /// A failed pivot: the 1-based row of the first non-positive pivot (faer's convention).
@@ -185,9 +227,17 @@ pub struct NonPositivePivot {
 
 /// Up-looking LLᵀ of `a` (upper triangle of the permuted matrix, columns unsorted) into
 /// `l_row_idx`/`l_values` under the column pointers `l_col_ptr` (from the column counts of
-/// `etree`), diagonal first in each column. With `split` (which must hold for `etree`) the
-/// two groups run as two rayon tasks, then the top; without, the rows run in one piece.
-/// Either way every row is computed by the same operations, so the bits are the same.
+/// `etree`), diagonal first in each column.
+///
+/// Without `split` the rows run in one piece, bit for bit as faer's. With `split` (which
+/// must hold for `etree`) each group is a rayon task that factorises its own rows and then
+/// its part of every top row: the entries of the top rows in its columns, and the
+/// partial sums those entries contribute to the top's columns ([`TopPartials`]). The top
+/// rows then finish in order: A's entries, plus the first group's sums, plus the
+/// second's, then the updates from the top's own columns. Each row's operations and their
+/// order are fixed by the split alone, so the bits do not depend on the thread count (on
+/// one thread the two tasks run one after the other); they differ from one piece's only
+/// by the order of rounding in the top rows.
 pub fn factorize(
     l_values: &mut [f64],
     l_row_idx: &mut [usize],
@@ -211,6 +261,10 @@ pub fn factorize(
     debug_assert!(split.holds_for(etree));
     let (a_end, b_end) = (split.first_end, split.second_end);
     let (l_a, l_b) = (l_col_ptr[a_end], l_col_ptr[b_end]);
+    let top = n - b_end;
+    let [partials1, partials2] = &mut work.partials;
+    partials1.reset(top);
+    partials2.reset(top);
     let (first, second) = {
         let (x1, x2) = work.x.split_at_mut(a_end);
         let (v1, v2) = work.visited.split_at_mut(a_end);
@@ -246,14 +300,26 @@ pub fn factorize(
             l_values: &mut w2[..l_b - l_a],
         };
         rayon::join(
-            move || first.factorize(0..a_end),
-            move || second.factorize(a_end..b_end),
+            move || {
+                first.factorize(0..a_end)?;
+                first.group_part_of_top(a_end, b_end..n, partials1);
+                Ok(())
+            },
+            move || {
+                second.factorize(a_end..b_end)?;
+                second.group_part_of_top(b_end, b_end..n, partials2);
+                Ok(())
+            },
         )
     };
     // The first failing row in row order, as one piece would report it.
     first?;
     second?;
-    Rows::whole(l_col_ptr, etree, a, work, l_row_idx, l_values).factorize(b_end..n)
+    let [partials1, partials2] = std::mem::take(&mut work.partials);
+    let result = Rows::whole(l_col_ptr, etree, a, work, l_row_idx, l_values)
+        .finish_top(b_end..n, [&partials1, &partials2]);
+    work.partials = [partials1, partials2];
+    result
 }
 
 /// The arrays one piece of the factorisation works on: node-indexed slices start at node
@@ -297,68 +363,186 @@ impl<'a> Rows<'a> {
         }
     }
 
-    /// Rows `rows` of L, in order.
-    fn factorize(&mut self, rows: std::ops::Range<usize>) -> Result<(), NonPositivePivot> {
+    /// Puts in front of the reach (which starts at `start`) the tree path from `i` up to
+    /// the first node already marked for this row (`mark`) or at or past `limit`; returns
+    /// the reach's new start and the node the walk stopped at. Each path goes in front of
+    /// the earlier ones, faer's order, so the reach lists every node after its
+    /// descendants.
+    fn walk(&mut self, mut i: usize, mark: isize, limit: usize, start: usize) -> (usize, usize) {
+        let mut len = 0;
+        while i < limit && self.visited[i - self.base] != mark {
+            self.reach[len] = i;
+            len += 1;
+            self.visited[i - self.base] = mark;
+            i = self.etree[i] as usize;
+        }
+        self.reach.copy_within(..len, start - len);
+        (start - len, i)
+    }
+
+    /// Adds A's column k to the accumulator, for the rows `keep` accepts.
+    fn add_column_of_a(&mut self, k: usize, keep: impl Fn(usize) -> bool) {
+        for (&i, &aik) in self
+            .a
+            .row_idx_of_col_raw(k)
+            .iter()
+            .zip(self.a.val_of_col(k))
+        {
+            if keep(i) {
+                self.x[i - self.base] += aik;
+            }
+        }
+    }
+
+    /// Row k's step over column j: L[k,j] = x_j / L[j,j], appended to column j, and
+    /// x_i −= L[i,j]·L[k,j] for column j's entries so far. With `SPLIT`, the entries at or
+    /// past `limit` go to `beyond(i, L[i,j]·L[k,j])` instead. Returns L[k,j].
+    fn eliminate<const SPLIT: bool>(
+        &mut self,
+        j: usize,
+        k: usize,
+        limit: usize,
+        mut beyond: impl FnMut(usize, f64),
+    ) -> f64 {
         let (base, l_base) = (self.base, self.l_base);
+        let j_start = self.l_col_ptr[j];
+        let slot = &mut self.next_in_column[j - base];
+        *slot += 1;
+        let row_pos = *slot;
+        let xj = self.x[j - base];
+        self.x[j - base] = 0.0;
+        let dj = self.l_values[j_start - l_base].recip();
+        let lkj = xj * dj;
+        let range = j_start + 1 - l_base..row_pos - l_base;
+        for (&i, &lij) in self.l_row_idx[range.clone()]
+            .iter()
+            .zip(&self.l_values[range])
+        {
+            if !SPLIT || i < limit {
+                self.x[i - base] -= lij * lkj;
+            } else {
+                beyond(i, lij * lkj);
+            }
+        }
+        self.l_values[row_pos - l_base] = lkj;
+        self.l_row_idx[row_pos - l_base] = k;
+        lkj
+    }
+
+    /// Row k's pivot from what is left of its diagonal, `d`.
+    fn pivot(&mut self, k: usize, d: f64) -> Result<(), NonPositivePivot> {
+        let k_start = self.l_col_ptr[k] - self.l_base;
+        self.l_row_idx[k_start] = k;
+        // Also a NaN pivot.
+        if d.is_nan() || d <= 0.0 {
+            return Err(NonPositivePivot { index: k + 1 });
+        }
+        self.l_values[k_start] = d.sqrt();
+        Ok(())
+    }
+
+    /// Rows `rows` of L, in order, each wholly (its pattern lies in this piece).
+    fn factorize(&mut self, rows: std::ops::Range<usize>) -> Result<(), NonPositivePivot> {
         for k in rows {
-            // The pattern of row k: every node reached from A's column k up the tree to k,
-            // in faer's order (each path pushed in front of the earlier ones).
-            let mut top = self.reach.len();
             let mark = k as isize;
-            self.visited[k - base] = mark;
-            for &i in self.a.row_idx_of_col_raw(k) {
-                if i >= k {
-                    continue;
+            self.visited[k - self.base] = mark;
+            let mut start = self.reach.len();
+            let a = self.a;
+            for &i in a.row_idx_of_col_raw(k) {
+                if i < k {
+                    start = self.walk(i, mark, usize::MAX, start).0;
                 }
-                let mut i = i;
-                let mut len = 0;
-                while self.visited[i - base] != mark {
-                    self.reach[len] = i;
-                    len += 1;
-                    self.visited[i - base] = mark;
-                    i = self.etree[i] as usize;
-                }
-                self.reach.copy_within(..len, top - len);
-                top -= len;
             }
-            for (&i, &aik) in self
-                .a
-                .row_idx_of_col_raw(k)
-                .iter()
-                .zip(self.a.val_of_col(k))
-            {
-                self.x[i - base] += aik;
-            }
-            let mut d = self.x[k - base];
-            self.x[k - base] = 0.0;
-            for t in top..self.reach.len() {
-                let j = self.reach[t];
-                let j_start = self.l_col_ptr[j];
-                let slot = &mut self.next_in_column[j - base];
-                *slot += 1;
-                let row_pos = *slot;
-                let xj = self.x[j - base];
-                self.x[j - base] = 0.0;
-                let dj = self.l_values[j_start - l_base].recip();
-                let lkj = xj * dj;
-                let range = j_start + 1 - l_base..row_pos - l_base;
-                for (&i, &lij) in self.l_row_idx[range.clone()]
-                    .iter()
-                    .zip(&self.l_values[range])
-                {
-                    self.x[i - base] -= lij * lkj;
-                }
+            self.add_column_of_a(k, |_| true);
+            let mut d = self.x[k - self.base];
+            self.x[k - self.base] = 0.0;
+            for t in start..self.reach.len() {
+                let lkj = self.eliminate::<false>(self.reach[t], k, usize::MAX, |_, _| {});
                 d -= lkj * lkj;
-                self.l_values[row_pos - l_base] = lkj;
-                self.l_row_idx[row_pos - l_base] = k;
             }
-            let k_start = self.l_col_ptr[k] - l_base;
-            self.l_row_idx[k_start] = k;
-            // Also a NaN pivot.
-            if d.is_nan() || d <= 0.0 {
-                return Err(NonPositivePivot { index: k + 1 });
+            self.pivot(k, d)?;
+        }
+        Ok(())
+    }
+
+    /// The group's part of the top rows `top` (the group is nodes `base..end`): for each
+    /// top row k, the reach of A's column k within the group, the entries L[k,j] of the
+    /// group's columns (appended to them as one piece would), the group's updates of its
+    /// own accumulators, and its sums for the top's columns and pivot in `partials`.
+    fn group_part_of_top(
+        &mut self,
+        end: usize,
+        top: std::ops::Range<usize>,
+        partials: &mut TopPartials,
+    ) {
+        let (base, b) = (self.base, top.start);
+        for k in top {
+            let r = k - b;
+            let mark = k as isize;
+            let mut start = self.reach.len();
+            let a = self.a;
+            for &i in a.row_idx_of_col_raw(k) {
+                if (base..end).contains(&i) {
+                    let (new_start, stop) = self.walk(i, mark, end, start);
+                    start = new_start;
+                    if stop >= end {
+                        // The path left the group: `stop` is a top node (the split holds).
+                        partials.exits.push(stop);
+                    }
+                }
             }
-            self.l_values[k_start] = d.sqrt();
+            partials.exit_start.push(partials.exits.len());
+            self.add_column_of_a(k, |i| (base..end).contains(&i));
+            let sums_start = r * (r + 1) / 2;
+            let sums = &mut partials.sums[sums_start..sums_start + r + 1];
+            for t in start..self.reach.len() {
+                let lkj = self.eliminate::<true>(self.reach[t], k, end, |i, p| sums[i - b] -= p);
+                sums[r] -= lkj * lkj;
+            }
+        }
+    }
+
+    /// The top rows `top` after both groups gave their parts: A's entries plus the
+    /// groups' sums, then the updates from the top's own columns in the order of the
+    /// top's reach (walked from A's top entries and the groups' exits).
+    fn finish_top(
+        &mut self,
+        top: std::ops::Range<usize>,
+        partials: [&TopPartials; 2],
+    ) -> Result<(), NonPositivePivot> {
+        let b = top.start;
+        debug_assert_eq!((self.base, self.l_base), (0, 0));
+        for k in top {
+            let r = k - b;
+            let mark = k as isize;
+            self.visited[k] = mark;
+            let mut start = self.reach.len();
+            let a = self.a;
+            let a_top = a.row_idx_of_col_raw(k).iter().filter(|&&i| i >= b);
+            let exits = partials[0]
+                .exits_of(r)
+                .iter()
+                .chain(partials[1].exits_of(r));
+            for i in a_top.chain(exits).copied() {
+                if i < k {
+                    start = self.walk(i, mark, usize::MAX, start).0;
+                }
+            }
+            self.add_column_of_a(k, |i| i >= b);
+            for ((x, &s1), &s2) in self.x[b..=k]
+                .iter_mut()
+                .zip(partials[0].row(r))
+                .zip(partials[1].row(r))
+            {
+                *x = *x + s1 + s2;
+            }
+            let mut d = self.x[k];
+            self.x[k] = 0.0;
+            for t in start..self.reach.len() {
+                let lkj = self.eliminate::<false>(self.reach[t], k, usize::MAX, |_, _| {});
+                d -= lkj * lkj;
+            }
+            self.pivot(k, d)?;
         }
         Ok(())
     }

@@ -41,16 +41,18 @@ fn equalization_converges_to_the_volume_weighted_mean_and_conserves_fluid_every_
     let target = volume_weighted_mean(fluid.volumes(), &u0);
     let total0 = fluid.total_fluid();
     // Implicit Euler is unconditionally stable: grow Δt geometrically from the single-pore
-    // time τ to 1e5·τ, far beyond the slowest (network-scale, ~N²τ/π² ≈ 200τ) relaxation
-    // time, then hold it. (Each step's round-off in u is ~ε·Δt/τ relative, so Δt is not
-    // grown without bound.)
+    // time τ to 1e4·τ, far beyond the slowest (network-scale, ~N²τ/π² ≈ 200τ) relaxation
+    // time, then hold it. Not further: the default solver's contract (backward error
+    // 2e-15) leaves each step's u within about 2e-15·(1 + 2Δt/τ)|u| of the solved one,
+    // i.e. 4e-10 relative at 1e5·τ, the size of the 1e-9 checked here; at 1e4·τ the
+    // converged u is within 1.5e-6 Pa (one-piece factor) and 3.1e-6 Pa (split factor).
     let tau = pore_time(&fluid);
     let mut dt = tau;
     let mut worst_drift: f64 = 0.0;
     for _ in 0..80 {
         fluid.step(dt).unwrap();
         worst_drift = worst_drift.max(rel(fluid.total_fluid(), total0));
-        dt = (dt * 1.3).min(1e5 * tau);
+        dt = (dt * 1.3).min(1e4 * tau);
     }
     assert!(worst_drift <= 1e-12, "Σw drifted by {worst_drift:e}");
     let u = fluid.pressures();
