@@ -1266,16 +1266,23 @@ mod tests {
         assert_solves(&system, &x);
         assert!(system.has_factor());
     }
-    /// faer's own up-looking factorisation of the factor's current permuted matrix.
-    fn faers_factor(f: &mut Factor) -> Vec<f64> {
+    /// The factor's current permuted matrix (upper triangle of P A Pᵀ).
+    fn permuted_matrix(f: &Factor) -> SparseColMatRef<'_, usize, f64> {
         let n = f.perm_fwd.len();
-        let permuted = SymbolicSparseColMatRef::new_unsorted_checked(
+        let structure = SymbolicSparseColMatRef::new_unsorted_checked(
             n,
             n,
             &f.permuted_col_ptr,
             None,
             &f.permuted_row_idx,
         );
+        SparseColMatRef::new(structure, &f.permuted_values)
+    }
+
+    /// faer's own up-looking factorisation of the factor's current permuted matrix.
+    fn faers_factor(f: &mut Factor) -> Vec<f64> {
+        let n = f.perm_fwd.len();
+        let permuted = permuted_matrix(f);
         let l_col_ptr = f.l_structure.as_ref().unwrap().col_ptr().to_vec();
         let nnz = l_col_ptr[n];
         let (mut values, mut row_idx) = (vec![0.0; nnz], vec![0usize; nnz]);
@@ -1290,7 +1297,7 @@ mod tests {
         let etree = simplicial::prefactorize_symbolic_cholesky(
             &mut etree,
             &mut counts,
-            permuted,
+            permuted.symbolic(),
             MemStack::new(&mut stack),
         );
         assert_eq!(etree.into_inner(), &f.etree[..]);
@@ -1299,7 +1306,7 @@ mod tests {
             &mut row_idx,
             &l_col_ptr,
             etree,
-            SparseColMatRef::new(permuted, &f.permuted_values),
+            permuted,
             Default::default(),
             MemStack::new(&mut stack),
         )
@@ -1351,13 +1358,6 @@ mod tests {
         // In one piece (no split) the factor is faer's bit for bit.
         let f = &mut one.factor;
         let n = f.perm_fwd.len();
-        let permuted = SymbolicSparseColMatRef::new_unsorted_checked(
-            n,
-            n,
-            &f.permuted_col_ptr,
-            None,
-            &f.permuted_row_idx,
-        );
         let col_ptr = f.l_structure.as_ref().unwrap().col_ptr().to_vec();
         let (mut values, mut row_idx) = (vec![0.0; col_ptr[n]], vec![0usize; col_ptr[n]]);
         uplooking::factorize(
@@ -1365,7 +1365,7 @@ mod tests {
             &mut row_idx,
             &col_ptr,
             &f.etree,
-            SparseColMatRef::new(permuted, &f.permuted_values),
+            permuted_matrix(f),
             None,
             &mut UpLookingWork::default(),
         )
