@@ -55,16 +55,19 @@
 //! The bits do not depend on the thread count. Factors below
 //! `uplooking::PARALLEL_FACTOR_MIN_L_NNZ` entries are not grouped.
 //!
-//! faer 0.24 API used: `amd::order_maybe_unsorted` for a fresh ordering; then, at every
-//! numeric factorisation, `permute_self_adjoint_to_unsorted` (P A Pᵀ) and
-//! `simplicial::prefactorize_symbolic_cholesky` (elimination tree and column counts); the
-//! up-looking LLᵀ itself (which finds each row's pattern as it goes) is this crate's
+//! faer 0.24 API used: `amd::order_maybe_unsorted` for a fresh ordering;
+//! `simplicial::prefactorize_symbolic_cholesky` (elimination tree and column counts) once
+//! per analysis; `permute_self_adjoint_to_unsorted` (P A Pᵀ) at every numeric
+//! factorisation. The up-looking LLᵀ itself (which finds each row's pattern as it goes) is this crate's
 //! `uplooking::factorize`, which in one piece has the arithmetic of faer's
 //! `simplicial::factorize_simplicial_numeric_llt_with_row_idx` (tested bit for bit against
 //! it) and in two groups differs from it by rounding only; the solves gather by P and call
 //! the sparse triangular solves with L and Lᵀ. These are the steps faer's
 //! `SymbolicCholesky` takes for its simplicial kind (the one it picks for these planar
-//! networks, and the faster one: see docs/fluid.md "Simplicial or supernodal"). What the lower level saves: `factorize_symbolic_cholesky` computes the row
+//! networks, and the faster one: see docs/fluid.md "Simplicial or supernodal"). Because
+//! the numeric pass is the crate's own, it takes the analysed tree as it is, so a
+//! refactorisation on an unchanged pattern permutes the values only. What the lower level
+//! saves: `factorize_symbolic_cholesky` computes the row
 //! pattern of L once more in a pass of its own (and checks it), and allocates a new
 //! analysis on every pattern change; here the numeric pass fills the pattern and every
 //! buffer is reused. On the 10,000-disc coupled run, where the pattern changes at nearly
@@ -230,8 +233,7 @@ struct Factor {
     permuted_col_ptr: Vec<usize>,
     permuted_row_idx: Vec<usize>,
     permuted_values: Vec<f64>,
-    /// Elimination tree and column counts of P A Pᵀ (recomputed with every numeric
-    /// factorisation: faer hands out the tree only from the call that fills it).
+    /// Elimination tree and column counts of P A Pᵀ (computed once per analysis).
     etree: Vec<isize>,
     col_counts: Vec<usize>,
     /// Columns of L: pointers from the analysis, row indices and values from the numeric
@@ -338,13 +340,8 @@ impl Factor {
         }
     }
 
-    /// Fills the upper triangle of P A Pᵀ from `a` and recomputes its elimination tree
-    /// and column counts; calls `then` with the tree.
-    fn permute_and_prefactorize<R>(
-        &mut self,
-        a: SparseColMatRef<'_, usize, f64>,
-        then: impl FnOnce(simplicial::EliminationTreeRef<'_, usize>, Parts<'_>) -> R,
-    ) -> R {
+    /// Fills the upper triangle of P A Pᵀ from `a` (the values in the analysed layout).
+    fn permute(&mut self, a: SparseColMatRef<'_, usize, f64>) {
         let n = self.perm_fwd.len();
         let perm = PermRef::new_checked(&self.perm_fwd, &self.perm_inv, n);
         permute_self_adjoint_to_unsorted(
@@ -357,47 +354,53 @@ impl Factor {
             Side::Upper,
             MemStack::new(&mut self.workspace),
         );
-        let permuted = SymbolicSparseColMatRef::new_unsorted_checked(
-            n,
-            n,
-            &self.permuted_col_ptr,
-            None,
-            &self.permuted_row_idx,
+    }
+
+    /// The up-looking LLᵀ of the permuted matrix on the analysed tree (see `uplooking`),
+    /// filling the row indices and values of L under the column pointers of the analysis:
+    /// in two subtree groups (as two rayon tasks) and the top when the split holds, else in
+    /// one piece with faer's arithmetic.
+    fn numeric(&mut self) -> std::result::Result<(), LltError> {
+        debug_assert!(self.analysed);
+        self.open_structure();
+        let n = self.perm_fwd.len();
+        let permuted = SparseColMatRef::new(
+            SymbolicSparseColMatRef::new_unsorted_checked(
+                n,
+                n,
+                &self.permuted_col_ptr,
+                None,
+                &self.permuted_row_idx,
+            ),
+            &self.permuted_values,
         );
-        let etree = simplicial::prefactorize_symbolic_cholesky(
-            &mut self.etree,
-            &mut self.col_counts,
+        let result = uplooking::factorize(
+            &mut self.l_values,
+            &mut self.l_row_idx,
+            &self.l_col_ptr,
+            &self.etree,
             permuted,
-            MemStack::new(&mut self.workspace),
-        );
-        then(
-            etree,
-            Parts {
-                permuted: SparseColMatRef::new(permuted, &self.permuted_values),
-                col_counts: &self.col_counts,
-                l_col_ptr: &mut self.l_col_ptr,
-                l_row_idx: &mut self.l_row_idx,
-                l_values: &mut self.l_values,
-                split: &mut self.split,
-                uplooking: &mut self.uplooking,
-            },
+            self.split,
+            &mut self.uplooking,
         )
+        .map_err(|e| LltError::NonPositivePivot { index: e.index });
+        if result.is_ok() {
+            self.close_structure();
+        }
+        result
     }
 
     /// Analyses pattern `a` in elimination order `order` (position → free row) — the
-    /// permutation, the elimination tree and the column pointers of L — and, if L then
-    /// holds at most `max_l_nnz` entries, factorises `a`'s values with that same tree
-    /// (`numeric`; otherwise the analysis alone, for [`Factor::grouped_order`]) and
-    /// returns the outcome. `split` is kept if it holds for the tree. `None`: over the
-    /// bound, nothing analysed.
+    /// permutation, the elimination tree and the column pointers of L — unless L would
+    /// hold more than `max_l_nnz` entries (`None`: nothing analysed). `split` is kept if it
+    /// holds for the tree. The numeric factorisation is [`Factor::numeric`].
     fn analyse(
         &mut self,
         a: SparseColMatRef<'_, usize, f64>,
         order: &[usize],
         split: Option<Split>,
         max_l_nnz: f64,
-        numeric: bool,
-    ) -> Option<std::result::Result<(), LltError>> {
+    ) -> Option<()> {
         let n = order.len();
         let nnz = a.symbolic().row_idx().len();
         self.invalidate();
@@ -418,33 +421,36 @@ impl Factor {
             permute_self_adjoint_scratch::<usize>(n),
             simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(n, nnz),
         ]));
-        let outcome = self.permute_and_prefactorize(a, |etree, parts| {
-            parts.l_col_ptr.clear();
-            parts.l_col_ptr.push(0);
-            let mut total = 0;
-            for &count in parts.col_counts {
-                total += count;
-                parts.l_col_ptr.push(total);
-            }
-            if total as f64 > max_l_nnz {
-                return None;
-            }
-            parts.l_row_idx.resize(total, 0);
-            parts.l_values.resize(total, 0.0);
-            trim_excess(parts.l_row_idx);
-            trim_excess(parts.l_values);
-            *parts.split = split.filter(|s| s.holds_for(etree.into_inner()));
-            Some(if numeric {
-                parts.factorize(etree)
-            } else {
-                Ok(())
-            })
-        });
-        self.analysed = outcome.is_some();
-        if numeric && let Some(Ok(())) = outcome {
-            self.close_structure();
+        self.permute(a);
+        simplicial::prefactorize_symbolic_cholesky(
+            &mut self.etree,
+            &mut self.col_counts,
+            SymbolicSparseColMatRef::new_unsorted_checked(
+                n,
+                n,
+                &self.permuted_col_ptr,
+                None,
+                &self.permuted_row_idx,
+            ),
+            MemStack::new(&mut self.workspace),
+        );
+        self.l_col_ptr.clear();
+        self.l_col_ptr.push(0);
+        let mut total = 0;
+        for &count in &self.col_counts {
+            total += count;
+            self.l_col_ptr.push(total);
         }
-        outcome
+        if total as f64 > max_l_nnz {
+            return None;
+        }
+        self.l_row_idx.resize(total, 0);
+        self.l_values.resize(total, 0.0);
+        trim_excess(&mut self.l_row_idx);
+        trim_excess(&mut self.l_values);
+        self.split = split.filter(|s| s.holds_for(&self.etree));
+        self.analysed = true;
+        Some(())
     }
 
     /// The current analysis' order grouped into two subtree groups and a top (see
@@ -457,18 +463,15 @@ impl Factor {
         uplooking::group_subtrees(&self.perm_fwd, &self.etree, &self.col_counts)
     }
 
-    /// Numeric factorisation of `a` on the analysed pattern: row indices and values of L.
+    /// Numeric factorisation of `a` on the analysed pattern (same tree: only the values
+    /// are permuted anew): row indices and values of L.
     fn refactorize(
         &mut self,
         a: SparseColMatRef<'_, usize, f64>,
     ) -> std::result::Result<(), LltError> {
         debug_assert!(self.analysed);
-        self.open_structure();
-        let result = self.permute_and_prefactorize(a, |etree, parts| parts.factorize(etree));
-        if result.is_ok() {
-            self.close_structure();
-        }
-        result
+        self.permute(a);
+        self.numeric()
     }
 
     /// Solves L Lᵀ (P x) = P rhs in place.
@@ -497,39 +500,6 @@ impl Factor {
         for (&x, &row) in self.permuted_rhs.iter().zip(&self.perm_fwd) {
             rhs[row] = x;
         }
-    }
-}
-
-/// The borrowed pieces of a [`Factor`] its numeric factorisation works on.
-struct Parts<'a> {
-    permuted: SparseColMatRef<'a, usize, f64>,
-    col_counts: &'a [usize],
-    l_col_ptr: &'a mut Vec<usize>,
-    l_row_idx: &'a mut Vec<usize>,
-    l_values: &'a mut Vec<f64>,
-    split: &'a mut Option<Split>,
-    uplooking: &'a mut UpLookingWork,
-}
-
-impl Parts<'_> {
-    /// The up-looking simplicial LLᵀ of the permuted matrix (see `uplooking`), filling
-    /// the row indices and values of L under the column pointers of the analysis: in two
-    /// subtree groups (as two rayon tasks) and the top when the split holds, else in one
-    /// piece with faer's arithmetic.
-    fn factorize(
-        self,
-        etree: simplicial::EliminationTreeRef<'_, usize>,
-    ) -> std::result::Result<(), LltError> {
-        uplooking::factorize(
-            self.l_values,
-            self.l_row_idx,
-            self.l_col_ptr,
-            etree.into_inner(),
-            self.permuted,
-            *self.split,
-            self.uplooking,
-        )
-        .map_err(|e| LltError::NonPositivePivot { index: e.index })
     }
 }
 
@@ -743,35 +713,27 @@ impl SpdSystem {
             let bound = REORDER_FILL_RATIO * self.amd_fill_per_row * n as f64;
             let split = self.split;
             let carried = self.order.take().and_then(|order| {
-                let result = self.factor.analyse(matrix, &order, split, bound, true)?;
+                self.factor.analyse(matrix, &order, split, bound)?;
                 self.order = Some(order);
-                Some(result)
+                Some(())
             });
-            let result = match carried {
-                Some(result) => result,
-                None => {
-                    let mut order = self.amd_order()?;
-                    let _ = self
-                        .factor
-                        .analyse(matrix, &order, None, f64::INFINITY, false);
-                    self.amd_fill_per_row = self.factor.l_nnz() as f64 / n as f64;
-                    self.amd_count += 1;
-                    // Same tree and fill, grouped for the two-thread factorisation.
-                    self.split = None;
-                    if let Some((grouped, split)) = self.factor.grouped_order() {
-                        order = grouped;
-                        self.split = Some(split);
-                    }
-                    let result = self
-                        .factor
-                        .analyse(matrix, &order, self.split, f64::INFINITY, true)
-                        .expect("an unbounded analysis always factorises");
-                    self.order = Some(order);
-                    result
+            if carried.is_none() {
+                let mut order = self.amd_order()?;
+                self.factor.analyse(matrix, &order, None, f64::INFINITY);
+                self.amd_fill_per_row = self.factor.l_nnz() as f64 / n as f64;
+                self.amd_count += 1;
+                // Same tree and fill, grouped for the two-thread factorisation.
+                self.split = None;
+                if let Some((grouped, split)) = self.factor.grouped_order() {
+                    self.factor
+                        .analyse(matrix, &grouped, Some(split), f64::INFINITY);
+                    order = grouped;
+                    self.split = Some(split);
                 }
-            };
+                self.order = Some(order);
+            }
             self.symbolic_count += 1;
-            result
+            self.factor.numeric()
         };
         self.numeric_count += 1;
         self.split_count += usize::from(self.factor.split.is_some());
