@@ -105,9 +105,17 @@ fn memory_child(sample_path: &str) {
     let config = bench_config();
     let steps: u64 = env_or("POREDEM_BENCH_STEPS", 2_000);
     let scaling = Scaling::of(&config);
-    let sample: poredem_dem::Simulation<poredem_dem::Ring> =
-        read_checkpoint(std::path::Path::new(sample_path), SAMPLE_KIND)
-            .expect("prepared sample checkpoint");
+    // Either the main table's sample or one the scaling mode kept.
+    let path = std::path::Path::new(sample_path);
+    let sample: poredem_dem::Simulation<poredem_dem::Ring> = read_checkpoint(path, SAMPLE_KIND)
+        .or_else(|_| {
+            read_checkpoint::<(poredem_dem::Simulation<poredem_dem::Ring>, f64, f64)>(
+                path,
+                SCALING_SAMPLE_KIND,
+            )
+            .map(|kept| kept.0)
+        })
+        .expect("prepared sample checkpoint");
     let rss_after_loading_sample = status_bytes("VmRSS").unwrap_or(0);
     let mut run_config = config.clone();
     run_config.experiment = ExperimentKind::Undrained;
