@@ -63,6 +63,9 @@ fn base(template: &RunConfig, scale: SuiteScale, experiment: ExperimentKind) -> 
     config
 }
 
+/// Confining stresses of the `confining` suite's cases B, E, F and G (kPa).
+pub const CONFINING_SUITE_KPA: [f64; 4] = [100.0, 200.0, 300.0, 400.0];
+
 /// The cases of suite `name`, each starting from the built-in run's config.
 ///
 /// # Errors
@@ -117,9 +120,18 @@ pub fn cases_from(
         // Sample B at σ_c = 100/200/300/400 kPa (B, E, F, G; figs 4.9–4.15). As in the
         // thesis (4.3.2), E, F and G are sample B prepared at 100 kPa and consolidated.
         "confining" => {
-            for (label, kpa) in [("B", 100.0), ("E", 200.0), ("F", 300.0), ("G", 400.0)] {
+            let stress_ratio = CONFINING_SUITE_KPA[3] / CONFINING_SUITE_KPA[0];
+            for (label, kpa) in ["B", "E", "F", "G"].into_iter().zip(CONFINING_SUITE_KPA) {
                 let mut config = undrained();
                 config.sample.floater_removal = FloaterRemoval::TwoPerPore;
+                // The grains keep their stiffness through the consolidation, so κ falls as
+                // σ_c rises. They are made stiff enough that the template's κ holds at the
+                // highest σ_c (κ = 4,000 at 100 kPa by default): with κ = 1,000 at 100 kPa
+                // (250 at 400 kPa) the consolidated samples compacted, and F and G did
+                // not liquefy, where the thesis' physically stiff grains hardly compact
+                // and all four liquefy (docs/guide.md). A template with physical
+                // stiffness (κ = 0) keeps it.
+                config.material.stiffness_number *= stress_ratio;
                 config.sample.confining_stress = kpa * 1e3;
                 if kpa > 100.0 {
                     config.sample.preparation_stress = 100e3;
@@ -396,6 +408,25 @@ mod tests {
                 .map(|c| c.config.sample.floater_removal)
                 .collect();
         assert_eq!(removals[0], FloaterRemoval::All);
+        // The confining suite's grains: the template's κ at the highest σ_c, the same
+        // grains (κ at the 100 kPa preparation stress) in every case.
+        let confining = cases("confining", SuiteScale::default()).unwrap();
+        let builtin = RunConfig::builtin();
+        for case in &confining {
+            let c = &case.config;
+            assert_eq!(
+                c.material.stiffness_number,
+                4.0 * builtin.material.stiffness_number
+            );
+            let scaling = crate::scaling::Scaling::of(c);
+            let expected =
+                4.0 * builtin.material.stiffness_number * 100e3 / c.sample.confining_stress;
+            assert!((scaling.stiffness_number / expected - 1.0).abs() < 1e-12);
+        }
+        let highest = &confining[3].config;
+        assert_eq!(highest.sample.confining_stress, 400e3);
+        let kappa = crate::scaling::Scaling::of(highest).stiffness_number;
+        assert!((kappa / builtin.material.stiffness_number - 1.0).abs() < 1e-12);
         template.sample.file = "prepared/sample.bin".into();
         let error = cases_from("void-ratio", SuiteScale::default(), &template)
             .unwrap_err()
