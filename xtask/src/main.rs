@@ -14,7 +14,7 @@
 use std::process::{Command, ExitCode};
 
 /// The test command the README gives; `.ci/run` runs exactly this line too.
-const TEST_COMMAND: &[&str] = &["test", "--workspace", "--release"];
+const TEST_COMMAND: &[&str] = &["test", "--workspace", "--profile", "ci"];
 
 /// Crates with a criterion benchmark target named after the crate.
 const BENCH_CRATES: &[&str] = &["geometry", "dem", "pores", "fluid", "micro", "driver"];
