@@ -63,8 +63,9 @@ fn base(template: &RunConfig, scale: SuiteScale, experiment: ExperimentKind) -> 
     config
 }
 
-/// Confining stresses of the `confining` suite's cases B, E, F and G (kPa).
-pub const CONFINING_SUITE_KPA: [f64; 4] = [100.0, 200.0, 300.0, 400.0];
+/// Confining stresses of the `confining` suite's cases B, E, F and G (kPa); B's is the
+/// preparation stress of all four.
+const CONFINING_SUITE_KPA: [f64; 4] = [100.0, 200.0, 300.0, 400.0];
 
 /// The cases of suite `name`, each starting from the built-in run's config.
 ///
@@ -133,8 +134,8 @@ pub fn cases_from(
                 // stiffness (κ = 0) keeps it.
                 config.material.stiffness_number *= stress_ratio;
                 config.sample.confining_stress = kpa * 1e3;
-                if kpa > 100.0 {
-                    config.sample.preparation_stress = 100e3;
+                if kpa > CONFINING_SUITE_KPA[0] {
+                    config.sample.preparation_stress = CONFINING_SUITE_KPA[0] * 1e3;
                 }
                 cases.push(Case {
                     name: label.into(),
