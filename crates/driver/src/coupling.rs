@@ -17,8 +17,8 @@
 //!    and conduit lengths change ([`Fluid::update_geometry`]), so squeezing a pore raises
 //!    its pressure at once. Beside the transfer, on a second pool thread when there is
 //!    one, the exposed arcs are gathered and the pressure-independent part of the loads is
-//!    planned ([`LoadPlan`]: each body's arcs, the gaps inside its contacts sorted by
-//!    angle, the boundary's covered stretches). Both read the pore network only, so the
+//!    planned ([`LoadPlan`]: each body's arcs in the order of its rotation, so the gaps
+//!    inside its contacts lie between consecutive arcs; the boundary's covered stretches). Both read the pore network only, so the
 //!    results are bitwise those of running them in sequence;
 //! 3. **stiffness** — on a topology change (and every [`STIFFNESS_REFRESH_STEPS`]) the
 //!    fluid stiffness `k_f = Σ B_f ℓ² t / A` per particle becomes the DEM's extra
@@ -584,8 +584,10 @@ fn plan_loads(
     plan: &mut LoadPlan,
 ) -> Result<(), DriverError> {
     let n = shapes.len();
-    plan.rebuild(
-        network.exposed_arcs().map(|a| ExposedArc {
+    // The network lists each body's arcs in the order of its rotation, so the plan finds
+    // the gaps inside the contacts without grouping or sorting.
+    plan.rebuild_in_outline_order(
+        network.exposed_arcs_in_outline_order().map(|a| ExposedArc {
             body: match a.body {
                 Body::Particle(i) => i as usize,
                 Body::Segment(k) => n + k as usize,

@@ -140,6 +140,19 @@ pub enum FluidError {
         /// Number of bodies or pores.
         count: usize,
     },
+    /// Arcs given in outline order ([`crate::LoadPlan::rebuild_in_outline_order`]) that are
+    /// not grouped by body in ascending body order.
+    #[error(
+        "exposed arc {arc}: body {body} after body {previous}; arcs in outline order must be grouped by body in ascending body order"
+    )]
+    ArcsNotGroupedByBody {
+        /// Arc index in the sequence given.
+        arc: usize,
+        /// Its body.
+        body: usize,
+        /// The body of the arc before it.
+        previous: usize,
+    },
     /// An exposed arc or body reference point with a NaN or infinite coordinate.
     #[error("{what} {index}: coordinates must be finite")]
     NonFinitePoint {

@@ -20,7 +20,9 @@
 //! the pressures ([`LoadPlan::loads`]). The one-shot functions build a plan and sum it; a
 //! coupled step builds the plan while the fluid is still taking the new network and only
 //! sums once the pressures are solved. Both give the same bits: the sum calls
-//! [`arc_pressure_load`] on the same points and pressures in the same order.
+//! [`arc_pressure_load`] on the same points and pressures in the same order. Arcs that
+//! come grouped by body and in outline order ([`LoadPlan::rebuild_in_outline_order`], as
+//! a pore network's rotation lists them) need neither the grouping nor the sort.
 
 use glam::DVec2;
 use poredem_geometry::{ArcLoad, arc_pressure_load};
@@ -229,7 +231,8 @@ struct PlanPiece {
 /// The pressure-independent part of [`pressure_loads_closed_with_boundary`], holding its
 /// inputs: the exposed arcs and the bodies' reference points and closed-outline flags,
 /// each body's chords in summation order (its arcs as listed, then the gaps between them
-/// by angle) and the stretches of the boundary under grains. Built from the geometry
+/// by angle, or in the given order for arcs in outline order) and the stretches of the
+/// boundary under grains. Built from the geometry
 /// alone, so a caller can build it while the pressures are still being solved for, then
 /// turn any pressures into loads with [`LoadPlan::loads`] (one pass, no sorting). The
 /// loads are bitwise those of [`pressure_loads_closed_with_boundary`] on the same inputs,
@@ -274,6 +277,58 @@ impl LoadPlan {
         boundary: &[BoundarySegment],
         n_pores: usize,
     ) -> Result<()> {
+        self.rebuild_with(
+            arcs,
+            reference_points,
+            closed_outline,
+            boundary,
+            n_pores,
+            ArcOrder::Any,
+        )
+    }
+
+    /// Like [`LoadPlan::rebuild`], for arcs that come grouped by body in ascending body
+    /// order, each closed body's arcs counter-clockwise along its outline (starting from
+    /// any of them), as a pore network lists them from its rotation system. The plan then
+    /// needs no grouping and no sort: each closed body's gaps lie between its consecutive
+    /// arcs, cyclically, and are summed in that order. The gaps are the same as
+    /// [`LoadPlan::rebuild`] finds by angle (for outlines star-shaped about their reference
+    /// point, such as ellipses about their centres); the loads differ from its loads by the
+    /// order of rounding only, and are bitwise the same on any number of threads.
+    ///
+    /// The grouping is checked. The counter-clockwise order within a body is the caller's
+    /// promise and is not checked: arcs out of that order load the wrong stretches of the
+    /// outline (finite values, never NaN).
+    ///
+    /// # Errors
+    /// As [`LoadPlan::rebuild`], plus [`FluidError::ArcsNotGroupedByBody`].
+    pub fn rebuild_in_outline_order(
+        &mut self,
+        arcs: impl IntoIterator<Item = ExposedArc>,
+        reference_points: impl IntoIterator<Item = DVec2>,
+        closed_outline: impl IntoIterator<Item = bool>,
+        boundary: &[BoundarySegment],
+        n_pores: usize,
+    ) -> Result<()> {
+        self.rebuild_with(
+            arcs,
+            reference_points,
+            closed_outline,
+            boundary,
+            n_pores,
+            ArcOrder::Outline,
+        )
+    }
+
+    fn rebuild_with(
+        &mut self,
+        arcs: impl IntoIterator<Item = ExposedArc>,
+        reference_points: impl IntoIterator<Item = DVec2>,
+        closed_outline: impl IntoIterator<Item = bool>,
+        boundary: &[BoundarySegment],
+        n_pores: usize,
+        order: ArcOrder,
+    ) -> Result<()> {
         self.arcs.clear();
         self.arcs.extend(arcs);
         trim_excess(&mut self.arcs);
@@ -282,7 +337,7 @@ impl LoadPlan {
         self.closed_outline.clear();
         self.closed_outline.extend(closed_outline);
         self.n_pores = n_pores;
-        let result = self.plan(boundary);
+        let result = self.plan(boundary, order);
         if result.is_err() {
             self.n_pores = 0;
             self.reference_points.clear();
@@ -295,7 +350,7 @@ impl LoadPlan {
         result
     }
 
-    fn plan(&mut self, boundary: &[BoundarySegment]) -> Result<()> {
+    fn plan(&mut self, boundary: &[BoundarySegment], arc_order: ArcOrder) -> Result<()> {
         let arcs = &self.arcs;
         let n_bodies = self.reference_points.len();
         require_len("closed_outline", n_bodies, self.closed_outline.len())?;
@@ -308,23 +363,41 @@ impl LoadPlan {
         }
         validate_arcs(arcs, n_bodies, self.n_pores)?;
         validate_reference_points(&self.reference_points)?;
-        // Group the arcs by body (counting sort, stable: each body's arcs stay in their
-        // order in `arcs`, the order `pressure_loads` adds them in).
         let start = &mut self.start;
         start.clear();
         start.resize(n_bodies + 1, 0);
-        for a in arcs {
-            start[a.body + 1] += 1;
+        if arc_order == ArcOrder::Outline {
+            // Already grouped: each body's run is where its arcs are.
+            let mut previous = 0;
+            for (i, a) in arcs.iter().enumerate() {
+                if a.body < previous {
+                    return Err(FluidError::ArcsNotGroupedByBody {
+                        arc: i,
+                        body: a.body,
+                        previous,
+                    });
+                }
+                previous = a.body;
+                start[a.body + 1] += 1;
+            }
+        } else {
+            for a in arcs {
+                start[a.body + 1] += 1;
+            }
         }
         for b in 0..n_bodies {
             start[b + 1] += start[b];
         }
         self.order.clear();
-        self.order.resize(arcs.len(), 0);
-        let mut next = start.clone();
-        for (i, a) in arcs.iter().enumerate() {
-            self.order[next[a.body] as usize] = i as u32;
-            next[a.body] += 1;
+        if arc_order == ArcOrder::Any {
+            // Group the arcs by body (counting sort, stable: each body's arcs stay in
+            // their order in `arcs`, the order `pressure_loads` adds them in).
+            self.order.resize(arcs.len(), 0);
+            let mut next = start.clone();
+            for (i, a) in arcs.iter().enumerate() {
+                self.order[next[a.body] as usize] = i as u32;
+                next[a.body] += 1;
+            }
         }
         let threads = rayon::current_num_threads();
         let n_pieces = if threads > 1 && arcs.len() >= PARALLEL_LOADS_MIN_ARCS {
@@ -351,7 +424,7 @@ impl LoadPlan {
             reference_points: &self.reference_points,
             closed_outline: &self.closed_outline,
             start: &self.start,
-            order: &self.order,
+            order: (arc_order == ArcOrder::Any).then_some(&self.order[..]),
         };
         let piece_start = &self.piece_start;
         if n_pieces == 1 {
@@ -464,7 +537,17 @@ struct PlanInputs<'a> {
     reference_points: &'a [DVec2],
     closed_outline: &'a [bool],
     start: &'a [u32],
-    order: &'a [u32],
+    /// The arcs grouped by body, or `None` when `arcs` is grouped and in outline order.
+    order: Option<&'a [u32]>,
+}
+
+/// How the arcs of a [`LoadPlan`] build are ordered.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ArcOrder {
+    /// Any order: the plan groups them by body and sorts each body's by angle.
+    Any,
+    /// Grouped by body in ascending order, each body's counter-clockwise along its outline.
+    Outline,
 }
 
 impl PlanInputs<'_> {
@@ -476,7 +559,26 @@ impl PlanInputs<'_> {
         piece.gaps.clear();
         piece.gap_start.push(0);
         for body in bodies {
-            let group = &self.order[self.start[body] as usize..self.start[body + 1] as usize];
+            let run = self.start[body] as usize..self.start[body + 1] as usize;
+            let Some(order) = self.order else {
+                // Outline order: the gaps lie between consecutive arcs, cyclically.
+                if self.closed_outline[body] && !run.is_empty() {
+                    let (first, last) = (run.start, run.end - 1);
+                    for k in run {
+                        let next = if k == last { first } else { k + 1 };
+                        if self.arcs[k].end == self.arcs[next].start {
+                            continue;
+                        }
+                        piece.gaps.push(Gap {
+                            first: k as u32,
+                            second: next as u32,
+                        });
+                    }
+                }
+                piece.gap_start.push(piece.gaps.len() as u32);
+                continue;
+            };
+            let group = &order[run];
             if self.closed_outline[body] && !group.is_empty() {
                 // The angular key of each arc's start, computed once per arc (evaluated
                 // inside the comparator, `atan2` cost two calls per comparison). The sort

@@ -576,6 +576,22 @@ fn closed_loads_on(
 /// walk lists them; every fifth body open (a segment: its arcs only, no gaps). Returns the
 /// shapes, the arcs and the closed-outline flags.
 fn gapped_bodies(n: usize, seed: u64) -> (Vec<Ellipse>, Vec<ExposedArc>, Vec<bool>) {
+    let (shapes, mut arcs, closed) = gapped_bodies_in_outline_order(n, seed);
+    let mut rng = Rng::new(seed ^ 0x5eed);
+    // Interleave the bodies' arcs (a fixed shuffle).
+    for i in (1..arcs.len()).rev() {
+        arcs.swap(i, rng.next_u64() as usize % (i + 1));
+    }
+    (shapes, arcs, closed)
+}
+
+/// The bodies of [`gapped_bodies`] with their arcs grouped by body in ascending order,
+/// each body's counter-clockwise along its outline, starting from its `body % pieces`-th
+/// arc (not from the one nearest angle 0), as a pore network's rotation lists them.
+fn gapped_bodies_in_outline_order(
+    n: usize,
+    seed: u64,
+) -> (Vec<Ellipse>, Vec<ExposedArc>, Vec<bool>) {
     let mut rng = Rng::new(seed);
     let (mut shapes, mut arcs, mut closed) = (Vec::new(), Vec::new(), Vec::new());
     for body in 0..n {
@@ -588,20 +604,19 @@ fn gapped_bodies(n: usize, seed: u64) -> (Vec<Ellipse>, Vec<ExposedArc>, Vec<boo
         };
         let shape = Ellipse::new(centre, rng.range(0.0, 3.0), a, b).unwrap();
         let pieces = 2 + body % 6;
+        let mut own = Vec::with_capacity(pieces);
         for mut arc in closed_arcs(&shape, body, pieces, 0, &mut rng) {
             // End a little before the next arc starts: a gap.
             let (t0, t1) = (shape.anomaly_of(arc.start), shape.anomaly_of(arc.end));
             let sweep = (t1 - t0).rem_euclid(std::f64::consts::TAU);
             arc.end = shape.outline_point(t0 + 0.8 * sweep);
             arc.pore = rng.next_u64() as usize % 1_000;
-            arcs.push(arc);
+            own.push(arc);
         }
+        own.rotate_left(body % pieces);
+        arcs.extend(own);
         shapes.push(shape);
         closed.push(body % 5 != 4);
-    }
-    // Interleave the bodies' arcs (a fixed shuffle).
-    for i in (1..arcs.len()).rev() {
-        arcs.swap(i, rng.next_u64() as usize % (i + 1));
     }
     (shapes, arcs, closed)
 }
@@ -713,6 +728,117 @@ fn one_load_plan_rebuilt_for_each_geometry_gives_any_pressures_the_one_shot_load
         pressure_loads_closed_with_boundary(&arcs, &refs, &closed, &boundary, &pressures, T)
             .unwrap();
     assert_eq!(bits(&plan.loads(&pressures, T).unwrap()), bits(&one_shot));
+}
+
+/// Loads of a plan built from arcs in outline order, on a pool of `threads` threads.
+fn outline_loads_on(
+    threads: usize,
+    arcs: &[ExposedArc],
+    centres: &[DVec2],
+    closed: &[bool],
+    pressures: &[f64],
+) -> Vec<ArcLoad> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut plan = LoadPlan::default();
+        plan.rebuild_in_outline_order(
+            arcs.iter().copied(),
+            centres.iter().copied(),
+            closed.iter().copied(),
+            &[],
+            pressures.len(),
+        )
+        .unwrap();
+        plan.loads(pressures, T).unwrap()
+    })
+}
+
+#[test]
+fn a_plan_of_arcs_in_outline_order_finds_the_gaps_the_angular_sort_finds() {
+    // 4,000 bodies: enough arcs for the parallel path. The same arcs, grouped and in
+    // outline order, then shuffled for the general build.
+    let (shapes, arcs, closed) = gapped_bodies_in_outline_order(4_000, 51);
+    assert!(arcs.len() >= PARALLEL_LOADS_MIN_ARCS);
+    let centres: Vec<DVec2> = shapes.iter().map(|s| s.centre()).collect();
+    let mut rng = Rng::new(52);
+    let varied: Vec<f64> = (0..1_000).map(|_| rng.range(-2e4, 8e4)).collect();
+    let ordered = outline_loads_on(1, &arcs, &centres, &closed, &varied);
+    // Bitwise the same on two threads.
+    assert_eq!(
+        bits(&ordered),
+        bits(&outline_loads_on(2, &arcs, &centres, &closed, &varied))
+    );
+    // The general build sums the same chords in another order: equal to rounding, with
+    // the gaps (without them the loads differ by far more, see the test above).
+    let mut shuffled = arcs.clone();
+    for i in (1..shuffled.len()).rev() {
+        shuffled.swap(i, rng.next_u64() as usize % (i + 1));
+    }
+    let sorted = pressure_loads_closed(&shuffled, &centres, &closed, &varied, T).unwrap();
+    for (body, shape) in shapes.iter().enumerate() {
+        let scale = 8e4 * T * shape.a();
+        assert!(
+            (ordered[body].force - sorted[body].force).length() < 1e-12 * scale,
+            "body {body}: {} vs {}",
+            ordered[body].force,
+            sorted[body].force
+        );
+        assert!(
+            (ordered[body].torque - sorted[body].torque).abs() < 1e-12 * scale * shape.a(),
+            "body {body}"
+        );
+    }
+    // A uniform pressure closes every closed outline: no net load.
+    let u = 5e4;
+    let uniform = outline_loads_on(2, &arcs, &centres, &closed, &[u; 1_000]);
+    for body in (0..shapes.len()).filter(|&b| closed[b]) {
+        assert_unloaded(body, &uniform[body], &shapes[body], u, 1e-12);
+    }
+}
+
+#[test]
+fn a_plan_in_outline_order_rejects_arcs_not_grouped_by_body() {
+    let (shapes, mut arcs, closed) = gapped_bodies_in_outline_order(30, 53);
+    let centres: Vec<DVec2> = shapes.iter().map(|s| s.centre()).collect();
+    // Move one of body 3's arcs to the end, after the last body's.
+    let k = arcs.iter().position(|a| a.body == 3).unwrap();
+    let moved = arcs.remove(k);
+    arcs.push(moved);
+    let mut plan = LoadPlan::default();
+    let err = plan
+        .rebuild_in_outline_order(
+            arcs.iter().copied(),
+            centres.iter().copied(),
+            closed.iter().copied(),
+            &[],
+            1_000,
+        )
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            FluidError::ArcsNotGroupedByBody {
+                body: 3,
+                previous: 29,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(err.to_string().contains("grouped by body"), "{err}");
+    assert!(plan.arcs().is_empty());
+    // The general build takes the same arcs.
+    plan.rebuild(
+        arcs.iter().copied(),
+        centres.iter().copied(),
+        closed.iter().copied(),
+        &[],
+        1_000,
+    )
+    .unwrap();
 }
 
 #[test]

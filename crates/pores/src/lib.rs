@@ -184,4 +184,6 @@ pub use transition::{Churn, Group, GroupKind, PoreSource, Transition};
 #[doc = include_str!("../README.md")]
 pub struct ReadmeExample;
 
-pub use views::{Conduit, EulerCounts, ExposedArc, ExposedArcs, FaceView, HalfEdge, PoreView};
+pub use views::{
+    Conduit, EulerCounts, ExposedArc, ExposedArcs, FaceView, HalfEdge, OutlineArcs, PoreView,
+};

@@ -351,6 +351,19 @@ impl PoreNetwork {
         }
     }
 
+    /// The same arcs as [`PoreNetwork::exposed_arcs`], grouped by body (particles in index
+    /// order, then the segments) and each body's counter-clockwise along its outline, in
+    /// the order of its rotation (SPEC §4). Between two consecutive arcs of a particle lies
+    /// the lens of one contact, or several contacts with null faces between them; a load
+    /// summation that closes each outline over its contacts needs no sort then.
+    pub fn exposed_arcs_in_outline_order(&self) -> OutlineArcs<'_> {
+        OutlineArcs {
+            net: self,
+            node: 0,
+            slot: 0,
+        }
+    }
+
     /// The transition from the previous step (identity right after [`PoreNetwork::build`]).
     pub fn transition(&self) -> &Transition {
         &self.transition
@@ -393,6 +406,80 @@ impl PoreNetwork {
     /// The ring vertices this network was built or last updated with.
     pub fn ring(&self) -> &[DVec2] {
         &self.ring
+    }
+}
+
+/// Iterator over [`PoreNetwork::exposed_arcs_in_outline_order`]: node by node, each
+/// node's rotation in order. The walk through face f leaves node b by half-edge e and
+/// arrived by the twin of e's counter-clockwise successor e′ in b's rotation (the walk's
+/// `next` turns clockwise), so the arc on f runs counter-clockwise from X(e) to X(twin e′),
+/// and the lens of contact e′ follows it.
+#[derive(Clone, Debug)]
+pub struct OutlineArcs<'a> {
+    net: &'a PoreNetwork,
+    /// Node being listed.
+    node: usize,
+    /// Next position in its rotation.
+    slot: usize,
+}
+
+impl Iterator for OutlineArcs<'_> {
+    type Item = ExposedArc;
+
+    fn next(&mut self) -> Option<ExposedArc> {
+        let net = self.net;
+        let n_nodes = net.space.n_nodes();
+        while self.node < n_nodes {
+            let node = self.node;
+            let rotation = &net.rotation[node];
+            if rotation.is_empty() {
+                self.node += 1;
+                self.slot = 0;
+                // A particle without contacts is a floater (an isolated segment cannot be).
+                let host = match net.floater_host.get(node) {
+                    Some(&host) if host != NONE => host,
+                    _ => continue,
+                };
+                let point = net.particles[node].outline_point(0.0);
+                return Some(ExposedArc {
+                    body: Body::Particle(node as u32),
+                    pore: net.faces.pore_index[host as usize],
+                    start: point,
+                    end: point,
+                    whole_outline: true,
+                });
+            }
+            while self.slot < rotation.len() {
+                let j = self.slot;
+                self.slot += 1;
+                let leaving = rotation[j];
+                let successor = rotation[if j + 1 == rotation.len() { 0 } else { j + 1 }];
+                let face = net.he_face[leaving as usize];
+                if !matches!(
+                    net.faces.class[face as usize],
+                    FaceClass::Pore | FaceClass::Hole
+                ) {
+                    continue;
+                }
+                let (start, end) = (
+                    net.cross[leaving as usize],
+                    net.cross[(successor ^ 1) as usize],
+                );
+                if start == end {
+                    continue;
+                }
+                return Some(ExposedArc {
+                    body: net.space.body_of(node as u32),
+                    pore: net.pore_of_face(face),
+                    start,
+                    end,
+                    whole_outline: false,
+                });
+            }
+            self.node += 1;
+            self.slot = 0;
+        }
+        None
     }
 }
 

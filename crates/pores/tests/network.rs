@@ -94,6 +94,100 @@ fn exposed_arcs_and_lens_arcs_tile_every_outline_exactly_once() {
     }
 }
 
+/// Sort key of an arc that compares every field exactly.
+fn arc_key(arc: &poredem_pores::ExposedArc) -> (Body, u32, [u64; 4], bool) {
+    (
+        arc.body,
+        arc.pore,
+        [
+            arc.start.x.to_bits(),
+            arc.start.y.to_bits(),
+            arc.end.x.to_bits(),
+            arc.end.y.to_bits(),
+        ],
+        arc.whole_outline,
+    )
+}
+
+/// Checks that `net.exposed_arcs_in_outline_order()` lists exactly the arcs of
+/// `net.exposed_arcs()`, grouped by body (particles in index order, then segments), each
+/// particle's counter-clockwise: the anomalies of its arcs' starts advance by exactly one
+/// turn around the outline, and each arc ends before the next one starts.
+fn assert_outline_order(net: &PoreNetwork, particles: &[Ellipse], what: &str) {
+    let ordered: Vec<_> = net.exposed_arcs_in_outline_order().collect();
+    let mut a: Vec<_> = ordered.iter().map(arc_key).collect();
+    let mut b: Vec<_> = net.exposed_arcs().map(|arc| arc_key(&arc)).collect();
+    a.sort_unstable();
+    b.sort_unstable();
+    assert_eq!(a, b, "{what}: not the same arcs");
+    let rank = |body: Body| match body {
+        Body::Particle(i) => i as u64,
+        Body::Segment(k) => (1 << 32) + k as u64,
+    };
+    assert!(
+        ordered
+            .windows(2)
+            .all(|w| rank(w[0].body) <= rank(w[1].body)),
+        "{what}: not grouped by body in ascending order"
+    );
+    let mut runs = 0;
+    for run in ordered.chunk_by(|x, y| x.body == y.body) {
+        let Body::Particle(i) = run[0].body else {
+            continue;
+        };
+        let p = &particles[i as usize];
+        let m = run.len();
+        if m < 2 {
+            continue;
+        }
+        runs += 1;
+        let mut turn = 0.0;
+        for k in 0..m {
+            let (this, next) = (&run[k], &run[(k + 1) % m]);
+            let step = (p.anomaly_of(next.start) - p.anomaly_of(this.start)).rem_euclid(TAU);
+            let own = (p.anomaly_of(this.end) - p.anomaly_of(this.start)).rem_euclid(TAU);
+            assert!(
+                own <= step + 1e-12,
+                "{what}: particle {i}: arc {k} ends past the next arc's start"
+            );
+            turn += step;
+        }
+        assert!(
+            (turn - TAU).abs() < 1e-9,
+            "{what}: particle {i}: the arcs' starts go round {turn} rad"
+        );
+    }
+    assert!(runs > 0, "{what}: no particle with two arcs");
+}
+
+#[test]
+fn outline_order_lists_every_exposed_arc_once_grouped_by_body_and_counter_clockwise() {
+    for (kind, seed) in [(0u8, 41u64), (1, 42), (2, 43)] {
+        let mut packing = loose_packing(kind, seed);
+        let mut net =
+            PoreNetwork::build(&packing.particles, &packing.ring, &packing.contacts).unwrap();
+        assert_outline_order(&net, &packing.particles, &format!("kind {kind}, built"));
+        let mut motion = common::QuasiStatic::new(seed);
+        let mut changed = 0;
+        for step in 0..150 {
+            let Some(next) = motion.next(&packing) else {
+                continue;
+            };
+            let (appeared, vanished) = common::contact_changes(&packing.contacts, &next.contacts);
+            changed += appeared.len() + vanished.len();
+            net.update(&next.particles, &next.ring, &appeared, &vanished)
+                .unwrap();
+            packing = next;
+            assert_outline_order(
+                &net,
+                &packing.particles,
+                &format!("kind {kind}, step {step}"),
+            );
+        }
+        assert!(changed > 0, "kind {kind}: no contact changed");
+    }
+}
+
 #[test]
 fn uniform_pressure_in_a_pore_exerts_no_net_force_on_its_walls_and_none_on_a_floater() {
     let packing = loose_packing(2, 21);
