@@ -161,9 +161,14 @@ impl PoreNetwork {
         (body.from_unit_frame(middle), node)
     }
 
-    /// Among the pores created in this update and the current host, the innermost whose
-    /// walk winds around `point`: a floater or cluster that has not crossed a boundary
-    /// lies in one of these (its old host, if retired, was re-traced into created faces).
+    /// Among the pores created in this update, the current host and the previous hosts of
+    /// the clusters and floaters this update changed ([`Self::previous_cluster_hosts`]),
+    /// the innermost whose walk winds around `point`: a floater or cluster that has not
+    /// crossed a boundary lies in one of these. Its old host, if retired, was re-traced
+    /// into created faces; a particle or cluster that broke away from a floating cluster,
+    /// or a cluster that two floaters formed, lies in the pore that held them, which the
+    /// change did not retire. (Without those hosts each such event cost a search over
+    /// every pore: about once per step at 40,000 discs.)
     /// Candidates are filtered by bounding box and tested from the smallest up, so the
     /// largest — typically a big pore with a long walk — is tested last and only when no
     /// other one holds the point. `None` sends the caller to the search over every pore.
@@ -171,6 +176,17 @@ impl PoreNetwork {
         self.prepare_nearby();
         if current != NONE && self.faces.created_in[current as usize] != self.scratch.generation {
             self.compute_bbox(current);
+        }
+        let mut hints = std::mem::take(&mut self.scratch.hints);
+        hints.clear();
+        hints.extend(self.previous_cluster_hosts());
+        for &host in &hints {
+            if host != NONE
+                && self.faces.live[host as usize]
+                && self.faces.created_in[host as usize] != self.scratch.generation
+            {
+                self.compute_bbox(host);
+            }
         }
         let mut candidates = std::mem::take(&mut self.scratch.candidates);
         candidates.clear();
@@ -181,6 +197,7 @@ impl PoreNetwork {
             .iter()
             .copied()
             .chain(std::iter::once(current))
+            .chain(hints.iter().copied())
         {
             if f != NONE
                 && f != skip
@@ -198,7 +215,24 @@ impl PoreNetwork {
             .find(|c| self.winding_number(c.1, point) != 0)
             .map(|c| c.1);
         self.scratch.candidates = candidates;
+        self.scratch.hints = hints;
         found
+    }
+
+    /// The pores that held, before this update, the floating clusters (holes) it retired
+    /// and the floaters that stopped floating in it: where a floater or cluster that came
+    /// out of them, or formed from them, now lies when no face was re-traced there.
+    /// A retired slot keeps its previous step's class and host until the update ends.
+    fn previous_cluster_hosts(&self) -> impl Iterator<Item = u32> + '_ {
+        let faces = &self.faces;
+        let retired_holes = self
+            .scratch
+            .retired
+            .iter()
+            .filter(|&&f| faces.class[f as usize] == FaceClass::Hole)
+            .map(|&f| faces.host[f as usize]);
+        let former_floaters = self.scratch.floater_changes.iter().map(|change| change.1);
+        retired_holes.chain(former_floaters)
     }
 
     /// Host of floater `p`: nearby first (update), then every pore.
@@ -208,6 +242,7 @@ impl PoreNetwork {
             self.check_not_enclosed(p, f)?;
             return Ok(f);
         }
+        self.scratch.full_searches += u64::from(nearby);
         self.prepare_locate();
         let host = self.locate(point, NONE).ok_or(PoreError::Unlocated {
             body: self.space.body_of(p),
@@ -340,6 +375,7 @@ impl PoreNetwork {
         if nearby && let Some(f) = self.locate_nearby(point, hole, self.faces.host[hole as usize]) {
             return Ok(f);
         }
+        self.scratch.full_searches += u64::from(nearby);
         self.prepare_locate();
         self.locate(point, hole).ok_or(PoreError::Unlocated {
             body: self.space.body_of(particle),
@@ -519,6 +555,113 @@ impl PoreNetwork {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Body;
+
+    /// A square ring cut in two pores by a chain of discs from the bottom segment to the
+    /// top one, and three floaters in the right-hand pore at the given centres.
+    fn split_box(floaters: [DVec2; 3]) -> (Vec<Ellipse>, Vec<DVec2>, Vec<[Body; 2]>) {
+        let ring = vec![
+            DVec2::new(-3.0, -3.0),
+            DVec2::new(3.0, -3.0),
+            DVec2::new(3.0, 3.0),
+            DVec2::new(-3.0, 3.0),
+        ];
+        let mut particles = Vec::new();
+        let mut contacts = Vec::new();
+        let links = 8;
+        for k in 0..links {
+            let y = -2.7 + 5.4 * k as f64 / (links - 1) as f64;
+            particles.push(Ellipse::disc(DVec2::new(-1.5, y), 0.4).unwrap());
+            if k > 0 {
+                contacts.push([Body::particle(k - 1), Body::particle(k)]);
+            }
+        }
+        contacts.push([Body::particle(0), Body::segment(0)]);
+        contacts.push([Body::particle(links - 1), Body::segment(2)]);
+        for centre in floaters {
+            particles.push(Ellipse::disc(centre, 0.4).unwrap());
+        }
+        (particles, ring, contacts)
+    }
+
+    /// Floaters (particle, pore area bits) and holes (walk length, pore area bits).
+    type Members = (Vec<(u32, u64)>, Vec<(usize, u64)>);
+
+    /// Every floater's and hole's pore, sorted (pore numbers are the network's own, so
+    /// they are compared through the pores' areas, which are exact).
+    fn members(net: &PoreNetwork) -> Members {
+        let area = |pore: u32| net.pore_areas()[pore as usize].to_bits();
+        let mut floaters: Vec<_> = net.floaters().map(|(p, pore)| (p, area(pore))).collect();
+        let mut holes: Vec<_> = net
+            .holes()
+            .map(|(face, pore)| (face.len(), area(pore)))
+            .collect();
+        floaters.sort_unstable();
+        holes.sort_unstable();
+        (floaters, holes)
+    }
+
+    #[test]
+    fn floaters_joining_into_clusters_and_clusters_breaking_up_are_located_without_a_full_search() {
+        // Floaters 8, 9, 10 in the right-hand pore: 8 and 9 touch (a new cluster from two
+        // floaters), 10 joins it (a cluster retired, a bigger one created), 8 leaves (a
+        // floater out of a cluster), then 9 and 10 part (a cluster into two floaters).
+        let (left, right, top) = (
+            DVec2::new(0.4, 0.0),
+            DVec2::new(1.4, 0.0),
+            DVec2::new(1.4, 1.4),
+        );
+        let steps = [
+            [left, right, top],
+            [DVec2::new(0.63, 0.0), right, top],
+            [DVec2::new(0.63, 0.0), right, DVec2::new(1.4, 0.77)],
+            [DVec2::new(0.5, 0.0), right, DVec2::new(1.4, 0.77)],
+            [DVec2::new(0.5, 0.0), right, DVec2::new(1.4, 0.9)],
+        ];
+        let contacts_at = |floaters: [DVec2; 3]| {
+            let (particles, ring, mut contacts) = split_box(floaters);
+            for a in 8..11 {
+                for b in a + 1..11 {
+                    let (p, q) = (&particles[a], &particles[b]);
+                    if p.centre().distance(q.centre()) < p.a() + q.a() {
+                        contacts.push([Body::particle(a), Body::particle(b)]);
+                    }
+                }
+            }
+            (particles, ring, contacts)
+        };
+        let (particles, ring, contacts) = contacts_at(steps[0]);
+        let mut net = PoreNetwork::build(&particles, &ring, &contacts).unwrap();
+        assert_eq!((net.n_pores(), net.floaters().len()), (2, 3));
+        let mut previous = contacts;
+        let expected_holes = [0, 1, 1, 1, 0];
+        let expected_floaters = [3, 1, 0, 1, 3];
+        for (k, floaters) in steps.iter().enumerate().skip(1) {
+            let (particles, ring, contacts) = contacts_at(*floaters);
+            let appeared: Vec<_> = contacts
+                .iter()
+                .filter(|c| !previous.contains(c))
+                .copied()
+                .collect();
+            let vanished: Vec<_> = previous
+                .iter()
+                .filter(|c| !contacts.contains(c))
+                .copied()
+                .collect();
+            assert_eq!(appeared.len() + vanished.len(), 1, "step {k}");
+            net.update(&particles, &ring, &appeared, &vanished).unwrap();
+            assert_eq!(net.scratch.full_searches, 0, "step {k}");
+            let full = PoreNetwork::build(&particles, &ring, &contacts).unwrap();
+            assert_eq!(members(&net), members(&full), "step {k}");
+            assert_eq!(net.holes().len(), expected_holes[k], "step {k}");
+            assert_eq!(net.floaters().len(), expected_floaters[k], "step {k}");
+            // Every member is in the right-hand pore, the one without the chain's left side.
+            let right_pore = net.pores().position(|p| p.centroid().x > -1.5).unwrap() as u32;
+            assert!(net.floaters().all(|(_, pore)| pore == right_pore));
+            assert!(net.holes().all(|(_, pore)| pore == right_pore));
+            previous = contacts;
+        }
+    }
 
     #[test]
     fn the_circumscribed_circle_shortcut_answers_as_contains_near_every_boundary() {

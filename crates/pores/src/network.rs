@@ -203,6 +203,12 @@ pub(crate) struct Scratch {
     pub hole_changes: Vec<(u32, u32, u32)>,
     pub sort_keys: Vec<(f64, u32, u32)>,
     pub candidates: Vec<(f64, u32)>,
+    /// Previous hosts of the clusters and floaters an update changed (nearby search).
+    #[serde(skip)]
+    pub hints: Vec<u32>,
+    /// Searches over every pore that an update's nearby search could not spare (tests).
+    #[serde(skip)]
+    pub full_searches: u64,
     /// Whether `Faces::bbox` is up to date for this step's geometry.
     pub bboxes_fresh: bool,
     /// Whether the bounding boxes of this update's created faces are up to date.
