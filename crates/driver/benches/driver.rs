@@ -143,13 +143,14 @@ fn memory_child(sample_path: &str) {
             let t = c.timers();
             let f = c.fluid();
             eprintln!(
-                "child: {steps} coupled steps, {:.3} ms/step; solve {:.3}, pores {:.3}, \
-                 transfer {:.3}, loads {:.3} ms/step; {} pattern changes, {} fresh AMD \
+                "child: {steps} coupled steps, {:.3} ms/step; solve {:.3}, pores {:.3} \
+                 (areas {:.3}), transfer {:.3}, loads {:.3} ms/step; {} pattern changes, {} fresh AMD \
                  orderings, {} numeric factorisations ({} split in two subtree groups), \
                  {} PCG solves, {} PCG iterations",
                 1e3 * seconds / steps as f64,
                 per_step(t.flow),
                 per_step(t.pores),
+                per_step(t.pore_areas),
                 per_step(t.transfer),
                 per_step(t.loads),
                 c.counts().pattern_rebuilds,
@@ -239,7 +240,10 @@ struct StageSplit {
     broad_phase: f64,
     contacts_and_forces: f64,
     integration_and_boundary: f64,
-    pore_topology_and_areas: f64,
+    /// Pore topology: the update without its geometry pass.
+    pore_topology: f64,
+    /// Crossing points and face areas.
+    pore_areas: f64,
     fluid_transfer: f64,
     fluid_solve: f64,
     pressure_loads: f64,
@@ -358,7 +362,8 @@ fn measure_block(
                 );
             }
             let t = c.timers();
-            s.pore_topology_and_areas = t.pores.as_secs_f64();
+            s.pore_areas = t.pore_areas.as_secs_f64();
+            s.pore_topology = (t.pores.saturating_sub(t.pore_areas)).as_secs_f64();
             s.fluid_transfer = t.transfer.as_secs_f64();
             s.fluid_solve = t.flow.as_secs_f64();
             s.pressure_loads = t.loads.as_secs_f64();
@@ -366,7 +371,8 @@ fn measure_block(
         let accounted = s.broad_phase
             + s.contacts_and_forces
             + s.integration_and_boundary
-            + s.pore_topology_and_areas
+            + s.pore_topology
+            + s.pore_areas
             + s.fluid_transfer
             + s.fluid_solve
             + s.pressure_loads;
@@ -375,7 +381,8 @@ fn measure_block(
             &mut s.broad_phase,
             &mut s.contacts_and_forces,
             &mut s.integration_and_boundary,
-            &mut s.pore_topology_and_areas,
+            &mut s.pore_topology,
+            &mut s.pore_areas,
             &mut s.fluid_transfer,
             &mut s.fluid_solve,
             &mut s.pressure_loads,
@@ -647,7 +654,7 @@ fn main() {
         report.particles, steps
     );
     println!(
-        "{:<8} {:>7} {:>10} {:>16} | {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6}",
+        "{:<8} {:>7} {:>10} {:>16} | {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6}",
         "run",
         "threads",
         "steps/s",
@@ -655,7 +662,8 @@ fn main() {
         "broad",
         "forces",
         "integr",
-        "pores",
+        "topol",
+        "areas",
         "transf",
         "solve",
         "loads",
@@ -664,7 +672,7 @@ fn main() {
     for m in &report.measurements {
         let s = &m.split;
         println!(
-            "{:<8} {:>7} {:>10.1} {:>16.3e} | {:>5.1}% {:>5.1}% {:>5.1}% {:>5.1}% {:>5.1}% {:>5.1}% {:>5.1}% {:>5.1}%",
+            "{:<8} {:>7} {:>10.1} {:>16.3e} | {:>5.1}% {:>5.1}% {:>5.1}% {:>5.1}% {:>5.1}% {:>5.1}% {:>5.1}% {:>5.1}% {:>5.1}%",
             if m.coupled { "coupled" } else { "dry" },
             m.threads,
             m.steps_per_second,
@@ -672,7 +680,8 @@ fn main() {
             100.0 * s.broad_phase,
             100.0 * s.contacts_and_forces,
             100.0 * s.integration_and_boundary,
-            100.0 * s.pore_topology_and_areas,
+            100.0 * s.pore_topology,
+            100.0 * s.pore_areas,
             100.0 * s.fluid_transfer,
             100.0 * s.fluid_solve,
             100.0 * s.pressure_loads,

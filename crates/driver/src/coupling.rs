@@ -83,8 +83,11 @@ pub const BOND_OVERLAP_FRACTION: f64 = 1e-6;
 /// Wall-clock time of each coupling stage since the last reset.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CouplingTimers {
-    /// Pore topology and areas ([`PoreNetwork::update`]).
+    /// Pore topology and areas ([`PoreNetwork::update`]), `pore_areas` included.
     pub pores: Duration,
+    /// The part of `pores` spent on the crossing points and face areas
+    /// ([`poredem_pores::UpdateTimes::geometry`]); the rest is the pore topology.
+    pub pore_areas: Duration,
     /// Fluid transfer and network replacement or geometry update.
     pub transfer: Duration,
     /// Implicit flow solves.
@@ -348,6 +351,7 @@ impl PoreFluidCoupling {
             .update(&self.shapes, ring, &self.appeared, &self.vanished)?;
         self.counts.churn.accumulate(&churn);
         self.timers.pores += start.elapsed();
+        self.timers.pore_areas += self.network.last_update_times().geometry;
 
         let topology_changed = !self.appeared.is_empty()
             || !self.vanished.is_empty()

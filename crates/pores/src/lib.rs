@@ -176,7 +176,7 @@ pub use groups::track_groups;
 pub use labels::DrainedBoundary;
 
 pub use measure::PARALLEL_AREA_MIN_VISITS;
-pub use network::{FaceClass, PoreNetwork};
+pub use network::{FaceClass, PoreNetwork, UpdateTimes};
 pub use sum::{CompensatedSum, compensated_sum};
 pub use transition::{Churn, Group, GroupKind, PoreSource, Transition};
 /// The README's example, compiled and run as a doctest.

@@ -173,6 +173,17 @@ impl Faces {
     }
 }
 
+/// Where the last [`PoreNetwork::update`] spent its wall-clock time.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UpdateTimes {
+    /// The whole update, checks included.
+    pub total: std::time::Duration,
+    /// The geometry pass: the crossing points of every contact at the new poses, then every
+    /// face's area, centroid and class. The rest of `total` is the topology (checks,
+    /// rotations, re-tracing, floaters and holes, pore numbering, the transition).
+    pub geometry: std::time::Duration,
+}
+
 /// Reusable buffers of the update path, so a step allocates nothing in steady state.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Scratch {
@@ -209,6 +220,9 @@ pub(crate) struct Scratch {
     /// Searches over every pore that an update's nearby search could not spare (tests).
     #[serde(skip)]
     pub full_searches: u64,
+    /// Wall-clock split of the last update (not part of the state).
+    #[serde(skip)]
+    pub times: UpdateTimes,
     /// Whether `Faces::bbox` is up to date for this step's geometry.
     pub bboxes_fresh: bool,
     /// Whether the bounding boxes of this update's created faces are up to date.
@@ -535,6 +549,8 @@ impl PoreNetwork {
         appeared: &[[Body; 2]],
         vanished: &[[Body; 2]],
     ) -> Result<crate::Churn, PoreError> {
+        let start = std::time::Instant::now();
+        self.scratch.times = UpdateTimes::default();
         if self.poisoned {
             return Err(PoreError::NeedsRebuild);
         }
@@ -558,7 +574,15 @@ impl PoreNetwork {
         self.poisoned = true;
         self.apply_update(particles, ring)?;
         self.poisoned = false;
+        self.scratch.times.total = start.elapsed();
         Ok(*self.transition.churn())
+    }
+
+    /// Where the last [`PoreNetwork::update`] spent its time: the geometry pass (crossing
+    /// points and face areas) and the whole update. Zero before the first update and after
+    /// a failed one.
+    pub fn last_update_times(&self) -> UpdateTimes {
+        self.scratch.times
     }
 
     /// Check the changed contacts against the current graph without modifying it; fills
@@ -699,9 +723,11 @@ impl PoreNetwork {
         // 4. Trace the faces through the retired half-edges again, then the geometry of
         //    every contact at the new poses (also written in walk order).
         self.retrace(generation)?;
+        let geometry = std::time::Instant::now();
         self.compute_crossings(true)?;
         // 5. Areas of every face; class changes of surviving faces become re-creations.
         self.measure_all_faces()?;
+        self.scratch.times.geometry = geometry.elapsed();
         for i in 0..self.scratch.created.len() {
             let f = self.scratch.created[i];
             self.faces.class[f as usize] = self.classify(f);
