@@ -439,7 +439,15 @@ impl LoadPlan {
                 });
         }
         self.boundary.clear();
-        plan_boundary(arcs, &self.reference_points, boundary, &mut self.boundary)
+        // Grouped arcs: a segment's arcs are its run, so the boundary reads only those.
+        let runs = (arc_order == ArcOrder::Outline).then_some(&self.start[..]);
+        plan_boundary(
+            arcs,
+            runs,
+            &self.reference_points,
+            boundary,
+            &mut self.boundary,
+        )
     }
 
     /// The exposed arcs the plan was built from.
@@ -678,14 +686,18 @@ pub fn pressure_loads_closed_with_boundary(
 
 /// The boundary stretches of [`pressure_loads_closed_with_boundary`], in their summation
 /// order.
+///
+/// `runs`, for arcs grouped by body in ascending order, gives each body's run of arcs
+/// (`runs[b]..runs[b + 1]`): then only the segments' runs are read, in body order, which is
+/// the order the filter over all arcs meets them in, so the stretches are the same.
 fn plan_boundary(
     arcs: &[ExposedArc],
+    runs: Option<&[u32]>,
     reference_points: &[DVec2],
     boundary: &[BoundarySegment],
     stretches: &mut Vec<BoundaryStretch>,
 ) -> Result<()> {
     let n_bodies = reference_points.len();
-    let mut position_of = vec![usize::MAX; n_bodies];
     for (k, s) in boundary.iter().enumerate() {
         if s.body >= n_bodies {
             return Err(FluidError::ArcIndexOutOfRange {
@@ -701,7 +713,6 @@ fn plan_boundary(
                 index: k,
             });
         }
-        position_of[s.body] = k;
     }
     let segments = boundary.len();
     if segments == 0 {
@@ -719,15 +730,40 @@ fn plan_boundary(
         };
         k as f64 + f
     };
-    let mut intervals: Vec<(f64, f64, usize)> = arcs
-        .iter()
-        .filter(|a| position_of[a.body] != usize::MAX)
-        .map(|a| {
-            let k = position_of[a.body];
-            let (x, y) = (parameter(k, a.start), parameter(k, a.end));
-            (x.min(y), x.max(y), a.pore)
-        })
-        .collect();
+    let interval = |k: usize, a: &ExposedArc| {
+        let (x, y) = (parameter(k, a.start), parameter(k, a.end));
+        (x.min(y), x.max(y), a.pore)
+    };
+    let mut intervals: Vec<(f64, f64, usize)> = match runs {
+        Some(runs) => {
+            // The segments in body order, each with its position in the chain.
+            let mut by_body: Vec<(usize, usize)> = boundary
+                .iter()
+                .enumerate()
+                .map(|(k, s)| (s.body, k))
+                .collect();
+            // A body listed twice keeps its last position, as in the filter below.
+            by_body.sort_unstable_by_key(|&(body, k)| (body, usize::MAX - k));
+            by_body.dedup_by_key(|entry| entry.0);
+            by_body
+                .iter()
+                .flat_map(|&(body, k)| {
+                    let run = runs[body] as usize..runs[body + 1] as usize;
+                    arcs[run].iter().map(move |a| interval(k, a))
+                })
+                .collect()
+        }
+        None => {
+            let mut position_of = vec![usize::MAX; n_bodies];
+            for (k, s) in boundary.iter().enumerate() {
+                position_of[s.body] = k;
+            }
+            arcs.iter()
+                .filter(|a| position_of[a.body] != usize::MAX)
+                .map(|a| interval(position_of[a.body], a))
+                .collect()
+        }
+    };
     if intervals.is_empty() {
         return Ok(());
     }

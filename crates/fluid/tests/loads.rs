@@ -800,6 +800,48 @@ fn a_plan_of_arcs_in_outline_order_finds_the_gaps_the_angular_sort_finds() {
 }
 
 #[test]
+fn a_plan_in_outline_order_loads_the_boundary_stretches_as_the_general_plan_does() {
+    // Boundary arcs grouped by body: both builds see the same arcs in the same order, so
+    // the stretches under grains and every load are the same bits.
+    let (boundary, mut arcs) = covered_rectangle();
+    arcs.sort_by_key(|a| a.body);
+    let refs: Vec<DVec2> = boundary.iter().map(|s| 0.5 * (s.start + s.end)).collect();
+    let pressures: Vec<f64> = (0..7).map(|p| 1e3 * (p as f64 + 1.0)).collect();
+    let (mut general, mut ordered) = (LoadPlan::default(), LoadPlan::default());
+    general
+        .rebuild(
+            arcs.iter().copied(),
+            refs.iter().copied(),
+            [false; 4],
+            &boundary,
+            7,
+        )
+        .unwrap();
+    ordered
+        .rebuild_in_outline_order(
+            arcs.iter().copied(),
+            refs.iter().copied(),
+            [false; 4],
+            &boundary,
+            7,
+        )
+        .unwrap();
+    let loads = ordered.loads(&pressures, T).unwrap();
+    assert_eq!(bits(&general.loads(&pressures, T).unwrap()), bits(&loads));
+    // A uniform pressure loads each segment over its whole length, grains or not.
+    let uniform = ordered.loads(&[2e3; 7], T).unwrap();
+    for (k, s) in boundary.iter().enumerate() {
+        // Outward: the pore fluid pushes the wall away from the sample.
+        let expected = -2e3 * T * (s.end - s.start).perp();
+        assert!(
+            (uniform[k].force - expected).length() < 1e-12 * expected.length(),
+            "segment {k}: {} vs {expected}",
+            uniform[k].force
+        );
+    }
+}
+
+#[test]
 fn a_plan_in_outline_order_rejects_arcs_not_grouped_by_body() {
     let (shapes, mut arcs, closed) = gapped_bodies_in_outline_order(30, 53);
     let centres: Vec<DVec2> = shapes.iter().map(|s| s.centre()).collect();

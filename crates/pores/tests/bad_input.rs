@@ -80,7 +80,10 @@ fn nan_positions_and_bad_axes_are_rejected_with_the_particle_and_field() {
     );
     // Validation errors leave the network usable and unchanged, and no update timed.
     assert_eq!(net.n_pores(), 2);
-    assert_eq!(net.last_update_times(), poredem_pores::UpdateTimes::default());
+    assert_eq!(
+        net.last_update_times(),
+        poredem_pores::UpdateTimes::default()
+    );
     net.update(&particles, &ring, &[], &[]).unwrap();
     let times = net.last_update_times();
     assert!(times.total > std::time::Duration::ZERO && times.geometry <= times.total);
