@@ -251,10 +251,14 @@ pub struct LoadPlan {
     piece_start: Vec<usize>,
     /// Boundary stretches, added after the pieces' sums in this order.
     boundary: Vec<BoundaryStretch>,
-    /// Scratch of the build: the start of each body's run of arcs in `order`.
+    /// The start of each body's run of arcs in `order` (in `arcs` itself when the arcs
+    /// came in outline order).
     start: Vec<u32>,
     /// Scratch of the build: the arcs grouped by body (a stable counting sort).
     order: Vec<u32>,
+    /// Whether the arcs came grouped by body in outline order ([`LoadPlan::loads`] then
+    /// sums each body's arcs and gaps in one pass).
+    grouped: bool,
 }
 
 impl LoadPlan {
@@ -337,6 +341,7 @@ impl LoadPlan {
         self.closed_outline.clear();
         self.closed_outline.extend(closed_outline);
         self.n_pores = n_pores;
+        self.grouped = order == ArcOrder::Outline;
         let result = self.plan(boundary, order);
         if result.is_err() {
             self.n_pores = 0;
@@ -474,6 +479,11 @@ impl LoadPlan {
         require_len("pressures", self.n_pores, pressures.len())?;
         validate_pressures(pressures)?;
         let mut loads = vec![ArcLoad::default(); self.reference_points.len()];
+        if self.grouped {
+            self.sum_grouped(pressures, thickness, &mut loads);
+            self.add_boundary_stretches(pressures, thickness, &mut loads);
+            return Ok(loads);
+        }
         // Every exposed arc in its order in `arcs`, streaming through them: each body's
         // accumulator sees its own arcs in the order of the (stable) grouping.
         for a in &self.arcs {
@@ -483,27 +493,87 @@ impl LoadPlan {
             loads[a.body].torque += load.torque;
         }
         // Then each closed body's gaps by angle.
+        self.for_each_body(&mut loads, |body, k, piece, total| {
+            self.add_gaps(body, piece, k, total, pressures, thickness);
+        });
+        self.add_boundary_stretches(pressures, thickness, &mut loads);
+        Ok(loads)
+    }
+
+    /// The boundary stretches under grains, after every body's own sum, in plan order.
+    fn add_boundary_stretches(&self, pressures: &[f64], thickness: f64, loads: &mut [ArcLoad]) {
+        for s in &self.boundary {
+            let u = 0.5 * (pressures[s.pores[0]] + pressures[s.pores[1]]);
+            let load =
+                arc_pressure_load(self.reference_points[s.body], s.start, s.end, u, thickness);
+            loads[s.body].force += load.force;
+            loads[s.body].torque += load.torque;
+        }
+    }
+}
+
+impl LoadPlan {
+    /// [`LoadPlan::loads`] of a plan of arcs in outline order: body by body, its run of
+    /// arcs then its gaps, in one pass (the same additions in the same order as the
+    /// two-pass sum, so the same bits), then the boundary stretches. Pieces of bodies go to
+    /// the caller's rayon pool as the plan was built.
+    fn sum_grouped(&self, pressures: &[f64], thickness: f64, loads: &mut [ArcLoad]) {
+        self.for_each_body(loads, |body, k, piece, total| {
+            let c = self.reference_points[body];
+            let run = self.start[body] as usize..self.start[body + 1] as usize;
+            for a in &self.arcs[run] {
+                let load = arc_pressure_load(c, a.start, a.end, pressures[a.pore], thickness);
+                total.force += load.force;
+                total.torque += load.torque;
+            }
+            self.add_gaps(body, piece, k, total, pressures, thickness);
+        });
+    }
+
+    /// Adds to `total` the loads of the gaps of `body`, the `k`-th body of `piece`, in plan
+    /// order.
+    fn add_gaps(
+        &self,
+        body: usize,
+        piece: &PlanPiece,
+        k: usize,
+        total: &mut ArcLoad,
+        pressures: &[f64],
+        thickness: f64,
+    ) {
+        let c = self.reference_points[body];
+        let gaps = piece.gap_start[k] as usize..piece.gap_start[k + 1] as usize;
+        for gap in &piece.gaps[gaps] {
+            let (this, following) = (
+                &self.arcs[gap.first as usize],
+                &self.arcs[gap.second as usize],
+            );
+            let u = 0.5 * (pressures[this.pore] + pressures[following.pore]);
+            let load = arc_pressure_load(c, this.end, following.start, u, thickness);
+            total.force += load.force;
+            total.torque += load.torque;
+        }
+    }
+
+    /// Calls `add(body, k, piece, total)` for every body, `k` being its place in its
+    /// piece, handing the pieces to the caller's rayon pool when the plan was built in
+    /// several (each body's sum stays on one thread and in one order, so the bits do not
+    /// depend on the thread count).
+    fn for_each_body(
+        &self,
+        loads: &mut [ArcLoad],
+        add: impl Fn(usize, usize, &PlanPiece, &mut ArcLoad) + Sync,
+    ) {
         let sum_piece = |first_body: usize, piece: &PlanPiece, loads: &mut [ArcLoad]| {
             for (k, total) in loads.iter_mut().enumerate() {
-                let c = self.reference_points[first_body + k];
-                let gaps = piece.gap_start[k] as usize..piece.gap_start[k + 1] as usize;
-                for gap in &piece.gaps[gaps] {
-                    let (this, following) = (
-                        &self.arcs[gap.first as usize],
-                        &self.arcs[gap.second as usize],
-                    );
-                    let u = 0.5 * (pressures[this.pore] + pressures[following.pore]);
-                    let load = arc_pressure_load(c, this.end, following.start, u, thickness);
-                    total.force += load.force;
-                    total.torque += load.torque;
-                }
+                add(first_body + k, k, piece, total);
             }
         };
         if self.pieces.len() == 1 {
-            sum_piece(0, &self.pieces[0], &mut loads);
+            sum_piece(0, &self.pieces[0], loads);
         } else {
             let mut work = Vec::with_capacity(self.pieces.len());
-            let mut rest = &mut loads[..];
+            let mut rest = loads;
             for (k, piece) in self.pieces.iter().enumerate() {
                 let first_body = self.piece_start[k];
                 let (l, l_rest) =
@@ -515,14 +585,6 @@ impl LoadPlan {
                 .with_max_len(1)
                 .for_each(|(first_body, piece, loads)| sum_piece(first_body, piece, loads));
         }
-        for s in &self.boundary {
-            let u = 0.5 * (pressures[s.pores[0]] + pressures[s.pores[1]]);
-            let load =
-                arc_pressure_load(self.reference_points[s.body], s.start, s.end, u, thickness);
-            loads[s.body].force += load.force;
-            loads[s.body].torque += load.torque;
-        }
-        Ok(loads)
     }
 }
 

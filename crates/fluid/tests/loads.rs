@@ -656,8 +656,13 @@ fn closed_loads_are_bitwise_the_same_on_one_thread_and_on_two_and_balance_unifor
     // Under one uniform pressure the gaps close every closed outline: no net load.
     let u = 5e4;
     let uniform = closed_loads_on(2, &arcs, &centres, &closed, &[u; 1_000]);
+    assert_closed_bodies_unloaded(&uniform, &shapes, &closed, u);
+}
+
+/// Every closed body of `loads` (a uniform pressure `u`) carries no net force or torque.
+fn assert_closed_bodies_unloaded(loads: &[ArcLoad], shapes: &[Ellipse], closed: &[bool], u: f64) {
     for body in (0..shapes.len()).filter(|&b| closed[b]) {
-        assert_unloaded(body, &uniform[body], &shapes[body], u, 1e-12);
+        assert_unloaded(body, &loads[body], &shapes[body], u, 1e-12);
     }
 }
 
@@ -794,9 +799,7 @@ fn a_plan_of_arcs_in_outline_order_finds_the_gaps_the_angular_sort_finds() {
     // A uniform pressure closes every closed outline: no net load.
     let u = 5e4;
     let uniform = outline_loads_on(2, &arcs, &centres, &closed, &[u; 1_000]);
-    for body in (0..shapes.len()).filter(|&b| closed[b]) {
-        assert_unloaded(body, &uniform[body], &shapes[body], u, 1e-12);
-    }
+    assert_closed_bodies_unloaded(&uniform, &shapes, &closed, u);
 }
 
 #[test]
