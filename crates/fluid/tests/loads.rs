@@ -810,9 +810,15 @@ fn a_plan_in_outline_order_loads_the_boundary_stretches_as_the_general_plan_does
     arcs.sort_by_key(|a| a.body);
     let refs: Vec<DVec2> = boundary.iter().map(|s| 0.5 * (s.start + s.end)).collect();
     let pressures: Vec<f64> = (0..7).map(|p| 1e3 * (p as f64 + 1.0)).collect();
-    let (mut general, mut ordered) = (LoadPlan::default(), LoadPlan::default());
-    general
-        .rebuild(
+    let build = |outline_order: bool| {
+        let mut plan = LoadPlan::default();
+        let rebuild = if outline_order {
+            LoadPlan::rebuild_in_outline_order
+        } else {
+            LoadPlan::rebuild
+        };
+        rebuild(
+            &mut plan,
             arcs.iter().copied(),
             refs.iter().copied(),
             [false; 4],
@@ -820,15 +826,9 @@ fn a_plan_in_outline_order_loads_the_boundary_stretches_as_the_general_plan_does
             7,
         )
         .unwrap();
-    ordered
-        .rebuild_in_outline_order(
-            arcs.iter().copied(),
-            refs.iter().copied(),
-            [false; 4],
-            &boundary,
-            7,
-        )
-        .unwrap();
+        plan
+    };
+    let (general, ordered) = (build(false), build(true));
     let loads = ordered.loads(&pressures, T).unwrap();
     assert_eq!(bits(&general.loads(&pressures, T).unwrap()), bits(&loads));
     // A uniform pressure loads each segment over its whole length, grains or not.
