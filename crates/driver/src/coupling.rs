@@ -18,8 +18,9 @@
 //!    its pressure at once. Beside the transfer, on a second pool thread when there is
 //!    one, the exposed arcs are gathered and the pressure-independent part of the loads is
 //!    planned ([`LoadPlan`]: each body's arcs in the order of its rotation, so the gaps
-//!    inside its contacts lie between consecutive arcs; the boundary's covered stretches). Both read the pore network only, so the
-//!    results are bitwise those of running them in sequence;
+//!    inside its contacts lie between consecutive arcs; the boundary's covered
+//!    stretches). Both read the pore network only, so the results are bitwise those of
+//!    running them in sequence;
 //! 3. **stiffness** — on a topology change (and every [`STIFFNESS_REFRESH_STEPS`]) the
 //!    fluid stiffness `k_f = Σ B_f ℓ² t / A` per particle becomes the DEM's extra
 //!    stiffness and Δt is recomputed (SPEC §9), so the coupled run is stable by
