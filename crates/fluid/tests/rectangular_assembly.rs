@@ -127,3 +127,85 @@ fn equalization_reaches_the_exact_volume_weighted_mean_and_conserves_fluid() {
         assert!(w[1].max_deviation <= w[0].max_deviation * (1.0 + 1e-12) + 1e-6);
     }
 }
+
+#[test]
+fn the_rotation_order_of_a_traced_assembly_gives_the_loads_of_the_angular_sort() {
+    // The pore network's outline order feeds the load plan without a sort; on a real
+    // assembly (wall contacts, corners, floaters) the plan must find the same gaps as the
+    // general build, which sorts each body's arcs by angle.
+    use glam::DVec2;
+    use poredem_fluid::{BoundarySegment, ExposedArc, LoadPlan};
+    use poredem_pores::Body;
+
+    let a = assembly();
+    let (n, walls) = (a.particles.len(), &a.walls);
+    let to_fluid = |arc: poredem_pores::ExposedArc| ExposedArc {
+        body: match arc.body {
+            Body::Particle(i) => i as usize,
+            Body::Segment(k) => n + k as usize,
+        },
+        pore: arc.pore as usize,
+        start: arc.start,
+        end: arc.end,
+    };
+    let references: Vec<DVec2> = a
+        .particles
+        .iter()
+        .map(|p| p.centre())
+        .chain((0..walls.len()).map(|k| 0.5 * (walls[k] + walls[(k + 1) % walls.len()])))
+        .collect();
+    let closed: Vec<bool> = (0..references.len()).map(|b| b < n).collect();
+    let boundary: Vec<BoundarySegment> = (0..walls.len())
+        .map(|k| BoundarySegment {
+            body: n + k,
+            start: walls[k],
+            end: walls[(k + 1) % walls.len()],
+        })
+        .collect();
+    let n_pores = a.pores.n_pores();
+    let (mut sorted, mut ordered) = (LoadPlan::default(), LoadPlan::default());
+    sorted
+        .rebuild(
+            a.pores.exposed_arcs().map(to_fluid),
+            references.iter().copied(),
+            closed.iter().copied(),
+            &boundary,
+            n_pores,
+        )
+        .unwrap();
+    ordered
+        .rebuild_in_outline_order(
+            a.pores.exposed_arcs_in_outline_order().map(to_fluid),
+            references.iter().copied(),
+            closed.iter().copied(),
+            &boundary,
+            n_pores,
+        )
+        .unwrap();
+    // Pressures varying from pore to pore, so a gap with the wrong neighbours shows.
+    let pressures: Vec<f64> = (0..n_pores)
+        .map(|j| 5e4 * (1.0 + ((j * 7919) % 1000) as f64 / 1000.0))
+        .collect();
+    let (x, y) = (
+        sorted.loads(&pressures, 1e-3).unwrap(),
+        ordered.loads(&pressures, 1e-3).unwrap(),
+    );
+    // u·t·r: the size of one arc's force (u ≤ 1e5 Pa, t = 1 mm); torques are that times r.
+    let r_max = a.particles.iter().map(|p| p.a()).fold(0.0, f64::max);
+    let scale = 1e5 * 1e-3 * r_max;
+    for (body, (x, y)) in x.iter().zip(&y).enumerate() {
+        assert!(
+            (x.force - y.force).length() < 1e-12 * scale,
+            "body {body}: {} vs {}",
+            x.force,
+            y.force
+        );
+        assert!(
+            (x.torque - y.torque).abs() < 1e-12 * scale * r_max,
+            "body {body}: {} vs {}",
+            x.torque,
+            y.torque
+        );
+    }
+    assert_eq!(ordered.arcs().len(), sorted.arcs().len());
+}
