@@ -510,9 +510,7 @@ impl LoadPlan {
             loads[s.body].torque += load.torque;
         }
     }
-}
 
-impl LoadPlan {
     /// [`LoadPlan::loads`] of a plan of arcs in outline order: body by body, its run of
     /// arcs then its gaps, in one pass (the same additions in the same order as the
     /// two-pass sum, so the same bits), then the boundary stretches. Pieces of bodies go to

@@ -163,25 +163,32 @@ fn the_rotation_order_of_a_traced_assembly_gives_the_loads_of_the_angular_sort()
         })
         .collect();
     let n_pores = a.pores.n_pores();
-    let (mut sorted, mut ordered) = (LoadPlan::default(), LoadPlan::default());
-    sorted
-        .rebuild(
-            a.pores.exposed_arcs().map(to_fluid),
+    let build = |arcs: Vec<ExposedArc>, outline_order: bool| {
+        let mut plan = LoadPlan::default();
+        let rebuild = if outline_order {
+            LoadPlan::rebuild_in_outline_order
+        } else {
+            LoadPlan::rebuild
+        };
+        rebuild(
+            &mut plan,
+            arcs,
             references.iter().copied(),
             closed.iter().copied(),
             &boundary,
             n_pores,
         )
         .unwrap();
-    ordered
-        .rebuild_in_outline_order(
-            a.pores.exposed_arcs_in_outline_order().map(to_fluid),
-            references.iter().copied(),
-            closed.iter().copied(),
-            &boundary,
-            n_pores,
-        )
-        .unwrap();
+        plan
+    };
+    let sorted = build(a.pores.exposed_arcs().map(to_fluid).collect(), false);
+    let ordered = build(
+        a.pores
+            .exposed_arcs_in_outline_order()
+            .map(to_fluid)
+            .collect(),
+        true,
+    );
     // Pressures varying from pore to pore, so a gap with the wrong neighbours shows.
     let pressures: Vec<f64> = (0..n_pores)
         .map(|j| 5e4 * (1.0 + ((j * 7919) % 1000) as f64 / 1000.0))
