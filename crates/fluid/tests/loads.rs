@@ -811,22 +811,14 @@ fn a_plan_in_outline_order_loads_the_boundary_stretches_as_the_general_plan_does
     let refs: Vec<DVec2> = boundary.iter().map(|s| 0.5 * (s.start + s.end)).collect();
     let pressures: Vec<f64> = (0..7).map(|p| 1e3 * (p as f64 + 1.0)).collect();
     let build = |outline_order: bool| {
-        let mut plan = LoadPlan::default();
-        let rebuild = if outline_order {
-            LoadPlan::rebuild_in_outline_order
-        } else {
-            LoadPlan::rebuild
-        };
-        rebuild(
-            &mut plan,
+        common::load_plan(
             arcs.iter().copied(),
-            refs.iter().copied(),
-            [false; 4],
+            &refs,
+            &[false; 4],
             &boundary,
             7,
+            outline_order,
         )
-        .unwrap();
-        plan
     };
     let (general, ordered) = (build(false), build(true));
     let loads = ordered.loads(&pressures, T).unwrap();

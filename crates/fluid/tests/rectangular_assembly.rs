@@ -9,6 +9,8 @@ mod examples_common;
 
 use std::sync::OnceLock;
 
+mod common;
+
 use examples_common::assembly::{Assembly, AssemblySpec, build_assembly};
 use examples_common::experiments::{
     THESIS_DIAMETERS, consolidation, equalization, log_slopes, permeability_sweep,
@@ -134,7 +136,7 @@ fn the_rotation_order_of_a_traced_assembly_gives_the_loads_of_the_angular_sort()
     // assembly (wall contacts, corners, floaters) the plan must find the same gaps as the
     // general build, which sorts each body's arcs by angle.
     use glam::DVec2;
-    use poredem_fluid::{BoundarySegment, ExposedArc, LoadPlan};
+    use poredem_fluid::{BoundarySegment, ExposedArc};
     use poredem_pores::Body;
 
     let a = assembly();
@@ -164,22 +166,14 @@ fn the_rotation_order_of_a_traced_assembly_gives_the_loads_of_the_angular_sort()
         .collect();
     let n_pores = a.pores.n_pores();
     let build = |arcs: Vec<ExposedArc>, outline_order: bool| {
-        let mut plan = LoadPlan::default();
-        let rebuild = if outline_order {
-            LoadPlan::rebuild_in_outline_order
-        } else {
-            LoadPlan::rebuild
-        };
-        rebuild(
-            &mut plan,
+        common::load_plan(
             arcs,
-            references.iter().copied(),
-            closed.iter().copied(),
+            &references,
+            &closed,
             &boundary,
             n_pores,
+            outline_order,
         )
-        .unwrap();
-        plan
     };
     let sorted = build(a.pores.exposed_arcs().map(to_fluid).collect(), false);
     let ordered = build(

@@ -125,3 +125,24 @@ pub fn pressure_gap(reference: &[f64], other: &[f64]) -> f64 {
         .fold(0.0, f64::max);
     gap / scale
 }
+
+/// A load plan of `arcs` built by [`poredem_fluid::LoadPlan::rebuild`], or by
+/// [`poredem_fluid::LoadPlan::rebuild_in_outline_order`] when `outline_order` is set.
+pub fn load_plan(
+    arcs: impl IntoIterator<Item = poredem_fluid::ExposedArc>,
+    references: &[DVec2],
+    closed: &[bool],
+    boundary: &[poredem_fluid::BoundarySegment],
+    n_pores: usize,
+    outline_order: bool,
+) -> poredem_fluid::LoadPlan {
+    let mut plan = poredem_fluid::LoadPlan::default();
+    let (refs, closed) = (references.iter().copied(), closed.iter().copied());
+    if outline_order {
+        plan.rebuild_in_outline_order(arcs, refs, closed, boundary, n_pores)
+    } else {
+        plan.rebuild(arcs, refs, closed, boundary, n_pores)
+    }
+    .unwrap();
+    plan
+}
