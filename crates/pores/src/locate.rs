@@ -29,6 +29,20 @@ fn may_contain_then_contains(body: &Ellipse, point: DVec2) -> bool {
     (point - body.centre()).length_squared() < reach && body.contains(point)
 }
 
+/// Whether `point` lies in the box `[x0, y0, x1, y1]` (edges included).
+#[inline]
+fn bbox_holds(&[x0, y0, x1, y1]: &[f64; 4], point: DVec2) -> bool {
+    point.x >= x0 && point.x <= x1 && point.y >= y0 && point.y <= y1
+}
+
+/// One pore of an update's nearby pool: its bounding box, |polygon area| and slot.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct NearbyCandidate {
+    bbox: [f64; 4],
+    size: f64,
+    face: u32,
+}
+
 impl PoreNetwork {
     /// Winding number of face `f`'s walk polygon about `point`.
     pub(crate) fn winding_number(&self, f: u32, point: DVec2) -> i32 {
@@ -87,7 +101,15 @@ impl PoreNetwork {
         self.scratch.created_bboxes_fresh = true;
     }
 
-    /// Conservative bounding box of face `f`'s walk (each particle's bounding circle).
+    /// Face `f`'s bounding box, computed unless this update already did.
+    fn ensure_bbox(&mut self, f: u32) {
+        if self.scratch.bbox_in.get(f as usize) != Some(&self.scratch.generation) {
+            self.compute_bbox(f);
+        }
+    }
+
+    /// Conservative bounding box of face `f`'s walk (each particle's bounding circle),
+    /// stamped with the update's generation (the poses do not change within an update).
     fn compute_bbox(&mut self, f: u32) {
         let (mut lo, mut hi) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
         for &h in self.faces.walk(f) {
@@ -104,13 +126,17 @@ impl PoreNetwork {
             }
         }
         self.faces.bbox[f as usize] = [lo.x, lo.y, hi.x, hi.y];
+        let stamps = &mut self.scratch.bbox_in;
+        if stamps.len() < self.faces.n_slots() {
+            stamps.resize(self.faces.n_slots(), 0);
+        }
+        stamps[f as usize] = self.scratch.generation;
     }
 
     /// Whether `point` lies in face `f`'s bounding box.
     #[inline]
     fn in_bbox(&self, f: u32, point: DVec2) -> bool {
-        let [x0, y0, x1, y1] = self.faces.bbox[f as usize];
-        point.x >= x0 && point.x <= x1 && point.y >= y0 && point.y <= y1
+        bbox_holds(&self.faces.bbox[f as usize], point)
     }
 
     /// The innermost pore whose walk winds around `point` (other than `skip`); needs
@@ -162,7 +188,7 @@ impl PoreNetwork {
     }
 
     /// Among the pores created in this update, the current host and the previous hosts of
-    /// the clusters and floaters this update changed ([`Self::previous_cluster_hosts`]),
+    /// the clusters and floaters this update changed ([`Self::extend_nearby_pool`]),
     /// the innermost whose walk winds around `point`: a floater or cluster that has not
     /// crossed a boundary lies in one of these. Its old host, if retired, was re-traced
     /// into created faces; a particle or cluster that broke away from a floating cluster,
@@ -173,40 +199,24 @@ impl PoreNetwork {
     /// largest — typically a big pore with a long walk — is tested last and only when no
     /// other one holds the point. `None` sends the caller to the search over every pore.
     fn locate_nearby(&mut self, point: DVec2, skip: u32, current: u32) -> Option<u32> {
-        self.prepare_nearby();
-        if current != NONE && self.faces.created_in[current as usize] != self.scratch.generation {
-            self.compute_bbox(current);
-        }
-        let mut hints = std::mem::take(&mut self.scratch.hints);
-        hints.clear();
-        hints.extend(self.previous_cluster_hosts());
-        for &host in &hints {
-            if host != NONE
-                && self.faces.live[host as usize]
-                && self.faces.created_in[host as usize] != self.scratch.generation
-            {
-                self.compute_bbox(host);
-            }
-        }
+        self.extend_nearby_pool();
         let mut candidates = std::mem::take(&mut self.scratch.candidates);
         candidates.clear();
-        let faces = &self.faces;
-        for f in self
-            .scratch
-            .created
-            .iter()
-            .copied()
-            .chain(std::iter::once(current))
-            .chain(hints.iter().copied())
+        for c in &self.scratch.nearby_pool {
+            if c.face != skip && bbox_holds(&c.bbox, point) {
+                candidates.push((c.size, c.face));
+            }
+        }
+        let generation = self.scratch.generation;
+        if current != NONE
+            && current != skip
+            && self.faces.live[current as usize]
+            && self.faces.class[current as usize] == FaceClass::Pore
+            && self.scratch.nearby_pool_in[current as usize] != generation
         {
-            if f != NONE
-                && f != skip
-                && faces.live[f as usize]
-                && faces.class[f as usize] == FaceClass::Pore
-                && self.in_bbox(f, point)
-                && !candidates.iter().any(|c: &(f64, u32)| c.1 == f)
-            {
-                candidates.push((faces.polygon_area[f as usize].abs(), f));
+            self.ensure_bbox(current);
+            if self.in_bbox(current, point) {
+                candidates.push((self.faces.polygon_area[current as usize].abs(), current));
             }
         }
         candidates.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -215,24 +225,64 @@ impl PoreNetwork {
             .find(|c| self.winding_number(c.1, point) != 0)
             .map(|c| c.1);
         self.scratch.candidates = candidates;
-        self.scratch.hints = hints;
         found
     }
 
-    /// The pores that held, before this update, the floating clusters (holes) it retired
-    /// and the floaters that stopped floating in it: where a floater or cluster that came
-    /// out of them, or formed from them, now lies when no face was re-traced there.
-    /// A retired slot keeps its previous step's class and host until the update ends.
-    fn previous_cluster_hosts(&self) -> impl Iterator<Item = u32> + '_ {
-        let faces = &self.faces;
-        let retired_holes = self
-            .scratch
-            .retired
-            .iter()
-            .filter(|&&f| faces.class[f as usize] == FaceClass::Hole)
-            .map(|&f| faces.host[f as usize]);
-        let former_floaters = self.scratch.floater_changes.iter().map(|change| change.1);
-        retired_holes.chain(former_floaters)
+    /// Brings this update's pool of nearby candidates ([`Self::locate_nearby`]) up to
+    /// date: on the first call the pores created in the update and the previous hosts of
+    /// the floating clusters (holes) it retired; on every call the previous hosts of the
+    /// floaters changed since the last one (the list grows as floaters are located). The
+    /// pool is a set (one entry per face, with its box and size), so each member's search
+    /// scans one contiguous array instead of gathering the same faces again.
+    fn extend_nearby_pool(&mut self) {
+        let generation = self.scratch.generation;
+        if self.scratch.nearby_pool_built != generation {
+            self.prepare_nearby();
+            self.scratch.nearby_pool.clear();
+            self.scratch.nearby_hints_seen = 0;
+            self.scratch.nearby_pool_built = generation;
+            let n_slots = self.faces.n_slots();
+            if self.scratch.nearby_pool_in.len() < n_slots {
+                self.scratch.nearby_pool_in.resize(n_slots, 0);
+            }
+            for i in 0..self.scratch.created.len() {
+                let f = self.scratch.created[i];
+                self.add_to_nearby_pool(f);
+            }
+            for i in 0..self.scratch.retired.len() {
+                let f = self.scratch.retired[i] as usize;
+                if self.faces.class[f] == FaceClass::Hole {
+                    let host = self.faces.host[f];
+                    self.add_to_nearby_pool(host);
+                }
+            }
+        }
+        while self.scratch.nearby_hints_seen < self.scratch.floater_changes.len() {
+            let former_host = self.scratch.floater_changes[self.scratch.nearby_hints_seen].1;
+            self.scratch.nearby_hints_seen += 1;
+            self.add_to_nearby_pool(former_host);
+        }
+    }
+
+    /// Adds live pore `f` to the nearby pool unless it is there already.
+    fn add_to_nearby_pool(&mut self, f: u32) {
+        if f == NONE
+            || !self.faces.live[f as usize]
+            || self.faces.class[f as usize] != FaceClass::Pore
+        {
+            return;
+        }
+        let generation = self.scratch.generation;
+        if self.scratch.nearby_pool_in[f as usize] == generation {
+            return;
+        }
+        self.scratch.nearby_pool_in[f as usize] = generation;
+        self.ensure_bbox(f);
+        self.scratch.nearby_pool.push(NearbyCandidate {
+            bbox: self.faces.bbox[f as usize],
+            size: self.faces.polygon_area[f as usize].abs(),
+            face: f,
+        });
     }
 
     /// Host of floater `p`: nearby first (update), then every pore.
@@ -260,7 +310,7 @@ impl PoreNetwork {
         for &node in tails {
             if !self.space.is_segment(node)
                 && node != p
-                && self.particles[node as usize].contains(point)
+                && may_contain_then_contains(&self.particles[node as usize], point)
             {
                 return Err(PoreError::Unlocated {
                     body: self.space.body_of(p),

@@ -214,9 +214,17 @@ pub(crate) struct Scratch {
     pub hole_changes: Vec<(u32, u32, u32)>,
     pub sort_keys: Vec<(f64, u32, u32)>,
     pub candidates: Vec<(f64, u32)>,
-    /// Previous hosts of the clusters and floaters an update changed (nearby search).
+    /// The update's candidate pores of the nearby search (`PoreNetwork::locate_nearby`):
+    /// the pool, per face slot the generation that added it, the generation that built
+    /// the pool, and how many of `floater_changes` it has taken in.
     #[serde(skip)]
-    pub hints: Vec<u32>,
+    pub nearby_pool: Vec<crate::locate::NearbyCandidate>,
+    #[serde(skip)]
+    pub nearby_pool_in: Vec<u32>,
+    #[serde(skip)]
+    pub nearby_pool_built: u32,
+    #[serde(skip)]
+    pub nearby_hints_seen: usize,
     /// Searches over every pore that an update's nearby search could not spare (tests).
     #[serde(skip)]
     pub full_searches: u64,
@@ -227,6 +235,10 @@ pub(crate) struct Scratch {
     pub bboxes_fresh: bool,
     /// Whether the bounding boxes of this update's created faces are up to date.
     pub created_bboxes_fresh: bool,
+    /// Per face slot: generation of the update that computed `Faces::bbox` (the nearby
+    /// search computes a host's box once per update, not once per member it locates).
+    #[serde(skip)]
+    pub bbox_in: Vec<u32>,
     /// Per face slot: generation in which the face's members must be located again.
     pub dirty_in: Vec<u32>,
     /// Per face slot: generation in which the face gained a new hole.
@@ -660,6 +672,9 @@ impl PoreNetwork {
             // Stamps wrapped round (or the first update): clear the face stamps too.
             self.faces.created_in.iter_mut().for_each(|s| *s = 0);
             self.faces.retired_in.iter_mut().for_each(|s| *s = 0);
+            self.scratch.bbox_in.iter_mut().for_each(|s| *s = 0);
+            self.scratch.nearby_pool_in.iter_mut().for_each(|s| *s = 0);
+            self.scratch.nearby_pool_built = 0;
             self.scratch.dirty_in.iter_mut().for_each(|s| *s = 0);
             self.scratch.gained_in.iter_mut().for_each(|s| *s = 0);
         }
