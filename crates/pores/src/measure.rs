@@ -256,12 +256,12 @@ impl<'a> FaceResults<'a> {
 
 /// Fewest face visits (live half-edges, 3.0–3.4 per disc in a packed assembly) for which
 /// the area pass is split across the rayon pool; below it the pass runs as one piece on
-/// the calling thread. Chosen by measurement on the project machine: with the split forced
-/// at every size, 2 threads timed the update 0.65–0.82× of 1 thread up to 1,000 discs and
-/// within the noise of it (0.92–1.11×, one run 1.41×) from 2,000 to 10,000 discs (30,756
-/// visits), so the split is kept for networks above the largest size measured
-/// (docs/pores.md, Performance).
-pub const PARALLEL_AREA_MIN_VISITS: usize = 32_768;
+/// the calling thread. Chosen by measurement on the project machine (2 AMD EPYC cores):
+/// with the split forced at every size, 2 threads timed the update 0.71–0.98× of 1 thread
+/// at 250–500 discs, 0.74–1.06× at 1,000–1,500 discs and 1.04–1.22× from 2,000 to
+/// 10,000 discs (6,770–30,756 visits); in the coupled driver at 9,353 discs the split
+/// cut the area pass by about a sixth on 2 threads (docs/pores.md, Performance).
+pub const PARALLEL_AREA_MIN_VISITS: usize = 8_192;
 
 /// Pieces per thread of the parallel area pass: contiguous runs of face slots with about
 /// the same number of visits, handed out one by one, so a thread that gets its core for
