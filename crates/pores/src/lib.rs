@@ -131,11 +131,13 @@
 //! Flat arrays indexed by half-edge, face slot and node; an update allocates nothing in
 //! steady state. The per-step cost is one pass over all crossing points and face visits
 //! (one division and a short polynomial per visit for the sector angle) plus work
-//! proportional to the faces through changed contacts. The area pass (areas, centroids and
-//! classes of every face) runs on the caller's rayon pool in contiguous runs of faces once
-//! the network has [`PARALLEL_AREA_MIN_VISITS`] face visits; each face's numbers come from
-//! its own walk by the same operations and the per-particle sums run afterwards in slot
-//! order, so every result is bitwise independent of the thread count.
+//! proportional to the faces through changed contacts. The crossing pass (contiguous runs
+//! of edges) and the area pass (areas, centroids and classes of every face, in contiguous
+//! runs of faces) run on the caller's rayon pool once the network has
+//! [`PARALLEL_AREA_MIN_VISITS`] face visits; each edge's points and each face's numbers
+//! come from their own bodies and walk by the same operations, and the per-particle sums
+//! run afterwards in slot order, so every result is bitwise independent of the thread
+//! count.
 //! `cargo xtask bench pores` measures it on 10,000 discs; the figures are in
 //! `docs/pores.md`.
 //!
@@ -144,7 +146,7 @@
 //! (output types the driver writes), `thiserror` (the one error enum), `pulp` (runtime
 //! choice of the vector unit, AVX2 where present, for the sweep-angle loop of the area
 //! pass without `unsafe`; already in the workspace through faer, with the same features),
-//! `rayon` (the area pass in contiguous runs of faces on the caller's thread pool, above
+//! `rayon` (the crossing and area passes in contiguous runs on the caller's thread pool, above
 //! [`PARALLEL_AREA_MIN_VISITS`] face visits; already in the workspace through the DEM's
 //! force stage and faer).
 

@@ -355,17 +355,46 @@ impl PoreNetwork {
 
     /// Crossing points X(h) of every live half-edge at the current poses, into `cross`
     /// and, when the faces are traced (`in_walk_order`), into the face pool's points.
+    /// With two or more pool threads and at least [`PARALLEL_AREA_MIN_VISITS`] half-edge
+    /// slots, contiguous runs of edges go to the caller's rayon pool; each edge's points
+    /// come from its own bodies alone, so they are bitwise those of the sequential pass,
+    /// and the error reported is the first in edge order, as there.
     pub(crate) fn compute_crossings(&mut self, in_walk_order: bool) -> Result<(), PoreError> {
-        for e in 0..self.edge_live.len() {
-            if self.edge_live[e] {
-                self.compute_edge_crossings(e)?;
-                if !in_walk_order {
-                    continue;
+        let n_edges = self.edge_live.len();
+        debug_assert_eq!(self.cross.len(), 2 * n_edges);
+        let threads = rayon::current_num_threads();
+        if threads > 1 && 2 * n_edges >= PARALLEL_AREA_MIN_VISITS {
+            let mut cross = std::mem::take(&mut self.cross);
+            let edges_per_piece = n_edges.div_ceil(threads * AREA_PIECES_PER_THREAD);
+            let this = &*self;
+            let outcomes: Vec<Result<(), PoreError>> = cross
+                .par_chunks_mut(2 * edges_per_piece)
+                .enumerate()
+                .with_max_len(1)
+                .map(|(piece, points)| {
+                    let first = piece * edges_per_piece;
+                    for (k, pair) in points.chunks_exact_mut(2).enumerate() {
+                        if this.edge_live[first + k] {
+                            [pair[0], pair[1]] = this.edge_crossings(first + k)?;
+                        }
+                    }
+                    Ok(())
+                })
+                .collect();
+            self.cross = cross;
+            outcomes.into_iter().collect::<Result<(), PoreError>>()?;
+        } else {
+            for e in 0..n_edges {
+                if self.edge_live[e] {
+                    self.compute_edge_crossings(e)?;
                 }
-                let faces = &mut self.faces;
-                for h in [2 * e, 2 * e + 1] {
-                    let position = faces.he_pos[h] as usize;
-                    faces.pool_point[position] = self.cross[h];
+            }
+        }
+        if in_walk_order {
+            let faces = &mut self.faces;
+            for (h, &point) in self.cross.iter().enumerate() {
+                if self.edge_live[h / 2] {
+                    faces.pool_point[faces.he_pos[h] as usize] = point;
                 }
             }
         }
@@ -391,57 +420,58 @@ impl PoreNetwork {
         }
     }
 
-    /// Crossing points of live edge `e`.
+    /// Crossing points of live edge `e`, into `cross`.
     #[inline]
     fn compute_edge_crossings(&mut self, e: usize) -> Result<(), PoreError> {
-        let space = self.space;
-        {
-            let (u, v) = (self.he_to[2 * e + 1], self.he_to[2 * e]);
-            if space.is_segment(u) {
-                // Hinge segment k → segment k + 1: their shared vertex, p0 of segment k + 1.
-                let vertex = self.ring[space.segment_of(v) as usize];
-                self.cross[2 * e] = vertex;
-                self.cross[2 * e + 1] = vertex;
-                return Ok(());
-            }
-            let body = &self.particles[u as usize];
-            if space.is_segment(v) {
-                let k = space.segment_of(v);
-                let (p0, p1) = self.segment_ends(k);
-                let Some(x) = segment_crossings(p0, p1, body) else {
-                    return Err(PoreError::NoOverlap {
-                        a: space.body_of(u),
-                        b: space.body_of(v),
-                    });
-                };
-                self.cross[2 * e] = x.body_to_segment;
-                self.cross[2 * e + 1] = x.segment_to_body;
-                if x.covers_p0 || x.covers_p1 {
-                    self.check_vertex_contacts(u, k, x.covers_p0, x.covers_p1)?;
-                }
-            } else {
-                let other = &self.particles[v as usize];
-                let Some(x) = crossings(body, other) else {
-                    return Err(PoreError::NoOverlap {
-                        a: space.body_of(u),
-                        b: space.body_of(v),
-                    });
-                };
-                if !(body.a() == body.b() && other.a() == other.b()) {
-                    check_overlap_depth(body, other, &x).map_err(|(overlap, limit)| {
-                        PoreError::OverlapTooDeep {
-                            a: space.body_of(u),
-                            b: space.body_of(v),
-                            overlap,
-                            limit,
-                        }
-                    })?;
-                }
-                self.cross[2 * e] = x.a_to_b;
-                self.cross[2 * e + 1] = x.b_to_a;
-            }
-        }
+        [self.cross[2 * e], self.cross[2 * e + 1]] = self.edge_crossings(e)?;
         Ok(())
+    }
+
+    /// Crossing points X(2e) and X(2e + 1) of live edge `e` (reads the poses, the ring
+    /// and the rotations, never `cross`).
+    #[inline]
+    fn edge_crossings(&self, e: usize) -> Result<[DVec2; 2], PoreError> {
+        let space = self.space;
+        let (u, v) = (self.he_to[2 * e + 1], self.he_to[2 * e]);
+        if space.is_segment(u) {
+            // Hinge segment k → segment k + 1: their shared vertex, p0 of segment k + 1.
+            let vertex = self.ring[space.segment_of(v) as usize];
+            return Ok([vertex, vertex]);
+        }
+        let body = &self.particles[u as usize];
+        if space.is_segment(v) {
+            let k = space.segment_of(v);
+            let (p0, p1) = self.segment_ends(k);
+            let Some(x) = segment_crossings(p0, p1, body) else {
+                return Err(PoreError::NoOverlap {
+                    a: space.body_of(u),
+                    b: space.body_of(v),
+                });
+            };
+            if x.covers_p0 || x.covers_p1 {
+                self.check_vertex_contacts(u, k, x.covers_p0, x.covers_p1)?;
+            }
+            Ok([x.body_to_segment, x.segment_to_body])
+        } else {
+            let other = &self.particles[v as usize];
+            let Some(x) = crossings(body, other) else {
+                return Err(PoreError::NoOverlap {
+                    a: space.body_of(u),
+                    b: space.body_of(v),
+                });
+            };
+            if !(body.a() == body.b() && other.a() == other.b()) {
+                check_overlap_depth(body, other, &x).map_err(|(overlap, limit)| {
+                    PoreError::OverlapTooDeep {
+                        a: space.body_of(u),
+                        b: space.body_of(v),
+                        overlap,
+                        limit,
+                    }
+                })?;
+            }
+            Ok([x.a_to_b, x.b_to_a])
+        }
     }
 
     /// A particle covering an end vertex of segment `k` must touch the adjoining segment.

@@ -277,6 +277,13 @@ proptest! {
 
     /// Arbitrary particles, rings and contact lists: a network or a typed error naming
     /// bodies that exist — never a panic, never an endless walk.
+    // Builds shapes that break `Ellipse::from_parts_unchecked`'s preconditions, which
+    // debug builds assert at construction (as they would in a DEM's loop): these run
+    // in optimised profiles (`--profile ci`, the README's test command, or `--release`).
+    #[cfg_attr(
+        debug_assertions,
+        ignore = "invalid shapes trip from_parts_unchecked's debug assertions; run with --profile ci"
+    )]
     #[test]
     fn arbitrary_input_gives_a_network_or_a_typed_error(
         particles in particles(),
@@ -320,6 +327,13 @@ proptest! {
     /// moved to a wild place or resized to a wild size, stacked on another, a ring vertex
     /// moved, the ring reversed): build and update give a network or a typed error.
     /// An update refused before it changes anything leaves the network usable.
+    // Builds shapes that break `Ellipse::from_parts_unchecked`'s preconditions, which
+    // debug builds assert at construction (as they would in a DEM's loop): these run
+    // in optimised profiles (`--profile ci`, the README's test command, or `--release`).
+    #[cfg_attr(
+        debug_assertions,
+        ignore = "invalid shapes trip from_parts_unchecked's debug assertions; run with --profile ci"
+    )]
     #[test]
     fn a_damaged_valid_packing_gives_a_network_or_a_typed_error(
         which in 0usize..6,
