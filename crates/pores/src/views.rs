@@ -426,6 +426,8 @@ pub struct OutlineArcs<'a> {
 impl Iterator for OutlineArcs<'_> {
     type Item = ExposedArc;
 
+    // Inlined into the caller's loop (the load plan's gathering, another crate).
+    #[inline]
     fn next(&mut self) -> Option<ExposedArc> {
         let net = self.net;
         let n_nodes = net.space.n_nodes();
