@@ -49,7 +49,19 @@ impl Crossings {
 
 /// Crossings of the outlines of `a` and `b`, or `None` when they do not cross. A segment's
 /// crossings are clipped to it (see [`segment_crossings`]); two segments never cross here.
+#[inline]
 pub fn crossings(a: &Ellipse, b: &Ellipse) -> Option<Crossings> {
+    // The disc pair, the common case of a packing's pore network, inlined into the
+    // caller's loop over contacts; the other pairs behind one call.
+    if a.kind() == ShapeKind::Disc && b.kind() == ShapeKind::Disc {
+        return disc_disc::crossings(a, b);
+    }
+    crossings_other_than_two_discs(a, b)
+}
+
+/// [`crossings`] of a pair that is not two discs.
+#[inline(never)]
+fn crossings_other_than_two_discs(a: &Ellipse, b: &Ellipse) -> Option<Crossings> {
     match (a.kind(), b.kind()) {
         (ShapeKind::Disc, ShapeKind::Disc) => disc_disc::crossings(a, b),
         (ShapeKind::Segment, ShapeKind::Segment) => None,
