@@ -263,10 +263,10 @@ impl<'a> FaceResults<'a> {
 /// cut the area pass by about a sixth on 2 threads (docs/pores.md, Performance).
 pub const PARALLEL_AREA_MIN_VISITS: usize = 8_192;
 
-/// Pieces per thread of the parallel area pass: contiguous runs of face slots with about
-/// the same number of visits, handed out one by one, so a thread that gets its core for
-/// longer takes the pieces the other has not started.
-const AREA_PIECES_PER_THREAD: usize = 4;
+/// Pieces per thread of the parallel crossing and area passes: contiguous runs of edges,
+/// or of face slots with about the same number of visits, handed out one by one, so a
+/// thread that gets its core for longer takes the pieces the other has not started.
+const PIECES_PER_THREAD: usize = 4;
 
 /// `atan(c / q)` for `q > 0` and `|c| ≤ q` (the half-angle arguments above), in one
 /// division: the classic odd minimax polynomial of fdlibm on `|t| ≤ 7/16`, and
@@ -365,7 +365,7 @@ impl PoreNetwork {
         let threads = rayon::current_num_threads();
         if threads > 1 && 2 * n_edges >= PARALLEL_AREA_MIN_VISITS {
             let mut cross = std::mem::take(&mut self.cross);
-            let edges_per_piece = n_edges.div_ceil(threads * AREA_PIECES_PER_THREAD);
+            let edges_per_piece = n_edges.div_ceil(threads * PIECES_PER_THREAD);
             let this = &*self;
             let outcomes: Vec<Result<(), PoreError>> = cross
                 .par_chunks_mut(2 * edges_per_piece)
@@ -646,7 +646,7 @@ impl PoreNetwork {
                 .map(|f| self.faces.len[f] as usize)
                 .sum();
             if n_visits >= PARALLEL_AREA_MIN_VISITS {
-                let n_pieces = threads * AREA_PIECES_PER_THREAD;
+                let n_pieces = threads * PIECES_PER_THREAD;
                 let mut pieces = Vec::with_capacity(n_pieces);
                 let (mut first_slot, mut done, mut in_piece, mut cut) = (0, 0, 0, 1);
                 for f in 0..n_slots {
