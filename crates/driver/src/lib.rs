@@ -11,6 +11,7 @@ pub mod coupling;
 mod error;
 pub mod experiment;
 pub mod guard;
+pub mod hydraulics;
 pub mod output;
 pub mod poroelastic;
 pub mod run;

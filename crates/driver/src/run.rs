@@ -32,6 +32,7 @@ use crate::experiment::{
     COLUMNS, PreparedSample, Row, SAMPLE_FILE, ShearTest, descriptors, prepare_or_load,
     write_sample_file,
 };
+use crate::hydraulics::{self, Hydraulics};
 use crate::output::atomic::{ensure_writable_dir, remove_stale_temporaries, write_atomic};
 use crate::output::plots::{AssemblyPicture, Chart, Rose, Series};
 use crate::output::progress::RunProgress;
@@ -72,6 +73,9 @@ pub struct RunSummary {
     pub effective_stress_residual: Option<f64>,
     /// The smallest pore at the end and the stiffness it adds (undrained runs).
     pub smallest_pore: Option<poredem_fluid::SmallestPore>,
+    /// The pore network's permeability for the chosen thickness, the porosity and the
+    /// loading-to-drainage ratio at the start of shearing (undrained runs; SPEC §9).
+    pub hydraulics: Option<Hydraulics>,
     /// Files written, relative to the run directory.
     pub files: Vec<String>,
 }
@@ -132,6 +136,7 @@ fn new_summary(config: &RunConfig, scaling: &Scaling) -> RunSummary {
         last_row: None,
         effective_stress_residual: None,
         smallest_pore: None,
+        hydraulics: None,
         files: vec!["run.json".into()],
     }
 }
@@ -201,6 +206,21 @@ pub fn run(config: &RunConfig, dir: &Path, progress: bool) -> Result<RunSummary,
     summary.sample = Some(sample);
 
     let test = ShearTest::new(config, scaling, simulation)?;
+    summary.hydraulics = start_hydraulics(&test);
+    // A resumed run reads them back from here: the checkpoints hold a later network.
+    write_summary(dir, &summary)?;
+    if progress && let Some(h) = &summary.hydraulics {
+        eprintln!(
+            "pore network: K = {:.3e} m/s (κ = {:.3e} m², t = {:.3e} m), n = {:.3}; rigid-skeleton \
+             c_v = {:.3e} m²/s, loading-to-drainage ratio ε̇·H²/c_v ≥ {:.3e}",
+            h.hydraulic_conductivity,
+            h.intrinsic_permeability,
+            h.thickness,
+            h.porosity,
+            h.consolidation_coefficient,
+            h.loading_to_drainage_ratio
+        );
+    }
     let series_path = dir.join("timeseries.csv");
     let series = TimeSeriesWriter::create(&series_path, &COLUMNS)
         .map_err(|e| DriverError::io(&series_path, e))?;
@@ -300,6 +320,10 @@ pub fn resume(dir: &Path, progress: bool) -> Result<RunSummary, DriverError> {
     summary.sample = Some(state.sample);
     summary.preparation_seconds = state.preparation_seconds;
     summary.resumed = state.resumed + 1;
+    // Measured on the network at the start of shearing, which the checkpoint no longer
+    // holds: carried over from the run's own report (absent in reports written before it
+    // existed).
+    summary.hydraulics = serde_json::from_value(recorded["hydraulics"].clone()).unwrap_or(None);
     let shearing = Shearing {
         test: state.test,
         series,
@@ -313,6 +337,24 @@ pub fn resume(dir: &Path, progress: bool) -> Result<RunSummary, DriverError> {
     };
     write_summary(dir, &summary)?;
     shear(&config, dir, summary, shearing, progress)
+}
+
+/// The hydraulics of a coupled test's network as it starts shearing (`None` for a dry
+/// test). A network the Darcy test cannot cross (too few pores for its bands) is reported
+/// with a warning and leaves the run as it is: the measurement only informs.
+fn start_hydraulics(test: &ShearTest) -> Option<Hydraulics> {
+    let coupling = test.coupling.as_ref()?;
+    let ring = test.simulation.boundary();
+    let fluid = coupling.fluid();
+    hydraulics::measure(
+        fluid.network(),
+        &fluid.params().conduit_law,
+        ring.centre(),
+        ring.area(),
+        &test.scaling,
+    )
+    .map_err(|e| eprintln!("warning: the pore network's permeability was not measured: {e}"))
+    .ok()
 }
 
 fn remove_if_present(path: &Path) -> Result<(), DriverError> {

@@ -223,6 +223,26 @@ fn a_run_writes_its_series_summary_snapshots_and_plots() {
             .unwrap();
     assert_eq!(json["config"]["experiment"], "undrained");
     assert!(json["scaling"]["time_scale"].as_f64().unwrap() > 1.0);
+    // The network's permeability for the chosen thickness and the loading-to-drainage
+    // ratio (SPEC §9), measured as the shearing starts.
+    let hydraulics = &json["hydraulics"];
+    for key in [
+        "hydraulic_conductivity",
+        "intrinsic_permeability",
+        "porosity",
+        "consolidation_coefficient",
+        "loading_to_drainage_ratio",
+    ] {
+        let value = hydraulics[key].as_f64().unwrap_or(f64::NAN);
+        assert!(
+            value.is_finite() && value > 0.0,
+            "hydraulics.{key} = {value}"
+        );
+    }
+    assert_eq!(
+        hydraulics["thickness"].as_f64(),
+        json["scaling"]["thickness"].as_f64()
+    );
     // Every VTK file is well-formed XML of the right type, every PNG decodes.
     for file in &summary.files {
         let path = dir.path().join(file);

@@ -92,6 +92,17 @@ fn assert_same_outputs(reference: &Path, other: &Path) {
             path.display()
         );
     }
+    // run.json differs in its wall times, but the hydraulics measured as the shearing
+    // started are carried through a resume.
+    let hydraulics = |dir: &Path| {
+        let text = std::fs::read_to_string(dir.join("run.json")).unwrap();
+        serde_json::from_str::<serde_json::Value>(&text).unwrap()["hydraulics"].clone()
+    };
+    assert_eq!(
+        hydraulics(reference),
+        hydraulics(other),
+        "run.json's hydraulics"
+    );
 }
 
 fn finished(dir: &Path) -> bool {
@@ -152,7 +163,11 @@ fn run_and_kill(config_path: &Path, dir: &Path, delay: Duration) -> bool {
 fn a_run_killed_with_sigkill_at_a_random_moment_resumes_to_the_same_bytes() {
     let config = undrained();
     let reference = scratch("reference");
-    run(&config, &reference, false).unwrap();
+    let summary = run(&config, &reference, false).unwrap();
+    assert!(
+        summary.hydraulics.is_some(),
+        "an undrained run reports its hydraulics"
+    );
     let work = scratch("killed");
     let config_path = work.join("config.toml");
     std::fs::write(&config_path, config.to_toml()).unwrap();
