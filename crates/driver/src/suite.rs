@@ -3,9 +3,12 @@
 //! Owns the list of cases of each suite (which config fields vary), running them in
 //! parallel into `<dir>/<case>/`, and the comparison figures in `<dir>/plots/`. A suite's
 //! `--scale` sets the particle count and the final strain, so that it runs in minutes at
-//! small scale or at the thesis' 10,000 particles. Invariant: every case is an ordinary
-//! run ([`crate::run::run`]) of a config that passed validation, so each case directory is
-//! complete on its own and can be re-plotted with `poredem plot`.
+//! small scale or at the thesis' 10,000 particles. Cases whose preparation is the same (the
+//! `permeability` suite's five diameters, the two experiments of `cv-vs-coupled`) start
+//! from one sample prepared once in `<dir>/prepared-K/`, which gives each the very state
+//! its own preparation would have. Invariant: every case is an ordinary run
+//! ([`crate::run::run`]) of a config that passed validation, so each case directory is
+//! complete on its own and can be re-plotted with `poredem plot` or resumed.
 
 use std::path::{Path, PathBuf};
 
@@ -247,11 +250,16 @@ pub fn run_suite_from(
     template: &RunConfig,
     dir: &Path,
 ) -> Result<SuiteResult, DriverError> {
-    let cases = cases_from(name, scale, template)?;
+    let mut cases = cases_from(name, scale, template)?;
     crate::output::atomic::ensure_writable_dir(dir).map_err(|e| DriverError::io(dir, e))?;
+    let preparation_errors = share_preparations(&mut cases, dir);
     let outcomes: Vec<(String, Result<Vec<Row>, String>)> = cases
         .par_iter()
-        .map(|case| {
+        .zip(&preparation_errors)
+        .map(|(case, preparation_error)| {
+            if let Some(error) = preparation_error {
+                return (case.name.clone(), Err(error.clone()));
+            }
             let case_dir = dir.join(&case.name);
             let result = crate::run::run(&case.config, &case_dir, false)
                 .map_err(|e| e.to_string())
@@ -288,6 +296,69 @@ pub fn run_suite_from(
         cases: outcomes,
         files,
     })
+}
+
+/// Cases that prepare the same sample: indices into `cases`, grouped by everything the
+/// preparation reads (the seed and the `[sample]`, `[material]`, `[loading]` and
+/// `[numerics]` tables), in the order of their first case. Only groups of two or more.
+pub fn shared_preparations(cases: &[Case]) -> Vec<Vec<usize>> {
+    let key = |c: &RunConfig| {
+        serde_json::to_string(&(c.seed, &c.sample, &c.material, &c.loading, &c.numerics))
+            .unwrap_or_default()
+    };
+    let mut groups: Vec<(String, Vec<usize>)> = Vec::new();
+    for (i, case) in cases.iter().enumerate() {
+        let k = key(&case.config);
+        match groups.iter_mut().find(|(g, _)| *g == k) {
+            Some((_, members)) => members.push(i),
+            None => groups.push((k, vec![i])),
+        }
+    }
+    groups
+        .into_iter()
+        .map(|(_, members)| members)
+        .filter(|members| members.len() > 1)
+        .collect()
+}
+
+/// Prepares each shared sample once, in `dir/prepared-K/` (a `prepare` run: `run.json`,
+/// `sample.bin` and the picture of the sample), and points its cases' `sample.file` at
+/// it. A case loading the file starts from the very state its own preparation would have
+/// made (`sample.file`, docs/driver.md), so its results are the same bit for bit; only the
+/// preparation's wall time is saved. Returns, per case, the error of its group's
+/// preparation (`None` where it succeeded or the case prepares its own sample).
+fn share_preparations(cases: &mut [Case], dir: &Path) -> Vec<Option<String>> {
+    let groups = shared_preparations(cases);
+    let prepared: Vec<Result<PathBuf, String>> = groups
+        .par_iter()
+        .enumerate()
+        .map(|(k, members)| {
+            let mut config = cases[members[0]].config.clone();
+            config.experiment = ExperimentKind::Prepare;
+            let name = format!("prepared-{}", k + 1);
+            config.output.directory = PathBuf::from(&name);
+            let prepared_dir = dir.join(&name);
+            let names: Vec<&str> = members.iter().map(|&i| cases[i].name.as_str()).collect();
+            config
+                .validate(&format!(
+                    "suite preparation {name} (cases {})",
+                    names.join(", ")
+                ))
+                .and_then(|()| crate::run::run(&config, &prepared_dir, false))
+                .map(|_| prepared_dir.join(crate::experiment::SAMPLE_FILE))
+                .map_err(|e| format!("the shared preparation {name} failed: {e}"))
+        })
+        .collect();
+    let mut errors = vec![None; cases.len()];
+    for (members, result) in groups.iter().zip(prepared) {
+        for &i in members {
+            match &result {
+                Ok(file) => cases[i].config.sample.file = file.clone(),
+                Err(e) => errors[i] = Some(e.clone()),
+            }
+        }
+    }
+    errors
 }
 
 fn curve(rows: &[Row], f: impl Fn(&Row) -> (f64, f64)) -> Vec<(f64, f64)> {
@@ -365,6 +436,17 @@ fn write_comparison(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cases_that_differ_only_after_their_preparation_share_one() {
+        let groups = |name| shared_preparations(&cases(name, SuiteScale::default()).unwrap());
+        // The five diameters and the two experiments of one sample A each share it; samples
+        // that differ in floaters or in stress prepare their own.
+        assert_eq!(groups("permeability"), vec![vec![0, 1, 2, 3, 4]]);
+        assert_eq!(groups("cv-vs-coupled"), vec![vec![0, 1]]);
+        assert!(groups("void-ratio").is_empty());
+        assert!(groups("confining").is_empty());
+    }
 
     #[test]
     fn every_suite_has_valid_distinct_cases_and_an_unknown_one_is_named() {

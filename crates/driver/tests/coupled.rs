@@ -303,3 +303,39 @@ fn an_unwritable_run_directory_is_refused_before_any_work() {
     // No preparation happened (it takes seconds).
     assert!(started.elapsed().as_secs_f64() < 0.5);
 }
+
+#[test]
+fn a_suite_prepares_a_shared_sample_once_and_its_cases_match_runs_that_prepare_their_own() {
+    use poredem::suite::{SuiteScale, cases_from, run_suite_from};
+    let dir = tempfile::tempdir().unwrap();
+    let mut template = RunConfig::builtin();
+    template.output.plots = false;
+    let scale = SuiteScale {
+        particles: 80,
+        axial_strain: 0.002,
+    };
+    let result = run_suite_from("cv-vs-coupled", scale, &template, dir.path()).unwrap();
+    assert!(result.cases.iter().all(|(_, r)| r.is_ok()));
+    assert!(dir.path().join("prepared-1").join("sample.bin").is_file());
+    assert!(!dir.path().join("prepared-2").exists());
+    for case in cases_from("cv-vs-coupled", scale, &template).unwrap() {
+        let own = tempfile::tempdir().unwrap();
+        poredem::run::run(&case.config, own.path(), false).unwrap();
+        let series = |d: &std::path::Path| std::fs::read(d.join("timeseries.csv")).unwrap();
+        assert!(
+            series(own.path()) == series(&dir.path().join(&case.name)),
+            "case {}: the shared sample gave other results than its own preparation",
+            case.name
+        );
+        let text = std::fs::read_to_string(dir.path().join(&case.name).join("run.json")).unwrap();
+        let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let file = json["config"]["sample"]["file"]
+            .as_str()
+            .unwrap()
+            .to_owned();
+        assert!(
+            file.ends_with("sample.bin") && file.contains("prepared-1"),
+            "{file}"
+        );
+    }
+}
