@@ -194,7 +194,7 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
                     dir.display()
                 );
             }
-            let result = poredem::suite::run_suite_from(&name, scale, &template, &dir)?;
+            let result = poredem::suite::run_suite_from(&name, scale, &template, &dir, !cli.quiet)?;
             for (case, outcome) in &result.cases {
                 match outcome {
                     Ok(rows) => {

@@ -237,10 +237,12 @@ pub struct SuiteResult {
 /// Unknown suite, unwritable directory; a failing case is reported in the result (the
 /// others still run) and makes the whole call an error only when every case failed.
 pub fn run_suite(name: &str, scale: SuiteScale, dir: &Path) -> Result<SuiteResult, DriverError> {
-    run_suite_from(name, scale, &RunConfig::builtin(), dir)
+    run_suite_from(name, scale, &RunConfig::builtin(), dir, false)
 }
 
 /// Like [`run_suite`], with every case starting from `template` (see [`cases_from`]).
+/// With `progress`, a line on standard error as each shared preparation and each case
+/// ends (a suite at the thesis' size runs for tens of minutes).
 ///
 /// # Errors
 /// As [`run_suite`] and [`cases_from`].
@@ -249,10 +251,12 @@ pub fn run_suite_from(
     scale: SuiteScale,
     template: &RunConfig,
     dir: &Path,
+    progress: bool,
 ) -> Result<SuiteResult, DriverError> {
     let mut cases = cases_from(name, scale, template)?;
     crate::output::atomic::ensure_writable_dir(dir).map_err(|e| DriverError::io(dir, e))?;
-    let preparation_errors = share_preparations(&mut cases, dir);
+    let started = std::time::Instant::now();
+    let preparation_errors = share_preparations(&mut cases, dir, progress);
     let outcomes: Vec<(String, Result<Vec<Row>, String>)> = cases
         .par_iter()
         .zip(&preparation_errors)
@@ -261,12 +265,20 @@ pub fn run_suite_from(
                 return (case.name.clone(), Err(error.clone()));
             }
             let case_dir = dir.join(&case.name);
-            let result = crate::run::run(&case.config, &case_dir, false)
-                .map_err(|e| e.to_string())
-                .and_then(|_| {
-                    crate::run::read_rows(&case_dir.join("timeseries.csv"))
-                        .map_err(|e| e.to_string())
-                });
+            let result = crate::run::run(&case.config, &case_dir, false);
+            if progress {
+                let elapsed = started.elapsed().as_secs_f64();
+                match &result {
+                    Ok(summary) => eprintln!(
+                        "case {} done at {elapsed:.1} s ({} steps, shearing {:.1} s)",
+                        case.name, summary.steps, summary.shearing_seconds
+                    ),
+                    Err(e) => eprintln!("case {} failed at {elapsed:.1} s: {e}", case.name),
+                }
+            }
+            let result = result.map_err(|e| e.to_string()).and_then(|_| {
+                crate::run::read_rows(&case_dir.join("timeseries.csv")).map_err(|e| e.to_string())
+            });
             (case.name.clone(), result)
         })
         .collect();
@@ -327,7 +339,7 @@ pub fn shared_preparations(cases: &[Case]) -> Vec<Vec<usize>> {
 /// made (`sample.file`, docs/driver.md), so its results are the same bit for bit; only the
 /// preparation's wall time is saved. Returns, per case, the error of its group's
 /// preparation (`None` where it succeeded or the case prepares its own sample).
-fn share_preparations(cases: &mut [Case], dir: &Path) -> Vec<Option<String>> {
+fn share_preparations(cases: &mut [Case], dir: &Path, progress: bool) -> Vec<Option<String>> {
     let groups = shared_preparations(cases);
     let prepared: Vec<Result<PathBuf, String>> = groups
         .par_iter()
@@ -345,7 +357,20 @@ fn share_preparations(cases: &mut [Case], dir: &Path) -> Vec<Option<String>> {
                     names.join(", ")
                 ))
                 .and_then(|()| crate::run::run(&config, &prepared_dir, false))
-                .map(|_| prepared_dir.join(crate::experiment::SAMPLE_FILE))
+                .map(|summary| {
+                    if progress && let Some(sample) = &summary.sample {
+                        eprintln!(
+                            "{name} for cases {}: {} particles ({} floaters removed), \
+                             e = {:.3}, in {:.1} s",
+                            names.join(", "),
+                            sample.particles,
+                            sample.floaters_removed,
+                            sample.void_ratio,
+                            summary.preparation_seconds
+                        );
+                    }
+                    prepared_dir.join(crate::experiment::SAMPLE_FILE)
+                })
                 .map_err(|e| format!("the shared preparation {name} failed: {e}"))
         })
         .collect();

@@ -314,7 +314,7 @@ fn a_suite_prepares_a_shared_sample_once_and_its_cases_match_runs_that_prepare_t
         particles: 80,
         axial_strain: 0.002,
     };
-    let result = run_suite_from("cv-vs-coupled", scale, &template, dir.path()).unwrap();
+    let result = run_suite_from("cv-vs-coupled", scale, &template, dir.path(), false).unwrap();
     assert!(result.cases.iter().all(|(_, r)| r.is_ok()));
     assert!(dir.path().join("prepared-1").join("sample.bin").is_file());
     assert!(!dir.path().join("prepared-2").exists());
