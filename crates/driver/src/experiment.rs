@@ -353,10 +353,18 @@ pub struct Row {
     pub fabric_anisotropy: f64,
     /// Fabric direction θ_a (rad).
     pub fabric_direction: f64,
+    /// Fourth-order fabric coefficient b_n.
+    pub fabric_fourth_order: f64,
+    /// Direction θ_b of the fourth-order fabric term (rad).
+    pub fabric_fourth_order_direction: f64,
     /// Normal-force anisotropy a_f.
     pub normal_force_anisotropy: f64,
+    /// Direction θ_n of the normal-force anisotropy (rad).
+    pub normal_force_direction: f64,
     /// Tangential-force anisotropy a_t.
     pub tangential_force_anisotropy: f64,
+    /// Direction θ_t of the tangential-force anisotropy (rad).
+    pub tangential_force_direction: f64,
     /// sin φ measured from the contact stress.
     pub sin_phi: f64,
     /// sin φ predicted by the stress–force–fabric relation (eq 2.26).
@@ -372,7 +380,7 @@ pub struct Row {
 }
 
 /// The columns of [`Row`], in order, with units.
-pub const COLUMNS: [crate::output::timeseries::Column; 26] = {
+pub const COLUMNS: [crate::output::timeseries::Column; 30] = {
     use crate::output::timeseries::Column as C;
     [
         C {
@@ -448,12 +456,28 @@ pub const COLUMNS: [crate::output::timeseries::Column; 26] = {
             unit: "rad",
         },
         C {
+            name: "b_n",
+            unit: "-",
+        },
+        C {
+            name: "theta_b",
+            unit: "rad",
+        },
+        C {
             name: "a_f",
             unit: "-",
         },
         C {
+            name: "theta_n",
+            unit: "rad",
+        },
+        C {
             name: "a_t",
             unit: "-",
+        },
+        C {
+            name: "theta_t",
+            unit: "rad",
         },
         C {
             name: "sin_phi",
@@ -486,7 +510,7 @@ impl Row {
     /// A row from values in [`COLUMNS`] order (as read back from `timeseries.csv`);
     /// `None` unless there are exactly as many values as columns.
     pub fn from_values(v: &[f64]) -> Option<Self> {
-        let v: &[f64; 26] = v.try_into().ok()?;
+        let v: &[f64; 30] = v.try_into().ok()?;
         Some(Self {
             step: v[0],
             time: v[1],
@@ -506,19 +530,23 @@ impl Row {
             floaters: v[15],
             fabric_anisotropy: v[16],
             fabric_direction: v[17],
-            normal_force_anisotropy: v[18],
-            tangential_force_anisotropy: v[19],
-            sin_phi: v[20],
-            sin_phi_predicted: v[21],
-            kinetic_energy: v[22],
-            unbalanced_force_ratio: v[23],
-            fluid_balance_error: v[24],
-            time_step: v[25],
+            fabric_fourth_order: v[18],
+            fabric_fourth_order_direction: v[19],
+            normal_force_anisotropy: v[20],
+            normal_force_direction: v[21],
+            tangential_force_anisotropy: v[22],
+            tangential_force_direction: v[23],
+            sin_phi: v[24],
+            sin_phi_predicted: v[25],
+            kinetic_energy: v[26],
+            unbalanced_force_ratio: v[27],
+            fluid_balance_error: v[28],
+            time_step: v[29],
         })
     }
 
     /// The values in [`COLUMNS`] order.
-    pub fn values(&self) -> [f64; 26] {
+    pub fn values(&self) -> [f64; 30] {
         [
             self.step,
             self.time,
@@ -538,8 +566,12 @@ impl Row {
             self.floaters,
             self.fabric_anisotropy,
             self.fabric_direction,
+            self.fabric_fourth_order,
+            self.fabric_fourth_order_direction,
             self.normal_force_anisotropy,
+            self.normal_force_direction,
             self.tangential_force_anisotropy,
+            self.tangential_force_direction,
             self.sin_phi,
             self.sin_phi_predicted,
             self.kinetic_energy,
@@ -776,8 +808,12 @@ impl ShearTest {
             floaters: coordination.floaters as f64,
             fabric_anisotropy: fit.fabric.a_n,
             fabric_direction: fit.fabric.theta_a,
+            fabric_fourth_order: fit.fabric.b_n,
+            fabric_fourth_order_direction: fit.fabric.theta_b,
             normal_force_anisotropy: forces.map_or(f64::NAN, |f| f.a_f),
+            normal_force_direction: forces.map_or(f64::NAN, |f| f.theta_n),
             tangential_force_anisotropy: forces.map_or(f64::NAN, |f| f.a_t),
+            tangential_force_direction: forces.map_or(f64::NAN, |f| f.theta_t),
             sin_phi: d.stress_force_fabric.sin_phi_measured.unwrap_or(f64::NAN),
             sin_phi_predicted: d.stress_force_fabric.sin_phi_coaxial.unwrap_or(f64::NAN),
             kinetic_energy: equilibrium.kinetic_energy,

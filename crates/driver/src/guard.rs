@@ -84,7 +84,15 @@ impl Guard {
         for (k, column) in crate::experiment::COLUMNS.iter().enumerate() {
             let optional = matches!(
                 column.name,
-                "a_f" | "a_t" | "sin_phi" | "sin_phi_predicted" | "theta_a" | "void_ratio"
+                "a_f"
+                    | "a_t"
+                    | "sin_phi"
+                    | "sin_phi_predicted"
+                    | "theta_a"
+                    | "theta_b"
+                    | "theta_n"
+                    | "theta_t"
+                    | "void_ratio"
             );
             if !optional && !values[k].is_finite() {
                 return Err(format!(

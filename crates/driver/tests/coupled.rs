@@ -218,6 +218,31 @@ fn a_run_writes_its_series_summary_snapshots_and_plots() {
         poredem::output::timeseries::read_series(&dir.path().join("timeseries.csv")).unwrap();
     assert_eq!(header[3], "axial_strain [-]");
     assert_eq!(rows.len() as u64, summary.rows);
+    // Every Fourier coefficient and direction of SPEC §6, and the rows read back through
+    // the header to the values written.
+    let column = |name: &str| {
+        header
+            .iter()
+            .position(|h| h.split(' ').next() == Some(name))
+            .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+    };
+    let read = poredem::run::read_rows(&dir.path().join("timeseries.csv")).unwrap();
+    for (values, row) in rows.iter().zip(&read) {
+        assert_eq!(values[column("b_n")], row.fabric_fourth_order);
+        assert_eq!(values[column("theta_n")], row.normal_force_direction);
+        assert_eq!(values[column("theta_t")], row.tangential_force_direction);
+        assert_eq!(values[column("theta_b")], row.fabric_fourth_order_direction);
+        // The fitted contact density 1 + a_n cos 2(θ−θ_a) + b_n cos 4(θ−θ_b) stays ≥ 0
+        // only while |a_n| + |b_n| is below about 1 (a far looser bound than a packing
+        // reaches), and the direction is an angle.
+        assert!(row.fabric_fourth_order.is_finite());
+        assert!(row.fabric_anisotropy.abs() + row.fabric_fourth_order.abs() < 1.2);
+        let angle = row.normal_force_direction;
+        assert!(
+            angle.is_nan() || angle.abs() <= std::f64::consts::PI,
+            "{angle}"
+        );
+    }
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("run.json")).unwrap())
             .unwrap();
