@@ -212,6 +212,9 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
                     Err(e) => println!("{case}: failed: {e}"),
                 }
             }
+            if let Some(report) = &result.state_lines {
+                print_state_lines(report);
+            }
             println!("comparison plots: {}", result.files.join(", "));
             Ok(())
         }
@@ -257,4 +260,68 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
             Ok(())
         }
     }
+}
+
+/// The state lines of the `state-lines` suite, one line each (the whole report is in
+/// `state_lines.json`).
+fn print_state_lines(report: &poredem_micro::StateLineReport) {
+    for (label, line) in [
+        ("critical state line (drained)", &report.critical_state_line),
+        ("steady state line (undrained)", &report.steady_state_line),
+    ] {
+        match line {
+            Some(l) => println!(
+                "{label}: e = {:.4} {} ln(p′/1 kPa), R² = {}; γ = {:.3} {} ln(p′/1 kPa); \
+                 {} states, p′ = {:.0}–{:.0} kPa",
+                l.e_gamma,
+                signed(-l.lambda, 4),
+                l.void_ratio
+                    .r_squared
+                    .map_or("–".to_owned(), |r| format!("{r:.3}")),
+                l.coordination.intercept,
+                signed(l.coordination.slope, 3),
+                l.points,
+                l.pressure_span[0] / 1e3,
+                l.pressure_span[1] / 1e3
+            ),
+            None => println!("{label}: fewer than two usable ultimate states"),
+        }
+    }
+    if let Some(c) = &report.comparison {
+        println!(
+            "SSL − CSL: e {:+.4} (mean), λ {:+.4}, γ {:+.3} over p′ = {:.0}–{:.0} kPa{}",
+            c.void_ratio_gap.mean,
+            c.lambda_difference,
+            c.coordination_gap.mean,
+            c.pressure_range[0] / 1e3,
+            c.pressure_range[1] / 1e3,
+            if c.extrapolated {
+                " (extrapolated)"
+            } else {
+                ""
+            }
+        );
+    }
+    for (name, why) in &report.excluded {
+        let p = match why {
+            poredem_micro::Exclusion::NonPositivePressure {
+                mean_effective_stress,
+            }
+            | poredem_micro::Exclusion::OutsidePressureRange {
+                mean_effective_stress,
+            } => mean_effective_stress,
+        };
+        println!(
+            "not fitted: {name} (p′ = {:.1} kPa, outside {:.0} kPa – {:.0} MPa)",
+            p / 1e3,
+            poredem::suite::STATE_LINE_PRESSURE_RANGE[0] / 1e3,
+            poredem::suite::STATE_LINE_PRESSURE_RANGE[1] / 1e6
+        );
+    }
+}
+
+/// `x` as a term of a sum: "+ 0.181" or "− 0.112".
+fn signed(x: f64, decimals: usize) -> String {
+    let sign = if x < 0.0 { '−' } else { '+' };
+    format!("{sign} {:.decimals$}", x.abs())
 }

@@ -18,6 +18,7 @@ use crate::DriverError;
 use crate::config::{ExperimentKind, FloaterRemoval, Preparation, RunConfig};
 use crate::experiment::Row;
 use crate::output::plots::{Chart, Series};
+use poredem_micro::{RunSeries, ShearCondition, StateLineConfig, StateLineReport, StatePoint};
 
 /// The suites, by name.
 pub const SUITES: [&str; 5] = [
@@ -227,8 +228,10 @@ pub fn cases_from(
 pub struct SuiteResult {
     /// Case name and its rows.
     pub cases: Vec<(String, Result<Vec<Row>, String>)>,
-    /// Comparison figures written.
+    /// Comparison figures and reports written.
     pub files: Vec<String>,
+    /// The ultimate states and state lines (suite `state-lines` only).
+    pub state_lines: Option<StateLineReport>,
 }
 
 /// Run suite `name` at `scale` into `dir`, cases in parallel.
@@ -303,11 +306,150 @@ pub fn run_suite_from(
         .iter()
         .filter_map(|(n, r)| r.as_ref().ok().map(|rows| (n.as_str(), rows.as_slice())))
         .collect();
-    let files = write_comparison(&plot_dir, name, &ok)?;
+    let mut files = write_comparison(&plot_dir, name, &ok)?;
+    let mut state_lines = None;
+    if name == "state-lines" {
+        let conditions: Vec<(&str, ShearCondition, &[Row])> = ok
+            .iter()
+            .filter_map(|&(n, rows)| {
+                let case = cases.iter().find(|c| c.name == n)?;
+                Some((n, shear_condition(case.config.experiment), rows))
+            })
+            .collect();
+        let report = state_line_report(&conditions, scale.axial_strain)?;
+        let path = dir.join(STATE_LINES_FILE);
+        let json = serde_json::to_vec_pretty(&report).map_err(|e| DriverError::InvalidConfig {
+            file: path.display().to_string(),
+            problems: vec![e.to_string()],
+        })?;
+        crate::output::atomic::write_atomic(&path, &json).map_err(|e| DriverError::io(&path, e))?;
+        files.push(STATE_LINES_FILE.into());
+        files.extend(write_state_line_chart(&plot_dir, &report)?);
+        state_lines = Some(report);
+    }
     Ok(SuiteResult {
         cases: outcomes,
         files,
+        state_lines,
     })
+}
+
+/// File of the `state-lines` suite's report, in the suite directory.
+pub const STATE_LINES_FILE: &str = "state_lines.json";
+
+/// Ultimate states enter the state-line fits only with p′ in this range (Pa), the
+/// thesis' 75 kPa – 3 MPa (6.4): a sample that has nearly liquefied has a steady state
+/// whose stress ratio and void ratio the low p′ leaves uncertain. Those outside are
+/// listed as excluded, with their p′.
+pub const STATE_LINE_PRESSURE_RANGE: [f64; 2] = [75e3, 3e6];
+
+/// Drained runs end at critical states, undrained and constant-volume runs at steady
+/// states.
+fn shear_condition(experiment: ExperimentKind) -> ShearCondition {
+    match experiment {
+        ExperimentKind::Drained => ShearCondition::Drained,
+        _ => ShearCondition::Undrained,
+    }
+}
+
+/// The ultimate states of the cases and the critical (drained) and steady (undrained)
+/// state lines through them, `e = e_Γ − λ ln(p′/1 kPa)` and `γ = γ_Γ + λ_γ ln(p′/1 kPa)`
+/// (`poredem_micro::state_lines`). Each ultimate state is the mean over the last eighth of
+/// the suite's final strain (1 % of 8 %, 5 % of 40 %), and only those with p′ in
+/// [`STATE_LINE_PRESSURE_RANGE`] enter the fits.
+///
+/// # Errors
+/// [`DriverError::Simulation`] (stage "state lines") when a case has too few rows in its
+/// window.
+pub fn state_line_report(
+    cases: &[(&str, ShearCondition, &[Row])],
+    final_strain: f64,
+) -> Result<StateLineReport, DriverError> {
+    let runs: Vec<RunSeries> = cases
+        .iter()
+        .map(|&(name, condition, rows)| RunSeries {
+            name: name.to_owned(),
+            condition,
+            points: rows
+                .iter()
+                .map(|r| StatePoint {
+                    axial_strain: r.axial_strain,
+                    void_ratio: r.void_ratio,
+                    mean_effective_stress: r.mean_effective_stress,
+                    deviatoric_stress: r.deviator_stress,
+                    coordination_number: r.gamma,
+                })
+                .collect(),
+        })
+        .collect();
+    let config = StateLineConfig {
+        strain_window: final_strain / 8.0,
+        min_window_points: 2,
+        reference_pressure: 1e3,
+        pressure_range: Some(STATE_LINE_PRESSURE_RANGE),
+    };
+    poredem_micro::state_lines(&runs, &config).map_err(|e| DriverError::Simulation {
+        stage: "state lines",
+        message: e.to_string(),
+    })
+}
+
+/// e against ln(p′/1 kPa): the ultimate states as points, the fitted lines over the span
+/// of their points.
+fn write_state_line_chart(
+    dir: &Path,
+    report: &StateLineReport,
+) -> Result<Vec<String>, DriverError> {
+    let ln_kpa = |p: f64| (p / 1e3).ln();
+    let mut series = Vec::new();
+    let excluded = |name: &str| report.excluded.iter().any(|(n, _)| n == name);
+    for (condition, fitted, label) in [
+        (ShearCondition::Drained, true, "critical states (drained)"),
+        (ShearCondition::Undrained, true, "steady states (undrained)"),
+        (
+            ShearCondition::Drained,
+            false,
+            "drained, not fitted (p′ out of range)",
+        ),
+        (
+            ShearCondition::Undrained,
+            false,
+            "undrained, not fitted (p′ out of range)",
+        ),
+    ] {
+        let points: Vec<(f64, f64)> = report
+            .ultimate_states
+            .iter()
+            .filter(|s| s.condition == condition && excluded(&s.name) != fitted)
+            .filter(|s| s.mean_effective_stress.mean > 0.0)
+            .map(|s| (ln_kpa(s.mean_effective_stress.mean), s.void_ratio.mean))
+            .collect();
+        if !points.is_empty() {
+            series.push(Series::scatter(label, points));
+        }
+    }
+    for (line, label) in [
+        (&report.critical_state_line, "critical state line"),
+        (&report.steady_state_line, "steady state line"),
+    ] {
+        if let Some(line) = line {
+            let [lo, hi] = line.pressure_span;
+            let at = |p: f64| {
+                (
+                    ln_kpa(p),
+                    line.e_gamma - line.lambda * (p / line.reference_pressure).ln(),
+                )
+            };
+            series.push(Series::line(label, vec![at(lo), at(hi)]));
+        }
+    }
+    let chart = Chart {
+        title: "Ultimate states and state lines — suite state-lines".into(),
+        x_label: "ln(p′ / 1 kPa)".into(),
+        y_label: "e [-]".into(),
+        series,
+    };
+    Ok(crate::run::write_chart(dir, "state_lines", &chart)?.to_vec())
 }
 
 /// Cases that prepare the same sample: indices into `cases`, grouped by everything the
@@ -461,6 +603,58 @@ fn write_comparison(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A run whose rows settle at (p′, e, γ) over the last half of 8 % strain.
+    fn settled(p: f64, e: f64, gamma: f64) -> Vec<Row> {
+        let at = |name: &str| {
+            crate::experiment::COLUMNS
+                .iter()
+                .position(|c| c.name == name)
+                .unwrap()
+        };
+        (0..=160)
+            .map(|k| {
+                let strain = 0.0005 * k as f64;
+                let approach = (1.0 - strain / 0.04).max(0.0);
+                let mut v = [0.0; 30];
+                v[at("axial_strain")] = strain;
+                v[at("p_effective")] = p * (1.0 + approach);
+                v[at("void_ratio")] = e + 0.01 * approach;
+                v[at("q")] = 0.3 * p;
+                v[at("gamma")] = gamma;
+                Row::from_values(&v).unwrap()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_state_lines_go_through_the_settled_states_and_a_liquefied_one_is_left_out() {
+        let (d1, d2) = (settled(100e3, 0.300, 3.0), settled(400e3, 0.290, 3.2));
+        let (u1, u2) = (settled(150e3, 0.310, 3.1), settled(600e3, 0.296, 3.3));
+        let liquefied = settled(5e3, 0.356, 2.5);
+        let cases: Vec<(&str, ShearCondition, &[Row])> = vec![
+            ("D100", ShearCondition::Drained, &d1),
+            ("D400", ShearCondition::Drained, &d2),
+            ("U1", ShearCondition::Undrained, &u1),
+            ("U2", ShearCondition::Undrained, &u2),
+            ("A", ShearCondition::Undrained, &liquefied),
+        ];
+        let report = state_line_report(&cases, 0.08).unwrap();
+        let csl = report.critical_state_line.as_ref().unwrap();
+        let ssl = report.steady_state_line.as_ref().unwrap();
+        // λ = Δe / Δln p′ through two exact points; e_Γ at p′ = 1 kPa.
+        assert!((csl.lambda - 0.010 / 4f64.ln()).abs() < 1e-12, "{csl:?}");
+        assert!((csl.e_gamma - (0.300 + csl.lambda * 100f64.ln())).abs() < 1e-12);
+        assert!((ssl.lambda - 0.014 / 4f64.ln()).abs() < 1e-12, "{ssl:?}");
+        assert_eq!(ssl.points, 2, "the liquefied run is not fitted");
+        assert_eq!(report.excluded.len(), 1);
+        assert_eq!(report.excluded[0].0, "A");
+        assert!(report.comparison.unwrap().void_ratio_gap.mean > 0.0);
+        // The window is the last eighth of the strain: 1 % of 8 %, where the rows have settled.
+        let state = &report.ultimate_states[0];
+        assert!((state.strain_window[1] - state.strain_window[0] - 0.01).abs() < 1e-12);
+        assert!((state.mean_effective_stress.mean / 100e3 - 1.0).abs() < 1e-12);
+    }
 
     #[test]
     fn cases_that_differ_only_after_their_preparation_share_one() {
