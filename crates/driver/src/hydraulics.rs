@@ -151,38 +151,30 @@ pub fn darcy_in_square(
     let centroids = network.centroids();
     let all_k = law.conductances(network.conduits().iter().map(|c| c.length), viscosity)?;
 
-    // Components of the square's sub-network (union–find over the conduits inside it).
+    // Components of the square's sub-network: its pores joined by the conduits inside it.
+    // One takes part when it touches both bands; one touching a single band carries no
+    // flow, and one touching neither would leave the steady system singular.
     let n = network.n_pores();
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn root(parent: &mut [usize], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
     let is_inside: Vec<bool> = centroids.iter().map(|&c| inside(c)).collect();
-    for c in network.conduits() {
-        let [a, b] = c.pores;
-        if is_inside[a] && is_inside[b] {
-            let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
-            parent[ra.max(rb)] = ra.min(rb);
-        }
-    }
-    // A component takes part when it touches both bands; one touching a single band
-    // carries no flow, and one touching neither would leave the steady system singular.
+    let labels = poredem_fluid::cluster_labels(
+        n,
+        network
+            .conduits()
+            .iter()
+            .map(|c| c.pores)
+            .filter(|&[a, b]| is_inside[a] && is_inside[b]),
+    );
     let mut reaches_top = vec![false; n];
     let mut reaches_bottom = vec![false; n];
     for pore in (0..n).filter(|&p| is_inside[p]) {
-        let r = root(&mut parent, pore);
-        reaches_top[r] |= centroids[pore].y >= top;
-        reaches_bottom[r] |= centroids[pore].y <= bottom;
+        reaches_top[labels[pore]] |= centroids[pore].y >= top;
+        reaches_bottom[labels[pore]] |= centroids[pore].y <= bottom;
     }
     let mut index = vec![usize::MAX; n];
     let mut kept = 0;
     for pore in 0..n {
         if is_inside[pore] {
-            let r = root(&mut parent, pore);
+            let r = labels[pore];
             if reaches_top[r] && reaches_bottom[r] {
                 index[pore] = kept;
                 kept += 1;
@@ -213,8 +205,10 @@ pub fn darcy_in_square(
             bottom_sum += y;
         }
     }
+    // Every kept cluster reaches both bands, so the two sets are empty only together (no
+    // cluster kept); the test then names the empty set, and any positive length serves.
     let length = if inlet.is_empty() || outlet.is_empty() {
-        side - band
+        side
     } else {
         top_sum / inlet.len() as f64 - bottom_sum / outlet.len() as f64
     };

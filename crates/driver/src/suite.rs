@@ -318,9 +318,9 @@ pub fn run_suite_from(
             .collect();
         let report = state_line_report(&conditions, scale.axial_strain)?;
         let path = dir.join(STATE_LINES_FILE);
-        let json = serde_json::to_vec_pretty(&report).map_err(|e| DriverError::InvalidConfig {
-            file: path.display().to_string(),
-            problems: vec![e.to_string()],
+        let json = serde_json::to_vec_pretty(&report).map_err(|e| DriverError::Simulation {
+            stage: STATE_LINES_FILE,
+            message: e.to_string(),
         })?;
         crate::output::atomic::write_atomic(&path, &json).map_err(|e| DriverError::io(&path, e))?;
         files.push(STATE_LINES_FILE.into());
@@ -435,10 +435,8 @@ fn write_state_line_chart(
         if let Some(line) = line {
             let [lo, hi] = line.pressure_span;
             let at = |p: f64| {
-                (
-                    ln_kpa(p),
-                    line.e_gamma - line.lambda * (p / line.reference_pressure).ln(),
-                )
+                let x = (p / line.reference_pressure).ln();
+                (ln_kpa(p), line.void_ratio.at(x))
             };
             series.push(Series::line(label, vec![at(lo), at(hi)]));
         }

@@ -218,6 +218,27 @@ impl Network {
     }
 }
 
+/// The connected cluster of every pore of `n_pores` joined by the given conduit pore pairs,
+/// labelled by its smallest pore index (so a pore no conduit reaches is its own label).
+///
+/// # Panics
+/// If a pair names a pore ≥ `n_pores`.
+pub fn cluster_labels(n_pores: usize, pairs: impl IntoIterator<Item = [usize; 2]>) -> Vec<usize> {
+    let mut parent: Vec<usize> = (0..n_pores).collect();
+    fn root(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    for [a, b] in pairs {
+        let (a, b) = (root(&mut parent, a), root(&mut parent, b));
+        parent[a.max(b)] = a.min(b);
+    }
+    (0..n_pores).map(|p| root(&mut parent, p)).collect()
+}
+
 fn validate_areas(areas: &[f64]) -> Result<()> {
     match areas
         .iter()
@@ -264,4 +285,16 @@ pub(crate) fn validate_conduits(n_pores: usize, conduits: &[Conduit]) -> Result<
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::cluster_labels;
+
+    #[test]
+    fn clusters_are_labelled_by_their_smallest_pore_and_a_lone_pore_by_itself() {
+        // 4–1–3 and 0–2 (listed out of order), pore 5 alone.
+        let labels = cluster_labels(6, [[3, 1], [2, 0], [4, 1]]);
+        assert_eq!(labels, vec![0, 1, 0, 1, 1, 5]);
+    }
 }

@@ -161,29 +161,14 @@ impl SteadySolver {
 
 /// Returns an error naming the first cluster (in pore order) without a prescribed pore.
 fn check_every_cluster_fixed(n: usize, conduits: &[Conduit], fixed: &[bool]) -> Result<()> {
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn find(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
-    for c in conduits {
-        let (a, b) = (find(&mut parent, c.pores[0]), find(&mut parent, c.pores[1]));
-        if a != b {
-            parent[a.max(b)] = a.min(b);
-        }
-    }
+    let labels = crate::network::cluster_labels(n, conduits.iter().map(|c| c.pores));
     let mut has_fixed = vec![false; n];
     let mut size = vec![0usize; n];
-    for (i, &is_fixed) in fixed.iter().enumerate() {
-        let r = find(&mut parent, i);
+    for (&r, &is_fixed) in labels.iter().zip(fixed) {
         has_fixed[r] |= is_fixed;
         size[r] += 1;
     }
-    for i in 0..n {
-        let r = find(&mut parent, i);
+    for (i, &r) in labels.iter().enumerate() {
         if !has_fixed[r] {
             return Err(FluidError::NoFixedPressurePath {
                 pore: i,

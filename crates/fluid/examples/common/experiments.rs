@@ -106,19 +106,10 @@ pub fn log_slopes(points: &[PermeabilityPoint]) -> Vec<f64> {
 /// Connected cluster of every pore (pores joined by conduits), labelled by its smallest
 /// pore index.
 pub fn cluster_labels(network: &poredem_fluid::Network) -> Vec<usize> {
-    let mut parent: Vec<usize> = (0..network.n_pores()).collect();
-    fn root(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
-    for c in network.conduits() {
-        let (a, b) = (root(&mut parent, c.pores[0]), root(&mut parent, c.pores[1]));
-        parent[a.max(b)] = a.min(b);
-    }
-    (0..parent.len()).map(|p| root(&mut parent, p)).collect()
+    poredem_fluid::cluster_labels(
+        network.n_pores(),
+        network.conduits().iter().map(|c| c.pores),
+    )
 }
 
 /// The quantities that turn time into the time factor T_v.
