@@ -132,18 +132,23 @@ pub(crate) struct AreaScratch {
 
 impl AreaScratch {
     /// Room for `n` visits and `n_slots` faces; entries are overwritten, not cleared.
+    /// The buffers grow to an eighth more than asked, exactly, not by doubling: the live
+    /// visits grow by a few at a time over a run.
     fn reserve(&mut self, n: usize, n_slots: usize) {
-        if self.cross.len() < n {
-            self.cross.resize(n, 0.0);
-            self.dot.resize(n, 0.0);
-            self.norm.resize(n, 0.0);
-            self.half_ab.resize(n, 0.0);
-            self.node.resize(n, 0);
-            self.sweep.resize(n, 0.0);
+        fn grow<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
+            if v.len() < n {
+                let target = n + n / 8;
+                v.reserve_exact(target - v.len());
+                v.resize(target, fill);
+            }
         }
-        if self.has_segment.len() < n_slots {
-            self.has_segment.resize(n_slots, false);
-        }
+        grow(&mut self.cross, n, 0.0);
+        grow(&mut self.dot, n, 0.0);
+        grow(&mut self.norm, n, 0.0);
+        grow(&mut self.half_ab, n, 0.0);
+        grow(&mut self.node, n, 0);
+        grow(&mut self.sweep, n, 0.0);
+        grow(&mut self.has_segment, n_slots, false);
     }
 
     /// The per-visit buffers, all of them, as one splittable set of slices, and the
@@ -628,8 +633,8 @@ impl PoreNetwork {
         ),
     ) -> Result<(), PoreError> {
         let n_slots = self.faces.n_slots();
-        // The live walks hold fewer entries than the pool (which keeps retired walks).
-        scratch.reserve(self.faces.pool.len(), n_slots);
+        // One visit per entry of a live walk (the pool also keeps retired walks).
+        scratch.reserve(self.faces.live_entries(), n_slots);
         let (mut visits, has_segment) = scratch.visits_and_flags();
         let mut results = FaceResults {
             polygon_area: &mut polygon_area[..n_slots],

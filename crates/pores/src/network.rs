@@ -97,11 +97,16 @@ impl Faces {
     /// A new live face with the given walk (`he_to` gives the half-edges' tails).
     pub fn allocate(&mut self, walk: &[u32], he_to: &[u32]) -> u32 {
         let offset = self.pool.len() as u32;
+        reserve_eighth(&mut self.pool, walk.len());
+        reserve_eighth(&mut self.pool_tail, walk.len());
+        reserve_eighth(&mut self.pool_point, walk.len());
         self.pool.extend_from_slice(walk);
         self.pool_tail
             .extend(walk.iter().map(|&h| he_to[(h ^ 1) as usize]));
         self.pool_point.resize(self.pool.len(), DVec2::ZERO);
         if self.he_pos.len() < he_to.len() {
+            let additional = he_to.len() - self.he_pos.len();
+            reserve_eighth(&mut self.he_pos, additional);
             self.he_pos.resize(he_to.len(), NONE);
         }
         for (k, &h) in walk.iter().enumerate() {
@@ -110,6 +115,7 @@ impl Faces {
         let f = match self.free.pop() {
             Some(f) => f,
             None => {
+                self.reserve_slot();
                 self.offset.push(0);
                 self.len.push(0);
                 self.live.push(false);
@@ -141,35 +147,108 @@ impl Faces {
         f
     }
 
-    /// Return retired slots to the free list and compact the walk pool when more than half
-    /// of it is garbage.
+    /// Room for one more slot in every per-slot array, grown by an eighth at a time.
+    fn reserve_slot(&mut self) {
+        reserve_eighth(&mut self.offset, 1);
+        reserve_eighth(&mut self.len, 1);
+        reserve_eighth(&mut self.live, 1);
+        reserve_eighth(&mut self.class, 1);
+        reserve_eighth(&mut self.walk_area, 1);
+        reserve_eighth(&mut self.polygon_area, 1);
+        reserve_eighth(&mut self.area, 1);
+        reserve_eighth(&mut self.centroid, 1);
+        reserve_eighth(&mut self.bbox, 1);
+        reserve_eighth(&mut self.host, 1);
+        reserve_eighth(&mut self.pore_index, 1);
+        reserve_eighth(&mut self.prev_pore_index, 1);
+        reserve_eighth(&mut self.geometric_class, 1);
+        reserve_eighth(&mut self.created_in, 1);
+        reserve_eighth(&mut self.retired_in, 1);
+    }
+
+    /// Entries of the walk pool that belong to live faces (the others are walks of
+    /// retired faces, kept until the next compaction).
+    pub fn live_entries(&self) -> usize {
+        self.pool.len() - self.garbage
+    }
+
+    /// Return retired slots to the free list, and compact the walk pool once more than an
+    /// eighth of it is garbage.
     pub fn release(&mut self, retired: &[u32]) {
         for &f in retired {
             self.garbage += self.len[f as usize] as usize;
             self.free.push(f);
         }
-        if self.garbage * 2 > self.pool.len() && self.pool.len() > 1024 {
-            let mut pool = Vec::with_capacity(self.pool.len() - self.garbage);
-            let mut tails = Vec::with_capacity(self.pool.len() - self.garbage);
-            let mut points = Vec::with_capacity(self.pool.len() - self.garbage);
-            for f in 0..self.n_slots() {
-                if self.live[f] {
-                    let start = self.offset[f] as usize;
-                    let len = self.len[f] as usize;
-                    self.offset[f] = pool.len() as u32;
-                    for k in start..start + len {
-                        self.he_pos[self.pool[k] as usize] = pool.len() as u32;
-                        pool.push(self.pool[k]);
-                        tails.push(self.pool_tail[k]);
-                        points.push(self.pool_point[k]);
-                    }
-                }
-            }
-            self.pool = pool;
-            self.pool_tail = tails;
-            self.pool_point = points;
-            self.garbage = 0;
+        if self.garbage * 8 > self.pool.len() && self.pool.len() > 1024 {
+            self.compact();
         }
+    }
+
+    /// Move the live walks down over the garbage, in pool order, so the pool keeps its
+    /// capacity instead of being allocated anew. A walk keeps its order, so the area
+    /// pass visits every face's points in the same order as before: only the positions
+    /// (`offset`, `he_pos`) change.
+    fn compact(&mut self) {
+        let mut by_offset: Vec<u32> = (0..self.n_slots() as u32)
+            .filter(|&f| self.live[f as usize])
+            .collect();
+        by_offset.sort_unstable_by_key(|&f| self.offset[f as usize]);
+        let mut next = 0usize;
+        for f in by_offset {
+            let start = self.offset[f as usize] as usize;
+            let len = self.len[f as usize] as usize;
+            if start != next {
+                self.pool.copy_within(start..start + len, next);
+                self.pool_tail.copy_within(start..start + len, next);
+                self.pool_point.copy_within(start..start + len, next);
+            }
+            self.offset[f as usize] = next as u32;
+            for k in next..next + len {
+                self.he_pos[self.pool[k] as usize] = k as u32;
+            }
+            next += len;
+        }
+        self.pool.truncate(next);
+        self.pool_tail.truncate(next);
+        self.pool_point.truncate(next);
+        self.garbage = 0;
+    }
+
+    /// After a full trace, whose pushes doubled the capacities: keep an eighth of
+    /// headroom over what is used and return the rest.
+    fn trim(&mut self) {
+        fn fit<T>(v: &mut Vec<T>) {
+            v.shrink_to(v.len() + v.len() / 8);
+        }
+        fit(&mut self.pool);
+        fit(&mut self.pool_tail);
+        fit(&mut self.pool_point);
+        fit(&mut self.offset);
+        fit(&mut self.len);
+        fit(&mut self.live);
+        fit(&mut self.class);
+        fit(&mut self.walk_area);
+        fit(&mut self.polygon_area);
+        fit(&mut self.area);
+        fit(&mut self.centroid);
+        fit(&mut self.bbox);
+        fit(&mut self.host);
+        fit(&mut self.pore_index);
+        fit(&mut self.prev_pore_index);
+        fit(&mut self.geometric_class);
+        fit(&mut self.created_in);
+        fit(&mut self.retired_in);
+    }
+}
+
+/// Make room for `additional` more entries of `v`. When the capacity must grow, it grows
+/// to the new length and an eighth more rather than doubling (`Vec`'s own policy): the
+/// network's arrays grow by a few entries at a time once built, and doubling would leave
+/// up to half of them unused for the whole run.
+pub(crate) fn reserve_eighth<T>(v: &mut Vec<T>, additional: usize) {
+    let needed = v.len() + additional;
+    if needed > v.capacity() {
+        v.reserve_exact(needed + needed / 8 - v.len());
     }
 }
 
@@ -497,6 +576,7 @@ impl PoreNetwork {
             net.sort_rotation(node);
         }
         net.trace_all()?;
+        net.faces.trim();
         net.scatter_crossings();
         net.measure_all_faces()?;
         for f in 0..net.faces.n_slots() as u32 {
@@ -966,4 +1046,81 @@ pub(crate) fn normalise_contact(
         });
     }
     Ok((u.min(v), u.max(v)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A face slot and its walk: each entry's half-edge, tail node and crossing point.
+    type Walk = (u32, Vec<(u32, u32, DVec2)>);
+
+    /// The walk of every live face.
+    fn live_walks(faces: &Faces) -> Vec<Walk> {
+        (0..faces.n_slots() as u32)
+            .filter(|&f| faces.live[f as usize])
+            .map(|f| {
+                let (walk, tails, points) = faces.walk_tails_points(f);
+                let entries = walk
+                    .iter()
+                    .zip(tails)
+                    .zip(points)
+                    .map(|((&h, &t), &p)| (h, t, p))
+                    .collect();
+                (f, entries)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn compaction_keeps_every_live_walk_in_place_of_the_garbage_without_reallocating() {
+        // 500 faces of 8 half-edges; half-edge h ends at node h / 2 and crosses at (h, 0).
+        let he_to: Vec<u32> = (0..4000u32).map(|h| h / 2).collect();
+        let mut faces = Faces::default();
+        for k in 0..500u32 {
+            let walk: Vec<u32> = (8 * k..8 * k + 8).collect();
+            faces.allocate(&walk, &he_to);
+        }
+        for (k, p) in faces.pool_point.iter_mut().enumerate() {
+            *p = DVec2::new(faces.pool[k] as f64, 0.0);
+        }
+        let before = live_walks(&faces);
+        let capacity = faces.pool.capacity();
+        // Retire every third face: a third of the pool becomes garbage, past the eighth
+        // that triggers the compaction.
+        let retired: Vec<u32> = (0..500u32).filter(|f| f % 3 == 0).collect();
+        for &f in &retired {
+            faces.live[f as usize] = false;
+        }
+        faces.release(&retired);
+        assert_eq!(faces.garbage, 0, "compacted");
+        assert_eq!(faces.pool.len(), 8 * (500 - retired.len()));
+        assert_eq!(faces.live_entries(), faces.pool.len());
+        assert_eq!(faces.pool.capacity(), capacity, "moved in place");
+        let after = live_walks(&faces);
+        let kept: Vec<_> = before.into_iter().filter(|(f, _)| f % 3 != 0).collect();
+        assert_eq!(after, kept, "same faces, same walks, tails and points");
+        for (k, &h) in faces.pool.iter().enumerate() {
+            assert_eq!(faces.he_pos[h as usize], k as u32, "half-edge {h}");
+        }
+        // A new face reuses a freed slot and appends its walk.
+        let f = faces.allocate(&[1, 2, 3], &he_to);
+        assert!(retired.contains(&f));
+        assert_eq!(faces.walk(f), &[1, 2, 3]);
+        assert_eq!(faces.pool.len(), 8 * (500 - retired.len()) + 3);
+    }
+
+    #[test]
+    fn a_buffer_grows_by_an_eighth_not_by_doubling() {
+        let mut v: Vec<u64> = vec![0; 800];
+        reserve_eighth(&mut v, 1);
+        assert!(
+            v.capacity() >= 801 && v.capacity() < 1000,
+            "{}",
+            v.capacity()
+        );
+        let capacity = v.capacity();
+        reserve_eighth(&mut v, 1);
+        assert_eq!(v.capacity(), capacity, "room left: no reallocation");
+    }
 }
