@@ -583,35 +583,28 @@ impl Row {
 }
 
 /// The contacts of a simulation as `micro` records (branch vectors centre to centre, or
-/// centre to contact point for a wall).
-pub fn contact_records(simulation: &Simulation<Ring>) -> Vec<ContactRecord> {
+/// centre to contact point for a wall), one by one: the descriptors take them in one pass,
+/// so they are never gathered (about 1 MB on 10,000 discs).
+pub fn contact_records(simulation: &Simulation<Ring>) -> impl Iterator<Item = ContactRecord> + '_ {
     let centres = simulation.particles().centres();
-    simulation
-        .contacts()
-        .iter()
-        .map(|c| {
-            let a = match c.pair.a {
-                poredem_dem::Body::Particle(i) => i,
-                poredem_dem::Body::Wall(_) => unreachable!("body a of a contact is a particle"),
-            };
-            match c.pair.b {
-                poredem_dem::Body::Particle(b) => ContactRecord::from_force_vector(
-                    a,
-                    Some(b),
-                    c.normal,
-                    centres[b] - centres[a],
-                    c.force,
-                ),
-                poredem_dem::Body::Wall(_) => ContactRecord::from_force_vector(
-                    a,
-                    None,
-                    c.normal,
-                    c.point - centres[a],
-                    c.force,
-                ),
+    simulation.contacts().iter().map(move |c| {
+        let a = match c.pair.a {
+            poredem_dem::Body::Particle(i) => i,
+            poredem_dem::Body::Wall(_) => unreachable!("body a of a contact is a particle"),
+        };
+        match c.pair.b {
+            poredem_dem::Body::Particle(b) => ContactRecord::from_force_vector(
+                a,
+                Some(b),
+                c.normal,
+                centres[b] - centres[a],
+                c.force,
+            ),
+            poredem_dem::Body::Wall(_) => {
+                ContactRecord::from_force_vector(a, None, c.normal, c.point - centres[a], c.force)
             }
-        })
-        .collect()
+        }
+    })
 }
 
 /// Micromechanical descriptors of the current state.
@@ -622,11 +615,10 @@ pub fn descriptors(
     simulation: &Simulation<Ring>,
     analyzer: &mut Analyzer,
 ) -> Result<Descriptors, DriverError> {
-    let records = contact_records(simulation);
     let assembly = Assembly::new(simulation.particles().len(), simulation.boundary().area())
         .with_thickness(simulation.params().thickness);
     analyzer
-        .analyze(&records, &assembly)
+        .analyze_stream(contact_records(simulation), &assembly)
         .map_err(|e| DriverError::Simulation {
             stage: "micromechanics",
             message: e.to_string(),

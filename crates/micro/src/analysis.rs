@@ -140,6 +140,18 @@ impl Analyzer {
         contacts: &[ContactRecord],
         assembly: &Assembly,
     ) -> Result<Descriptors, MicroError> {
+        self.analyze_stream(contacts.iter().copied(), assembly)
+    }
+
+    /// [`Analyzer::analyze`] on contacts that arrive one by one, in one pass, so a caller
+    /// that derives them from its own contact list (a DEM step) need not gather them into
+    /// a slice first. The results and errors are those of [`Analyzer::analyze`] on the same
+    /// contacts in the same order, bit for bit.
+    pub fn analyze_stream(
+        &mut self,
+        contacts: impl IntoIterator<Item = ContactRecord>,
+        assembly: &Assembly,
+    ) -> Result<Descriptors, MicroError> {
         assembly.validate()?;
         let n = assembly.particle_count;
         self.particles.clear();
@@ -150,7 +162,9 @@ impl Analyzer {
         let (mut sxx, mut sxy, mut syx, mut syy) = (0.0, 0.0, 0.0, 0.0);
         let mut branch_length_sum = 0.0;
         let mut boundary_contacts = 0usize;
-        for (index, contact) in contacts.iter().enumerate() {
+        let mut all_contacts = 0usize;
+        for (index, contact) in contacts.into_iter().enumerate() {
+            all_contacts += 1;
             contact.validate(index, n)?;
             let force = contact.force();
             let d = contact.branch;
@@ -178,7 +192,7 @@ impl Analyzer {
                 None => boundary_contacts += 1,
             }
         }
-        let particle_contacts = contacts.len() - boundary_contacts;
+        let particle_contacts = all_contacts - boundary_contacts;
         if particle_contacts == 0 {
             return Err(MicroError::NoParticleContacts { boundary_contacts });
         }
