@@ -406,17 +406,18 @@ impl Factor {
         self.invalidate();
         self.open_structure();
         self.perm_fwd.clear();
-        self.perm_fwd.extend_from_slice(order);
-        self.perm_inv.resize(n, 0);
+        resize_fitted(&mut self.perm_fwd, n, 0);
+        self.perm_fwd.copy_from_slice(order);
+        resize_fitted(&mut self.perm_inv, n, 0);
         for (position, &row) in order.iter().enumerate() {
             self.perm_inv[row] = position;
         }
-        self.permuted_col_ptr.resize(n + 1, 0);
-        self.permuted_row_idx.resize(nnz, 0);
-        self.permuted_values.resize(nnz, 0.0);
-        self.etree.resize(n, 0);
-        self.col_counts.resize(n, 0);
-        self.permuted_rhs.resize(n, 0.0);
+        resize_fitted(&mut self.permuted_col_ptr, n + 1, 0);
+        resize_fitted(&mut self.permuted_row_idx, nnz, 0);
+        resize_fitted(&mut self.permuted_values, nnz, 0.0);
+        resize_fitted(&mut self.etree, n, 0);
+        resize_fitted(&mut self.col_counts, n, 0);
+        resize_fitted(&mut self.permuted_rhs, n, 0.0);
         self.reserve_workspace(StackReq::any_of(&[
             permute_self_adjoint_scratch::<usize>(n),
             simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(n, nnz),
@@ -435,6 +436,8 @@ impl Factor {
             MemStack::new(&mut self.workspace),
         );
         self.l_col_ptr.clear();
+        resize_fitted(&mut self.l_col_ptr, n + 1, 0);
+        self.l_col_ptr.clear();
         self.l_col_ptr.push(0);
         let mut total = 0;
         for &count in &self.col_counts {
@@ -444,10 +447,8 @@ impl Factor {
         if total as f64 > max_l_nnz {
             return None;
         }
-        self.l_row_idx.resize(total, 0);
-        self.l_values.resize(total, 0.0);
-        trim_excess(&mut self.l_row_idx);
-        trim_excess(&mut self.l_values);
+        resize_fitted(&mut self.l_row_idx, total, 0);
+        resize_fitted(&mut self.l_values, total, 0.0);
         self.split = split.filter(|s| s.holds_for(&self.etree));
         self.analysed = true;
         Some(())
@@ -503,10 +504,18 @@ impl Factor {
     }
 }
 
-/// Gives back capacity beyond twice the length (a factor that shrank a lot).
-fn trim_excess<T>(v: &mut Vec<T>) {
-    if v.capacity() > 2 * v.len() {
-        v.shrink_to_fit();
+/// Resizes `v` to `n` entries, keeping its capacity within an eighth to a quarter over
+/// `n`. The factor's arrays follow the pattern, which changes by a few entries at nearly
+/// every step of a coupled run: `Vec`'s doubling would then keep up to half of each unused
+/// for the whole run (about 1.5 MB of L alone on 10,000 discs), and a factor that shrank
+/// a lot would keep its old size.
+pub(crate) fn resize_fitted<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
+    if n > v.capacity() {
+        v.reserve_exact(n + n / 8 - v.len());
+    }
+    v.resize(n, fill);
+    if v.capacity() > n + n / 4 {
+        v.shrink_to(n + n / 8);
     }
 }
 
@@ -1110,7 +1119,7 @@ impl CgWork {
             &mut self.inv_diag,
             &mut self.abs,
         ] {
-            v.resize(n, 0.0);
+            resize_fitted(v, n, 0.0);
         }
     }
 }
@@ -1136,6 +1145,26 @@ pub(crate) fn parallelism(threads: usize) -> Par {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_fitted_buffer_keeps_an_eighth_to_a_quarter_of_headroom_as_it_grows_and_shrinks() {
+        let mut v: Vec<u64> = Vec::new();
+        resize_fitted(&mut v, 80_000, 7);
+        assert_eq!(v.len(), 80_000);
+        assert!(v.iter().all(|&x| x == 7));
+        let grown = v.capacity();
+        assert!((80_000..=90_000).contains(&grown), "{grown}");
+        // A pattern change a few entries larger fits in the headroom.
+        resize_fitted(&mut v, 80_500, 0);
+        assert_eq!(v.capacity(), grown);
+        // Past it, the buffer grows by an eighth, not to twice its size.
+        resize_fitted(&mut v, 91_000, 0);
+        assert!(v.capacity() <= 91_000 + 91_000 / 8, "{}", v.capacity());
+        // A factor that shrank by half gives the excess back.
+        resize_fitted(&mut v, 40_000, 0);
+        assert!(v.capacity() <= 40_000 + 40_000 / 4, "{}", v.capacity());
+        assert_eq!(v.len(), 40_000);
+    }
 
     /// An nx × ny lattice of pores with conduits to the right and upwards; conductances
     /// vary with the position so the values are not all alike.

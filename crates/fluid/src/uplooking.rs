@@ -34,6 +34,7 @@
 //! can break that property; the factorisation then runs in one piece. Whether a split is
 //! used depends on the tree only, never on the thread count.
 
+use crate::system::resize_fitted;
 use faer::sparse::SparseColMatRef;
 
 /// Orders whose factor has fewer entries than this are not grouped, so they factorise in
@@ -249,12 +250,12 @@ pub fn factorize(
 ) -> Result<(), NonPositivePivot> {
     let n = etree.len();
     work.x.clear();
-    work.x.resize(n, 0.0);
+    resize_fitted(&mut work.x, n, 0.0);
     work.visited.clear();
-    work.visited.resize(n, -1);
-    work.reach.resize(n, 0);
-    work.next_in_column.clear();
-    work.next_in_column.extend_from_slice(&l_col_ptr[..n]);
+    resize_fitted(&mut work.visited, n, -1);
+    resize_fitted(&mut work.reach, n, 0);
+    resize_fitted(&mut work.next_in_column, n, 0);
+    work.next_in_column.copy_from_slice(&l_col_ptr[..n]);
     let Some(split) = split else {
         return Rows::whole(l_col_ptr, etree, a, work, l_row_idx, l_values).factorize(0..n);
     };
