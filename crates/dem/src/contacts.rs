@@ -173,6 +173,9 @@ pub struct ContactSet {
     /// `second_slots[second_start[b]..second_start[b + 1]]`.
     second_start: Vec<u32>,
     second_slots: Vec<u32>,
+    /// The pair list before the last rebuild, refilled by the next (scratch).
+    #[serde(skip)]
+    spare_pairs: Vec<[u32; 2]>,
     appeared: Vec<ContactPair>,
     vanished: Vec<ContactPair>,
     active_count: usize,
@@ -329,12 +332,25 @@ impl ContactSet {
     /// pair), carrying each surviving pair's history over by a merge of the sorted lists.
     pub(crate) fn set_candidates(&mut self, pairs: Vec<[u32; 2]>) {
         debug_assert!(pairs.windows(2).all(|w| w[0] < w[1]));
-        let mut states = Vec::with_capacity(pairs.len());
-        let mut geometry = Vec::with_capacity(pairs.len());
-        let mut loads = Vec::with_capacity(pairs.len());
-        let mut old = 0usize;
-        for pair in &pairs {
-            while old < self.pairs.len() && self.pairs[old] < *pair {
+        // The merge runs in place, in two passes, so a rebuild allocates nothing and
+        // never holds the old and the new slot arrays at once (2.5 MB each on 10,000
+        // discs). First the slots whose pair is no longer a candidate go, the others
+        // moving left in order.
+        let mut kept = 0usize;
+        let mut next = 0usize;
+        for old in 0..self.pairs.len() {
+            let pair = self.pairs[old];
+            while next < pairs.len() && pairs[next] < pair {
+                next += 1;
+            }
+            if next < pairs.len() && pairs[next] == pair {
+                self.pairs[kept] = pair;
+                self.states[kept] = self.states[old];
+                self.geometry[kept] = self.geometry[old];
+                self.loads[kept] = self.loads[old];
+                kept += 1;
+                next += 1;
+            } else {
                 // An active contact can only be dropped if its bodies are beyond the reach
                 // of the broad phase, which the skin rules out; were it to happen, it is
                 // still reported.
@@ -342,31 +358,43 @@ impl ContactSet {
                 if self.states[old].active {
                     self.vanished.push(self.pair_of(old));
                 }
-                old += 1;
             }
-            if old < self.pairs.len() && self.pairs[old] == *pair {
-                states.push(self.states[old]);
-                geometry.push(self.geometry[old]);
-                loads.push(self.loads[old]);
-                old += 1;
+        }
+        // Then, from the back, each kept slot moves right to its new position (the kept
+        // pairs are a subsequence of the new ones) and the new pairs get fresh slots.
+        let n = pairs.len();
+        reserve_fitted(&mut self.states, n);
+        self.states.resize(n, SlotState::default());
+        reserve_fitted(&mut self.geometry, n);
+        self.geometry.resize(n, SlotGeometry::default());
+        reserve_fitted(&mut self.loads, n);
+        self.loads.resize(n, SlotLoad::default());
+        let mut remaining = kept;
+        for k in (0..n).rev() {
+            if remaining > 0 && self.pairs[remaining - 1] == pairs[k] {
+                remaining -= 1;
+                self.states[k] = self.states[remaining];
+                self.geometry[k] = self.geometry[remaining];
+                self.loads[k] = self.loads[remaining];
             } else {
-                states.push(SlotState::default());
-                geometry.push(SlotGeometry::default());
-                loads.push(SlotLoad::default());
+                self.states[k] = SlotState::default();
+                self.geometry[k] = SlotGeometry::default();
+                self.loads[k] = SlotLoad::default();
             }
         }
-        for tail in old..self.pairs.len() {
-            debug_assert!(!self.states[tail].active, "active contact dropped");
-            if self.states[tail].active {
-                self.vanished.push(self.pair_of(tail));
-            }
-        }
-        self.pairs = pairs;
-        self.states = states;
-        self.geometry = geometry;
-        self.loads = loads;
+        debug_assert_eq!(remaining, 0);
+        // The old pair list becomes the buffer the next rebuild fills.
+        self.spare_pairs = std::mem::replace(&mut self.pairs, pairs);
         self.active_count = self.states.iter().filter(|s| s.active).count();
         self.rebuild_adjacency();
+    }
+
+    /// An empty buffer for the next candidate list (see [`ContactSet::set_candidates`]),
+    /// with the capacity of an earlier one.
+    pub(crate) fn take_candidate_buffer(&mut self) -> Vec<[u32; 2]> {
+        let mut buffer = std::mem::take(&mut self.spare_pairs);
+        buffer.clear();
+        buffer
     }
 
     /// Start a step: forget the previous step's appearances and disappearances.
@@ -969,4 +997,86 @@ fn evaluate_slot<const BONDED: bool>(
             k.lever_b.perp_dot(force)
         },
     };
+}
+
+/// Room for `n` entries in `v`: when it must grow, to `n` and an eighth more, exactly, not
+/// by doubling (the candidate count moves by a few per rebuild).
+fn reserve_fitted<T>(v: &mut Vec<T>, n: usize) {
+    if n > v.capacity() {
+        v.reserve_exact(n + n / 8 - v.len());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A set over `pairs` whose slot for pair `[i, j]` carries tangential force
+    /// `100 i + j`, and is active where `active` says.
+    fn marked(pairs: &[[u32; 2]], active: impl Fn([u32; 2]) -> bool) -> ContactSet {
+        let mut set = ContactSet::new(20, 0);
+        set.set_candidates(pairs.to_vec());
+        for (slot, &pair) in pairs.iter().enumerate() {
+            set.states[slot].tangential_force = f64::from(100 * pair[0] + pair[1]);
+            set.states[slot].active = active(pair);
+            set.geometry[slot].overlap = f64::from(pair[1]);
+            set.loads[slot].torque_a = f64::from(pair[0]);
+        }
+        set
+    }
+
+    #[test]
+    fn a_rebuild_in_place_keeps_each_kept_pairs_history_and_gives_new_pairs_fresh_slots() {
+        let old = [[0, 1], [0, 4], [1, 2], [2, 3], [3, 9], [5, 6], [7, 8]];
+        // Drops [0, 4] and [3, 9], keeps the others, inserts pairs before, between and
+        // after them: some move left, some right.
+        let new = [
+            [0, 1],
+            [0, 2],
+            [0, 3],
+            [1, 2],
+            [1, 5],
+            [2, 3],
+            [4, 5],
+            [5, 6],
+            [7, 8],
+            [8, 9],
+            [9, 10],
+        ];
+        // The dropped pairs are not in contact (the skin guarantees it).
+        let mut set = marked(&old, |pair| pair != [0, 4] && pair != [3, 9]);
+        set.set_candidates(new.to_vec());
+        assert_eq!(set.pairs, new);
+        assert_eq!(set.states.len(), new.len());
+        assert_eq!(set.geometry.len(), new.len());
+        assert_eq!(set.loads.len(), new.len());
+        for (slot, pair) in new.iter().enumerate() {
+            if old.contains(pair) {
+                assert_eq!(
+                    set.states[slot].tangential_force,
+                    f64::from(100 * pair[0] + pair[1]),
+                    "{pair:?}"
+                );
+                assert!(set.states[slot].active);
+                assert_eq!(set.geometry[slot].overlap, f64::from(pair[1]));
+                assert_eq!(set.loads[slot].torque_a, f64::from(pair[0]));
+            } else {
+                assert_eq!(set.states[slot].tangential_force, 0.0, "{pair:?}");
+                assert!(!set.states[slot].active);
+                assert_eq!(set.geometry[slot].overlap, 0.0);
+                assert_eq!(set.loads[slot].torque_a, 0.0);
+            }
+        }
+        assert_eq!(set.active_count, 5);
+        assert!(set.vanished.is_empty());
+        // A shorter list: the arrays shrink with it and keep the survivors.
+        set.states.iter_mut().for_each(|s| s.active = false);
+        set.set_candidates(vec![[2, 3], [9, 10]]);
+        assert_eq!(set.pairs, [[2, 3], [9, 10]]);
+        assert_eq!(set.states[0].tangential_force, 203.0);
+        assert_eq!(set.states[1].tangential_force, 0.0);
+        assert_eq!(set.states.len(), 2);
+        // The replaced list is the next rebuild's buffer.
+        assert!(set.take_candidate_buffer().capacity() >= new.len());
+    }
 }

@@ -952,21 +952,26 @@ impl<B: Boundary> Simulation<B> {
         self.broad_phase
             .rebuild(&self.scratch_centres, &self.scratch_radii);
         let n32 = n as u32;
-        let mut pairs: Vec<[u32; 2]> = self
-            .broad_phase
-            .candidate_pairs()
-            .iter()
-            .copied()
-            .filter(|&[i, _]| i < n32)
-            .map(|[i, j]| {
-                if j < n32 {
-                    [i, j]
-                } else {
-                    // Short walls keep their order, so the list stays sorted.
-                    [i, n32 + short_walls[(j - n32) as usize]]
-                }
-            })
-            .collect();
+        // Into the buffer of the list before the last one: a rebuild allocates nothing.
+        let mut pairs = self.contacts.take_candidate_buffer();
+        let candidates = self.broad_phase.candidate_pairs();
+        if pairs.capacity() < candidates.len() {
+            pairs.reserve_exact(candidates.len() + candidates.len() / 8);
+        }
+        pairs.extend(
+            candidates
+                .iter()
+                .copied()
+                .filter(|&[i, _]| i < n32)
+                .map(|[i, j]| {
+                    if j < n32 {
+                        [i, j]
+                    } else {
+                        // Short walls keep their order, so the list stays sorted.
+                        [i, n32 + short_walls[(j - n32) as usize]]
+                    }
+                }),
+        );
         if !self.long_walls.is_empty() {
             let skin = self.params.verlet_skin;
             let centres = self.particles.centres();
