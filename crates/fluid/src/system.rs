@@ -435,14 +435,12 @@ impl Factor {
             ),
             MemStack::new(&mut self.workspace),
         );
-        self.l_col_ptr.clear();
         resize_fitted(&mut self.l_col_ptr, n + 1, 0);
-        self.l_col_ptr.clear();
-        self.l_col_ptr.push(0);
+        self.l_col_ptr[0] = 0;
         let mut total = 0;
-        for &count in &self.col_counts {
+        for (next, &count) in self.l_col_ptr[1..].iter_mut().zip(&self.col_counts) {
             total += count;
-            self.l_col_ptr.push(total);
+            *next = total;
         }
         if total as f64 > max_l_nnz {
             return None;
