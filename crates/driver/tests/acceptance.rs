@@ -2,7 +2,9 @@
 //! (SPEC §8, thesis ch. 4–5): a loose moist-tamped sample liquefies (ū/σ_c ≥ 0.9 and
 //! q(ε_a = 10 %) ≤ 0.25 q_peak), a dense sample dilates (ū < 0 after a few per cent of strain,
 //! q still rising), narrower conduits give a higher peak q, and the coupled test is stronger
-//! at its peak than the constant-volume test without fluid on the same loose sample.
+//! at its peak than the constant-volume test without fluid on the same loose sample, a
+//! compressibility effect: with a stiffer fluid the coupled test closes on the
+//! constant-volume one.
 //!
 //! Sizes: 400 discs (the suites' default scale) at stiffness number κ = 1000 and inertial
 //! number I = 1e-3 (`scaling`: Skempton's B and the loading-to-drainage ratio ε̇·H²/c_v are
@@ -242,15 +244,23 @@ fn narrower_conduits_give_a_higher_peak_strength() {
     assert!(q_narrow > q_wide, "{report}");
 }
 
+/// The loose sample sheared at constant volume, without fluid, to 8 %.
+fn loose_constant_volume() -> &'static [Row] {
+    static ROWS: OnceLock<Vec<Row>> = OnceLock::new();
+    ROWS.get_or_init(|| {
+        shear(
+            &loose_config(ExperimentKind::ConstantVolume),
+            loose_sample(),
+        )
+    })
+}
+
 #[test]
 fn the_coupled_test_is_stronger_at_its_peak_than_constant_volume() {
     let coupled = loose_coupled();
-    let constant_volume = shear(
-        &loose_config(ExperimentKind::ConstantVolume),
-        loose_sample(),
-    );
+    let constant_volume = loose_constant_volume();
     let (q_coupled, at_coupled) = peak_deviator(coupled);
-    let (q_cv, at_cv) = peak_deviator(&constant_volume);
+    let (q_cv, at_cv) = peak_deviator(constant_volume);
     let report = format!(
         "peak q coupled {:.1} kPa at {:.2} %, constant volume {:.1} kPa at {:.2} %",
         q_coupled / 1e3,
@@ -262,6 +272,71 @@ fn the_coupled_test_is_stronger_at_its_peak_than_constant_volume() {
     // The fluid is compressible (B_f/n against the skeleton's stiffness), so the coupled
     // sample contracts a little and ū lags the constant-volume sample's loss of p′.
     assert!(q_coupled > 1.1 * q_cv, "{report}");
+}
+
+/// The largest differences between a coupled run and the constant-volume run, over the
+/// constant-volume run's rows (at the same strains): in q, in p′, and the largest |ε_v|
+/// of the coupled run.
+fn gaps_to_constant_volume(coupled: &[Row]) -> (f64, f64, f64) {
+    let mut gaps = (0.0f64, 0.0f64, 0.0f64);
+    for cv in loose_constant_volume() {
+        let c = at_strain(coupled, cv.axial_strain);
+        gaps.0 = gaps.0.max((c.deviator_stress - cv.deviator_stress).abs());
+        gaps.1 = gaps
+            .1
+            .max((c.mean_effective_stress - cv.mean_effective_stress).abs());
+        gaps.2 = gaps.2.max(c.volumetric_strain.abs());
+    }
+    gaps
+}
+
+#[test]
+fn a_stiffer_pore_fluid_takes_the_coupled_test_to_the_constant_volume_limit() {
+    // Undrained with an incompressible fluid is constant volume. The built-in fluid is not
+    // stiff against this skeleton: k_n = E·t with E = 80 GPa gives B_f/(n K) ≈ 0.44, so the
+    // coupled sample contracts (Skempton's B ≈ 0.4). A smaller E for the same stiffness
+    // number only makes the scaled fluid stiffer (B_f/S with S = E·t/k_n; the DEM is
+    // unchanged), and the coupled curves must close on the constant-volume ones.
+    // Measured on 2026-12-24 (the same runs through `poredem suite cv-vs-coupled --scale
+    // 400,0.08 --base`): largest |Δq| 9.95, 1.54 and 0.38 kPa, largest |Δp′| 66.5, 9.1
+    // and 0.56 kPa, largest |ε_v| 1.0e-2, 9.6e-4 and 1.5e-5 for E = 80, 8 and 0.8 GPa.
+    let q_peak = peak_deviator(loose_constant_volume()).0;
+    let mut by_modulus = Vec::new();
+    for young_modulus in [8e9, 0.8e9] {
+        let mut config = loose_config(ExperimentKind::Undrained);
+        config.material.young_modulus = young_modulus;
+        by_modulus.push(gaps_to_constant_volume(&shear(&config, loose_sample())));
+    }
+    let built_in = gaps_to_constant_volume(loose_coupled());
+    let report = format!(
+        "largest |Δq|, |Δp′| (kPa) and |ε_v| against constant volume (peak {:.2} kPa): \
+         E = 80 GPa {:.2}, {:.2}, {:.1e}; 8 GPa {:.2}, {:.2}, {:.1e}; 0.8 GPa {:.2}, {:.2}, {:.1e}",
+        q_peak / 1e3,
+        built_in.0 / 1e3,
+        built_in.1 / 1e3,
+        built_in.2,
+        by_modulus[0].0 / 1e3,
+        by_modulus[0].1 / 1e3,
+        by_modulus[0].2,
+        by_modulus[1].0 / 1e3,
+        by_modulus[1].1 / 1e3,
+        by_modulus[1].2
+    );
+    eprintln!("{report}");
+    // Every gap closes as the fluid stiffens, ...
+    for (k, name) in [(0, "q"), (1, "p′"), (2, "ε_v")] {
+        let gap = |g: (f64, f64, f64)| [g.0, g.1, g.2][k];
+        assert!(
+            gap(built_in) > gap(by_modulus[0]) && gap(by_modulus[0]) > gap(by_modulus[1]),
+            "{name}: {report}"
+        );
+    }
+    // ... and with the fluid 100 times stiffer the coupled run is the constant-volume run
+    // to a few per cent of its peak.
+    let stiffest = by_modulus[1];
+    assert!(stiffest.0 < 0.05 * q_peak, "{report}");
+    assert!(stiffest.1 < 2e3, "{report}");
+    assert!(stiffest.2 < 1e-4, "{report}");
 }
 
 #[test]
