@@ -1001,7 +1001,7 @@ fn evaluate_slot<const BONDED: bool>(
 
 /// Room for `n` entries in `v`: when it must grow, to `n` and an eighth more, exactly, not
 /// by doubling (the candidate count moves by a few per rebuild).
-fn reserve_fitted<T>(v: &mut Vec<T>, n: usize) {
+pub(crate) fn reserve_fitted<T>(v: &mut Vec<T>, n: usize) {
     if n > v.capacity() {
         v.reserve_exact(n + n / 8 - v.len());
     }

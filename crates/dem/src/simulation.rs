@@ -955,9 +955,7 @@ impl<B: Boundary> Simulation<B> {
         // Into the buffer of the list before the last one: a rebuild allocates nothing.
         let mut pairs = self.contacts.take_candidate_buffer();
         let candidates = self.broad_phase.candidate_pairs();
-        if pairs.capacity() < candidates.len() {
-            pairs.reserve_exact(candidates.len() + candidates.len() / 8);
-        }
+        crate::contacts::reserve_fitted(&mut pairs, candidates.len());
         pairs.extend(
             candidates
                 .iter()

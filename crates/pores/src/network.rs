@@ -36,6 +36,26 @@ pub enum FaceClass {
     Pore,
 }
 
+/// Runs `|v| body`, or a generic function `f`, on `&mut` each per-slot array of [`Faces`]
+/// (arrays of different element types, hence a macro): the one list of them that
+/// `Faces::reserve_slot` and `Faces::trim` share.
+macro_rules! per_slot_arrays {
+    ($faces:expr, |$v:ident| $body:expr) => {{
+        per_slot_arrays!(@each $faces, |$v| $body; offset, len, live, class, walk_area,
+            polygon_area, area, centroid, bbox, host, pore_index, prev_pore_index,
+            geometric_class, created_in, retired_in);
+    }};
+    ($faces:expr, $f:ident) => {
+        per_slot_arrays!($faces, |v| $f(v))
+    };
+    (@each $faces:expr, |$v:ident| $body:expr; $($field:ident),*) => {
+        $({
+            let $v = &mut $faces.$field;
+            $body;
+        })*
+    };
+}
+
 /// Per-face data in slots. A slot is live, retired during the current update (its data
 /// still describes the previous step), or free for reuse.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
@@ -149,21 +169,7 @@ impl Faces {
 
     /// Room for one more slot in every per-slot array, grown by an eighth at a time.
     fn reserve_slot(&mut self) {
-        reserve_eighth(&mut self.offset, 1);
-        reserve_eighth(&mut self.len, 1);
-        reserve_eighth(&mut self.live, 1);
-        reserve_eighth(&mut self.class, 1);
-        reserve_eighth(&mut self.walk_area, 1);
-        reserve_eighth(&mut self.polygon_area, 1);
-        reserve_eighth(&mut self.area, 1);
-        reserve_eighth(&mut self.centroid, 1);
-        reserve_eighth(&mut self.bbox, 1);
-        reserve_eighth(&mut self.host, 1);
-        reserve_eighth(&mut self.pore_index, 1);
-        reserve_eighth(&mut self.prev_pore_index, 1);
-        reserve_eighth(&mut self.geometric_class, 1);
-        reserve_eighth(&mut self.created_in, 1);
-        reserve_eighth(&mut self.retired_in, 1);
+        per_slot_arrays!(self, |v| reserve_eighth(v, 1));
     }
 
     /// Entries of the walk pool that belong to live faces (the others are walks of
@@ -223,21 +229,7 @@ impl Faces {
         fit(&mut self.pool);
         fit(&mut self.pool_tail);
         fit(&mut self.pool_point);
-        fit(&mut self.offset);
-        fit(&mut self.len);
-        fit(&mut self.live);
-        fit(&mut self.class);
-        fit(&mut self.walk_area);
-        fit(&mut self.polygon_area);
-        fit(&mut self.area);
-        fit(&mut self.centroid);
-        fit(&mut self.bbox);
-        fit(&mut self.host);
-        fit(&mut self.pore_index);
-        fit(&mut self.prev_pore_index);
-        fit(&mut self.geometric_class);
-        fit(&mut self.created_in);
-        fit(&mut self.retired_in);
+        per_slot_arrays!(self, fit);
     }
 }
 
