@@ -62,7 +62,9 @@ impl SteadySolver {
     /// # Errors
     /// Conduit validation errors; [`FluidError::PoreOutOfRange`];
     /// [`FluidError::InvalidParameter`] for a non-finite prescribed pressure;
-    /// [`FluidError::NoFixedPressurePath`] if some cluster has no prescribed pore.
+    /// [`FluidError::NoFixedPressurePath`] if some cluster has no prescribed pore;
+    /// [`FluidError::LinearAlgebra`] for a system too large for the factor's 32-bit
+    /// indices.
     pub fn new(n_pores: usize, conduits: Vec<Conduit>, fixed: &[(usize, f64)]) -> Result<Self> {
         validate_conduits(n_pores, &conduits)?;
         let mut is_fixed = vec![false; n_pores];
@@ -86,7 +88,7 @@ impl SteadySolver {
             prescribed[pore] = p;
         }
         check_every_cluster_fixed(n_pores, &conduits, &is_fixed)?;
-        let pattern = Pattern::new(n_pores, &conduits, &is_fixed);
+        let pattern = Pattern::new(n_pores, &conduits, &is_fixed)?;
         Ok(Self {
             n_pores,
             conduits,

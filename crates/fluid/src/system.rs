@@ -55,7 +55,7 @@
 //! The bits do not depend on the thread count. Factors below
 //! `uplooking::PARALLEL_FACTOR_MIN_L_NNZ` entries are not grouped.
 //!
-//! faer 0.24 API used: `amd::order_maybe_unsorted` for a fresh ordering;
+//! faer 0.24 API used: `amd::order` for a fresh ordering (on 32-bit indices, [`FactorIndex`]);
 //! `simplicial::prefactorize_symbolic_cholesky` (elimination tree and column counts) once
 //! per analysis; `permute_self_adjoint_to_unsorted` (P A Pᵀ) at every numeric
 //! factorisation. The up-looking LLᵀ itself (which finds each row's pattern as it goes) is this crate's
@@ -95,6 +95,33 @@ use crate::uplooking::{self, PARALLEL_FACTOR_MIN_L_NNZ, Split, UpLookingWork};
 /// Marker for "no slot / not a free pore".
 pub(crate) const NONE: usize = usize::MAX;
 
+/// Index type of the pattern's and the factor's compressed arrays: row indices, column
+/// pointers, the elimination order and the column counts. 32 bits halve their memory and
+/// the index traffic of the ordering, the factorisation and the solves against `usize`
+/// (docs/fluid.md, "32-bit indices"). They bound the free rows by 2³¹ − 1 (the tree's
+/// parents are [`FactorSigned`]) and the stored entries of A and of L by 2³² − 1;
+/// [`Pattern::new`] and the analysis return [`FluidError::LinearAlgebra`] beyond.
+pub(crate) type FactorIndex = u32;
+
+/// The signed partner of [`FactorIndex`] that faer uses for elimination-tree parents
+/// (−1 for a root).
+pub(crate) type FactorSigned = i32;
+
+/// Most free rows the factor's indices allow.
+const MAX_FACTOR_ROWS: usize = FactorSigned::MAX as usize;
+
+/// Most stored entries (of A's upper triangle, or of L) the factor's indices allow.
+const MAX_FACTOR_ENTRIES: usize = FactorIndex::MAX as usize;
+
+/// The error for a system too large for the factor's 32-bit indices.
+fn too_large(what: &str, count: usize, allowed: usize) -> FluidError {
+    FluidError::LinearAlgebra {
+        message: format!(
+            "the free-pore system has {count} {what} (allowed: at most {allowed} for the factor's 32-bit indices)"
+        ),
+    }
+}
+
 /// A carried-over elimination order is kept while its factor holds at most this many
 /// times the entries per row of the last fresh AMD ordering's factor; beyond it a fresh
 /// AMD ordering is computed. Chosen by measurement (docs/fluid.md, "Changing topology"):
@@ -111,7 +138,7 @@ pub(crate) struct Pattern {
     /// Free row → pore.
     pub free_pores: Vec<usize>,
     /// Upper triangle including the diagonal; rows sorted within each column.
-    pub symbolic: SymbolicSparseColMat<usize>,
+    pub symbolic: SymbolicSparseColMat<FactorIndex>,
     /// Value slot of each free row's diagonal entry.
     pub diag_pos: Vec<usize>,
     /// Value slot of each conduit's off-diagonal entry, [`NONE`] unless both ends are free.
@@ -121,7 +148,11 @@ pub(crate) struct Pattern {
 impl Pattern {
     /// Builds the pattern for `n_pores` pores, the given conduits (already validated) and
     /// the fixed mask.
-    pub fn new(n_pores: usize, conduits: &[Conduit], fixed: &[bool]) -> Self {
+    ///
+    /// # Errors
+    /// [`FluidError::LinearAlgebra`] if the free rows or the stored entries exceed what
+    /// [`FactorIndex`] holds.
+    pub fn new(n_pores: usize, conduits: &[Conduit], fixed: &[bool]) -> Result<Self> {
         debug_assert_eq!(fixed.len(), n_pores);
         let mut free_index = vec![NONE; n_pores];
         let mut free_pores = Vec::with_capacity(n_pores);
@@ -132,6 +163,9 @@ impl Pattern {
             }
         }
         let n = free_pores.len();
+        if n > MAX_FACTOR_ROWS {
+            return Err(too_large("free rows", n, MAX_FACTOR_ROWS));
+        }
         // Upper-triangle entry (lo, hi) lives in column hi. Count, fill, then sort and
         // deduplicate each column (several conduits may join the same two pores).
         let mut count = vec![0usize; n + 1];
@@ -144,13 +178,21 @@ impl Pattern {
         for j in 0..n {
             count[j + 1] += count[j];
         }
-        let mut raw_rows = vec![0usize; count[n]];
+        // At most this many stored entries (before merging parallel conduits).
+        if count[n] + n > MAX_FACTOR_ENTRIES {
+            return Err(too_large(
+                "stored entries",
+                count[n] + n,
+                MAX_FACTOR_ENTRIES,
+            ));
+        }
+        let mut raw_rows = vec![0 as FactorIndex; count[n]];
         let mut next = count.clone();
         for c in conduits {
             let (a, b) = (free_index[c.pores[0]], free_index[c.pores[1]]);
             if a != NONE && b != NONE {
                 let col = a.max(b);
-                raw_rows[next[col]] = a.min(b);
+                raw_rows[next[col]] = a.min(b) as FactorIndex;
                 next[col] += 1;
             }
         }
@@ -161,16 +203,16 @@ impl Pattern {
         for j in 0..n {
             let rows = &mut raw_rows[count[j]..count[j + 1]];
             rows.sort_unstable();
-            let mut last = NONE;
+            let mut last = None;
             for &r in rows.iter() {
-                if r != last {
+                if Some(r) != last {
                     row_idx.push(r);
-                    last = r;
+                    last = Some(r);
                 }
             }
             diag_pos.push(row_idx.len());
-            row_idx.push(j);
-            col_ptr.push(row_idx.len());
+            row_idx.push(j as FactorIndex);
+            col_ptr.push(row_idx.len() as FactorIndex);
         }
         let conduit_pos = conduits
             .iter()
@@ -180,22 +222,22 @@ impl Pattern {
                     return NONE;
                 }
                 let (lo, hi) = (a.min(b), a.max(b));
-                let start = col_ptr[hi];
-                let rows = &row_idx[start..col_ptr[hi + 1]];
+                let start = col_ptr[hi] as usize;
+                let rows = &row_idx[start..col_ptr[hi + 1] as usize];
                 start
                     + rows
-                        .binary_search(&lo)
+                        .binary_search(&(lo as FactorIndex))
                         .expect("every free-free conduit has a slot in its column")
             })
             .collect();
         let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
-        Self {
+        Ok(Self {
             free_index,
             free_pores,
             symbolic,
             diag_pos,
             conduit_pos,
-        }
+        })
     }
 
     /// Number of free rows.
@@ -226,23 +268,23 @@ struct Factor {
     /// Whether the analysis below belongs to the current pattern and order.
     analysed: bool,
     /// The elimination order: position → free row, and its inverse.
-    perm_fwd: Vec<usize>,
-    perm_inv: Vec<usize>,
+    perm_fwd: Vec<FactorIndex>,
+    perm_inv: Vec<FactorIndex>,
     /// Upper triangle of P A Pᵀ, refilled from the assembled values at every numeric
     /// factorisation (faer's permutation, the one its `SymbolicCholesky` applies).
-    permuted_col_ptr: Vec<usize>,
-    permuted_row_idx: Vec<usize>,
+    permuted_col_ptr: Vec<FactorIndex>,
+    permuted_row_idx: Vec<FactorIndex>,
     permuted_values: Vec<f64>,
     /// Elimination tree and column counts of P A Pᵀ (computed once per analysis).
-    etree: Vec<isize>,
-    col_counts: Vec<usize>,
+    etree: Vec<FactorSigned>,
+    col_counts: Vec<FactorIndex>,
     /// Columns of L: pointers from the analysis, row indices and values from the numeric
     /// factorisation (diagonal first in each column). After a successful numeric
     /// factorisation the pointers and row indices move into `l_structure`, checked once,
     /// so the solves that follow (several per step in PCG) do not check them again.
-    l_col_ptr: Vec<usize>,
-    l_row_idx: Vec<usize>,
-    l_structure: Option<SymbolicSparseColMat<usize>>,
+    l_col_ptr: Vec<FactorIndex>,
+    l_row_idx: Vec<FactorIndex>,
+    l_structure: Option<SymbolicSparseColMat<FactorIndex>>,
     l_values: Vec<f64>,
     /// Right-hand side in elimination order during a solve.
     permuted_rhs: Vec<f64>,
@@ -304,7 +346,7 @@ impl Factor {
     fn l_nnz(&self) -> usize {
         match &self.l_structure {
             Some(structure) => structure.row_idx().len(),
-            None => self.l_col_ptr.last().copied().unwrap_or(0),
+            None => self.l_col_ptr.last().map_or(0, |&nnz| nnz as usize),
         }
     }
 
@@ -341,7 +383,7 @@ impl Factor {
     }
 
     /// Fills the upper triangle of P A Pᵀ from `a` (the values in the analysed layout).
-    fn permute(&mut self, a: SparseColMatRef<'_, usize, f64>) {
+    fn permute(&mut self, a: SparseColMatRef<'_, FactorIndex, f64>) {
         let n = self.perm_fwd.len();
         let perm = PermRef::new_checked(&self.perm_fwd, &self.perm_inv, n);
         permute_self_adjoint_to_unsorted(
@@ -396,7 +438,7 @@ impl Factor {
     /// holds for the tree. The numeric factorisation is [`Factor::numeric`].
     fn analyse(
         &mut self,
-        a: SparseColMatRef<'_, usize, f64>,
+        a: SparseColMatRef<'_, FactorIndex, f64>,
         order: &[usize],
         split: Option<Split>,
         max_l_nnz: f64,
@@ -407,10 +449,12 @@ impl Factor {
         self.open_structure();
         self.perm_fwd.clear();
         resize_fitted(&mut self.perm_fwd, n, 0);
-        self.perm_fwd.copy_from_slice(order);
+        for (position, &row) in self.perm_fwd.iter_mut().zip(order) {
+            *position = row as FactorIndex;
+        }
         resize_fitted(&mut self.perm_inv, n, 0);
         for (position, &row) in order.iter().enumerate() {
-            self.perm_inv[row] = position;
+            self.perm_inv[row] = position as FactorIndex;
         }
         resize_fitted(&mut self.permuted_col_ptr, n + 1, 0);
         resize_fitted(&mut self.permuted_row_idx, nnz, 0);
@@ -419,8 +463,8 @@ impl Factor {
         resize_fitted(&mut self.col_counts, n, 0);
         resize_fitted(&mut self.permuted_rhs, n, 0.0);
         self.reserve_workspace(StackReq::any_of(&[
-            permute_self_adjoint_scratch::<usize>(n),
-            simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(n, nnz),
+            permute_self_adjoint_scratch::<FactorIndex>(n),
+            simplicial::prefactorize_symbolic_cholesky_scratch::<FactorIndex>(n, nnz),
         ]));
         self.permute(a);
         simplicial::prefactorize_symbolic_cholesky(
@@ -437,14 +481,18 @@ impl Factor {
         );
         resize_fitted(&mut self.l_col_ptr, n + 1, 0);
         self.l_col_ptr[0] = 0;
+        // The column counts are summed in f64 first: their total may exceed what the
+        // indices hold, which then ends the analysis before any pointer wraps.
+        let total: f64 = self.col_counts.iter().map(|&c| f64::from(c)).sum();
+        if total > max_l_nnz.min(MAX_FACTOR_ENTRIES as f64) {
+            return None;
+        }
         let mut total = 0;
         for (next, &count) in self.l_col_ptr[1..].iter_mut().zip(&self.col_counts) {
             total += count;
             *next = total;
         }
-        if total as f64 > max_l_nnz {
-            return None;
-        }
+        let total = total as usize;
         resize_fitted(&mut self.l_row_idx, total, 0);
         resize_fitted(&mut self.l_values, total, 0.0);
         self.split = split.filter(|s| s.holds_for(&self.etree));
@@ -466,7 +514,7 @@ impl Factor {
     /// are permuted anew): row indices and values of L.
     fn refactorize(
         &mut self,
-        a: SparseColMatRef<'_, usize, f64>,
+        a: SparseColMatRef<'_, FactorIndex, f64>,
     ) -> std::result::Result<(), LltError> {
         debug_assert!(self.analysed);
         self.permute(a);
@@ -477,7 +525,7 @@ impl Factor {
     fn solve_in_place(&mut self, rhs: &mut [f64], par: Par) {
         let n = self.perm_fwd.len();
         for (x, &row) in self.permuted_rhs.iter_mut().zip(&self.perm_fwd) {
-            *x = rhs[row];
+            *x = rhs[row as usize];
         }
         let structure = self
             .l_structure
@@ -497,7 +545,7 @@ impl Factor {
             par,
         );
         for (&x, &row) in self.permuted_rhs.iter().zip(&self.perm_fwd) {
-            rhs[row] = x;
+            rhs[row as usize] = x;
         }
     }
 }
@@ -702,7 +750,7 @@ impl SpdSystem {
         self.factor.numeric_ready = false;
     }
 
-    fn matrix(&self) -> SparseColMatRef<'_, usize, f64> {
+    fn matrix(&self) -> SparseColMatRef<'_, FactorIndex, f64> {
         SparseColMatRef::new(self.pattern.symbolic.as_ref(), &self.values)
     }
 
@@ -726,7 +774,15 @@ impl SpdSystem {
             });
             if carried.is_none() {
                 let mut order = self.amd_order()?;
-                self.factor.analyse(matrix, &order, None, f64::INFINITY);
+                let l_nnz_allowed = self.factor.analyse(matrix, &order, None, f64::INFINITY);
+                if l_nnz_allowed.is_none() {
+                    self.order = None;
+                    return Err(too_large(
+                        "factor entries in its fill-reducing order",
+                        self.factor.col_counts.iter().map(|&c| c as usize).sum(),
+                        MAX_FACTOR_ENTRIES,
+                    ));
+                }
                 self.amd_fill_per_row = self.factor.l_nnz() as f64 / n as f64;
                 self.amd_count += 1;
                 // Same tree and fill, grouped for the two-thread factorisation.
@@ -798,16 +854,17 @@ impl SpdSystem {
     }
 
     /// A fresh AMD ordering of the current pattern (free rows, first eliminated first).
+    ///
+    /// The pattern's columns are sorted and free of duplicates, so faer's `amd::order`
+    /// takes it as it is (`order_maybe_unsorted` would first copy it sorted: the same
+    /// pattern, so the same order).
     fn amd_order(&self) -> Result<Vec<usize>> {
         let n = self.pattern.n();
         let a = self.pattern.symbolic.as_ref();
-        let mut fwd = vec![0usize; n];
-        let mut inv = vec![0usize; n];
-        let mut buffer = MemBuffer::new(amd::order_maybe_unsorted_scratch::<usize>(
-            n,
-            a.compute_nnz(),
-        ));
-        amd::order_maybe_unsorted(
+        let mut fwd = vec![0 as FactorIndex; n];
+        let mut inv = vec![0 as FactorIndex; n];
+        let mut buffer = MemBuffer::new(amd::order_scratch::<FactorIndex>(n, a.compute_nnz()));
+        amd::order(
             &mut fwd,
             &mut inv,
             a,
@@ -817,7 +874,7 @@ impl SpdSystem {
         .map_err(|e| FluidError::LinearAlgebra {
             message: format!("{e:?}"),
         })?;
-        Ok(fwd)
+        Ok(fwd.into_iter().map(|row| row as usize).collect())
     }
 
     /// Solves A x = rhs in place with the current factorisation ([`SpdSystem::factorize`]
@@ -853,8 +910,8 @@ impl SpdSystem {
         for j in 0..self.pattern.n() {
             let xj = x[j];
             let (mut acc, mut acc_abs) = (0.0, 0.0);
-            for k in col_ptr[j]..col_ptr[j + 1] {
-                let i = row_idx[k];
+            for k in col_ptr[j] as usize..col_ptr[j + 1] as usize {
+                let i = row_idx[k] as usize;
                 let v = val[k];
                 if i == j {
                     acc += v * xj;
@@ -1217,10 +1274,10 @@ mod tests {
         // so nothing of an earlier, larger factor may leak into a later solution.
         let sizes = [(6, 6), (3, 3), (9, 8), (5, 5), (9, 9), (2, 7)];
         let (n0, c0, _) = lattice(sizes[0].0, sizes[0].1);
-        let mut reused = SpdSystem::new(Pattern::new(n0, &c0, &vec![false; n0]), Par::Seq);
+        let mut reused = SpdSystem::new(Pattern::new(n0, &c0, &vec![false; n0]).unwrap(), Par::Seq);
         for &(nx, ny) in &sizes {
             let (n, conduits, k) = lattice(nx, ny);
-            let pattern = || Pattern::new(n, &conduits, &vec![false; n]);
+            let pattern = || Pattern::new(n, &conduits, &vec![false; n]).unwrap();
             reused.set_pattern_tracked(pattern(), None);
             let mut fresh = SpdSystem::new(pattern(), Par::Seq);
             let from_reused = solve(&mut reused, n, &conduits, &k);
@@ -1233,7 +1290,10 @@ mod tests {
     #[test]
     fn a_system_that_is_not_positive_definite_is_a_typed_error_and_a_valid_one_then_factorises() {
         let (n, conduits, k) = lattice(4, 3);
-        let mut system = SpdSystem::new(Pattern::new(n, &conduits, &vec![false; n]), Par::Seq);
+        let mut system = SpdSystem::new(
+            Pattern::new(n, &conduits, &vec![false; n]).unwrap(),
+            Par::Seq,
+        );
         // A strongly negative storage term on one row makes A indefinite.
         system.assemble(
             |row| if row == 5 { -100.0 } else { 1.0 },
@@ -1256,7 +1316,7 @@ mod tests {
         assert!(system.has_factor());
     }
     /// The factor's current permuted matrix (upper triangle of P A Pᵀ).
-    fn permuted_matrix(f: &Factor) -> SparseColMatRef<'_, usize, f64> {
+    fn permuted_matrix(f: &Factor) -> SparseColMatRef<'_, FactorIndex, f64> {
         let n = f.perm_fwd.len();
         let structure = SymbolicSparseColMatRef::new_unsorted_checked(
             n,
@@ -1273,16 +1333,16 @@ mod tests {
         let n = f.perm_fwd.len();
         let permuted = permuted_matrix(f);
         let l_col_ptr = f.l_structure.as_ref().unwrap().col_ptr().to_vec();
-        let nnz = l_col_ptr[n];
-        let (mut values, mut row_idx) = (vec![0.0; nnz], vec![0usize; nnz]);
+        let nnz = l_col_ptr[n] as usize;
+        let (mut values, mut row_idx) = (vec![0.0; nnz], vec![0 as FactorIndex; nnz]);
         let mut stack = MemBuffer::new(StackReq::any_of(&[
-            simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(
+            simplicial::prefactorize_symbolic_cholesky_scratch::<FactorIndex>(
                 n,
                 f.permuted_row_idx.len(),
             ),
-            simplicial::factorize_simplicial_numeric_llt_scratch::<usize, f64>(n),
+            simplicial::factorize_simplicial_numeric_llt_scratch::<FactorIndex, f64>(n),
         ]));
-        let (mut etree, mut counts) = (vec![0isize; n], vec![0usize; n]);
+        let (mut etree, mut counts) = (vec![0 as FactorSigned; n], vec![0 as FactorIndex; n]);
         let etree = simplicial::prefactorize_symbolic_cholesky(
             &mut etree,
             &mut counts,
@@ -1290,7 +1350,7 @@ mod tests {
             MemStack::new(&mut stack),
         );
         assert_eq!(etree.into_inner(), &f.etree[..]);
-        simplicial::factorize_simplicial_numeric_llt_with_row_idx::<usize, f64>(
+        simplicial::factorize_simplicial_numeric_llt_with_row_idx::<FactorIndex, f64>(
             &mut values,
             &mut row_idx,
             &l_col_ptr,
@@ -1308,7 +1368,10 @@ mod tests {
     /// pool of `threads`; returns the system.
     fn large_lattice_on(threads: usize) -> (SpdSystem, usize, Vec<Conduit>, Vec<f64>) {
         let (n, conduits, k) = lattice(70, 70);
-        let mut system = SpdSystem::new(Pattern::new(n, &conduits, &vec![false; n]), Par::Seq);
+        let mut system = SpdSystem::new(
+            Pattern::new(n, &conduits, &vec![false; n]).unwrap(),
+            Par::Seq,
+        );
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -1348,7 +1411,8 @@ mod tests {
         let f = &mut one.factor;
         let n = f.perm_fwd.len();
         let col_ptr = f.l_structure.as_ref().unwrap().col_ptr().to_vec();
-        let (mut values, mut row_idx) = (vec![0.0; col_ptr[n]], vec![0usize; col_ptr[n]]);
+        let nnz = col_ptr[n] as usize;
+        let (mut values, mut row_idx) = (vec![0.0; nnz], vec![0 as FactorIndex; nnz]);
         uplooking::factorize(
             &mut values,
             &mut row_idx,
@@ -1393,7 +1457,10 @@ mod tests {
         });
         k.push(2.5);
         let previous: Vec<usize> = (0..n).collect();
-        system.set_pattern_tracked(Pattern::new(n, &conduits, &vec![false; n]), Some(&previous));
+        system.set_pattern_tracked(
+            Pattern::new(n, &conduits, &vec![false; n]).unwrap(),
+            Some(&previous),
+        );
         assert_eq!(system.split, Some(split), "carried with the identity map");
         assert_eq!(position_of(a, system.order.as_ref().unwrap()), Some(0));
         let pool = rayon::ThreadPoolBuilder::new()

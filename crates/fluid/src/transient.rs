@@ -342,7 +342,8 @@ impl Fluid {
     ///
     /// # Errors
     /// [`FluidError::InvalidParameter`] for B_f, μ, t or solver options out of range;
-    /// conduit-law errors from [`ConduitLaw::conductances`].
+    /// conduit-law errors from [`ConduitLaw::conductances`]; [`FluidError::LinearAlgebra`]
+    /// for an implicit system too large for the factor's 32-bit indices.
     pub fn new(network: Network, params: FluidParams, options: SolverOptions) -> Result<Self> {
         params.validate()?;
         options.validate()?;
@@ -372,7 +373,7 @@ impl Fluid {
             work_x: Vec::new(),
             cg: CgWork::default(),
         };
-        fluid.rebuild_pattern();
+        fluid.rebuild_pattern()?;
         Ok(fluid)
     }
 
@@ -384,18 +385,34 @@ impl Fluid {
         )
     }
 
-    fn rebuild_pattern(&mut self) -> PatternChange {
-        self.rebuild_pattern_tracked(None)
+    /// The implicit system's pattern on `network`, or `None` for the explicit scheme (which
+    /// has no system). Built before any state changes, so that a network too large for the
+    /// factor's indices leaves the fluid as it was.
+    fn pattern_for(&self, network: &Network) -> Result<Option<Pattern>> {
+        if !matches!(self.options.scheme, TimeScheme::Implicit(_)) {
+            return Ok(None);
+        }
+        Pattern::new(network.n_pores(), network.conduits(), network.drained()).map(Some)
     }
 
-    fn rebuild_pattern_tracked(&mut self, previous: Option<&[usize]>) -> PatternChange {
+    fn rebuild_pattern(&mut self) -> Result<PatternChange> {
+        let pattern = self.pattern_for(&self.network)?;
+        Ok(self.install_pattern(pattern, None))
+    }
+
+    /// Installs the pattern of the current network (`None`: explicit scheme), carrying the
+    /// elimination order over through `previous` (new pore → old pore) when given.
+    fn install_pattern(
+        &mut self,
+        pattern: Option<Pattern>,
+        previous: Option<&[usize]>,
+    ) -> PatternChange {
         let n = self.network.n_pores();
-        if !matches!(self.options.scheme, TimeScheme::Implicit(_)) {
+        let Some(pattern) = pattern else {
             self.system = None;
             self.work_u.resize(n, 0.0);
             return PatternChange::Rebuilt;
-        }
-        let pattern = Pattern::new(n, self.network.conduits(), self.network.drained());
+        };
         let n_free = pattern.n();
         let change = match &mut self.system {
             Some(system) => {
@@ -544,7 +561,9 @@ impl Fluid {
     /// total Σ w over all pores (as the pore-group transfer does).
     ///
     /// # Errors
-    /// Length and value checks of w; conduit-law errors. On error `self` is unchanged.
+    /// Length and value checks of w; conduit-law errors; [`FluidError::LinearAlgebra`] for
+    /// an implicit system too large for the factor's 32-bit indices (more than 2³¹ − 1
+    /// undrained pores or 2³² − 1 stored entries). On error `self` is unchanged.
     pub fn replace_network(
         &mut self,
         network: Network,
@@ -592,6 +611,7 @@ impl Fluid {
             network.conduits().iter().map(|c| c.length),
             self.params.viscosity,
         )?;
+        let pattern = self.pattern_for(&network)?;
         if let Some(law) = conduit_law {
             self.params.conduit_law = law;
         }
@@ -620,7 +640,7 @@ impl Fluid {
         }
         self.network = network;
         self.conductances = conductances;
-        Ok(self.rebuild_pattern_tracked(previous))
+        Ok(self.install_pattern(pattern, previous))
     }
 
     /// Replaces the conduit law (e.g. a new diameter) and recomputes the conductances.
@@ -1107,7 +1127,7 @@ impl<'de> Deserialize<'de> for Fluid {
             work_x: Vec::new(),
             cg: CgWork::default(),
         };
-        fluid.rebuild_pattern();
+        fluid.rebuild_pattern().map_err(D::Error::custom)?;
         // The warm start is part of the state: a CG solve started elsewhere would converge
         // to other bits.
         if state.work_u.len() != fluid.work_u.len() {

@@ -34,7 +34,7 @@
 //! can break that property; the factorisation then runs in one piece. Whether a split is
 //! used depends on the tree only, never on the thread count.
 
-use crate::system::resize_fitted;
+use crate::system::{FactorIndex, FactorSigned, resize_fitted};
 use faer::sparse::SparseColMatRef;
 
 /// Orders whose factor has fewer entries than this are not grouped, so they factorise in
@@ -58,13 +58,13 @@ pub struct Split {
 impl Split {
     /// Whether the two groups are unions of whole subtrees of `etree` (parents by
     /// position, −1 for a root), i.e. no parent link runs from one group into the other.
-    pub fn holds_for(&self, etree: &[isize]) -> bool {
+    pub fn holds_for(&self, etree: &[FactorSigned]) -> bool {
         let (a, b) = (self.first_end, self.second_end);
         if !(a <= b && b <= etree.len()) {
             return false;
         }
-        let in_second = |p: isize| p >= 0 && (a..b).contains(&(p as usize));
-        let in_first = |p: isize| p >= 0 && (p as usize) < a;
+        let in_second = |p: FactorSigned| p >= 0 && (a..b).contains(&(p as usize));
+        let in_first = |p: FactorSigned| p >= 0 && (p as usize) < a;
         etree[..a].iter().all(|&p| !in_second(p)) && etree[a..b].iter().all(|&p| !in_first(p))
     }
 
@@ -80,8 +80,8 @@ impl Split {
 
 /// Estimated work of column j of L: the up-looking factorisation touches each entry of a
 /// column once per later entry of it, so about count².
-fn column_work(count: usize) -> f64 {
-    let c = count as f64;
+fn column_work(count: FactorIndex) -> f64 {
+    let c = f64::from(count);
     c * c
 }
 
@@ -96,9 +96,9 @@ fn column_work(count: usize) -> f64 {
 /// groups. Within each group and in the top the nodes keep their relative order, so every
 /// node still comes after its descendants.
 pub fn group_subtrees(
-    order: &[usize],
-    etree: &[isize],
-    col_counts: &[usize],
+    order: &[FactorIndex],
+    etree: &[FactorSigned],
+    col_counts: &[FactorIndex],
 ) -> Option<(Vec<usize>, Split)> {
     let n = etree.len();
     if n < 2 {
@@ -165,7 +165,7 @@ pub fn group_subtrees(
     }
     let mut grouped = Vec::with_capacity(n);
     for g in 0..3u8 {
-        grouped.extend((0..n).filter(|&j| group[j] == g).map(|j| order[j]));
+        grouped.extend((0..n).filter(|&j| group[j] == g).map(|j| order[j] as usize));
     }
     let first_end = group.iter().filter(|&&g| g == 0).count();
     let second_end = first_end + group.iter().filter(|&&g| g == 1).count();
@@ -241,10 +241,10 @@ pub struct NonPositivePivot {
 /// by the order of rounding in the top rows.
 pub fn factorize(
     l_values: &mut [f64],
-    l_row_idx: &mut [usize],
-    l_col_ptr: &[usize],
-    etree: &[isize],
-    a: SparseColMatRef<'_, usize, f64>,
+    l_row_idx: &mut [FactorIndex],
+    l_col_ptr: &[FactorIndex],
+    etree: &[FactorSigned],
+    a: SparseColMatRef<'_, FactorIndex, f64>,
     split: Option<Split>,
     work: &mut UpLookingWork,
 ) -> Result<(), NonPositivePivot> {
@@ -255,13 +255,15 @@ pub fn factorize(
     resize_fitted(&mut work.visited, n, -1);
     resize_fitted(&mut work.reach, n, 0);
     resize_fitted(&mut work.next_in_column, n, 0);
-    work.next_in_column.copy_from_slice(&l_col_ptr[..n]);
+    for (next, &start) in work.next_in_column.iter_mut().zip(l_col_ptr) {
+        *next = start as usize;
+    }
     let Some(split) = split else {
         return Rows::whole(l_col_ptr, etree, a, work, l_row_idx, l_values).factorize(0..n);
     };
     debug_assert!(split.holds_for(etree));
     let (a_end, b_end) = (split.first_end, split.second_end);
-    let (l_a, l_b) = (l_col_ptr[a_end], l_col_ptr[b_end]);
+    let (l_a, l_b) = (l_col_ptr[a_end] as usize, l_col_ptr[b_end] as usize);
     let top = n - b_end;
     let [partials1, partials2] = &mut work.partials;
     partials1.reset(top);
@@ -328,25 +330,25 @@ pub fn factorize(
 struct Rows<'a> {
     base: usize,
     l_base: usize,
-    l_col_ptr: &'a [usize],
-    etree: &'a [isize],
-    a: SparseColMatRef<'a, usize, f64>,
+    l_col_ptr: &'a [FactorIndex],
+    etree: &'a [FactorSigned],
+    a: SparseColMatRef<'a, FactorIndex, f64>,
     x: &'a mut [f64],
     visited: &'a mut [isize],
     reach: &'a mut [usize],
     next_in_column: &'a mut [usize],
-    l_row_idx: &'a mut [usize],
+    l_row_idx: &'a mut [FactorIndex],
     l_values: &'a mut [f64],
 }
 
 impl<'a> Rows<'a> {
     /// The whole factor as one piece.
     fn whole(
-        l_col_ptr: &'a [usize],
-        etree: &'a [isize],
-        a: SparseColMatRef<'a, usize, f64>,
+        l_col_ptr: &'a [FactorIndex],
+        etree: &'a [FactorSigned],
+        a: SparseColMatRef<'a, FactorIndex, f64>,
         work: &'a mut UpLookingWork,
-        l_row_idx: &'a mut [usize],
+        l_row_idx: &'a mut [FactorIndex],
         l_values: &'a mut [f64],
     ) -> Self {
         Self {
@@ -375,6 +377,7 @@ impl<'a> Rows<'a> {
             self.reach[len] = i;
             len += 1;
             self.visited[i - self.base] = mark;
+            // A root's −1 becomes usize::MAX, past every limit.
             i = self.etree[i] as usize;
         }
         self.reach.copy_within(..len, start - len);
@@ -389,6 +392,7 @@ impl<'a> Rows<'a> {
             .iter()
             .zip(self.a.val_of_col(k))
         {
+            let i = i as usize;
             if keep(i) {
                 self.x[i - self.base] += aik;
             }
@@ -406,7 +410,7 @@ impl<'a> Rows<'a> {
         mut beyond: impl FnMut(usize, f64),
     ) -> f64 {
         let (base, l_base) = (self.base, self.l_base);
-        let j_start = self.l_col_ptr[j];
+        let j_start = self.l_col_ptr[j] as usize;
         let slot = &mut self.next_in_column[j - base];
         *slot += 1;
         let row_pos = *slot;
@@ -419,6 +423,7 @@ impl<'a> Rows<'a> {
             .iter()
             .zip(&self.l_values[range])
         {
+            let i = i as usize;
             if !SPLIT || i < limit {
                 self.x[i - base] -= lij * lkj;
             } else {
@@ -426,14 +431,14 @@ impl<'a> Rows<'a> {
             }
         }
         self.l_values[row_pos - l_base] = lkj;
-        self.l_row_idx[row_pos - l_base] = k;
+        self.l_row_idx[row_pos - l_base] = k as FactorIndex;
         lkj
     }
 
     /// Row k's pivot from what is left of its diagonal, `d`.
     fn pivot(&mut self, k: usize, d: f64) -> Result<(), NonPositivePivot> {
-        let k_start = self.l_col_ptr[k] - self.l_base;
-        self.l_row_idx[k_start] = k;
+        let k_start = self.l_col_ptr[k] as usize - self.l_base;
+        self.l_row_idx[k_start] = k as FactorIndex;
         // Also a NaN pivot.
         if d.is_nan() || d <= 0.0 {
             return Err(NonPositivePivot { index: k + 1 });
@@ -450,6 +455,7 @@ impl<'a> Rows<'a> {
             let mut start = self.reach.len();
             let a = self.a;
             for &i in a.row_idx_of_col_raw(k) {
+                let i = i as usize;
                 if i < k {
                     start = self.walk(i, mark, usize::MAX, start).0;
                 }
@@ -483,6 +489,7 @@ impl<'a> Rows<'a> {
             let mut start = self.reach.len();
             let a = self.a;
             for &i in a.row_idx_of_col_raw(k) {
+                let i = i as usize;
                 if (base..end).contains(&i) {
                     let (new_start, stop) = self.walk(i, mark, end, start);
                     start = new_start;
@@ -519,12 +526,17 @@ impl<'a> Rows<'a> {
             self.visited[k] = mark;
             let mut start = self.reach.len();
             let a = self.a;
-            let a_top = a.row_idx_of_col_raw(k).iter().filter(|&&i| i >= b);
+            let a_top = a
+                .row_idx_of_col_raw(k)
+                .iter()
+                .map(|&i| i as usize)
+                .filter(|&i| i >= b);
             let exits = partials[0]
                 .exits_of(r)
                 .iter()
-                .chain(partials[1].exits_of(r));
-            for i in a_top.chain(exits).copied() {
+                .chain(partials[1].exits_of(r))
+                .copied();
+            for i in a_top.chain(exits) {
                 if i < k {
                     start = self.walk(i, mark, usize::MAX, start).0;
                 }
