@@ -65,9 +65,10 @@ pub enum Preparation {
 pub enum FloaterRemoval {
     /// Every floater (sample A, the loosest).
     All,
-    /// Leave at most two floaters in each pore (sample B).
+    /// Remove up to two floaters from each pore (sample B: the thesis' "removing two
+    /// floaters per void"), the lowest-numbered first.
     TwoPerPore,
-    /// Leave at most one floater in each pore (sample C).
+    /// Remove up to one floater from each pore (sample C).
     OnePerPore,
     /// Keep every floater (sample D).
     None,

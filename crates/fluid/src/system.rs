@@ -166,14 +166,20 @@ impl Pattern {
         if n > MAX_FACTOR_ROWS {
             return Err(too_large("free rows", n, MAX_FACTOR_ROWS));
         }
-        // Upper-triangle entry (lo, hi) lives in column hi. Count, fill, then sort and
-        // deduplicate each column (several conduits may join the same two pores).
+        // Upper-triangle entry (lo, hi) lives in column hi. Each conduit's free ends are
+        // looked up once; the columns are counted, filled with (lo, conduit) keys, then
+        // sorted (by row, ties by conduit) and deduplicated (several conduits may join the
+        // same two pores), which gives every conduit its value slot on the way.
+        let ends: Vec<Option<(FactorIndex, FactorIndex)>> = conduits
+            .iter()
+            .map(|c| {
+                let (a, b) = (free_index[c.pores[0]], free_index[c.pores[1]]);
+                (a != NONE && b != NONE).then(|| (a.min(b) as FactorIndex, a.max(b) as FactorIndex))
+            })
+            .collect();
         let mut count = vec![0usize; n + 1];
-        for c in conduits {
-            let (a, b) = (free_index[c.pores[0]], free_index[c.pores[1]]);
-            if a != NONE && b != NONE {
-                count[a.max(b) + 1] += 1;
-            }
+        for &(_, hi) in ends.iter().flatten() {
+            count[hi as usize + 1] += 1;
         }
         for j in 0..n {
             count[j + 1] += count[j];
@@ -186,50 +192,36 @@ impl Pattern {
                 MAX_FACTOR_ENTRIES,
             ));
         }
-        let mut raw_rows = vec![0 as FactorIndex; count[n]];
+        let mut keys = vec![0u64; count[n]];
         let mut next = count.clone();
-        for c in conduits {
-            let (a, b) = (free_index[c.pores[0]], free_index[c.pores[1]]);
-            if a != NONE && b != NONE {
-                let col = a.max(b);
-                raw_rows[next[col]] = a.min(b) as FactorIndex;
+        for (conduit, end) in ends.iter().enumerate() {
+            if let &Some((lo, hi)) = end {
+                let col = hi as usize;
+                keys[next[col]] = (u64::from(lo) << 32) | conduit as u64;
                 next[col] += 1;
             }
         }
         let mut col_ptr = Vec::with_capacity(n + 1);
-        let mut row_idx = Vec::with_capacity(raw_rows.len() + n);
+        let mut row_idx = Vec::with_capacity(keys.len() + n);
         let mut diag_pos = Vec::with_capacity(n);
+        let mut conduit_pos = vec![NONE; conduits.len()];
         col_ptr.push(0);
         for j in 0..n {
-            let rows = &mut raw_rows[count[j]..count[j + 1]];
-            rows.sort_unstable();
+            let column = &mut keys[count[j]..count[j + 1]];
+            column.sort_unstable();
             let mut last = None;
-            for &r in rows.iter() {
-                if Some(r) != last {
-                    row_idx.push(r);
-                    last = Some(r);
+            for &key in column.iter() {
+                let row = (key >> 32) as FactorIndex;
+                if Some(row) != last {
+                    row_idx.push(row);
+                    last = Some(row);
                 }
+                conduit_pos[(key & u64::from(u32::MAX)) as usize] = row_idx.len() - 1;
             }
             diag_pos.push(row_idx.len());
             row_idx.push(j as FactorIndex);
             col_ptr.push(row_idx.len() as FactorIndex);
         }
-        let conduit_pos = conduits
-            .iter()
-            .map(|c| {
-                let (a, b) = (free_index[c.pores[0]], free_index[c.pores[1]]);
-                if a == NONE || b == NONE {
-                    return NONE;
-                }
-                let (lo, hi) = (a.min(b), a.max(b));
-                let start = col_ptr[hi] as usize;
-                let rows = &row_idx[start..col_ptr[hi + 1] as usize];
-                start
-                    + rows
-                        .binary_search(&(lo as FactorIndex))
-                        .expect("every free-free conduit has a slot in its column")
-            })
-            .collect();
         let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
         Ok(Self {
             free_index,
