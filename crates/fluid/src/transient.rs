@@ -207,8 +207,11 @@ impl Default for TimeScheme {
 pub struct SolverOptions {
     /// Time integrator.
     pub scheme: TimeScheme,
-    /// Threads for the sparse factorisation: 1 = sequential (the default; best below
-    /// ~10⁵ pores), 0 = all rayon threads, n = n threads.
+    /// Parallelism handed to faer's sparse triangular solves: 1 = sequential (the
+    /// default), 0 = all rayon threads, n = n threads. faer 0.24 runs those solves
+    /// sequentially whatever it is given, so this changes neither the results nor the
+    /// threads used today. The factorisation splits into two subtree groups on the
+    /// caller's rayon pool regardless (docs/fluid.md, "Two-thread factorisation").
     pub threads: usize,
 }
 
