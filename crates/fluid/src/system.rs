@@ -473,18 +473,16 @@ impl Factor {
         );
         resize_fitted(&mut self.l_col_ptr, n + 1, 0);
         self.l_col_ptr[0] = 0;
-        // The column counts are summed in f64 first: their total may exceed what the
-        // indices hold, which then ends the analysis before any pointer wraps.
-        let total: f64 = self.col_counts.iter().map(|&c| f64::from(c)).sum();
-        if total > max_l_nnz.min(MAX_FACTOR_ENTRIES as f64) {
+        // Summed in usize: past what the indices hold the pointers are wrong, but the
+        // analysis then ends here, unused.
+        let mut total = 0usize;
+        for (next, &count) in self.l_col_ptr[1..].iter_mut().zip(&self.col_counts) {
+            total += count as usize;
+            *next = total as FactorIndex;
+        }
+        if total as f64 > max_l_nnz || total > MAX_FACTOR_ENTRIES {
             return None;
         }
-        let mut total = 0;
-        for (next, &count) in self.l_col_ptr[1..].iter_mut().zip(&self.col_counts) {
-            total += count;
-            *next = total;
-        }
-        let total = total as usize;
         resize_fitted(&mut self.l_row_idx, total, 0);
         resize_fitted(&mut self.l_values, total, 0.0);
         self.split = split.filter(|s| s.holds_for(&self.etree));

@@ -27,7 +27,7 @@ use poredem_geometry::{Crossings, Ellipse, contact, crossings, segment_crossings
 
 use rayon::prelude::*;
 
-use crate::network::{FaceClass, PoreNetwork};
+use crate::network::{FaceClass, PoreNetwork, reserve_eighth};
 
 /// A face against the ring whose area is at most this fraction of its first particle's
 /// is a pocket at the moment of closing (the particle's outline through a ring vertex):
@@ -132,14 +132,13 @@ pub(crate) struct AreaScratch {
 
 impl AreaScratch {
     /// Room for `n` visits and `n_slots` faces; entries are overwritten, not cleared.
-    /// The buffers grow to an eighth more than asked, exactly, not by doubling: the live
-    /// visits grow by a few at a time over a run.
+    /// The capacities grow to an eighth more than asked (`reserve_eighth`), not by
+    /// doubling: the live visits grow by a few at a time over a run.
     fn reserve(&mut self, n: usize, n_slots: usize) {
         fn grow<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
             if v.len() < n {
-                let target = n + n / 8;
-                v.reserve_exact(target - v.len());
-                v.resize(target, fill);
+                reserve_eighth(v, n - v.len());
+                v.resize(n, fill);
             }
         }
         grow(&mut self.cross, n, 0.0);
