@@ -24,7 +24,10 @@
 //! 3. **stiffness** — on a topology change (and every [`STIFFNESS_REFRESH_STEPS`]) the
 //!    fluid stiffness `k_f = Σ B_f ℓ² t / A` per particle becomes the DEM's extra
 //!    stiffness and Δt is recomputed (SPEC §9), so the coupled run is stable by
-//!    construction; this comes before the flow so that fluid and DEM advance by the same Δt;
+//!    construction; this comes before the flow so that fluid and DEM advance by the same Δt.
+//!    On a topology change `k_f` is computed in stage 2's second branch, after the load
+//!    plan, from the pore areas and drained labels the fluid is taking (the same bits as
+//!    computing it from the fluid afterwards);
 //! 4. **flow** — every `flow_interval` steps one implicit step of the accumulated time
 //!    (sub-cycling amortises the factorisation; between flow steps each pore is locally
 //!    undrained, which is exact for w);
@@ -357,11 +360,17 @@ impl PoreFluidCoupling {
         let topology_changed = !self.appeared.is_empty()
             || !self.vanished.is_empty()
             || !self.network.transition().is_identity();
-        // The fluid takes the new network while the exposed arcs are gathered and the load
-        // plan is built: both read the pore network only and write disjoint state, so on a
-        // pool of two or more threads they run side by side, with the same bits as in
-        // sequence (each branch is sequential and reads the same inputs).
+        // The fluid takes the new network while the exposed arcs are gathered, the load
+        // plan is built and, on a topology change, the fluid stiffness is computed from
+        // the areas and drained labels the fluid is being given: the branches read the
+        // pore network only and write disjoint state, so on a pool of two or more threads
+        // they run side by side, with the same bits as in sequence (each branch is
+        // sequential and reads the same inputs).
         self.gather_boundary(simulation);
+        let stiffness_constants = topology_changed.then(|| {
+            let params = self.fluid.params();
+            (params.bulk_modulus, params.thickness)
+        });
         let Self {
             network,
             fluid,
@@ -399,20 +408,35 @@ impl PoreFluidCoupling {
             || {
                 let start = Instant::now();
                 let result =
-                    plan_loads(network, shapes, segment_centres, boundary_chain, load_plan);
+                    plan_loads(network, shapes, segment_centres, boundary_chain, load_plan)
+                        .and_then(|()| {
+                            stiffness_constants
+                                .map(|(bulk_modulus, thickness)| {
+                                    network_stiffness(
+                                        network,
+                                        drainage,
+                                        load_plan,
+                                        bulk_modulus,
+                                        thickness,
+                                    )
+                                })
+                                .transpose()
+                        });
                 (result, start.elapsed())
             },
         );
         timers.transfer += transfer.1;
         timers.loads += plan.1;
         transfer.0?;
-        plan.0?;
+        let new_stiffness = plan.0?;
 
         // The stiffness (and with it Δt) is refreshed before the flow step, so the flow
         // advances by the Δt this DEM step integrates with and the two clocks agree.
         let start = Instant::now();
         self.steps_since_stiffness += 1;
-        if topology_changed || self.steps_since_stiffness >= STIFFNESS_REFRESH_STEPS {
+        if let Some(stiffness) = new_stiffness {
+            self.install_stiffness(simulation, stiffness)?;
+        } else if self.steps_since_stiffness >= STIFFNESS_REFRESH_STEPS {
             self.refresh_stiffness(simulation)?;
         }
         self.timers.loads += start.elapsed();
@@ -481,10 +505,20 @@ impl PoreFluidCoupling {
         &mut self,
         simulation: &mut Simulation<B>,
     ) -> Result<(), DriverError> {
-        self.stiffness = self.fluid.fluid_stiffness(
+        let stiffness = self.fluid.fluid_stiffness(
             self.load_plan.arcs(),
             self.load_plan.reference_points().len(),
         )?;
+        self.install_stiffness(simulation, stiffness)
+    }
+
+    /// Makes `stiffness` the DEM's extra stiffness and recomputes Δt.
+    fn install_stiffness<B: Boundary>(
+        &mut self,
+        simulation: &mut Simulation<B>,
+        stiffness: FluidStiffness,
+    ) -> Result<(), DriverError> {
+        self.stiffness = stiffness;
         let n = self.shapes.len();
         simulation
             .extra_stiffness_mut()
@@ -610,6 +644,33 @@ fn plan_loads(
         network.pore_areas().len(),
     )?;
     Ok(())
+}
+
+/// The fluid stiffness of the arcs in `plan` on the pores of `network`, with the areas and
+/// drained labels [`fluid_network`] gives the fluid (so the same bits as
+/// [`Fluid::fluid_stiffness`] once the fluid has taken that network), computed without the
+/// fluid so that it can run beside the transfer.
+fn network_stiffness(
+    network: &PoreNetwork,
+    drainage: &[DrainedBoundary],
+    plan: &LoadPlan,
+    bulk_modulus: f64,
+    thickness: f64,
+) -> Result<FluidStiffness, DriverError> {
+    let areas = network.pore_areas();
+    let drained = if drainage.is_empty() {
+        vec![false; areas.len()]
+    } else {
+        network.drained_pores(drainage)
+    };
+    Ok(poredem_fluid::fluid_stiffness(
+        plan.arcs(),
+        plan.reference_points().len(),
+        areas,
+        &drained,
+        bulk_modulus,
+        thickness,
+    )?)
 }
 
 /// Stage 2 of the module docs: on a topology change the fluid contents move to the new
