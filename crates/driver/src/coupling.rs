@@ -529,6 +529,13 @@ impl PoreFluidCoupling {
         Ok(())
     }
 
+    /// The load plan of the last coupled step: its exposed arcs (particles first, then
+    /// the ring segments, in the fluid crate's body numbering), the reference points and
+    /// the gaps inside the contacts that [`PoreFluidCoupling::couple`] loads.
+    pub fn load_plan(&self) -> &LoadPlan {
+        &self.load_plan
+    }
+
     /// The pore network of the last coupled step.
     pub fn network(&self) -> &PoreNetwork {
         &self.network

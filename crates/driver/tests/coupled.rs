@@ -1,12 +1,13 @@
 //! The coupled undrained test against the physics it must obey: exact fluid mass balance
 //! while contacts form and break, Terzaghi's effective stress principle (p = p′ + ū), the
 //! volume change of a closed sample equal to the fluid's compression, flow sub-cycling
-//! that does not change the result, the same bits on one thread and on two, and a run
-//! directory with every promised file.
+//! that does not change the result, the same bits on one thread and on two, the fluid
+//! stiffness computed beside the transfer equal to the fluid's own, and a run directory
+//! with every promised file.
 
 use std::sync::OnceLock;
 
-use poredem::config::{ExperimentKind, Preparation, RunConfig};
+use poredem::config::{Drainage, ExperimentKind, Preparation, RunConfig};
 use poredem::experiment::{Row, ShearTest, prepare};
 use poredem::scaling::Scaling;
 use poredem_dem::{Ring, Simulation};
@@ -157,6 +158,41 @@ fn flow_sub_cycling_does_not_change_the_undrained_response() {
         (qa - qb).abs() < 0.1 * qa.abs().max(1e3),
         "q: {qa} against {qb}"
     );
+}
+
+#[test]
+fn the_fluid_stiffness_computed_beside_the_transfer_is_the_fluids_own() {
+    // On a topology change the coupling computes the fluid stiffness from the pore
+    // network's areas and drained labels, beside the fluid's transfer, instead of from the
+    // fluid afterwards. After every step it must be what the fluid itself gives, bit for
+    // bit, on a closed sample and on one drained at the top and bottom.
+    for drainage in [Drainage::None, Drainage::TopBottom] {
+        let mut config = small_config(ExperimentKind::Undrained);
+        config.fluid.drainage = drainage;
+        config.loading.axial_strain = 0.004;
+        let mut test = ShearTest::new(&config, Scaling::of(&config), prepared().clone()).unwrap();
+        let (mut drained_seen, mut compared) = (false, 0);
+        while !test.is_done() {
+            let changes = test.coupling.as_ref().unwrap().counts().topology_changes;
+            test.step().unwrap();
+            let coupling = test.coupling.as_ref().unwrap();
+            // The stiffness is refreshed on a topology change (and every 200 steps), from
+            // the areas of that step; the flow step after it does not move the pores.
+            if coupling.counts().topology_changes == changes {
+                continue;
+            }
+            let plan = coupling.load_plan();
+            let own = coupling
+                .fluid()
+                .fluid_stiffness(plan.arcs(), plan.reference_points().len())
+                .unwrap();
+            assert_eq!(coupling.stiffness(), &own, "{drainage:?}");
+            drained_seen |= coupling.fluid().network().drained().contains(&true);
+            compared += 1;
+        }
+        assert!(compared > 20, "{drainage:?}: {compared} steps compared");
+        assert_eq!(drained_seen, drainage == Drainage::TopBottom);
+    }
 }
 
 #[test]
