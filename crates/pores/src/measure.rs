@@ -117,14 +117,11 @@ fn sweeps_from_terms(cross: &[f64], dot: &[f64], norm: &[f64], sweep: &mut [f64]
 }
 
 /// Per-visit and per-face buffers of the area pass (pure scratch, refilled by every pass):
-/// the sweep terms, sector weight `ab/2` and node of each visit of every live face in slot
-/// order, then its sweep; per face slot whether its walk visits a segment.
+/// the node and the sweep of each visit of every live face in slot order (for the
+/// triple-overlap check that follows the pass); per face slot whether its walk visits a
+/// segment. The sweep terms live only in each piece's [`ChunkTerms`].
 #[derive(Clone, Debug, Default)]
 pub(crate) struct AreaScratch {
-    cross: Vec<f64>,
-    dot: Vec<f64>,
-    norm: Vec<f64>,
-    half_ab: Vec<f64>,
     node: Vec<u32>,
     sweep: Vec<f64>,
     has_segment: Vec<bool>,
@@ -141,23 +138,15 @@ impl AreaScratch {
                 v.resize(n, fill);
             }
         }
-        grow(&mut self.cross, n, 0.0);
-        grow(&mut self.dot, n, 0.0);
-        grow(&mut self.norm, n, 0.0);
-        grow(&mut self.half_ab, n, 0.0);
         grow(&mut self.node, n, 0);
         grow(&mut self.sweep, n, 0.0);
         grow(&mut self.has_segment, n_slots, false);
     }
 
-    /// The per-visit buffers, all of them, as one splittable set of slices, and the
-    /// per-slot segment flags.
+    /// The per-visit buffers as one splittable set of slices, and the per-slot segment
+    /// flags.
     fn visits_and_flags(&mut self) -> (Visits<'_>, &mut [bool]) {
         let visits = Visits {
-            cross: &mut self.cross,
-            dot: &mut self.dot,
-            norm: &mut self.norm,
-            half_ab: &mut self.half_ab,
             node: &mut self.node,
             sweep: &mut self.sweep,
         };
@@ -167,10 +156,6 @@ impl AreaScratch {
 
 /// A contiguous run of the per-visit buffers of [`AreaScratch`], indexed from 0.
 struct Visits<'a> {
-    cross: &'a mut [f64],
-    dot: &'a mut [f64],
-    norm: &'a mut [f64],
-    half_ab: &'a mut [f64],
     node: &'a mut [u32],
     sweep: &'a mut [f64],
 }
@@ -178,30 +163,61 @@ struct Visits<'a> {
 impl<'a> Visits<'a> {
     /// The first `k` visits and the rest.
     fn split_at(self, k: usize) -> (Visits<'a>, Visits<'a>) {
-        let (cross, cross_rest) = self.cross.split_at_mut(k);
-        let (dot, dot_rest) = self.dot.split_at_mut(k);
-        let (norm, norm_rest) = self.norm.split_at_mut(k);
-        let (half_ab, half_ab_rest) = self.half_ab.split_at_mut(k);
         let (node, node_rest) = self.node.split_at_mut(k);
         let (sweep, sweep_rest) = self.sweep.split_at_mut(k);
         (
+            Visits { node, sweep },
             Visits {
-                cross,
-                dot,
-                norm,
-                half_ab,
-                node,
-                sweep,
-            },
-            Visits {
-                cross: cross_rest,
-                dot: dot_rest,
-                norm: norm_rest,
-                half_ab: half_ab_rest,
                 node: node_rest,
                 sweep: sweep_rest,
             },
         )
+    }
+}
+
+/// Visits whose sweep terms one chunk of a piece holds: the area pass measures a piece's
+/// faces a chunk at a time, so its per-visit terms stay small (and in cache) instead of
+/// spanning every visit of the network.
+const CHUNK_VISITS: usize = 1024;
+
+/// The sweep terms, sector weight `ab/2`, node and sweep of the visits of one chunk of
+/// consecutive live faces, indexed from the chunk's first visit.
+struct ChunkTerms {
+    cross: Vec<f64>,
+    dot: Vec<f64>,
+    norm: Vec<f64>,
+    half_ab: Vec<f64>,
+    node: Vec<u32>,
+    sweep: Vec<f64>,
+}
+
+impl ChunkTerms {
+    fn new() -> Self {
+        let zeros = || vec![0.0; CHUNK_VISITS];
+        Self {
+            cross: zeros(),
+            dot: zeros(),
+            norm: zeros(),
+            half_ab: zeros(),
+            node: vec![0; CHUNK_VISITS],
+            sweep: zeros(),
+        }
+    }
+
+    /// Room for `n` visits (a face longer than a chunk gets a chunk of its own).
+    fn fit(&mut self, n: usize) {
+        if self.cross.len() < n {
+            for v in [
+                &mut self.cross,
+                &mut self.dot,
+                &mut self.norm,
+                &mut self.half_ab,
+                &mut self.sweep,
+            ] {
+                v.resize(n, 0.0);
+            }
+            self.node.resize(n, 0);
+        }
     }
 
     #[inline(always)]
@@ -512,7 +528,7 @@ impl PoreNetwork {
         walk: &[u32],
         tails: &[u32],
         points: &[DVec2],
-        visits: &mut Visits<'_>,
+        visits: &mut ChunkTerms,
         first_visit: usize,
         is_exterior: bool,
     ) -> Result<WalkPolygon, PoreError> {
@@ -596,9 +612,10 @@ impl PoreNetwork {
 
     /// Measure every live face and check for triple overlaps. The face slots are cut into
     /// contiguous pieces (one, below [`PARALLEL_AREA_MIN_VISITS`] visits or on one
-    /// thread), each measured in three passes: polygon sums and sweep terms face by face,
-    /// every sweep angle in one branch-free loop, then each face's sectors and class. A
-    /// face's numbers come from its own walk by the same operations whatever the pieces;
+    /// thread), each measured a chunk of faces at a time in three passes: polygon sums and
+    /// sweep terms face by face, every sweep angle in one branch-free loop, then each
+    /// face's sectors and class. A face's numbers come from its own walk by the same
+    /// operations whatever the pieces and the chunks;
     /// the per-particle sweep sums of the triple-overlap check then run over all visits in
     /// slot order, on the calling thread. So the results, and the error reported (that of
     /// the first face in slot order), do not depend on the split or the thread count.
@@ -701,36 +718,84 @@ impl PoreNetwork {
         result
     }
 
-    /// The area pass over the live faces among `slots` (one piece): their visits fill
-    /// `visits` from its start, their results go to `results` (indexed from
-    /// `slots.start`). Returns the number of visits.
+    /// The area pass over the live faces among `slots` (one piece): their visits' nodes
+    /// and sweeps fill `visits` from its start, their results go to `results` (indexed
+    /// from `slots.start`). The faces are measured a chunk of about [`CHUNK_VISITS`]
+    /// visits at a time, each chunk in three passes: polygon sums and sweep terms face by
+    /// face, every sweep angle in one branch-free loop, then each face's sectors and class.
+    /// Every visit's and every face's numbers come from the same operations in the same
+    /// order whatever the chunks. Returns the number of visits.
     fn measure_faces(
         &self,
         slots: std::ops::Range<usize>,
-        results: FaceResults<'_>,
+        mut results: FaceResults<'_>,
         mut visits: Visits<'_>,
     ) -> Result<usize, PoreError> {
         let first_slot = slots.start;
-        let mut n_visits = 0;
+        let mut chunk = ChunkTerms::new();
+        // The chunk holds the `in_chunk` visits of the live faces in slots
+        // `chunk_start_slot..f`.
+        let (mut chunk_start_slot, mut in_chunk, mut n_visits) = (first_slot, 0, 0);
         for f in slots.clone() {
             if !self.faces.live[f] {
                 continue;
             }
+            let len = self.faces.len[f] as usize;
+            if in_chunk > 0 && in_chunk + len > CHUNK_VISITS {
+                self.finish_chunk(
+                    chunk_start_slot..f,
+                    first_slot,
+                    &mut chunk,
+                    in_chunk,
+                    &mut results,
+                    &mut visits,
+                    n_visits - in_chunk,
+                );
+                (chunk_start_slot, in_chunk) = (f, 0);
+            }
+            chunk.fit(in_chunk + len);
             let is_exterior = f as u32 == self.exterior;
             let (walk, tails, points) = self.faces.walk_tails_points(f as u32);
             let m =
-                self.measure_walk_polygon(walk, tails, points, &mut visits, n_visits, is_exterior)?;
-            n_visits += walk.len();
+                self.measure_walk_polygon(walk, tails, points, &mut chunk, in_chunk, is_exterior)?;
+            in_chunk += len;
+            n_visits += len;
             let i = f - first_slot;
             results.polygon_area[i] = m.polygon_area;
             results.centroid[i] = m.centroid;
             results.has_segment[i] = m.has_segment;
         }
+        self.finish_chunk(
+            chunk_start_slot..slots.end,
+            first_slot,
+            &mut chunk,
+            in_chunk,
+            &mut results,
+            &mut visits,
+            n_visits - in_chunk,
+        );
+        Ok(n_visits)
+    }
+
+    /// The sweeps of a chunk's `n` visits, then the sectors, walk area and class of its
+    /// live faces among `slots` (results indexed from `first_slot`); the visits' nodes and
+    /// sweeps are copied to `visits` from `first_visit`.
+    #[allow(clippy::too_many_arguments)]
+    fn finish_chunk(
+        &self,
+        slots: std::ops::Range<usize>,
+        first_slot: usize,
+        chunk: &mut ChunkTerms,
+        n: usize,
+        results: &mut FaceResults<'_>,
+        visits: &mut Visits<'_>,
+        first_visit: usize,
+    ) {
         sweeps_from_terms(
-            &visits.cross[..n_visits],
-            &visits.dot[..n_visits],
-            &visits.norm[..n_visits],
-            &mut visits.sweep[..n_visits],
+            &chunk.cross[..n],
+            &chunk.dot[..n],
+            &chunk.norm[..n],
+            &mut chunk.sweep[..n],
         );
         let mut start = 0;
         for f in slots {
@@ -739,9 +804,9 @@ impl PoreNetwork {
             }
             let end = start + self.faces.len[f] as usize;
             let mut sectors = 0.0;
-            for (&half_ab, &sweep) in visits.half_ab[start..end]
+            for (&half_ab, &sweep) in chunk.half_ab[start..end]
                 .iter()
-                .zip(&visits.sweep[start..end])
+                .zip(&chunk.sweep[start..end])
             {
                 sectors += half_ab * sweep;
             }
@@ -752,7 +817,8 @@ impl PoreNetwork {
             results.geometric_class[i] =
                 self.class_of_walk(f as u32, walk_area, results.has_segment[i]);
         }
-        Ok(n_visits)
+        visits.node[first_visit..first_visit + n].copy_from_slice(&chunk.node[..n]);
+        visits.sweep[first_visit..first_visit + n].copy_from_slice(&chunk.sweep[..n]);
     }
 
     /// The class of live face `f` with walk area `walk_area`. Only a walk of zero area can

@@ -1,5 +1,6 @@
 //! Property tests on random packings (discs, ellipses up to aspect 3, and mixes): the area
-//! identity, Euler's formula, fluid mass balance under motions that make and break
+//! identity (also across many chunks of the area pass, and for a face longer than a
+//! chunk), Euler's formula, fluid mass balance under motions that make and break
 //! contacts, and the incremental update against the full rebuild.
 
 mod common;
@@ -210,4 +211,37 @@ fn incremental_update_equals_full_rebuild_over_long_random_runs() {
     );
     assert!(total.split > 10 && total.merged > 10, "{total:?}");
     assert!(total.reshaped > 0, "{total:?}");
+}
+
+/// The area pass measures the faces a chunk of about a thousand visits at a time (a longer
+/// face gets a chunk of its own): the identity must hold when a packing spans many chunks,
+/// and a face of thousands of visits must get its exact area.
+#[test]
+fn area_identity_holds_across_many_chunks_and_for_a_face_longer_than_a_chunk() {
+    for (kind, seed) in [(0u8, 21u64), (2, 22)] {
+        let packing = generate(&spec(kind, 1500, 0.15, seed));
+        let net = build(&packing);
+        let (ring_area, total) = common::area_identity(&net, &packing);
+        let residual = (total - ring_area) / ring_area;
+        assert!(residual.abs() < 1e-9, "kind {kind}: residual {residual:e}");
+        assert!(net.pore_areas().iter().all(|&a| a > 0.0));
+    }
+    // A 3,000-gon ring holding two floating discs and nothing else: one pore, walked over
+    // all 3,000 segments, of area polygon − π(r₁² + r₂²).
+    let n = 3000;
+    let radius = 10.0;
+    let ring = common::ring_polygon(radius, n);
+    let discs = [
+        poredem_geometry::Ellipse::disc(glam::DVec2::new(-2.0, 1.0), 1.5).unwrap(),
+        poredem_geometry::Ellipse::disc(glam::DVec2::new(3.0, -0.5), 0.75).unwrap(),
+    ];
+    let net = PoreNetwork::build(&discs, &ring, &[]).unwrap();
+    let polygon = 0.5 * n as f64 * radius * radius * (std::f64::consts::TAU / n as f64).sin();
+    let expected = polygon - std::f64::consts::PI * (1.5f64.powi(2) + 0.75f64.powi(2));
+    assert_eq!(net.pore_areas().len(), 1);
+    let area = net.pore_areas()[0];
+    assert!(
+        (area / expected - 1.0).abs() < 1e-12,
+        "area {area} against {expected}"
+    );
 }
