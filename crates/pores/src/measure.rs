@@ -736,12 +736,18 @@ impl PoreNetwork {
         // The chunk holds the `in_chunk` visits of the live faces in slots
         // `chunk_start_slot..f`.
         let (mut chunk_start_slot, mut in_chunk, mut n_visits) = (first_slot, 0, 0);
-        for f in slots.clone() {
-            if !self.faces.live[f] {
+        // One step past the last slot flushes the last chunk.
+        for f in slots.start..=slots.end {
+            let at_end = f == slots.end;
+            if !at_end && !self.faces.live[f] {
                 continue;
             }
-            let len = self.faces.len[f] as usize;
-            if in_chunk > 0 && in_chunk + len > CHUNK_VISITS {
+            let len = if at_end {
+                0
+            } else {
+                self.faces.len[f] as usize
+            };
+            if in_chunk > 0 && (at_end || in_chunk + len > CHUNK_VISITS) {
                 self.finish_chunk(
                     chunk_start_slot..f,
                     first_slot,
@@ -752,6 +758,9 @@ impl PoreNetwork {
                     n_visits - in_chunk,
                 );
                 (chunk_start_slot, in_chunk) = (f, 0);
+            }
+            if at_end {
+                break;
             }
             chunk.fit(in_chunk + len);
             let is_exterior = f as u32 == self.exterior;
@@ -765,15 +774,6 @@ impl PoreNetwork {
             results.centroid[i] = m.centroid;
             results.has_segment[i] = m.has_segment;
         }
-        self.finish_chunk(
-            chunk_start_slot..slots.end,
-            first_slot,
-            &mut chunk,
-            in_chunk,
-            &mut results,
-            &mut visits,
-            n_visits - in_chunk,
-        );
         Ok(n_visits)
     }
 
