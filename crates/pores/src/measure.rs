@@ -175,9 +175,9 @@ impl<'a> Visits<'a> {
     }
 }
 
-/// Visits whose sweep terms one chunk of a piece holds: the area pass measures a piece's
-/// faces a chunk at a time, so its per-visit terms stay small (and in cache) instead of
-/// spanning every visit of the network.
+/// Visits one chunk of a piece holds (a longer face gets a chunk of its own): the area
+/// pass measures a piece's faces a chunk at a time, so its per-visit terms stay small
+/// (and in cache) instead of spanning every visit of the network.
 const CHUNK_VISITS: usize = 1024;
 
 /// The sweep terms, sector weight `ab/2`, node and sweep of the visits of one chunk of
