@@ -150,7 +150,7 @@ impl Pattern {
     /// the fixed mask.
     ///
     /// # Errors
-    /// [`FluidError::LinearAlgebra`] if the free rows or the stored entries exceed what
+    /// [`FluidError::LinearAlgebra`] if the free rows, the conduits or the stored entries exceed what
     /// [`FactorIndex`] holds.
     pub fn new(n_pores: usize, conduits: &[Conduit], fixed: &[bool]) -> Result<Self> {
         debug_assert_eq!(fixed.len(), n_pores);
@@ -165,6 +165,10 @@ impl Pattern {
         let n = free_pores.len();
         if n > MAX_FACTOR_ROWS {
             return Err(too_large("free rows", n, MAX_FACTOR_ROWS));
+        }
+        // The column keys below carry the conduit index in their low 32 bits.
+        if conduits.len() > MAX_FACTOR_ENTRIES {
+            return Err(too_large("conduits", conduits.len(), MAX_FACTOR_ENTRIES));
         }
         // Upper-triangle entry (lo, hi) lives in column hi. Each conduit's free ends are
         // looked up once; the columns are counted, filled with (lo, conduit) keys, then
