@@ -153,6 +153,27 @@ pub enum FluidError {
         /// The body of the arc before it.
         previous: usize,
     },
+    /// The arc source handed to a load plan's sum ([`crate::LoadPlan::loads_with_arcs`])
+    /// lists other arcs than the plan was built from.
+    #[error(
+        "the exposed arcs of bodies {first}..{end} are not the ones the load plan was built from ({found} listed, {planned} planned, or a body or pore out of order or range); rebuild the plan from this source"
+    )]
+    ArcSourceChanged {
+        /// First body of the run read.
+        first: usize,
+        /// One past its last body.
+        end: usize,
+        /// Arcs the source listed for the run (up to the first one out of place).
+        found: usize,
+        /// Arcs the plan counted for the run.
+        planned: usize,
+    },
+    /// A load plan built from an arc source ([`crate::LoadPlan::rebuild_from_outline_arcs`])
+    /// keeps no arcs, so it is summed with the source ([`crate::LoadPlan::loads_with_arcs`]).
+    #[error(
+        "this load plan keeps no arcs (it was built from an arc source); sum it with loads_with_arcs and that source"
+    )]
+    PlanKeepsNoArcs,
     /// An exposed arc or body reference point with a NaN or infinite coordinate.
     #[error("{what} {index}: coordinates must be finite")]
     NonFinitePoint {

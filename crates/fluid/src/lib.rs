@@ -149,8 +149,9 @@ mod uplooking;
 pub use conduit::{ConduitLaw, ConduitSize, pipe_conductance, slit_conductance};
 pub use error::{FluidError, Result};
 pub use loads::{
-    BoundarySegment, ExposedArc, FluidStiffness, LoadPlan, PARALLEL_LOADS_MIN_ARCS, SmallestPore,
-    fluid_stiffness, pressure_loads, pressure_loads_closed, pressure_loads_closed_with_boundary,
+    BoundarySegment, ExposedArc, FluidStiffness, FluidStiffnessSum, LoadPlan, OutlineArcs,
+    PARALLEL_LOADS_MIN_ARCS, SmallestPore, fluid_stiffness, pressure_loads, pressure_loads_closed,
+    pressure_loads_closed_with_boundary,
 };
 pub use network::{Conduit, Network, cluster_labels};
 pub use poredem_geometry::ArcLoad;

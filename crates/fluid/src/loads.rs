@@ -22,7 +22,10 @@
 //! sums once the pressures are solved. Both give the same bits: the sum calls
 //! [`arc_pressure_load`] on the same points and pressures in the same order. Arcs that
 //! come grouped by body and in outline order ([`LoadPlan::rebuild_in_outline_order`], as
-//! a pore network's rotation lists them) need neither the grouping nor the sort.
+//! a pore network's rotation lists them) need neither the grouping nor the sort, and the
+//! plan need not even copy them: built from an [`OutlineArcs`] source
+//! ([`LoadPlan::rebuild_from_outline_arcs`]) it keeps each body's arc count only and reads
+//! the arcs from the source again when it sums, with the same bits.
 
 use glam::DVec2;
 use poredem_geometry::{ArcLoad, arc_pressure_load};
@@ -47,28 +50,34 @@ pub struct ExposedArc {
 
 fn validate_arcs(arcs: &[ExposedArc], n_bodies: usize, n_pores: usize) -> Result<()> {
     for (arc, a) in arcs.iter().enumerate() {
-        if a.body >= n_bodies {
-            return Err(FluidError::ArcIndexOutOfRange {
-                arc,
-                what: "body",
-                index: a.body,
-                count: n_bodies,
-            });
-        }
-        if a.pore >= n_pores {
-            return Err(FluidError::ArcIndexOutOfRange {
-                arc,
-                what: "pore",
-                index: a.pore,
-                count: n_pores,
-            });
-        }
-        if !(a.start.is_finite() && a.end.is_finite()) {
-            return Err(FluidError::NonFinitePoint {
-                what: "exposed arc",
-                index: arc,
-            });
-        }
+        validate_arc(arc, a, n_bodies, n_pores)?;
+    }
+    Ok(())
+}
+
+/// Arc number `arc`: its body and pore in range and its points finite.
+fn validate_arc(arc: usize, a: &ExposedArc, n_bodies: usize, n_pores: usize) -> Result<()> {
+    if a.body >= n_bodies {
+        return Err(FluidError::ArcIndexOutOfRange {
+            arc,
+            what: "body",
+            index: a.body,
+            count: n_bodies,
+        });
+    }
+    if a.pore >= n_pores {
+        return Err(FluidError::ArcIndexOutOfRange {
+            arc,
+            what: "pore",
+            index: a.pore,
+            count: n_pores,
+        });
+    }
+    if !(a.start.is_finite() && a.end.is_finite()) {
+        return Err(FluidError::NonFinitePoint {
+            what: "exposed arc",
+            index: arc,
+        });
     }
     Ok(())
 }
@@ -228,6 +237,44 @@ struct PlanPiece {
     keyed: Vec<(f64, u32)>,
 }
 
+/// Exposed arcs that a [`LoadPlan`] reads again from their owner whenever it needs them,
+/// instead of keeping a copy ([`LoadPlan::rebuild_from_outline_arcs`]): a pore network
+/// already holds every arc's points, so a coupled run need not hold them twice.
+///
+/// Contract: [`OutlineArcs::for_each_arc`] lists the arcs grouped by body in ascending
+/// body order, each closed body's counter-clockwise along its outline (the order of
+/// [`LoadPlan::rebuild_in_outline_order`]), and every call lists the same arcs while a
+/// plan built from the source is in use. The plan checks the grouping and each body's
+/// count against what it planned ([`FluidError::ArcSourceChanged`]).
+pub trait OutlineArcs: Sync {
+    /// Calls `visit` on every arc of the bodies in `bodies`, in order.
+    fn for_each_arc(&self, bodies: std::ops::Range<usize>, visit: impl FnMut(ExposedArc));
+}
+
+/// Every arc of a list, whatever the bodies asked for: a copying plan's build reads its own
+/// arcs through it, so that it checks them all (an arc out of range or out of order
+/// included).
+struct EveryArc<'a>(&'a [ExposedArc]);
+
+impl OutlineArcs for EveryArc<'_> {
+    fn for_each_arc(&self, _: std::ops::Range<usize>, visit: impl FnMut(ExposedArc)) {
+        self.0.iter().copied().for_each(visit);
+    }
+}
+
+/// Arcs already grouped by body in outline order (found by binary search on the body).
+impl OutlineArcs for [ExposedArc] {
+    fn for_each_arc(&self, bodies: std::ops::Range<usize>, mut visit: impl FnMut(ExposedArc)) {
+        let first = self.partition_point(|a| a.body < bodies.start);
+        for a in &self[first..] {
+            if a.body >= bodies.end {
+                break;
+            }
+            visit(*a);
+        }
+    }
+}
+
 /// The pressure-independent part of [`pressure_loads_closed_with_boundary`], holding its
 /// inputs: the exposed arcs and the bodies' reference points and closed-outline flags,
 /// each body's chords in summation order (its arcs as listed, then the gaps between them
@@ -238,27 +285,52 @@ struct PlanPiece {
 /// loads are bitwise those of [`pressure_loads_closed_with_boundary`] on the same inputs,
 /// whatever the thread count.
 ///
+/// A plan of arcs in outline order can also leave the arcs with their owner
+/// ([`LoadPlan::rebuild_from_outline_arcs`] with an [`OutlineArcs`] source): it then keeps
+/// only each body's arc count, and its sum ([`LoadPlan::loads_with_arcs`]) reads the
+/// arcs again from the source, with the same bits as a plan that copied them.
+///
 /// The buffers are kept between rebuilds, so a step allocates only when the plan grows.
 #[derive(Clone, Debug, Default)]
 pub struct LoadPlan {
+    /// The arcs, unless the plan reads them from a source.
     arcs: Vec<ExposedArc>,
     reference_points: Vec<DVec2>,
     closed_outline: Vec<bool>,
     n_pores: usize,
-    /// Contiguous runs of bodies (one unless the build was split over threads).
+    /// The gaps of contiguous runs of bodies, for arcs in any order (one piece unless the
+    /// build was split over threads); arcs in outline order have their gaps found as they
+    /// are summed.
     pieces: Vec<PlanPiece>,
-    /// First body of each piece, and the body count after the last.
+    /// First body of each piece of the build and the sum, and the body count after the
+    /// last.
     piece_start: Vec<usize>,
     /// Boundary stretches, added after the pieces' sums in this order.
     boundary: Vec<BoundaryStretch>,
-    /// The start of each body's run of arcs in `order` (in `arcs` itself when the arcs
+    /// The start of each body's run of arcs in `order` (in the arcs themselves when they
     /// came in outline order).
     start: Vec<u32>,
     /// Scratch of the build: the arcs grouped by body (a stable counting sort).
     order: Vec<u32>,
-    /// Whether the arcs came grouped by body in outline order ([`LoadPlan::loads`] then
-    /// sums each body's arcs and gaps in one pass).
-    grouped: bool,
+    /// How the plan holds its arcs.
+    layout: PlanLayout,
+    /// Scratch of a build from a source: which bodies are boundary segments, their arcs
+    /// and the runs of those arcs.
+    is_boundary_body: Vec<bool>,
+    boundary_arcs: Vec<ExposedArc>,
+    boundary_runs: Vec<u32>,
+}
+
+/// How a [`LoadPlan`] holds its arcs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+enum PlanLayout {
+    /// A copy of arcs in any order, with the gaps found by angle.
+    #[default]
+    Any,
+    /// A copy of arcs in outline order.
+    Outline,
+    /// No copy: arcs in outline order, read from an [`OutlineArcs`] source.
+    Sourced,
 }
 
 impl LoadPlan {
@@ -324,6 +396,64 @@ impl LoadPlan {
         )
     }
 
+    /// Like [`LoadPlan::rebuild_in_outline_order`] on the arcs `arcs` lists for bodies
+    /// `0..reference_points.len()`, without copying them: the plan keeps each body's arc
+    /// count and the boundary's stretches, and [`LoadPlan::loads_with_arcs`] and
+    /// [`LoadPlan::fluid_stiffness_with_arcs`] read the arcs again from the same source.
+    /// Their results are bitwise those of a plan built by
+    /// [`LoadPlan::rebuild_in_outline_order`] from the same arcs. A coupled run saves the
+    /// copy (48 bytes an arc, about 1.7 MB on 10,000 discs).
+    ///
+    /// # Errors
+    /// As [`LoadPlan::rebuild_in_outline_order`]; the arc index in an error counts the
+    /// arcs in the source's order.
+    pub fn rebuild_from_outline_arcs<S: OutlineArcs + ?Sized>(
+        &mut self,
+        arcs: &S,
+        reference_points: impl IntoIterator<Item = DVec2>,
+        closed_outline: impl IntoIterator<Item = bool>,
+        boundary: &[BoundarySegment],
+        n_pores: usize,
+    ) -> Result<()> {
+        self.rebuild_from_outline_arcs_observed(
+            arcs,
+            reference_points,
+            closed_outline,
+            boundary,
+            n_pores,
+            |_| {},
+        )
+    }
+
+    /// [`LoadPlan::rebuild_from_outline_arcs`], handing `observe` every arc the build reads,
+    /// in the source's order, once it has passed the checks (body and pore in range,
+    /// finite points, grouped by body), so another pass over the arcs can share the
+    /// build's (a coupled step sums the fluid stiffness there with a
+    /// [`FluidStiffnessSum`]). After an error `observe` has seen the arcs before the
+    /// offending one.
+    ///
+    /// # Errors
+    /// As [`LoadPlan::rebuild_from_outline_arcs`].
+    pub fn rebuild_from_outline_arcs_observed<S: OutlineArcs + ?Sized>(
+        &mut self,
+        arcs: &S,
+        reference_points: impl IntoIterator<Item = DVec2>,
+        closed_outline: impl IntoIterator<Item = bool>,
+        boundary: &[BoundarySegment],
+        n_pores: usize,
+        mut observe: impl FnMut(&ExposedArc),
+    ) -> Result<()> {
+        self.arcs.clear();
+        self.reference_points.clear();
+        self.reference_points.extend(reference_points);
+        self.closed_outline.clear();
+        self.closed_outline.extend(closed_outline);
+        self.n_pores = n_pores;
+        self.layout = PlanLayout::Sourced;
+        let result = self.plan_grouped(boundary, &mut observe, arcs);
+        self.finish_rebuild(result)
+    }
+
     fn rebuild_with(
         &mut self,
         arcs: impl IntoIterator<Item = ExposedArc>,
@@ -341,8 +471,24 @@ impl LoadPlan {
         self.closed_outline.clear();
         self.closed_outline.extend(closed_outline);
         self.n_pores = n_pores;
-        self.grouped = order == ArcOrder::Outline;
-        let result = self.plan(boundary, order);
+        let result = match order {
+            ArcOrder::Any => {
+                self.layout = PlanLayout::Any;
+                self.plan(boundary)
+            }
+            ArcOrder::Outline => {
+                self.layout = PlanLayout::Outline;
+                let arcs = std::mem::take(&mut self.arcs);
+                let result = self.plan_grouped(boundary, |_: &ExposedArc| {}, &EveryArc(&arcs));
+                self.arcs = arcs;
+                result
+            }
+        };
+        self.finish_rebuild(result)
+    }
+
+    /// Leaves a plan that failed to build with no bodies.
+    fn finish_rebuild(&mut self, result: Result<()>) -> Result<()> {
         if result.is_err() {
             self.n_pores = 0;
             self.reference_points.clear();
@@ -351,85 +497,46 @@ impl LoadPlan {
             self.pieces.clear();
             self.piece_start.clear();
             self.boundary.clear();
+            self.start.clear();
         }
         result
     }
 
-    fn plan(&mut self, boundary: &[BoundarySegment], arc_order: ArcOrder) -> Result<()> {
+    /// The plan of arcs in any order: grouped by body (a stable counting sort), each
+    /// closed body's gaps by angle.
+    fn plan(&mut self, boundary: &[BoundarySegment]) -> Result<()> {
         let arcs = &self.arcs;
         let n_bodies = self.reference_points.len();
         require_len("closed_outline", n_bodies, self.closed_outline.len())?;
-        if arcs.len() >= u32::MAX as usize {
-            return Err(FluidError::InvalidParameter {
-                name: "exposed arcs of a load plan",
-                value: arcs.len() as f64,
-                allowed: "below 2^32 - 1",
-            });
-        }
+        require_below_u32_max(arcs.len())?;
         validate_arcs(arcs, n_bodies, self.n_pores)?;
         validate_reference_points(&self.reference_points)?;
         let start = &mut self.start;
         start.clear();
         start.resize(n_bodies + 1, 0);
-        if arc_order == ArcOrder::Outline {
-            // Already grouped: each body's run is where its arcs are.
-            let mut previous = 0;
-            for (i, a) in arcs.iter().enumerate() {
-                if a.body < previous {
-                    return Err(FluidError::ArcsNotGroupedByBody {
-                        arc: i,
-                        body: a.body,
-                        previous,
-                    });
-                }
-                previous = a.body;
-                start[a.body + 1] += 1;
-            }
-        } else {
-            for a in arcs {
-                start[a.body + 1] += 1;
-            }
+        for a in arcs {
+            start[a.body + 1] += 1;
         }
         for b in 0..n_bodies {
             start[b + 1] += start[b];
         }
+        // Group the arcs by body (counting sort, stable: each body's arcs stay in their
+        // order in `arcs`, the order `pressure_loads` adds them in).
         self.order.clear();
-        if arc_order == ArcOrder::Any {
-            // Group the arcs by body (counting sort, stable: each body's arcs stay in
-            // their order in `arcs`, the order `pressure_loads` adds them in).
-            self.order.resize(arcs.len(), 0);
-            let mut next = start.clone();
-            for (i, a) in arcs.iter().enumerate() {
-                self.order[next[a.body] as usize] = i as u32;
-                next[a.body] += 1;
-            }
+        self.order.resize(arcs.len(), 0);
+        let mut next = start.clone();
+        for (i, a) in arcs.iter().enumerate() {
+            self.order[next[a.body] as usize] = i as u32;
+            next[a.body] += 1;
         }
-        let threads = rayon::current_num_threads();
-        let n_pieces = if threads > 1 && arcs.len() >= PARALLEL_LOADS_MIN_ARCS {
-            threads * LOADS_PIECES_PER_THREAD
-        } else {
-            1
-        };
-        // Contiguous runs of bodies with about the same number of arcs.
-        self.piece_start.clear();
-        self.piece_start.push(0);
-        for k in 1..n_pieces {
-            let target = (arcs.len() * k / n_pieces) as u32;
-            let previous = *self.piece_start.last().expect("starts at 0");
-            self.piece_start.push(
-                start
-                    .partition_point(|&s| s < target)
-                    .clamp(previous, n_bodies),
-            );
-        }
-        self.piece_start.push(n_bodies);
+        let n_pieces = split_into_pieces(&self.start, &mut self.piece_start);
         self.pieces.resize_with(n_pieces, PlanPiece::default);
         let inputs = PlanInputs {
             arcs,
             reference_points: &self.reference_points,
             closed_outline: &self.closed_outline,
             start: &self.start,
-            order: (arc_order == ArcOrder::Any).then_some(&self.order[..]),
+            order: &self.order,
         };
         let piece_start = &self.piece_start;
         if n_pieces == 1 {
@@ -444,20 +551,110 @@ impl LoadPlan {
                 });
         }
         self.boundary.clear();
-        // Grouped arcs: a segment's arcs are its run, so the boundary reads only those.
-        let runs = (arc_order == ArcOrder::Outline).then_some(&self.start[..]);
         plan_boundary(
             arcs,
-            runs,
+            None,
             &self.reference_points,
             boundary,
             &mut self.boundary,
         )
     }
 
-    /// The exposed arcs the plan was built from.
+    /// The plan of arcs in outline order, read from `arcs`: each body's arc count and the boundary's stretches. The gaps
+    /// are found as the plan is summed (between consecutive arcs of a body), so nothing
+    /// per arc is kept.
+    fn plan_grouped<S: OutlineArcs + ?Sized>(
+        &mut self,
+        boundary: &[BoundarySegment],
+        mut observe: impl FnMut(&ExposedArc),
+        arcs: &S,
+    ) -> Result<()> {
+        let n_bodies = self.reference_points.len();
+        require_len("closed_outline", n_bodies, self.closed_outline.len())?;
+        self.pieces.clear();
+        self.order.clear();
+        let is_boundary_body = &mut self.is_boundary_body;
+        is_boundary_body.clear();
+        is_boundary_body.resize(n_bodies, false);
+        for s in boundary {
+            if let Some(flag) = is_boundary_body.get_mut(s.body) {
+                *flag = true;
+            }
+        }
+        let start = &mut self.start;
+        start.clear();
+        start.resize(n_bodies + 1, 0);
+        let boundary_arcs = &mut self.boundary_arcs;
+        boundary_arcs.clear();
+        let n_pores = self.n_pores;
+        let mut count = 0;
+        let mut previous = 0;
+        let mut error = None;
+        arcs.for_each_arc(0..n_bodies, |a| {
+            if error.is_some() {
+                return;
+            }
+            let arc = count;
+            count += 1;
+            let checked = require_below_u32_max(count)
+                .and_then(|()| validate_arc(arc, &a, n_bodies, n_pores))
+                .and_then(|()| {
+                    if a.body < previous {
+                        return Err(FluidError::ArcsNotGroupedByBody {
+                            arc,
+                            body: a.body,
+                            previous,
+                        });
+                    }
+                    Ok(())
+                });
+            if let Err(e) = checked {
+                error = Some(e);
+                return;
+            }
+            previous = a.body;
+            start[a.body + 1] += 1;
+            if is_boundary_body[a.body] {
+                boundary_arcs.push(a);
+            }
+            observe(&a);
+        });
+        if let Some(e) = error {
+            return Err(e);
+        }
+        validate_reference_points(&self.reference_points)?;
+        // The boundary bodies' runs in their own list, for the boundary's stretches.
+        let runs = &mut self.boundary_runs;
+        runs.clear();
+        runs.push(0);
+        for b in 0..n_bodies {
+            let own = if is_boundary_body[b] { start[b + 1] } else { 0 };
+            runs.push(runs[b] + own);
+        }
+        for b in 0..n_bodies {
+            start[b + 1] += start[b];
+        }
+        split_into_pieces(&self.start, &mut self.piece_start);
+        self.boundary.clear();
+        plan_boundary(
+            &self.boundary_arcs,
+            Some(&self.boundary_runs),
+            &self.reference_points,
+            boundary,
+            &mut self.boundary,
+        )
+    }
+
+    /// The exposed arcs the plan was built from (empty for a plan that reads them from a
+    /// source, [`LoadPlan::rebuild_from_outline_arcs`]).
     pub fn arcs(&self) -> &[ExposedArc] {
         &self.arcs
+    }
+
+    /// The number of exposed arcs the plan was built from (also for a plan that reads them
+    /// from a source).
+    pub fn arc_count(&self) -> usize {
+        self.start.last().map_or(0, |&n| n as usize)
     }
 
     /// The bodies' reference points the plan was built from (one per body).
@@ -473,31 +670,108 @@ impl LoadPlan {
     /// # Errors
     /// [`FluidError::InvalidParameter`] for t not > 0; [`FluidError::LengthMismatch`]
     /// unless there is one pressure per pore; [`FluidError::InvalidPoreValue`] for a
-    /// pressure that is not finite.
+    /// pressure that is not finite; [`FluidError::PlanKeepsNoArcs`] for a plan built from
+    /// a source.
     pub fn loads(&self, pressures: &[f64], thickness: f64) -> Result<Vec<ArcLoad>> {
+        match self.layout {
+            PlanLayout::Sourced => Err(FluidError::PlanKeepsNoArcs),
+            _ => self.loads_with_arcs(&self.arcs[..], pressures, thickness),
+        }
+    }
+
+    /// [`LoadPlan::loads`] of a plan built from the source `arcs`
+    /// ([`LoadPlan::rebuild_from_outline_arcs`]), reading the arcs from it again. A plan
+    /// that keeps its arcs sums those, and `arcs` is not read.
+    ///
+    /// # Errors
+    /// As [`LoadPlan::loads`], and [`FluidError::ArcSourceChanged`] if the source lists
+    /// other arcs than the plan was built from (another count for a body, a body out of
+    /// its run or order, a pore out of range).
+    pub fn loads_with_arcs<S: OutlineArcs + ?Sized>(
+        &self,
+        arcs: &S,
+        pressures: &[f64],
+        thickness: f64,
+    ) -> Result<Vec<ArcLoad>> {
         require_positive("thickness", thickness)?;
         require_len("pressures", self.n_pores, pressures.len())?;
         validate_pressures(pressures)?;
         let mut loads = vec![ArcLoad::default(); self.reference_points.len()];
-        if self.grouped {
-            self.sum_grouped(pressures, thickness, &mut loads);
-            self.add_boundary_stretches(pressures, thickness, &mut loads);
-            return Ok(loads);
+        match self.layout {
+            PlanLayout::Any => self.sum_any(pressures, thickness, &mut loads),
+            PlanLayout::Outline => {
+                self.sum_outline(&self.arcs[..], pressures, thickness, &mut loads)?
+            }
+            PlanLayout::Sourced => self.sum_outline(arcs, pressures, thickness, &mut loads)?,
         }
-        // Every exposed arc in its order in `arcs`, streaming through them: each body's
-        // accumulator sees its own arcs in the order of the (stable) grouping.
-        for a in &self.arcs {
-            let c = self.reference_points[a.body];
-            let load = arc_pressure_load(c, a.start, a.end, pressures[a.pore], thickness);
-            loads[a.body].force += load.force;
-            loads[a.body].torque += load.torque;
-        }
-        // Then each closed body's gaps by angle.
-        self.for_each_body(&mut loads, |body, k, piece, total| {
-            self.add_gaps(body, piece, k, total, pressures, thickness);
-        });
         self.add_boundary_stretches(pressures, thickness, &mut loads);
         Ok(loads)
+    }
+
+    /// [`fluid_stiffness`] of the plan's arcs, read from `arcs` for a plan built from that
+    /// source (a plan that keeps its arcs uses those), with one area and one drained label
+    /// per pore of the plan. Bitwise [`fluid_stiffness`] on the same arcs in the same
+    /// order.
+    ///
+    /// # Errors
+    /// As [`fluid_stiffness`], [`FluidError::LengthMismatch`] for `areas`, and
+    /// [`FluidError::ArcSourceChanged`] as in [`LoadPlan::loads_with_arcs`].
+    pub fn fluid_stiffness_with_arcs<S: OutlineArcs + ?Sized>(
+        &self,
+        arcs: &S,
+        areas: &[f64],
+        drained: &[bool],
+        bulk_modulus: f64,
+        thickness: f64,
+    ) -> Result<FluidStiffness> {
+        let n_bodies = self.reference_points.len();
+        if self.layout != PlanLayout::Sourced {
+            return fluid_stiffness(
+                &self.arcs,
+                n_bodies,
+                areas,
+                drained,
+                bulk_modulus,
+                thickness,
+            );
+        }
+        require_len("areas", self.n_pores, areas.len())?;
+        let mut sum = FluidStiffnessSum::new(n_bodies, areas, drained, bulk_modulus, thickness)?;
+        let planned = self.arc_count();
+        let mut found = 0;
+        let mut in_order = true;
+        // Arcs of each body as planned: the source's running count must not pass a body's
+        // run end, and must reach it when the next body begins.
+        let mut body = 0;
+        arcs.for_each_arc(0..n_bodies, |a| {
+            if !in_order {
+                return;
+            }
+            if a.body < body || a.body >= n_bodies || a.pore >= self.n_pores {
+                in_order = false;
+                return;
+            }
+            if a.body != body && found != self.start[body + 1] as usize {
+                in_order = false;
+                return;
+            }
+            body = a.body;
+            found += 1;
+            if found > self.start[body + 1] as usize || found <= self.start[body] as usize {
+                in_order = false;
+                return;
+            }
+            sum.add_checked(&a);
+        });
+        if !in_order || found != planned {
+            return Err(FluidError::ArcSourceChanged {
+                first: 0,
+                end: n_bodies,
+                found,
+                planned,
+            });
+        }
+        Ok(sum.finish())
     }
 
     /// The boundary stretches under grains, after every body's own sum, in plan order.
@@ -511,25 +785,150 @@ impl LoadPlan {
         }
     }
 
-    /// [`LoadPlan::loads`] of a plan of arcs in outline order: body by body, its run of
-    /// arcs then its gaps, in one pass (the same additions in the same order as the
-    /// two-pass sum, so the same bits), then the boundary stretches. Pieces of bodies go to
-    /// the caller's rayon pool as the plan was built.
-    fn sum_grouped(&self, pressures: &[f64], thickness: f64, loads: &mut [ArcLoad]) {
-        self.for_each_body(loads, |body, k, piece, total| {
-            let c = self.reference_points[body];
-            let run = self.start[body] as usize..self.start[body + 1] as usize;
-            for a in &self.arcs[run] {
-                let load = arc_pressure_load(c, a.start, a.end, pressures[a.pore], thickness);
-                total.force += load.force;
-                total.torque += load.torque;
+    /// The bodies' own sums of a plan of arcs in any order: every exposed arc in its order
+    /// in `arcs`, streaming through them (each body's accumulator sees its own arcs in the
+    /// order of the stable grouping), then each closed body's gaps by angle.
+    fn sum_any(&self, pressures: &[f64], thickness: f64, loads: &mut [ArcLoad]) {
+        for a in &self.arcs {
+            let c = self.reference_points[a.body];
+            let load = arc_pressure_load(c, a.start, a.end, pressures[a.pore], thickness);
+            loads[a.body].force += load.force;
+            loads[a.body].torque += load.torque;
+        }
+        let work = self.piece_work(loads);
+        let sum_piece = |(first_body, piece, loads): (usize, &PlanPiece, &mut [ArcLoad])| {
+            for (k, total) in loads.iter_mut().enumerate() {
+                self.add_gaps(first_body + k, piece, k, total, pressures, thickness);
             }
-            self.add_gaps(body, piece, k, total, pressures, thickness);
+        };
+        if work.len() == 1 {
+            work.into_iter().for_each(sum_piece);
+        } else {
+            work.into_par_iter().with_max_len(1).for_each(sum_piece);
+        }
+    }
+
+    /// The bodies' own sums of a plan of arcs in outline order, read from `arcs`: body by
+    /// body, its arcs, then the gaps between consecutive arcs (cyclically) of a closed
+    /// body, in one pass per piece of bodies (on the caller's rayon pool when the plan was
+    /// built in several; each body's sum stays on one thread and in one order, so the bits
+    /// do not depend on the thread count).
+    fn sum_outline<S: OutlineArcs + ?Sized>(
+        &self,
+        arcs: &S,
+        pressures: &[f64],
+        thickness: f64,
+        loads: &mut [ArcLoad],
+    ) -> Result<()> {
+        let work = self.piece_work(loads);
+        let sum_piece = |(first_body, _, loads): (usize, &PlanPiece, &mut [ArcLoad])| {
+            self.sum_outline_piece(arcs, first_body, loads, pressures, thickness)
+        };
+        if work.len() == 1 {
+            work.into_iter().try_for_each(sum_piece)
+        } else {
+            work.into_par_iter().with_max_len(1).try_for_each(sum_piece)
+        }
+    }
+
+    /// [`LoadPlan::sum_outline`] on the bodies from `first_body` on, one per entry of
+    /// `loads`.
+    fn sum_outline_piece<S: OutlineArcs + ?Sized>(
+        &self,
+        arcs: &S,
+        first_body: usize,
+        loads: &mut [ArcLoad],
+        pressures: &[f64],
+        thickness: f64,
+    ) -> Result<()> {
+        let bodies = first_body..first_body + loads.len();
+        let planned = (self.start[bodies.end] - self.start[bodies.start]) as usize;
+        // The arcs of the body being read (a handful: one per contact).
+        let mut body_arcs: Vec<ExposedArc> = Vec::with_capacity(16);
+        let mut current = None;
+        let mut found = 0;
+        let mut in_order = true;
+        let close_body = |body: usize, body_arcs: &[ExposedArc], loads: &mut [ArcLoad]| {
+            let count = (self.start[body + 1] - self.start[body]) as usize;
+            if count != body_arcs.len() {
+                return false;
+            }
+            self.add_outline(
+                body,
+                body_arcs,
+                &mut loads[body - first_body],
+                pressures,
+                thickness,
+            );
+            true
+        };
+        arcs.for_each_arc(bodies.clone(), |a| {
+            if !in_order {
+                return;
+            }
+            let after_current = current.is_none_or(|c| a.body >= c);
+            if !(bodies.contains(&a.body) && after_current && a.pore < self.n_pores) {
+                in_order = false;
+                return;
+            }
+            if current != Some(a.body) {
+                if let Some(body) = current {
+                    in_order = close_body(body, &body_arcs, loads);
+                }
+                body_arcs.clear();
+                current = Some(a.body);
+            }
+            body_arcs.push(a);
+            found += 1;
         });
+        if let (true, Some(body)) = (in_order, current) {
+            in_order = close_body(body, &body_arcs, loads);
+        }
+        if !in_order || found != planned {
+            return Err(FluidError::ArcSourceChanged {
+                first: bodies.start,
+                end: bodies.end,
+                found,
+                planned,
+            });
+        }
+        Ok(())
+    }
+
+    /// Adds to `total` the loads of `arcs`, the arcs of `body` in outline order, then of
+    /// the gaps between consecutive ones (cyclically) if the body's outline is closed.
+    fn add_outline(
+        &self,
+        body: usize,
+        arcs: &[ExposedArc],
+        total: &mut ArcLoad,
+        pressures: &[f64],
+        thickness: f64,
+    ) {
+        let c = self.reference_points[body];
+        for a in arcs {
+            let load = arc_pressure_load(c, a.start, a.end, pressures[a.pore], thickness);
+            total.force += load.force;
+            total.torque += load.torque;
+        }
+        if !self.closed_outline[body] {
+            return;
+        }
+        let m = arcs.len();
+        for k in 0..m {
+            let (this, following) = (&arcs[k], &arcs[if k + 1 == m { 0 } else { k + 1 }]);
+            if this.end == following.start {
+                continue;
+            }
+            let u = 0.5 * (pressures[this.pore] + pressures[following.pore]);
+            let load = arc_pressure_load(c, this.end, following.start, u, thickness);
+            total.force += load.force;
+            total.torque += load.torque;
+        }
     }
 
     /// Adds to `total` the loads of the gaps of `body`, the `k`-th body of `piece`, in plan
-    /// order.
+    /// order (arcs in any order).
     fn add_gaps(
         &self,
         body: usize,
@@ -553,37 +952,70 @@ impl LoadPlan {
         }
     }
 
-    /// Calls `add(body, k, piece, total)` for every body, `k` being its place in its
-    /// piece, handing the pieces to the caller's rayon pool when the plan was built in
-    /// several (each body's sum stays on one thread and in one order, so the bits do not
-    /// depend on the thread count).
-    fn for_each_body(
-        &self,
-        loads: &mut [ArcLoad],
-        add: impl Fn(usize, usize, &PlanPiece, &mut ArcLoad) + Sync,
-    ) {
-        let sum_piece = |first_body: usize, piece: &PlanPiece, loads: &mut [ArcLoad]| {
-            for (k, total) in loads.iter_mut().enumerate() {
-                add(first_body + k, k, piece, total);
-            }
+    /// The plan's pieces of bodies, each with its first body, its gaps (an empty piece for
+    /// arcs in outline order) and its part of `loads`.
+    fn piece_work<'a>(
+        &'a self,
+        loads: &'a mut [ArcLoad],
+    ) -> Vec<(usize, &'a PlanPiece, &'a mut [ArcLoad])> {
+        static NO_GAPS: PlanPiece = PlanPiece {
+            gap_start: Vec::new(),
+            gaps: Vec::new(),
+            keyed: Vec::new(),
         };
-        if self.pieces.len() == 1 {
-            sum_piece(0, &self.pieces[0], loads);
-        } else {
-            let mut work = Vec::with_capacity(self.pieces.len());
-            let mut rest = loads;
-            for (k, piece) in self.pieces.iter().enumerate() {
-                let first_body = self.piece_start[k];
-                let (l, l_rest) =
-                    std::mem::take(&mut rest).split_at_mut(self.piece_start[k + 1] - first_body);
-                rest = l_rest;
-                work.push((first_body, piece, l));
-            }
-            work.into_par_iter()
-                .with_max_len(1)
-                .for_each(|(first_body, piece, loads)| sum_piece(first_body, piece, loads));
+        let n_pieces = self.piece_start.len().saturating_sub(1);
+        let mut work = Vec::with_capacity(n_pieces);
+        let mut rest = loads;
+        for k in 0..n_pieces {
+            let first_body = self.piece_start[k];
+            let (l, l_rest) =
+                std::mem::take(&mut rest).split_at_mut(self.piece_start[k + 1] - first_body);
+            rest = l_rest;
+            work.push((first_body, self.pieces.get(k).unwrap_or(&NO_GAPS), l));
         }
+        work
     }
+}
+
+/// [`FluidError::InvalidParameter`] for 2³² − 1 arcs or more (a plan numbers them in `u32`).
+fn require_below_u32_max(arcs: usize) -> Result<()> {
+    if arcs >= u32::MAX as usize {
+        return Err(FluidError::InvalidParameter {
+            name: "exposed arcs of a load plan",
+            value: arcs as f64,
+            allowed: "below 2^32 - 1",
+        });
+    }
+    Ok(())
+}
+
+/// Splits the bodies into contiguous runs with about the same number of arcs (`start` the
+/// prefix sums of the bodies' arc counts): one run, or [`LOADS_PIECES_PER_THREAD`] per
+/// thread of the caller's rayon pool from [`PARALLEL_LOADS_MIN_ARCS`] arcs on. Writes
+/// each run's first body and the body count after the last into `piece_start`, and
+/// returns the number of runs.
+fn split_into_pieces(start: &[u32], piece_start: &mut Vec<usize>) -> usize {
+    let n_bodies = start.len() - 1;
+    let n_arcs = start[n_bodies] as usize;
+    let threads = rayon::current_num_threads();
+    let n_pieces = if threads > 1 && n_arcs >= PARALLEL_LOADS_MIN_ARCS {
+        threads * LOADS_PIECES_PER_THREAD
+    } else {
+        1
+    };
+    piece_start.clear();
+    piece_start.push(0);
+    for k in 1..n_pieces {
+        let target = (n_arcs * k / n_pieces) as u32;
+        let previous = *piece_start.last().expect("starts at 0");
+        piece_start.push(
+            start
+                .partition_point(|&s| s < target)
+                .clamp(previous, n_bodies),
+        );
+    }
+    piece_start.push(n_bodies);
+    n_pieces
 }
 
 /// Gives back a reused buffer's excess capacity once it is more than a quarter above its
@@ -605,8 +1037,8 @@ struct PlanInputs<'a> {
     reference_points: &'a [DVec2],
     closed_outline: &'a [bool],
     start: &'a [u32],
-    /// The arcs grouped by body, or `None` when `arcs` is grouped and in outline order.
-    order: Option<&'a [u32]>,
+    /// The arcs grouped by body.
+    order: &'a [u32],
 }
 
 /// How the arcs of a [`LoadPlan`] build are ordered.
@@ -621,32 +1053,15 @@ enum ArcOrder {
 impl PlanInputs<'_> {
     /// The gaps of `bodies` with closed outlines: between consecutive arcs by increasing
     /// angle of their start. Each body's gaps involve its own arcs only, so the split into
-    /// pieces does not change a bit.
+    /// pieces does not change a bit. (Arcs in outline order need no plan of their gaps:
+    /// [`LoadPlan::add_outline`] finds them as it sums.)
     fn plan_bodies(&self, bodies: std::ops::Range<usize>, piece: &mut PlanPiece) {
         piece.gap_start.clear();
         piece.gaps.clear();
         piece.gap_start.push(0);
         for body in bodies {
             let run = self.start[body] as usize..self.start[body + 1] as usize;
-            let Some(order) = self.order else {
-                // Outline order: the gaps lie between consecutive arcs, cyclically.
-                if self.closed_outline[body] && !run.is_empty() {
-                    let (first, last) = (run.start, run.end - 1);
-                    for k in run {
-                        let next = if k == last { first } else { k + 1 };
-                        if self.arcs[k].end == self.arcs[next].start {
-                            continue;
-                        }
-                        piece.gaps.push(Gap {
-                            first: k as u32,
-                            second: next as u32,
-                        });
-                    }
-                }
-                piece.gap_start.push(piece.gaps.len() as u32);
-                continue;
-            };
-            let group = &order[run];
+            let group = &self.order[run];
             if self.closed_outline[body] && !group.is_empty() {
                 // The angular key of each arc's start, computed once per arc (evaluated
                 // inside the comparator, `atan2` cost two calls per comparison). The sort
@@ -919,30 +1334,104 @@ pub fn fluid_stiffness(
     require_positive("thickness", thickness)?;
     require_len("drained", areas.len(), drained.len())?;
     validate_arcs(arcs, n_bodies, areas.len())?;
-    if let Some((pore, &value)) = areas
-        .iter()
-        .enumerate()
-        .find(|(_, a)| !(a.is_finite() && **a > 0.0))
-    {
-        return Err(FluidError::InvalidPoreArea { pore, value });
-    }
-    let mut per_body = vec![0.0; n_bodies];
-    let mut smallest: Option<SmallestPore> = None;
+    let mut sum = FluidStiffnessSum::new(n_bodies, areas, drained, bulk_modulus, thickness)?;
     for a in arcs {
-        if drained[a.pore] {
-            continue;
+        sum.add_checked(a);
+    }
+    Ok(sum.finish())
+}
+
+/// [`fluid_stiffness`] summed arc by arc, for a caller that meets the arcs one at a time,
+/// such as the build of a load plan from an arc source
+/// ([`LoadPlan::rebuild_from_outline_arcs_observed`]): the same bits as [`fluid_stiffness`]
+/// on the same arcs in the same order, without a list of them.
+pub struct FluidStiffnessSum<'a> {
+    arcs: usize,
+    areas: &'a [f64],
+    drained: &'a [bool],
+    bulk_modulus: f64,
+    thickness: f64,
+    per_body: Vec<f64>,
+    smallest: Option<SmallestPore>,
+}
+
+impl<'a> FluidStiffnessSum<'a> {
+    /// An empty sum on `n_bodies` bodies, with one area and drained label per pore.
+    ///
+    /// # Errors
+    /// The checks of [`fluid_stiffness`] on everything but the arcs, in its order.
+    pub fn new(
+        n_bodies: usize,
+        areas: &'a [f64],
+        drained: &'a [bool],
+        bulk_modulus: f64,
+        thickness: f64,
+    ) -> Result<Self> {
+        require_positive("bulk_modulus", bulk_modulus)?;
+        require_positive("thickness", thickness)?;
+        require_len("drained", areas.len(), drained.len())?;
+        if let Some((pore, &value)) = areas
+            .iter()
+            .enumerate()
+            .find(|(_, a)| !(a.is_finite() && **a > 0.0))
+        {
+            return Err(FluidError::InvalidPoreArea { pore, value });
         }
-        let area = areas[a.pore];
+        Ok(Self {
+            arcs: 0,
+            areas,
+            drained,
+            bulk_modulus,
+            thickness,
+            per_body: vec![0.0; n_bodies],
+            smallest: None,
+        })
+    }
+
+    /// Adds the next arc.
+    ///
+    /// # Errors
+    /// [`FluidError::ArcIndexOutOfRange`] for a body or pore out of range (the arc index
+    /// counts the arcs added); the sum is then unchanged.
+    #[inline]
+    pub fn add(&mut self, a: &ExposedArc) -> Result<()> {
+        let arc = self.arcs;
+        if a.body >= self.per_body.len() || a.pore >= self.areas.len() {
+            let (what, index, count) = if a.body >= self.per_body.len() {
+                ("body", a.body, self.per_body.len())
+            } else {
+                ("pore", a.pore, self.areas.len())
+            };
+            return Err(FluidError::ArcIndexOutOfRange {
+                arc,
+                what,
+                index,
+                count,
+            });
+        }
+        self.arcs += 1;
+        self.add_checked(a);
+        Ok(())
+    }
+
+    /// [`FluidStiffnessSum::add`] of an arc whose body and pore are in range.
+    #[inline]
+    fn add_checked(&mut self, a: &ExposedArc) {
+        if self.drained[a.pore] {
+            return;
+        }
+        let area = self.areas[a.pore];
         // The pressure law's compliant area (MIN_COMPLIANT_AREA_RATIO): a sliver pore below
         // it is as stiff as one at it, not stiffer.
-        let compliant_area = area.max(crate::transient::min_compliant_area(thickness));
-        let k = bulk_modulus * (a.end - a.start).length_squared() * thickness / compliant_area;
-        per_body[a.body] += k;
-        match &mut smallest {
+        let compliant_area = area.max(crate::transient::min_compliant_area(self.thickness));
+        let k = self.bulk_modulus * (a.end - a.start).length_squared() * self.thickness
+            / compliant_area;
+        self.per_body[a.body] += k;
+        match &mut self.smallest {
             Some(s) if s.pore == a.pore => s.stiffness = s.stiffness.max(k),
             Some(s) if s.area <= area => {}
             _ => {
-                smallest = Some(SmallestPore {
+                self.smallest = Some(SmallestPore {
                     pore: a.pore,
                     area,
                     stiffness: k,
@@ -950,10 +1439,14 @@ pub fn fluid_stiffness(
             }
         }
     }
-    Ok(FluidStiffness {
-        per_body,
-        smallest_pore: smallest,
-    })
+
+    /// The stiffness of the arcs added.
+    pub fn finish(self) -> FluidStiffness {
+        FluidStiffness {
+            per_body: self.per_body,
+            smallest_pore: self.smallest,
+        }
+    }
 }
 
 impl Fluid {
@@ -1023,6 +1516,38 @@ impl Fluid {
     /// As [`LoadPlan::loads`].
     pub fn planned_loads(&self, plan: &LoadPlan) -> Result<Vec<ArcLoad>> {
         plan.loads(&self.pressures(), self.params().thickness)
+    }
+
+    /// [`Fluid::planned_loads`] of a plan that reads its arcs from `arcs`; see
+    /// [`LoadPlan::loads_with_arcs`].
+    ///
+    /// # Errors
+    /// As [`LoadPlan::loads_with_arcs`].
+    pub fn planned_loads_with_arcs<S: OutlineArcs + ?Sized>(
+        &self,
+        plan: &LoadPlan,
+        arcs: &S,
+    ) -> Result<Vec<ArcLoad>> {
+        plan.loads_with_arcs(arcs, &self.pressures(), self.params().thickness)
+    }
+
+    /// [`Fluid::fluid_stiffness`] on the arcs of `plan`, read from `arcs` for a plan built
+    /// from that source; see [`LoadPlan::fluid_stiffness_with_arcs`].
+    ///
+    /// # Errors
+    /// As [`LoadPlan::fluid_stiffness_with_arcs`].
+    pub fn planned_fluid_stiffness<S: OutlineArcs + ?Sized>(
+        &self,
+        plan: &LoadPlan,
+        arcs: &S,
+    ) -> Result<FluidStiffness> {
+        plan.fluid_stiffness_with_arcs(
+            arcs,
+            self.network().areas(),
+            self.network().drained(),
+            self.params().bulk_modulus,
+            self.params().thickness,
+        )
     }
 
     /// Fluid stiffness on `n_bodies` bodies from their exposed arcs, with this fluid's

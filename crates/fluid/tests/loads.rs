@@ -7,8 +7,8 @@ use common::{Rng, rel};
 use glam::DVec2;
 use poredem_fluid::{
     ArcLoad, BoundarySegment, ExposedArc, Fluid, FluidError, FluidParams, LoadPlan, Network,
-    PARALLEL_LOADS_MIN_ARCS, SolverOptions, fluid_stiffness, pressure_loads, pressure_loads_closed,
-    pressure_loads_closed_with_boundary,
+    OutlineArcs, PARALLEL_LOADS_MIN_ARCS, SolverOptions, fluid_stiffness, pressure_loads,
+    pressure_loads_closed, pressure_loads_closed_with_boundary,
 };
 use poredem_geometry::{Ellipse, crossings};
 
@@ -834,6 +834,164 @@ fn a_plan_in_outline_order_loads_the_boundary_stretches_as_the_general_plan_does
             uniform[k].force
         );
     }
+}
+
+/// Arcs held by their owner, which counts how often a plan reads them.
+struct ArcOwner {
+    arcs: Vec<ExposedArc>,
+    reads: std::sync::atomic::AtomicUsize,
+}
+
+impl ArcOwner {
+    fn new(arcs: Vec<ExposedArc>) -> Self {
+        Self {
+            arcs,
+            reads: Default::default(),
+        }
+    }
+
+    fn reads(&self) -> usize {
+        self.reads.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+impl OutlineArcs for ArcOwner {
+    fn for_each_arc(&self, bodies: std::ops::Range<usize>, visit: impl FnMut(ExposedArc)) {
+        self.reads
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.arcs[..].for_each_arc(bodies, visit);
+    }
+}
+
+#[test]
+fn a_plan_reading_its_arcs_from_their_owner_gives_the_copying_plans_loads_and_stiffness_bit_for_bit()
+ {
+    // 4,000 bodies, enough arcs for the parallel path, and the covered rectangle's
+    // boundary stretches, each once through a plan that copies the arcs and once through
+    // one that keeps none and reads them from their owner.
+    let (shapes, arcs, closed) = gapped_bodies_in_outline_order(4_000, 61);
+    assert!(arcs.len() >= PARALLEL_LOADS_MIN_ARCS);
+    let centres: Vec<DVec2> = shapes.iter().map(|s| s.centre()).collect();
+    let mut rng = Rng::new(62);
+    let varied: Vec<f64> = (0..1_000).map(|_| rng.range(-2e4, 8e4)).collect();
+    let owner = ArcOwner::new(arcs.clone());
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut sourced = LoadPlan::default();
+            sourced
+                .rebuild_from_outline_arcs(
+                    &owner,
+                    centres.iter().copied(),
+                    closed.iter().copied(),
+                    &[],
+                    varied.len(),
+                )
+                .unwrap();
+            assert!(sourced.arcs().is_empty(), "the plan keeps no copy");
+            assert_eq!(sourced.arc_count(), arcs.len());
+            let reads = owner.reads();
+            let loads = sourced.loads_with_arcs(&owner, &varied, T).unwrap();
+            assert!(owner.reads() > reads, "the sum reads the owner's arcs");
+            assert_eq!(
+                bits(&loads),
+                bits(&outline_loads_on(
+                    threads, &arcs, &centres, &closed, &varied
+                )),
+                "{threads} threads"
+            );
+            // The stiffness of the same arcs, the same bits as the slice function's.
+            let areas: Vec<f64> = (0..varied.len()).map(|j| 1e-8 * (1.0 + j as f64)).collect();
+            let drained: Vec<bool> = (0..varied.len()).map(|j| j % 7 == 0).collect();
+            assert_eq!(
+                sourced
+                    .fluid_stiffness_with_arcs(&owner, &areas, &drained, 2e9, T)
+                    .unwrap(),
+                fluid_stiffness(&arcs, shapes.len(), &areas, &drained, 2e9, T).unwrap()
+            );
+        });
+    }
+    // Boundary stretches: the same bits as the copying plan in outline order.
+    let (boundary, mut arcs) = covered_rectangle();
+    arcs.sort_by_key(|a| a.body);
+    let refs: Vec<DVec2> = boundary.iter().map(|s| 0.5 * (s.start + s.end)).collect();
+    let pressures: Vec<f64> = (0..7).map(|p| 1e3 * (p as f64 + 1.0)).collect();
+    let copying = common::load_plan(arcs.iter().copied(), &refs, &[false; 4], &boundary, 7, true);
+    let owner = ArcOwner::new(arcs);
+    let mut sourced = LoadPlan::default();
+    sourced
+        .rebuild_from_outline_arcs(&owner, refs.iter().copied(), [false; 4], &boundary, 7)
+        .unwrap();
+    assert_eq!(
+        bits(&sourced.loads_with_arcs(&owner, &pressures, T).unwrap()),
+        bits(&copying.loads(&pressures, T).unwrap())
+    );
+}
+
+#[test]
+fn a_plan_reading_its_arcs_from_their_owner_rejects_a_source_that_changed() {
+    let (shapes, arcs, closed) = gapped_bodies_in_outline_order(30, 63);
+    let centres: Vec<DVec2> = shapes.iter().map(|s| s.centre()).collect();
+    let owner = ArcOwner::new(arcs.clone());
+    let mut plan = LoadPlan::default();
+    plan.rebuild_from_outline_arcs(
+        &owner,
+        centres.iter().copied(),
+        closed.iter().copied(),
+        &[],
+        1_000,
+    )
+    .unwrap();
+    let pressures = vec![1e4; 1_000];
+    // Without its source the plan cannot sum.
+    assert_eq!(plan.loads(&pressures, T), Err(FluidError::PlanKeepsNoArcs));
+    // One arc fewer, one body's arc moved to another body, a pore out of range: each a
+    // typed error, not a load on the wrong stretch.
+    let k = arcs.iter().position(|a| a.body == 3).unwrap();
+    let mut fewer = arcs.clone();
+    fewer.remove(k);
+    let mut moved = arcs.clone();
+    moved[k].body = 2;
+    let mut far = arcs.clone();
+    far[k].pore = 5_000;
+    for changed in [fewer, moved, far] {
+        let err = plan
+            .loads_with_arcs(&ArcOwner::new(changed.clone()), &pressures, T)
+            .unwrap_err();
+        assert!(matches!(err, FluidError::ArcSourceChanged { .. }), "{err}");
+        assert!(err.to_string().contains("rebuild the plan"), "{err}");
+        let err = plan
+            .fluid_stiffness_with_arcs(
+                &ArcOwner::new(changed),
+                &[1e-8; 1_000],
+                &[false; 1_000],
+                2e9,
+                T,
+            )
+            .unwrap_err();
+        assert!(matches!(err, FluidError::ArcSourceChanged { .. }), "{err}");
+    }
+    // A source that lists arcs out of body order is refused when the plan is built.
+    let mut unordered = arcs.clone();
+    let last = unordered.remove(k);
+    unordered.push(last);
+    let err = plan
+        .rebuild_from_outline_arcs(
+            &ArcOwner::new(unordered),
+            centres.iter().copied(),
+            closed.iter().copied(),
+            &[],
+            1_000,
+        )
+        .unwrap_err();
+    assert!(
+        matches!(err, FluidError::ArcsNotGroupedByBody { body: 3, .. }),
+        "{err}"
+    );
+    assert_eq!(plan.arc_count(), 0);
 }
 
 #[test]

@@ -357,9 +357,17 @@ impl PoreNetwork {
     /// the lens of one contact, or several contacts with null faces between them; a load
     /// summation that closes each outline over its contacts needs no sort then.
     pub fn exposed_arcs_in_outline_order(&self) -> OutlineArcs<'_> {
+        self.exposed_arcs_in_outline_order_from(0)
+    }
+
+    /// The arcs of [`PoreNetwork::exposed_arcs_in_outline_order`] from the first arc of
+    /// body node `node` on (node `i` is particle `i`, node `n_particles + k` segment `k`),
+    /// so a caller can read the arcs of a run of bodies again without listing those
+    /// before it. Empty from `node` at or past the number of bodies.
+    pub fn exposed_arcs_in_outline_order_from(&self, node: usize) -> OutlineArcs<'_> {
         OutlineArcs {
             net: self,
-            node: 0,
+            node,
             slot: 0,
         }
     }
@@ -437,51 +445,98 @@ impl Iterator for OutlineArcs<'_> {
             if rotation.is_empty() {
                 self.node += 1;
                 self.slot = 0;
-                // A particle without contacts is a floater (an isolated segment cannot be).
-                let host = match net.floater_host.get(node) {
-                    Some(&host) if host != NONE => host,
-                    _ => continue,
-                };
-                let point = net.particles[node].outline_point(0.0);
-                return Some(ExposedArc {
-                    body: Body::Particle(node as u32),
-                    pore: net.faces.pore_index[host as usize],
-                    start: point,
-                    end: point,
-                    whole_outline: true,
-                });
+                match net.floater_arc(node) {
+                    Some(arc) => return Some(arc),
+                    None => continue,
+                }
             }
             while self.slot < rotation.len() {
                 let j = self.slot;
                 self.slot += 1;
-                let leaving = rotation[j];
-                let successor = rotation[if j + 1 == rotation.len() { 0 } else { j + 1 }];
-                let face = net.he_face[leaving as usize];
-                if !matches!(
-                    net.faces.class[face as usize],
-                    FaceClass::Pore | FaceClass::Hole
-                ) {
-                    continue;
+                if let Some(arc) = net.outline_arc(node, rotation, j) {
+                    return Some(arc);
                 }
-                let (start, end) = (
-                    net.cross[leaving as usize],
-                    net.cross[(successor ^ 1) as usize],
-                );
-                if start == end {
-                    continue;
-                }
-                return Some(ExposedArc {
-                    body: net.space.body_of(node as u32),
-                    pore: net.pore_of_face(face),
-                    start,
-                    end,
-                    whole_outline: false,
-                });
             }
             self.node += 1;
             self.slot = 0;
         }
         None
+    }
+}
+
+impl PoreNetwork {
+    /// Calls `visit` on the arcs of [`PoreNetwork::exposed_arcs_in_outline_order`] of the
+    /// body nodes in `nodes` (clamped to the bodies), in that order: the same arcs as the
+    /// iterator, by internal iteration, which a caller that reads them every step (a load
+    /// sum) runs as one loop per body.
+    pub fn for_each_exposed_arc_in_outline_order(
+        &self,
+        nodes: std::ops::Range<usize>,
+        mut visit: impl FnMut(ExposedArc),
+    ) {
+        let end = nodes.end.min(self.space.n_nodes());
+        for node in nodes.start..end {
+            let rotation = &self.rotation[node];
+            if rotation.is_empty() {
+                if let Some(arc) = self.floater_arc(node) {
+                    visit(arc);
+                }
+                continue;
+            }
+            for j in 0..rotation.len() {
+                if let Some(arc) = self.outline_arc(node, rotation, j) {
+                    visit(arc);
+                }
+            }
+        }
+    }
+
+    /// The whole outline of a floater (a particle without contacts, inside a pore), or
+    /// `None` for a node without contacts outside any pore (an isolated segment cannot
+    /// be one).
+    #[inline(always)]
+    fn floater_arc(&self, node: usize) -> Option<ExposedArc> {
+        let host = match self.floater_host.get(node) {
+            Some(&host) if host != NONE => host,
+            _ => return None,
+        };
+        let point = self.particles[node].outline_point(0.0);
+        Some(ExposedArc {
+            body: Body::Particle(node as u32),
+            pore: self.faces.pore_index[host as usize],
+            start: point,
+            end: point,
+            whole_outline: true,
+        })
+    }
+
+    /// The arc of `node` after position `j` of its (non-empty) `rotation`, if it bounds a
+    /// pore or a hole and is not a single point.
+    #[inline(always)]
+    fn outline_arc(&self, node: usize, rotation: &[u32], j: usize) -> Option<ExposedArc> {
+        let leaving = rotation[j];
+        let successor = rotation[if j + 1 == rotation.len() { 0 } else { j + 1 }];
+        let face = self.he_face[leaving as usize];
+        if !matches!(
+            self.faces.class[face as usize],
+            FaceClass::Pore | FaceClass::Hole
+        ) {
+            return None;
+        }
+        let (start, end) = (
+            self.cross[leaving as usize],
+            self.cross[(successor ^ 1) as usize],
+        );
+        if start == end {
+            return None;
+        }
+        Some(ExposedArc {
+            body: self.space.body_of(node as u32),
+            pore: self.pore_of_face(face),
+            start,
+            end,
+            whole_outline: false,
+        })
     }
 }
 
