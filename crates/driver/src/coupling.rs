@@ -16,18 +16,19 @@
 //!    carried over through the pore groups when it changed); otherwise only the pore volumes
 //!    and conduit lengths change ([`Fluid::update_geometry`]), so squeezing a pore raises
 //!    its pressure at once. Beside the transfer, on a second pool thread when there is
-//!    one, the exposed arcs are gathered and the pressure-independent part of the loads is
-//!    planned ([`LoadPlan`]: each body's arcs in the order of its rotation, so the gaps
-//!    inside its contacts lie between consecutive arcs; the boundary's covered
-//!    stretches). Both read the pore network only, so the results are bitwise those of
-//!    running them in sequence;
+//!    one, the pressure-independent part of the loads is planned ([`LoadPlan`]: each
+//!    body's arcs in the order of its rotation, so the gaps inside its contacts lie
+//!    between consecutive arcs; the boundary's covered stretches). The plan keeps no copy
+//!    of the arcs: it reads them from the network again when it sums ([`NetworkArcs`]).
+//!    Both read the pore network only, so the results are bitwise those of running them
+//!    in sequence;
 //! 3. **stiffness** — on a topology change (and every [`STIFFNESS_REFRESH_STEPS`]) the
 //!    fluid stiffness `k_f = Σ B_f ℓ² t / A` per particle becomes the DEM's extra
 //!    stiffness and Δt is recomputed (SPEC §9), so the coupled run is stable by
 //!    construction; this comes before the flow so that fluid and DEM advance by the same Δt.
-//!    On a topology change `k_f` is computed in stage 2's second branch, after the load
-//!    plan, from the pore areas and drained labels the fluid is taking (the same bits as
-//!    computing it from the fluid afterwards);
+//!    On a topology change `k_f` is computed in stage 2's second branch, in the load
+//!    plan's pass over the arcs, from the pore areas and drained labels the fluid is
+//!    taking (the same bits as computing it from the fluid afterwards);
 //! 4. **flow** — every `flow_interval` steps one implicit step of the accumulated time
 //!    (sub-cycling amortises the factorisation; between flow steps each pore is locally
 //!    undrained, which is exact for w);
@@ -59,8 +60,8 @@ use std::time::{Duration, Instant};
 use glam::DVec2;
 use poredem_dem::{Body as DemBody, Boundary, ContactPair, Simulation};
 use poredem_fluid::{
-    BoundarySegment, Conduit, ExposedArc, Fluid, FluidParams, FluidStiffness, LoadPlan, Network,
-    SolverOptions,
+    BoundarySegment, Conduit, ExposedArc, Fluid, FluidParams, FluidStiffness, FluidStiffnessSum,
+    LoadPlan, Network, OutlineArcs, SolverOptions,
 };
 use poredem_geometry::Ellipse;
 use poredem_pores::{Body, Churn, DrainedBoundary, PoreNetwork};
@@ -298,6 +299,7 @@ impl PoreFluidCoupling {
             &coupling.segment_centres,
             &coupling.boundary_chain,
             &mut coupling.load_plan,
+            None,
         )?;
         coupling.refresh_stiffness(simulation)?;
         Ok(coupling)
@@ -407,21 +409,15 @@ impl PoreFluidCoupling {
             },
             || {
                 let start = Instant::now();
-                let result =
-                    plan_loads(network, shapes, segment_centres, boundary_chain, load_plan)
-                        .and_then(|()| {
-                            stiffness_constants
-                                .map(|(bulk_modulus, thickness)| {
-                                    network_stiffness(
-                                        network,
-                                        drainage,
-                                        load_plan,
-                                        bulk_modulus,
-                                        thickness,
-                                    )
-                                })
-                                .transpose()
-                        });
+                let result = plan_loads(
+                    network,
+                    shapes,
+                    segment_centres,
+                    boundary_chain,
+                    load_plan,
+                    stiffness_constants
+                        .map(|(bulk_modulus, thickness)| (&drainage[..], bulk_modulus, thickness)),
+                );
                 (result, start.elapsed())
             },
         );
@@ -484,7 +480,9 @@ impl PoreFluidCoupling {
         simulation: &mut Simulation<B>,
     ) -> Result<(), DriverError> {
         let n = self.shapes.len();
-        let loads = self.fluid.planned_loads(&self.load_plan)?;
+        let loads = self
+            .fluid
+            .planned_loads_with_arcs(&self.load_plan, &NetworkArcs::new(&self.network))?;
         let (particles, walls) = loads.split_at(n);
         for (f, l) in simulation.external_forces_mut().iter_mut().zip(particles) {
             *f = l.force;
@@ -505,10 +503,9 @@ impl PoreFluidCoupling {
         &mut self,
         simulation: &mut Simulation<B>,
     ) -> Result<(), DriverError> {
-        let stiffness = self.fluid.fluid_stiffness(
-            self.load_plan.arcs(),
-            self.load_plan.reference_points().len(),
-        )?;
+        let stiffness = self
+            .fluid
+            .planned_fluid_stiffness(&self.load_plan, &NetworkArcs::new(&self.network))?;
         self.install_stiffness(simulation, stiffness)
     }
 
@@ -619,65 +616,110 @@ fn ring_points(walls: &poredem_dem::WallSet, ring: &mut Vec<DVec2>) -> Result<()
     Ok(())
 }
 
-/// Rebuilds `plan` from the exposed arcs of `network` with the fluid crate's body
-/// numbering: the particles (closed outlines, about their centres), then the ring
-/// segments (open, about `segment_centres`), loaded along `boundary`.
+/// Rebuilds `plan` from the arcs of `network` and, given the drainage, B_f and t, sums in
+/// the same pass their fluid stiffness with the areas and drained labels [`fluid_network`]
+/// gives the fluid (so the same bits as [`Fluid::fluid_stiffness`] once the fluid has
+/// taken that network), computed without the fluid so that it can run beside the
+/// transfer.
 fn plan_loads(
     network: &PoreNetwork,
     shapes: &[Ellipse],
     segment_centres: &[DVec2],
     boundary: &[BoundarySegment],
     plan: &mut LoadPlan,
-) -> Result<(), DriverError> {
+    stiffness: Option<(&[DrainedBoundary], f64, f64)>,
+) -> Result<Option<FluidStiffness>, DriverError> {
     let n = shapes.len();
     // The network lists each body's arcs in the order of its rotation, so the plan finds
-    // the gaps inside the contacts without grouping or sorting.
-    plan.rebuild_in_outline_order(
-        network.exposed_arcs_in_outline_order().map(|a| ExposedArc {
-            body: match a.body {
-                Body::Particle(i) => i as usize,
-                Body::Segment(k) => n + k as usize,
-            },
-            pore: a.pore as usize,
-            start: a.start,
-            end: a.end,
-        }),
-        shapes
-            .iter()
-            .map(|e| e.centre())
-            .chain(segment_centres.iter().copied()),
-        std::iter::repeat_n(true, n).chain(std::iter::repeat_n(false, segment_centres.len())),
-        boundary,
-        network.pore_areas().len(),
-    )?;
-    Ok(())
-}
-
-/// The fluid stiffness of the arcs in `plan` on the pores of `network`, with the areas and
-/// drained labels [`fluid_network`] gives the fluid (so the same bits as
-/// [`Fluid::fluid_stiffness`] once the fluid has taken that network), computed without the
-/// fluid so that it can run beside the transfer.
-fn network_stiffness(
-    network: &PoreNetwork,
-    drainage: &[DrainedBoundary],
-    plan: &LoadPlan,
-    bulk_modulus: f64,
-    thickness: f64,
-) -> Result<FluidStiffness, DriverError> {
+    // the gaps inside the contacts without grouping or sorting, and reads the arcs from
+    // the network again when it sums instead of keeping a copy.
+    let source = NetworkArcs::new(network);
+    let reference_points = shapes
+        .iter()
+        .map(|e| e.centre())
+        .chain(segment_centres.iter().copied());
+    let closed_outline =
+        std::iter::repeat_n(true, n).chain(std::iter::repeat_n(false, segment_centres.len()));
     let areas = network.pore_areas();
+    let Some((drainage, bulk_modulus, thickness)) = stiffness else {
+        plan.rebuild_from_outline_arcs(
+            &source,
+            reference_points,
+            closed_outline,
+            boundary,
+            areas.len(),
+        )?;
+        return Ok(None);
+    };
     let drained = if drainage.is_empty() {
         vec![false; areas.len()]
     } else {
         network.drained_pores(drainage)
     };
-    Ok(poredem_fluid::fluid_stiffness(
-        plan.arcs(),
-        plan.reference_points().len(),
+    let mut sum = FluidStiffnessSum::new(
+        n + segment_centres.len(),
         areas,
         &drained,
         bulk_modulus,
         thickness,
-    )?)
+    )?;
+    let mut added = Ok(());
+    plan.rebuild_from_outline_arcs_observed(
+        &source,
+        reference_points,
+        closed_outline,
+        boundary,
+        areas.len(),
+        |arc| {
+            if added.is_ok() {
+                added = sum.add(arc);
+            }
+        },
+    )?;
+    added?;
+    Ok(Some(sum.finish()))
+}
+
+/// A pore network's exposed arcs in outline order, in the fluid crate's body numbering
+/// (particles, then the ring segments: the network's node numbering), as the load plan
+/// reads them.
+pub struct NetworkArcs<'a> {
+    network: &'a PoreNetwork,
+    n_particles: usize,
+}
+
+impl<'a> NetworkArcs<'a> {
+    /// The arcs of `network`.
+    pub fn new(network: &'a PoreNetwork) -> Self {
+        Self {
+            network,
+            n_particles: network.n_particles(),
+        }
+    }
+
+    /// Every arc, in order.
+    pub fn to_vec(&self) -> Vec<ExposedArc> {
+        let mut arcs = Vec::new();
+        self.for_each_arc(0..usize::MAX, |a| arcs.push(a));
+        arcs
+    }
+}
+
+impl OutlineArcs for NetworkArcs<'_> {
+    fn for_each_arc(&self, bodies: std::ops::Range<usize>, mut visit: impl FnMut(ExposedArc)) {
+        self.network
+            .for_each_exposed_arc_in_outline_order(bodies, |a| {
+                visit(ExposedArc {
+                    body: match a.body {
+                        Body::Particle(i) => i as usize,
+                        Body::Segment(k) => self.n_particles + k as usize,
+                    },
+                    pore: a.pore as usize,
+                    start: a.start,
+                    end: a.end,
+                })
+            });
+    }
 }
 
 /// Stage 2 of the module docs: on a topology change the fluid contents move to the new

@@ -8,6 +8,7 @@
 use std::sync::OnceLock;
 
 use poredem::config::{Drainage, ExperimentKind, Preparation, RunConfig};
+use poredem::coupling::NetworkArcs;
 use poredem::experiment::{Row, ShearTest, prepare};
 use poredem::scaling::Scaling;
 use poredem_dem::{Ring, Simulation};
@@ -181,10 +182,12 @@ fn the_fluid_stiffness_computed_beside_the_transfer_is_the_fluids_own() {
             if coupling.counts().topology_changes == changes {
                 continue;
             }
-            let plan = coupling.load_plan();
+            // The fluid's own stiffness on a copy of the network's arcs.
+            let arcs = NetworkArcs::new(coupling.network()).to_vec();
+            assert_eq!(arcs.len(), coupling.load_plan().arc_count());
             let own = coupling
                 .fluid()
-                .fluid_stiffness(plan.arcs(), plan.reference_points().len())
+                .fluid_stiffness(&arcs, coupling.load_plan().reference_points().len())
                 .unwrap();
             assert_eq!(coupling.stiffness(), &own, "{drainage:?}");
             drained_seen |= coupling.fluid().network().drained().contains(&true);
