@@ -616,8 +616,10 @@ fn ring_points(walls: &poredem_dem::WallSet, ring: &mut Vec<DVec2>) -> Result<()
     Ok(())
 }
 
-/// Rebuilds `plan` from the arcs of `network` and, given the drainage, B_f and t, sums in
-/// the same pass their fluid stiffness with the areas and drained labels [`fluid_network`]
+/// Rebuilds `plan` from the exposed arcs of `network` with the fluid crate's body
+/// numbering: the particles (closed outlines, about their centres), then the ring
+/// segments (open, about `segment_centres`), loaded along `boundary`. Given the drainage,
+/// B_f and t, it sums in the same pass their fluid stiffness with the areas and drained labels [`fluid_network`]
 /// gives the fluid (so the same bits as [`Fluid::fluid_stiffness`] once the fluid has
 /// taken that network), computed without the fluid so that it can run beside the
 /// transfer.
