@@ -148,7 +148,10 @@
 //! pass without `unsafe`; already in the workspace through faer, with the same features),
 //! `rayon` (the crossing and area passes in contiguous runs on the caller's thread pool, above
 //! [`PARALLEL_AREA_MIN_VISITS`] face visits; already in the workspace through the DEM's
-//! force stage and faer).
+//! force stage and faer), `smallvec` (each node's rotation held inline in the array of
+//! rotations, up to six half-edges, so the arc listings that a coupled step reads twice
+//! walk the rotations without a pointer per node; already in the workspace through the
+//! driver's `tracing-subscriber`).
 
 #![warn(missing_docs)]
 

@@ -341,6 +341,13 @@ impl Scratch {
     }
 }
 
+/// The half-edges leaving one node, counter-clockwise (its rotation). Most particles
+/// touch at most six others, so the list lives inside the network's array of rotations
+/// rather than in an allocation of its own: the load sum and the arc listings read every
+/// node's rotation each step, in node order, and a pointer per node made that a cache
+/// miss per node. Serialized as a sequence, like the `Vec` it replaced.
+pub(crate) type Rotation = smallvec::SmallVec<[u32; 6]>;
+
 /// The pore network of one step of a 2D packing inside a ring of segments.
 ///
 /// Built from plain data by [`PoreNetwork::build`] and brought to the next step by
@@ -361,7 +368,7 @@ pub struct PoreNetwork {
     pub(crate) prev_cross: Vec<DVec2>,
     pub(crate) edge_live: Vec<bool>,
     pub(crate) free_edges: Vec<u32>,
-    pub(crate) rotation: Vec<Vec<u32>>,
+    pub(crate) rotation: Vec<Rotation>,
     pub(crate) n_contacts: usize,
     pub(crate) faces: Faces,
     pub(crate) exterior: u32,
@@ -537,7 +544,7 @@ impl PoreNetwork {
             prev_cross: Vec::new(),
             edge_live: Vec::new(),
             free_edges: Vec::new(),
-            rotation: vec![Vec::new(); n_nodes],
+            rotation: vec![Rotation::new(); n_nodes],
             n_contacts: 0,
             faces: Faces::default(),
             exterior: NONE,
