@@ -15,7 +15,9 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::DriverError;
-use crate::output::atomic::write_atomic;
+use std::io::Write;
+
+use crate::output::atomic::write_atomic_with;
 
 const MAGIC: &[u8] = b"POREDEM-CKPT\n";
 
@@ -52,19 +54,93 @@ pub fn write_checkpoint<T: Serialize>(
             ),
         });
     }
-    let payload = postcard::to_stdvec(state).map_err(|e| DriverError::Checkpoint {
-        path: path.to_path_buf(),
-        reason: format!("cannot serialize the state: {e}"),
-    })?;
-    let mut bytes = Vec::with_capacity(payload.len() + 64);
+    // Two passes over the state instead of one copy of it in memory: the header needs the
+    // payload's length and checksum, so the first pass only counts and checksums the
+    // bytes, and the second streams them to the file behind the header. A 10,000-disc
+    // coupled state is about 10 MB; holding it (and a second copy with the header) made
+    // a checkpoint the peak of a run's memory.
+    let (length, checksum) = postcard::serialize_with_flavor(state, CountingChecksum::default())
+        .map_err(|e| DriverError::Checkpoint {
+            path: path.to_path_buf(),
+            reason: format!("cannot serialize the state: {e}"),
+        })?;
+    write_atomic_with(path, |writer| {
+        writer.write_all(&header(kind, length, checksum))?;
+        postcard::to_io(state, writer).map_err(std::io::Error::other)?;
+        Ok(())
+    })
+    .map_err(|e| DriverError::io(path, e))
+}
+
+/// The header of a checkpoint of kind `kind` whose payload has `length` bytes with CRC-32
+/// `checksum`.
+fn header(kind: &str, length: u64, checksum: u32) -> Vec<u8> {
+    let mut bytes = Vec::with_capacity(MAGIC.len() + 20 + kind.len());
     bytes.extend_from_slice(MAGIC);
     bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     bytes.extend_from_slice(&(kind.len() as u32).to_le_bytes());
     bytes.extend_from_slice(kind.as_bytes());
-    bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
-    bytes.extend_from_slice(&payload);
-    write_atomic(path, &bytes).map_err(|e| DriverError::io(path, e))
+    bytes.extend_from_slice(&length.to_le_bytes());
+    bytes.extend_from_slice(&checksum.to_le_bytes());
+    bytes
+}
+
+/// A `postcard` output that keeps no bytes: it counts them and folds them into a CRC-32,
+/// through a small buffer so the checksum runs on blocks.
+struct CountingChecksum {
+    length: u64,
+    crc: crc32fast::Hasher,
+    buffer: Vec<u8>,
+}
+
+/// Bytes gathered before they are folded into the checksum.
+const CHECKSUM_BLOCK: usize = 1 << 16;
+
+impl Default for CountingChecksum {
+    fn default() -> Self {
+        Self {
+            length: 0,
+            crc: crc32fast::Hasher::new(),
+            buffer: Vec::with_capacity(CHECKSUM_BLOCK),
+        }
+    }
+}
+
+impl CountingChecksum {
+    fn fold(&mut self) {
+        self.crc.update(&self.buffer);
+        self.buffer.clear();
+    }
+}
+
+impl postcard::ser_flavors::Flavor for CountingChecksum {
+    /// The payload's length and CRC-32.
+    type Output = (u64, u32);
+
+    fn try_push(&mut self, data: u8) -> postcard::Result<()> {
+        self.length += 1;
+        self.buffer.push(data);
+        if self.buffer.len() >= CHECKSUM_BLOCK {
+            self.fold();
+        }
+        Ok(())
+    }
+
+    fn try_extend(&mut self, data: &[u8]) -> postcard::Result<()> {
+        self.length += data.len() as u64;
+        if self.buffer.len() + data.len() > CHECKSUM_BLOCK {
+            self.fold();
+            self.crc.update(data);
+        } else {
+            self.buffer.extend_from_slice(data);
+        }
+        Ok(())
+    }
+
+    fn finalize(mut self) -> postcard::Result<Self::Output> {
+        self.fold();
+        Ok((self.length, self.crc.finalize()))
+    }
 }
 
 /// Read a state of kind `kind` from `path`.
@@ -149,6 +225,40 @@ mod tests {
         State {
             step: 42,
             values: vec![0.1 + 0.2, f64::MIN_POSITIVE, -0.0, 1.0 / 3.0],
+        }
+    }
+
+    /// The file layout of the module docs, built in memory at once.
+    fn layout_in_memory<T: Serialize>(kind: &str, state: &T) -> Vec<u8> {
+        let payload = postcard::to_stdvec(state).unwrap();
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        bytes.extend_from_slice(&(kind.len() as u32).to_le_bytes());
+        bytes.extend_from_slice(kind.as_bytes());
+        bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+        bytes.extend_from_slice(&payload);
+        bytes
+    }
+
+    #[test]
+    fn a_streamed_checkpoint_has_the_bytes_of_the_layout_built_in_memory() {
+        // A payload of several checksum blocks, and one below a block.
+        let large = State {
+            step: 7,
+            values: (0..40_000).map(|i| (i as f64).sqrt() - 3.5).collect(),
+        };
+        let dir = tempfile::tempdir().unwrap();
+        for (kind, state) in [("undrained", &large), ("prepared-sample", &state())] {
+            let path = dir.path().join(format!("{kind}.ckpt"));
+            write_checkpoint(&path, kind, state).unwrap();
+            assert_eq!(
+                std::fs::read(&path).unwrap(),
+                layout_in_memory(kind, state),
+                "{kind}"
+            );
+            let back: State = read_checkpoint(&path, kind).unwrap();
+            assert_eq!(&back, state);
         }
     }
 
