@@ -7,12 +7,12 @@
 //! cell, checked before writing.
 
 use std::fmt::Write as _;
-use std::io;
+use std::io::{self, Write};
 use std::path::Path;
 
 use glam::DVec2;
 
-use super::atomic::write_atomic;
+use super::atomic::{write_atomic, write_atomic_with};
 
 /// Points, lines, polygons and per-cell data of one `.vtp` piece.
 #[derive(Clone, Debug, Default)]
@@ -79,6 +79,13 @@ impl PolyData {
     /// or if both lines and polygons carry data (VTK orders cell data lines-then-polygons,
     /// so mixed pieces get all their data as one array each; keep one kind per file).
     pub fn to_xml(&self) -> io::Result<String> {
+        let mut bytes = Vec::with_capacity(64 * self.points.len() + 1024);
+        self.write_xml(&mut bytes)?;
+        String::from_utf8(bytes).map_err(|e| invalid(e.to_string()))
+    }
+
+    /// Checks the data arrays against the cells (see [`PolyData::to_xml`]).
+    fn check(&self) -> io::Result<()> {
         for (name, values) in &self.poly_data {
             if values.len() != self.polygon_count() {
                 return Err(invalid(format!(
@@ -102,73 +109,85 @@ impl PolyData {
                 "a piece carries either line or polygon data".into(),
             ));
         }
-        let mut x = String::with_capacity(64 * self.points.len() + 1024);
-        x.push_str("<?xml version=\"1.0\"?>\n");
-        x.push_str(
-            "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<PolyData>\n",
-        );
-        let _ = writeln!(
+        Ok(())
+    }
+
+    /// Writes the XML document to `x` as it goes (a snapshot of 10,000 ellipses is about
+    /// 16 MB of text, which a string of it would hold at once), after [`PolyData::check`].
+    fn write_xml(&self, x: &mut impl Write) -> io::Result<()> {
+        self.check()?;
+        x.write_all(b"<?xml version=\"1.0\"?>\n")?;
+        x.write_all(
+            b"<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<PolyData>\n",
+        )?;
+        writeln!(
             x,
             "<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"{}\" NumberOfStrips=\"0\" NumberOfPolys=\"{}\">",
             self.points.len(),
             self.line_count(),
             self.polygon_count()
-        );
-        x.push_str(
-            "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
-        );
+        )?;
+        x.write_all(
+            b"<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
+        )?;
         for p in &self.points {
-            let _ = writeln!(x, "{} {} 0", p.x, p.y);
+            writeln!(x, "{} {} 0", p.x, p.y)?;
         }
-        x.push_str("</DataArray>\n</Points>\n");
-        write_cells(&mut x, "Lines", &self.lines, &self.line_offsets);
-        write_cells(&mut x, "Polys", &self.polys, &self.poly_offsets);
+        x.write_all(b"</DataArray>\n</Points>\n")?;
+        write_cells(x, "Lines", &self.lines, &self.line_offsets)?;
+        write_cells(x, "Polys", &self.polys, &self.poly_offsets)?;
         let data = if self.line_data.is_empty() {
             &self.poly_data
         } else {
             &self.line_data
         };
         if !data.is_empty() {
-            let _ = writeln!(x, "<CellData Scalars=\"{}\">", data[0].0);
+            writeln!(x, "<CellData Scalars=\"{}\">", data[0].0)?;
             for (name, values) in data {
-                let _ = writeln!(
+                writeln!(
                     x,
                     "<DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">"
-                );
+                )?;
                 for v in values {
-                    let _ = write!(x, "{v} ");
+                    write!(x, "{v} ")?;
                 }
-                x.push_str("\n</DataArray>\n");
+                x.write_all(b"\n</DataArray>\n")?;
             }
-            x.push_str("</CellData>\n");
+            x.write_all(b"</CellData>\n")?;
         }
-        x.push_str("</Piece>\n</PolyData>\n</VTKFile>\n");
-        Ok(x)
+        x.write_all(b"</Piece>\n</PolyData>\n</VTKFile>\n")
     }
 
-    /// Write the piece to `path` atomically.
+    /// Write the piece to `path` atomically, streaming the XML to the file.
     ///
     /// # Errors
     /// As [`PolyData::to_xml`], and I/O errors.
     pub fn write(&self, path: &Path) -> io::Result<()> {
-        write_atomic(path, self.to_xml()?.as_bytes())
+        // Checked before the file is opened, so a bad piece leaves no file behind.
+        self.check()?;
+        write_atomic_with(path, |writer| self.write_xml(writer))
     }
 }
 
-fn write_cells(x: &mut String, tag: &str, connectivity: &[u32], offsets: &[u32]) {
+fn write_cells(
+    x: &mut impl Write,
+    tag: &str,
+    connectivity: &[u32],
+    offsets: &[u32],
+) -> io::Result<()> {
     if offsets.is_empty() {
-        return;
+        return Ok(());
     }
-    let _ = writeln!(x, "<{tag}>");
-    x.push_str("<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
+    writeln!(x, "<{tag}>")?;
+    x.write_all(b"<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n")?;
     for c in connectivity {
-        let _ = write!(x, "{c} ");
+        write!(x, "{c} ")?;
     }
-    x.push_str("\n</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
+    x.write_all(b"\n</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n")?;
     for o in offsets {
-        let _ = write!(x, "{o} ");
+        write!(x, "{o} ")?;
     }
-    let _ = writeln!(x, "\n</DataArray>\n</{tag}>");
+    writeln!(x, "\n</DataArray>\n</{tag}>")
 }
 
 fn invalid(message: String) -> io::Error {
