@@ -594,40 +594,45 @@ fn diverged(
 type Outlines = (Vec<Vec<DVec2>>, Vec<(Vec<DVec2>, f64)>);
 
 fn outlines(test: &ShearTest) -> Outlines {
+    let (mut shapes, mut pores) = (Vec::new(), Vec::new());
+    for_each_outline(test, |outline, pressure| match pressure {
+        None => shapes.push(outline),
+        Some(u) => pores.push((outline, u)),
+    });
+    (shapes, pores)
+}
+
+/// Calls `visit` with each particle's closed outline (and `None`), then with each pore's
+/// outline of at least three points and its pressure in Pa, one outline at a time.
+fn for_each_outline(test: &ShearTest, mut visit: impl FnMut(Vec<DVec2>, Option<f64>)) {
     let particles = test.simulation.particles();
-    let shapes: Vec<Vec<DVec2>> = (0..particles.len())
-        .map(|i| particles.shape(i).polygonise(24))
-        .collect();
-    let mut pores = Vec::new();
+    for i in 0..particles.len() {
+        visit(particles.shape(i).polygonise(24), None);
+    }
     if let Some(coupling) = &test.coupling {
         let u = coupling.fluid().pressures();
-        for pore in coupling.network().pores() {
-            let outline: Vec<DVec2> = pore.boundary().crossing_points().collect();
+        for p in coupling.network().pores() {
+            let outline: Vec<DVec2> = p.boundary().crossing_points().collect();
             if outline.len() >= 3 {
-                pores.push((outline, u[pore.index()]));
+                visit(outline, Some(u[p.index()]));
             }
         }
     }
-    (shapes, pores)
 }
 
 /// A ParaView snapshot of the current state: bodies and pores as polygons, force chains
 /// as lines (VTK pieces carry one or the other).
 fn snapshot(test: &ShearTest) -> (PolyData, PolyData) {
-    let (shapes, pores) = outlines(test);
+    // Outline by outline into the piece: a list of them all first would hold every
+    // point twice (about 4 MB on 10,000 discs).
     let mut data = PolyData::new();
     let mut kind = Vec::new();
     let mut pressure = Vec::new();
-    for outline in &shapes {
-        data.add_polygon(outline);
-        kind.push(0.0);
-        pressure.push(0.0);
-    }
-    for (outline, u) in &pores {
-        data.add_polygon(outline);
-        kind.push(1.0);
-        pressure.push(*u);
-    }
+    for_each_outline(test, |outline, u| {
+        data.add_polygon(&outline);
+        kind.push(if u.is_some() { 1.0 } else { 0.0 });
+        pressure.push(u.unwrap_or(0.0));
+    });
     let ring = test.simulation.boundary().walls().vertices();
     data.add_polygon(ring);
     kind.push(2.0);
