@@ -66,10 +66,43 @@ pub fn write_checkpoint<T: Serialize>(
         })?;
     write_atomic_with(path, |writer| {
         writer.write_all(&header(kind, length, checksum))?;
-        postcard::to_io(state, writer).map_err(std::io::Error::other)?;
+        // The second pass is checked against the first, so a state that serialized
+        // differently twice fails here (and the previous checkpoint stays) instead of
+        // leaving a file its own checksum refuses.
+        let mut checked = CheckedWriter {
+            inner: writer,
+            length: 0,
+            crc: crc32fast::Hasher::new(),
+        };
+        postcard::to_io(state, &mut checked).map_err(std::io::Error::other)?;
+        if (checked.length, checked.crc.finalize()) != (length, checksum) {
+            return Err(std::io::Error::other(
+                "the state serialized differently on the second pass",
+            ));
+        }
         Ok(())
     })
     .map_err(|e| DriverError::io(path, e))
+}
+
+/// A writer that passes bytes on and counts and checksums them.
+struct CheckedWriter<W> {
+    inner: W,
+    length: u64,
+    crc: crc32fast::Hasher,
+}
+
+impl<W: Write> Write for CheckedWriter<W> {
+    fn write(&mut self, data: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(data)?;
+        self.length += n as u64;
+        self.crc.update(&data[..n]);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
 }
 
 /// The header of a checkpoint of kind `kind` whose payload has `length` bytes with CRC-32
@@ -260,6 +293,30 @@ mod tests {
             let back: State = read_checkpoint(&path, kind).unwrap();
             assert_eq!(&back, state);
         }
+    }
+
+    /// A state that serializes to other bytes every time.
+    struct Drifting(std::cell::Cell<u64>);
+
+    impl Serialize for Drifting {
+        fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+            let n = self.0.get();
+            self.0.set(n + 1);
+            serializer.serialize_u64(n)
+        }
+    }
+
+    #[test]
+    fn a_state_that_serializes_differently_twice_fails_and_keeps_the_previous_checkpoint() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("state.ckpt");
+        write_checkpoint(&path, "undrained", &state()).unwrap();
+        let err = write_checkpoint(&path, "undrained", &Drifting(Default::default())).unwrap_err();
+        assert!(err.to_string().contains("serialized differently"), "{err}");
+        let back: State = read_checkpoint(&path, "undrained").unwrap();
+        assert_eq!(back, state());
+        // Nothing half-written is left beside it.
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
     #[test]
