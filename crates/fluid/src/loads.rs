@@ -737,40 +737,11 @@ impl LoadPlan {
         }
         require_len("areas", self.n_pores, areas.len())?;
         let mut sum = FluidStiffnessSum::new(n_bodies, areas, drained, bulk_modulus, thickness)?;
-        let planned = self.arc_count();
-        let mut found = 0;
-        let mut in_order = true;
-        // Arcs of each body as planned: the source's running count must not pass a body's
-        // run end, and must reach it when the next body begins.
-        let mut body = 0;
-        arcs.for_each_arc(0..n_bodies, |a| {
-            if !in_order {
-                return;
+        self.for_each_planned_body(arcs, 0..n_bodies, |_, body_arcs| {
+            for a in body_arcs {
+                sum.add_checked(a);
             }
-            if a.body < body || a.body >= n_bodies || a.pore >= self.n_pores {
-                in_order = false;
-                return;
-            }
-            if a.body != body && found != self.start[body + 1] as usize {
-                in_order = false;
-                return;
-            }
-            body = a.body;
-            found += 1;
-            if found > self.start[body + 1] as usize || found <= self.start[body] as usize {
-                in_order = false;
-                return;
-            }
-            sum.add_checked(&a);
-        });
-        if !in_order || found != planned {
-            return Err(FluidError::ArcSourceChanged {
-                first: 0,
-                end: n_bodies,
-                found,
-                planned,
-            });
-        }
+        })?;
         Ok(sum.finish())
     }
 
@@ -842,24 +813,37 @@ impl LoadPlan {
         thickness: f64,
     ) -> Result<()> {
         let bodies = first_body..first_body + loads.len();
-        let planned = (self.start[bodies.end] - self.start[bodies.start]) as usize;
+        self.for_each_planned_body(arcs, bodies, |body, body_arcs| {
+            let total = &mut loads[body - first_body];
+            self.add_outline(body, body_arcs, total, pressures, thickness);
+        })
+    }
+
+    /// Reads the arcs of `bodies` from the source `arcs` and calls `visit(body, its arcs)`
+    /// for each body that has some, in body order, once its run is complete. Checks the
+    /// source against the plan: bodies in the run and in order, pores in range, each
+    /// body's count as planned; a mismatch is [`FluidError::ArcSourceChanged`] (the bodies
+    /// visited before it have been visited).
+    fn for_each_planned_body<S: OutlineArcs + ?Sized>(
+        &self,
+        arcs: &S,
+        bodies: std::ops::Range<usize>,
+        mut visit: impl FnMut(usize, &[ExposedArc]),
+    ) -> Result<()> {
+        // A plan that failed to build has no runs: it planned no arcs.
+        let run_start = |b: usize| self.start.get(b).map_or(0, |&s| s as usize);
+        let planned = run_start(bodies.end) - run_start(bodies.start);
         // The arcs of the body being read (a handful: one per contact).
         let mut body_arcs: Vec<ExposedArc> = Vec::with_capacity(16);
         let mut current = None;
         let mut found = 0;
         let mut in_order = true;
-        let close_body = |body: usize, body_arcs: &[ExposedArc], loads: &mut [ArcLoad]| {
+        let mut close_body = |body: usize, body_arcs: &[ExposedArc]| {
             let count = (self.start[body + 1] - self.start[body]) as usize;
             if count != body_arcs.len() {
                 return false;
             }
-            self.add_outline(
-                body,
-                body_arcs,
-                &mut loads[body - first_body],
-                pressures,
-                thickness,
-            );
+            visit(body, body_arcs);
             true
         };
         arcs.for_each_arc(bodies.clone(), |a| {
@@ -873,7 +857,7 @@ impl LoadPlan {
             }
             if current != Some(a.body) {
                 if let Some(body) = current {
-                    in_order = close_body(body, &body_arcs, loads);
+                    in_order = close_body(body, &body_arcs);
                 }
                 body_arcs.clear();
                 current = Some(a.body);
@@ -882,7 +866,7 @@ impl LoadPlan {
             found += 1;
         });
         if let (true, Some(body)) = (in_order, current) {
-            in_order = close_body(body, &body_arcs, loads);
+            in_order = close_body(body, &body_arcs);
         }
         if !in_order || found != planned {
             return Err(FluidError::ArcSourceChanged {

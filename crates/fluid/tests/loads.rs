@@ -992,6 +992,11 @@ fn a_plan_reading_its_arcs_from_their_owner_rejects_a_source_that_changed() {
         "{err}"
     );
     assert_eq!(plan.arc_count(), 0);
+    // The failed plan has no bodies, and reading it stays safe.
+    let none = plan
+        .fluid_stiffness_with_arcs(&ArcOwner::new(arcs), &[], &[], 2e9, T)
+        .unwrap();
+    assert!(none.per_body.is_empty());
 }
 
 #[test]

@@ -79,6 +79,7 @@ impl PolyData {
     /// or if both lines and polygons carry data (VTK orders cell data lines-then-polygons,
     /// so mixed pieces get all their data as one array each; keep one kind per file).
     pub fn to_xml(&self) -> io::Result<String> {
+        self.check()?;
         let mut bytes = Vec::with_capacity(64 * self.points.len() + 1024);
         self.write_xml(&mut bytes)?;
         String::from_utf8(bytes).map_err(|e| invalid(e.to_string()))
@@ -112,10 +113,10 @@ impl PolyData {
         Ok(())
     }
 
-    /// Writes the XML document to `x` as it goes (a snapshot of 10,000 ellipses is about
-    /// 16 MB of text, which a string of it would hold at once), after [`PolyData::check`].
+    /// Writes the XML document of a checked piece ([`PolyData::check`]) to `x` as it goes
+    /// (a snapshot of 10,000 ellipses is about 16 MB of text, which a string of it would
+    /// hold at once).
     fn write_xml(&self, x: &mut impl Write) -> io::Result<()> {
-        self.check()?;
         x.write_all(b"<?xml version=\"1.0\"?>\n")?;
         x.write_all(
             b"<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<PolyData>\n",
