@@ -681,7 +681,7 @@ pub fn isotropic_compaction(
 }
 
 /// Which floaters the moist-tamping procedure removes (thesis 4.3.1.1, samples A–D).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub enum FloaterRemoval {
     /// Keep every floater (sample D).
@@ -694,6 +694,14 @@ pub enum FloaterRemoval {
     },
     /// Remove every floater (sample A).
     All,
+    /// Remove this fraction of the floaters (rounded to the nearest count), spread evenly
+    /// over them in index order. The thesis' table 4.3 gives its samples' floater counts
+    /// rather than a rule: B keeps 705 and C 1,245 of D's 1,380, so C is D with 9.8 % of
+    /// its floaters removed (docs/guide.md, "`void-ratio`").
+    Fraction {
+        /// Fraction removed, in [0, 1].
+        fraction: f64,
+    },
 }
 
 /// How [`moist_tamping`] shrinks the particles back and returns the sample to σ_c.
@@ -778,6 +786,15 @@ impl MoistTampingSettings {
         check_at_least_one("moist_tamping.ramp_steps", self.ramp_steps)?;
         if let FloaterRemoval::PerPore { count } = self.removal {
             check_at_least_one("moist_tamping.removal.count", count as u64)?;
+        }
+        if let FloaterRemoval::Fraction { fraction } = self.removal
+            && !(0.0..=1.0).contains(&fraction)
+        {
+            return Err(DemError::InvalidParameter {
+                field: "moist_tamping.removal.fraction",
+                value: fraction,
+                allowed: "in [0, 1]",
+            });
         }
         if let Recompaction::Alternating { phase_crossings } = self.recompaction
             && !(phase_crossings > 0.0 && phase_crossings <= 1e4)
@@ -955,7 +972,19 @@ pub fn select_floaters(
             }
             remove
         }
+        FloaterRemoval::Fraction { fraction } => evenly_spaced(floaters, fraction),
     }
+}
+
+/// `round(fraction · n)` of the `n` items, evenly spaced: the one at the middle of each of
+/// that many equal stretches of the list.
+fn evenly_spaced(items: &[usize], fraction: f64) -> Vec<usize> {
+    let n = items.len();
+    let count = ((fraction.clamp(0.0, 1.0) * n as f64).round() as usize).min(n);
+    // Positions ⌊(2j + 1) n / (2 count)⌋ differ by at least ⌊n / count⌋ ≥ 1: distinct.
+    (0..count)
+        .map(|j| items[(2 * j + 1) * n / (2 * count)])
+        .collect()
 }
 
 fn min_equivalent_diameter(particles: &ParticleSet) -> f64 {

@@ -451,6 +451,38 @@ fn removing_floaters_loosens_a_moist_tamped_sample() {
         FloaterRemoval::PerPore { count: 1 },
     );
     assert!(!per_pore.is_empty() && per_pore.len() <= floaters.len());
+    // A fraction removes round(f·n) distinct floaters, spread over the list: every gap
+    // between two picks is within one of n/count.
+    let n = floaters.len();
+    for fraction in [0.0, 0.1, 0.098, 0.5, 0.9, 1.0] {
+        let picked = poredem_dem::preparation::select_floaters(
+            &base,
+            &floaters,
+            FloaterRemoval::Fraction { fraction },
+        );
+        let count = (fraction * n as f64).round() as usize;
+        assert_eq!(picked.len(), count, "fraction {fraction} of {n}");
+        let positions: Vec<usize> = picked
+            .iter()
+            .map(|p| floaters.iter().position(|f| f == p).unwrap())
+            .collect();
+        assert!(positions.windows(2).all(|w| w[0] < w[1]), "{positions:?}");
+        let spacing = n as f64 / count.max(1) as f64;
+        for w in positions.windows(2) {
+            assert!(
+                ((w[1] - w[0]) as f64 - spacing).abs() < 1.0,
+                "{positions:?}"
+            );
+        }
+    }
+    assert_eq!(
+        poredem_dem::preparation::select_floaters(
+            &base,
+            &floaters,
+            FloaterRemoval::Fraction { fraction: 1.0 }
+        ),
+        floaters
+    );
 }
 
 #[test]
@@ -560,6 +592,24 @@ fn bad_input_is_rejected_with_the_field_named() {
                 tamping.validate(),
                 Err(DemError::InvalidParameter {
                     field: "moist_tamping.recompaction.phase_crossings",
+                    ..
+                })
+            ),
+            "{bad}"
+        );
+    }
+    // A removed fraction lies in [0, 1].
+    for bad in [-0.1, 1.5, f64::NAN] {
+        let mut fraction = tamping;
+        fraction.recompaction = Recompaction::Alternating {
+            phase_crossings: 1e-3,
+        };
+        fraction.removal = FloaterRemoval::Fraction { fraction: bad };
+        assert!(
+            matches!(
+                fraction.validate(),
+                Err(DemError::InvalidParameter {
+                    field: "moist_tamping.removal.fraction",
                     ..
                 })
             ),

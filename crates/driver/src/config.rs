@@ -60,7 +60,7 @@ pub enum Preparation {
 }
 
 /// How many floaters moist tamping removes (samples A–D of thesis table 4.3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FloaterRemoval {
     /// Every floater (sample A, the loosest).
@@ -72,6 +72,12 @@ pub enum FloaterRemoval {
     OnePerPore,
     /// Keep every floater (sample D).
     None,
+    /// Remove this fraction of the floaters, in [0, 1], spread evenly over them:
+    /// `floater_removal = { fraction = 0.098 }`. The thesis' table 4.3 lists its samples'
+    /// floater counts (A 215, B 705, C 1,245, D 1,380), which its per-void rule does not
+    /// reproduce here: with 0.098 sample C keeps C's share of D's floaters
+    /// (docs/guide.md, "`void-ratio`").
+    Fraction(f64),
 }
 
 /// How moist tamping returns the sample to σ_c after each shrink.
@@ -452,6 +458,9 @@ impl RunConfig {
         v.open_closed("sample.d50", s.d50, 0.0, 1.0, "m");
         v.closed("sample.uniformity", s.uniformity, 1.0, 3.0, "-");
         v.closed("sample.aspect_ratio", s.aspect_ratio, 1.0, 3.0, "-");
+        if let FloaterRemoval::Fraction(fraction) = s.floater_removal {
+            v.closed("sample.floater_removal.fraction", fraction, 0.0, 1.0, "-");
+        }
         v.count("sample.tamping_cycles", s.tamping_cycles as f64, 1.0, 50.0);
         v.open_closed(
             "sample.tamping_phase_crossings",
@@ -846,6 +855,25 @@ mod tests {
             message.contains("`fluid.conduit_diameter` = 0"),
             "{message}"
         );
+    }
+
+    #[test]
+    fn a_removed_fraction_of_floaters_is_a_table_checked_against_its_range() {
+        let text = "experiment = \"prepare\"\n[sample]\nfloater_removal = { fraction = 0.098 }\n";
+        let c = RunConfig::from_toml_str(text, "c.toml").unwrap();
+        assert_eq!(c.sample.floater_removal, FloaterRemoval::Fraction(0.098));
+        // It round-trips through the resolved config a run writes.
+        let again: RunConfig = toml::from_str(&toml::to_string(&c).unwrap()).unwrap();
+        assert_eq!(again, c);
+        let text = "experiment = \"prepare\"\n[sample]\nfloater_removal = { fraction = 1.5 }\n";
+        let message = RunConfig::from_toml_str(text, "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            message.contains("`sample.floater_removal.fraction` = 1.5"),
+            "{message}"
+        );
+        assert!(message.contains("[0, 1]"), "{message}");
     }
 
     #[test]

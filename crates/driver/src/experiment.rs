@@ -114,6 +114,7 @@ pub fn prepare(
                 ConfigRemoval::TwoPerPore => FloaterRemoval::PerPore { count: 2 },
                 ConfigRemoval::OnePerPore => FloaterRemoval::PerPore { count: 1 },
                 ConfigRemoval::None => FloaterRemoval::None,
+                ConfigRemoval::Fraction(fraction) => FloaterRemoval::Fraction { fraction },
             };
             let mut settings = MoistTampingSettings::thesis(compaction, removal);
             settings.cycles = s.tamping_cycles as usize;

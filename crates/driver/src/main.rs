@@ -80,7 +80,7 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Run one of the thesis' test programs: void-ratio (samples A–D), confining (B, E, F,
+    /// Run one of the thesis' test programs: void-ratio (samples A–D, C-count), confining (B, E, F,
     /// G), cv-vs-coupled, permeability (I–V), state-lines. Cases run in parallel.
     Suite {
         /// Suite name.

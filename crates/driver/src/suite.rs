@@ -71,6 +71,12 @@ fn base(template: &RunConfig, scale: SuiteScale, experiment: ExperimentKind) -> 
 /// preparation stress of all four.
 const CONFINING_SUITE_KPA: [f64; 4] = [100.0, 200.0, 300.0, 400.0];
 
+/// The fraction of sample D's floaters the `void-ratio` suite's case `C-count` removes:
+/// the thesis' table 4.3 lists 1,380 floaters in D and 1,245 in C, so C is D less
+/// 135/1,380 = 9.8 % of them. Its own rule (one floater per void) removes 72 % of them at
+/// 10,000 discs here, where the floaters sit one or two to a void (docs/guide.md).
+pub const THESIS_C_REMOVED_FRACTION: f64 = 0.098;
+
 /// The cases of suite `name`, each starting from the built-in run's config.
 ///
 /// # Errors
@@ -106,13 +112,18 @@ pub fn cases_from(
     let mut cases = Vec::new();
     match name {
         // Samples A–D: floaters all / two per pore / one per pore / none removed
-        // (thesis 4.2, figs 4.2–4.8).
+        // (thesis 4.2, figs 4.2–4.8), and sample C as the thesis' table 4.3 counts it
+        // (D's floaters less 9.8 %), which the per-void rule does not give here.
         "void-ratio" => {
             for (label, removal) in [
                 ("A", FloaterRemoval::All),
                 ("B", FloaterRemoval::TwoPerPore),
                 ("C", FloaterRemoval::OnePerPore),
                 ("D", FloaterRemoval::None),
+                (
+                    "C-count",
+                    FloaterRemoval::Fraction(THESIS_C_REMOVED_FRACTION),
+                ),
             ] {
                 let mut config = undrained();
                 config.sample.floater_removal = removal;
@@ -707,7 +718,16 @@ mod tests {
                 .iter()
                 .map(|c| c.config.sample.floater_removal)
                 .collect();
-        assert_eq!(removals[0], FloaterRemoval::All);
+        assert_eq!(
+            removals,
+            [
+                FloaterRemoval::All,
+                FloaterRemoval::TwoPerPore,
+                FloaterRemoval::OnePerPore,
+                FloaterRemoval::None,
+                FloaterRemoval::Fraction(THESIS_C_REMOVED_FRACTION),
+            ]
+        );
         // The confining suite's grains: the template's κ at the highest σ_c, the same
         // grains (κ at the 100 kPa preparation stress) in every case.
         let confining = cases("confining", SuiteScale::default()).unwrap();

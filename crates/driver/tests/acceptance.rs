@@ -23,6 +23,7 @@ use std::sync::OnceLock;
 use poredem::config::{ExperimentKind, FloaterRemoval, RunConfig, TampingRecompaction};
 use poredem::experiment::{Row, ShearTest, dem_parameters, gradation, prepare};
 use poredem::scaling::Scaling;
+use poredem::suite::THESIS_C_REMOVED_FRACTION;
 use poredem_dem::{
     CompactionSettings, PluviationSettings, Ring, SampleSpec, Simulation, generate_sample,
     pluviation,
@@ -218,6 +219,37 @@ fn a_dense_sample_dilates_undrained_and_keeps_hardening() {
     assert!(u_late < 0.0, "{report}");
     assert!(q_late > 1.05 * q_mid, "q is not rising: {report}");
     assert!(p_late > config.sample.confining_stress, "{report}");
+}
+
+#[test]
+fn sample_c_with_the_thesis_share_of_floaters_is_denser_than_a_and_hardens() {
+    // Sample C as table 4.3 counts it: D's floaters less 9.8 %. Measured on 2026-12-24 at
+    // 400 discs: 3 of 27 floaters removed, e0 = 0.275 (sample A: 0.370), q rising from
+    // 20.0 kPa at 1 % to 38.1 kPa at 8 %, ū at most 49 kPa and falling by 8 %.
+    let mut config = small_config(ExperimentKind::Undrained);
+    config.sample.floater_removal = FloaterRemoval::Fraction(THESIS_C_REMOVED_FRACTION);
+    let (sample, prepared) = prepare(&config, &Scaling::of(&config)).unwrap();
+    let e_a = loose_sample().void_ratio().unwrap();
+    let rows = shear(&config, &sample);
+    let q_early = mean_between(&rows, 0.01, 0.02, |r| r.deviator_stress);
+    let q_late = mean_between(&rows, 0.06, 0.08, |r| r.deviator_stress);
+    let p_late = mean_between(&rows, 0.07, 0.08, |r| r.mean_effective_stress);
+    let report = format!(
+        "C: {} floaters removed, e0 = {:.3} (A: {e_a:.3}); q over 1–2 % = {:.1} kPa, over \
+         6–8 % = {:.1} kPa; p′ over 7–8 % = {:.1} kPa",
+        prepared.floaters_removed,
+        prepared.void_ratio,
+        q_early / 1e3,
+        q_late / 1e3,
+        p_late / 1e3
+    );
+    eprintln!("{report}");
+    assert!(prepared.floaters_removed >= 1, "{report}");
+    assert!(prepared.void_ratio < e_a - 0.05, "{report}");
+    // Where sample A liquefies (p′ → a few kPa), C keeps its effective stress and its
+    // strength grows.
+    assert!(q_late > 1.2 * q_early, "{report}");
+    assert!(p_late > 0.6 * config.sample.confining_stress, "{report}");
 }
 
 #[test]
