@@ -80,8 +80,8 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Run one of the thesis' test programs: void-ratio (samples A–D, C-count), confining (B, E, F,
-    /// G), cv-vs-coupled, permeability (I–V), state-lines. Cases run in parallel.
+    /// Run one of the thesis' test programs: void-ratio (samples A–D, C-count), confining
+    /// (B, E, F, G), cv-vs-coupled, permeability (I–V), state-lines. Cases run in parallel.
     Suite {
         /// Suite name.
         name: String,
