@@ -40,6 +40,34 @@ use crate::output::timeseries::TimeSeriesWriter;
 use crate::output::vtk::{PolyData, write_collection};
 use crate::scaling::Scaling;
 
+/// The largest relative error |σ11 − σ_c| / σ_c of a mode-3 run's row-averaged lateral
+/// stress after the first 1 % of strain, and where it occurred.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct LateralStressError {
+    /// Largest |σ11 − σ_c| / σ_c (-).
+    pub largest: f64,
+    /// Axial strain of the row where it occurred (-).
+    pub at_axial_strain: f64,
+}
+
+/// Above this [`LateralStressError::largest`] a run ends with a warning: the servo did
+/// not hold σ_c, and the test was not the one asked for.
+pub const LATERAL_STRESS_WARNING: f64 = 0.05;
+
+impl LateralStressError {
+    /// Over the rows after the first 1 % of axial strain, for the lateral target
+    /// `target` (Pa, > 0); `None` without such rows.
+    pub fn of(rows: &[Row], target: f64) -> Option<Self> {
+        rows.iter()
+            .filter(|r| r.axial_strain > 0.01)
+            .map(|r| Self {
+                largest: (r.lateral_stress - target).abs() / target,
+                at_axial_strain: r.axial_strain,
+            })
+            .reduce(|a, b| if b.largest > a.largest { b } else { a })
+    }
+}
+
 /// What a finished run reports (also the body of `run.json`).
 #[derive(Clone, Debug, Serialize)]
 pub struct RunSummary {
@@ -71,6 +99,9 @@ pub struct RunSummary {
     /// Largest |ū − (p − p′)| / p over the rows after the first 1 % of strain: how well
     /// total = effective + pore pressure holds (undrained runs).
     pub effective_stress_residual: Option<f64>,
+    /// How far the row-averaged lateral (total) stress strayed from σ_c after the first
+    /// 1 % of strain: how well the mode-3 servo held it (undrained and drained runs).
+    pub lateral_stress_error: Option<LateralStressError>,
     /// The smallest pore at the end and the stiffness it adds (undrained runs).
     pub smallest_pore: Option<poredem_fluid::SmallestPore>,
     /// The pore network's permeability for the chosen thickness, the porosity and the
@@ -135,6 +166,7 @@ fn new_summary(config: &RunConfig, scaling: &Scaling) -> RunSummary {
         coupling: None,
         last_row: None,
         effective_stress_residual: None,
+        lateral_stress_error: None,
         smallest_pore: None,
         hydraulics: None,
         files: vec!["run.json".into()],
@@ -542,6 +574,24 @@ fn shear(
             })
             .fold(0.0, f64::max)
     });
+    if config.experiment != ExperimentKind::ConstantVolume {
+        summary.lateral_stress_error =
+            LateralStressError::of(&rows, config.sample.confining_stress);
+        if let Some(error) = summary.lateral_stress_error
+            && error.largest > LATERAL_STRESS_WARNING
+        {
+            eprintln!(
+                "warning: {}: the lateral servo did not hold σ_c = {:.1} kPa: σ11 was {:.1} % off \
+                 at ε_a = {:.2} % (run.json: lateral_stress_error). Its rate cap is the axial \
+                 strain rate, which leaves a nearly undrained sample no margin to catch up \
+                 (docs/guide.md, \"Reading the outputs\")",
+                dir.display(),
+                config.sample.confining_stress / 1e3,
+                100.0 * error.largest,
+                100.0 * error.at_axial_strain
+            );
+        }
+    }
     for (_, name) in snapshots.iter().chain(&contact_snapshots) {
         summary.files.push(format!("snapshots/{name}"));
     }
@@ -925,4 +975,35 @@ fn write_state_plots(dir: &Path, test: &ShearTest) -> Result<Vec<String>, Driver
     files.push("plots/assembly_final.png".into());
     files.push("plots/assembly_final.svg".into());
     Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(axial_strain: f64, lateral_stress: f64) -> Row {
+        Row {
+            axial_strain,
+            lateral_stress,
+            ..Row::default()
+        }
+    }
+
+    #[test]
+    fn the_lateral_stress_error_is_the_largest_after_one_percent_of_strain() {
+        // The start-up overshoot before 1 % does not count; the later, smaller one does.
+        let rows = [
+            row(0.0, 100e3),
+            row(0.005, 160e3),
+            row(0.012, 103e3),
+            row(0.02, 92e3),
+            row(0.03, 101e3),
+        ];
+        let error = LateralStressError::of(&rows, 100e3).unwrap();
+        assert!((error.largest - 0.08).abs() < 1e-12, "{error:?}");
+        assert_eq!(error.at_axial_strain, 0.02);
+        assert!(error.largest > LATERAL_STRESS_WARNING);
+        // No row after 1 %: nothing to report.
+        assert_eq!(LateralStressError::of(&rows[..2], 100e3), None);
+    }
 }
