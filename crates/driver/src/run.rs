@@ -582,9 +582,8 @@ fn shear(
         {
             eprintln!(
                 "warning: {}: the lateral servo did not hold σ_c = {:.1} kPa: σ11 was {:.1} % off \
-                 at ε_a = {:.2} % (run.json: lateral_stress_error). Its rate cap is about the \
-                 axial strain rate, which leaves a nearly undrained sample no margin to catch up \
-                 (docs/guide.md, \"Reading the outputs\")",
+                 at ε_a = {:.2} % (run.json: lateral_stress_error; docs/guide.md, \
+                 \"Reading the outputs\")",
                 dir.display(),
                 config.sample.confining_stress / 1e3,
                 100.0 * error.largest,
