@@ -9,14 +9,13 @@
 //! format version, of another kind, truncated or corrupted is refused with a message
 //! saying which, never half-loaded.
 
+use std::io::Write;
 use std::path::Path;
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::DriverError;
-use std::io::Write;
-
 use crate::output::atomic::write_atomic_with;
 
 const MAGIC: &[u8] = b"POREDEM-CKPT\n";

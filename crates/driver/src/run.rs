@@ -58,14 +58,24 @@ impl LateralStressError {
     /// Over the rows after the first 1 % of axial strain, for the lateral target
     /// `target` (Pa, > 0); `None` without such rows.
     pub fn of(rows: &[Row], target: f64) -> Option<Self> {
-        rows.iter()
-            .filter(|r| r.axial_strain > 0.01)
-            .map(|r| Self {
-                largest: (r.lateral_stress - target).abs() / target,
-                at_axial_strain: r.axial_strain,
-            })
-            .reduce(|a, b| if b.largest > a.largest { b } else { a })
+        largest_after_first_percent(rows, |r| (r.lateral_stress - target).abs() / target).map(
+            |(largest, at_axial_strain)| Self {
+                largest,
+                at_axial_strain,
+            },
+        )
     }
+}
+
+/// The largest `measure` over the rows after the first 1 % of axial strain (the start-up
+/// the run's checks leave out), with the axial strain of its row; NaN measures are
+/// skipped; `None` without such rows.
+fn largest_after_first_percent(rows: &[Row], measure: impl Fn(&Row) -> f64) -> Option<(f64, f64)> {
+    rows.iter()
+        .filter(|r| r.axial_strain > 0.01)
+        .map(|r| (measure(r), r.axial_strain))
+        .filter(|(m, _)| !m.is_nan())
+        .reduce(|a, b| if b.0 > a.0 { b } else { a })
 }
 
 /// What a finished run reports (also the body of `run.json`).
@@ -566,13 +576,11 @@ fn shear(
         .and_then(|c| c.stiffness().smallest_pore);
     summary.last_row = rows.last().copied();
     summary.effective_stress_residual = test.coupling.as_ref().map(|_| {
-        rows.iter()
-            .filter(|r| r.axial_strain > 0.01)
-            .map(|r| {
-                (r.pore_pressure - (r.mean_total_stress - r.mean_effective_stress)).abs()
-                    / r.mean_total_stress.abs().max(f64::MIN_POSITIVE)
-            })
-            .fold(0.0, f64::max)
+        largest_after_first_percent(&rows, |r| {
+            (r.pore_pressure - (r.mean_total_stress - r.mean_effective_stress)).abs()
+                / r.mean_total_stress.abs().max(f64::MIN_POSITIVE)
+        })
+        .map_or(0.0, |(largest, _)| largest)
     });
     if config.experiment != ExperimentKind::ConstantVolume {
         summary.lateral_stress_error =
