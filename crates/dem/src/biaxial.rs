@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::params::check_positive;
 use crate::preparation::quasi_static_servo;
-use crate::{DemError, Ring, RingControl, ServoSettings, Simulation, Tensor2};
+use crate::{AntiWindup, DemError, Ring, RingControl, ServoSettings, Simulation, Tensor2};
 
 /// Settings of [`drained_biaxial`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -35,6 +35,12 @@ impl BiaxialSettings {
     /// [`quasi_static_servo`] with its cap raised to 4 ε̇ so the lateral wall can follow
     /// dilation, and 200 records over the run.
     ///
+    /// The lateral servo integrates by [`AntiWindup::Saturation`]: it starts at its target
+    /// and must follow the sample's lateral strain rate, about −ε̇ when undrained, which is
+    /// more than `0.5 g` in large samples (the gain falls as one over the ring's
+    /// circumference). With the error-band rule, a start-up overshoot past 50 % left such a
+    /// servo proportional only, holding σ11 at `(1 + ε̇/g) σ_c` to the end.
+    ///
     /// # Errors
     /// [`DemError::InvalidParameter`] naming the field.
     pub fn quasi_static(
@@ -46,6 +52,7 @@ impl BiaxialSettings {
         let mut servo = quasi_static_servo(simulation, confining_stress, inertial_number)?;
         let axial_strain_rate = servo.max_strain_rate;
         servo.max_strain_rate *= 4.0;
+        servo.anti_windup = AntiWindup::Saturation;
         let settings = Self {
             confining_stress,
             axial_strain_rate,

@@ -94,9 +94,9 @@ mod voids;
 
 pub use biaxial::{BiaxialRecord, BiaxialSettings, drained_biaxial};
 pub use boundary::{
-    AffineVelocity, Boundary, BoundaryReading, FixedWalls, OEDOMETER_BOTTOM, OEDOMETER_LEFT,
-    OEDOMETER_PLATEN, OEDOMETER_RIGHT, Oedometer, PlatenControl, Ring, RingControl, RingStrain,
-    ServoSettings, THESIS_RING_SEGMENTS, WallSet,
+    AffineVelocity, AntiWindup, Boundary, BoundaryReading, FixedWalls, OEDOMETER_BOTTOM,
+    OEDOMETER_LEFT, OEDOMETER_PLATEN, OEDOMETER_RIGHT, Oedometer, PlatenControl, Ring, RingControl,
+    RingStrain, ServoSettings, THESIS_RING_SEGMENTS, WallSet,
 };
 pub use contacts::{Body, ContactPair, ContactSet, ContactView};
 pub use elastic::{

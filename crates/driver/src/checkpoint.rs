@@ -30,8 +30,9 @@ const MAX_KIND_LEN: usize = 256;
 /// fluid with the matrix values its stale Cholesky factor was computed from; 5: the
 /// coupling without its copy of the exposed arcs, which the load plan now rebuilds every
 /// step, and the sample config with the moist-tamping recompaction keys; 6: the sample
-/// config's recompaction phase in wave-crossing times instead of steps).
-pub const FORMAT_VERSION: u32 = 6;
+/// config's recompaction phase in wave-crossing times instead of steps; 7: the servo
+/// settings with their anti-wind-up rule).
+pub const FORMAT_VERSION: u32 = 7;
 
 /// Write `state` of kind `kind` to `path` atomically.
 ///

@@ -253,6 +253,38 @@ fn sample_c_with_the_thesis_share_of_floaters_is_denser_than_a_and_hardens() {
 }
 
 #[test]
+fn the_lateral_servo_holds_the_confining_stress_with_a_gain_below_the_axial_rate() {
+    // With g = 8/s against ε̇ = 14/s a proportional servo would need the wall to lag by
+    // ε̇/g = 1.7 σ_c. Its start-up overshoot leaves the band |e| < 0.5 in which the former
+    // rule let the integral act; measured on 2026-12-24 with that rule, σ11 then stayed
+    // 100 % above σ_c over 2–4 % (largest row 1.07 σ_c above). Integrating unless the
+    // output is capped: largest 0.55 above, then 2.2 % above on average over 2–4 %
+    // (6.7 % mean absolute).
+    let mut config = loose_config(ExperimentKind::Undrained);
+    config.loading.axial_strain = 0.04;
+    config.loading.servo_gain = 8.0;
+    let scaling = Scaling::of(&config);
+    let sigma = config.sample.confining_stress;
+    let rows = shear(&config, loose_sample());
+    let relative = |r: &Row| (r.lateral_stress - sigma) / sigma;
+    let late = mean_between(&rows, 0.02, 0.04, relative);
+    let late_abs = mean_between(&rows, 0.02, 0.04, |r| relative(r).abs());
+    let early = rows.iter().map(relative).fold(f64::NEG_INFINITY, f64::max);
+    let report = format!(
+        "ε̇/g = {:.2}; largest (σ11 − σ_c)/σ_c = {early:.2}; over 2–4 %: mean {late:.3}, \
+         mean |·| {late_abs:.3}",
+        scaling.strain_rate / config.loading.servo_gain
+    );
+    eprintln!("{report}");
+    assert!(
+        scaling.strain_rate / config.loading.servo_gain > 1.0,
+        "{report}"
+    );
+    assert!(early > 0.3, "a large start-up overshoot: {report}");
+    assert!(late.abs() < 0.05 && late_abs < 0.15, "{report}");
+}
+
+#[test]
 fn narrower_conduits_give_a_higher_peak_strength() {
     // The thesis' 16 µm is not narrow enough here: on this sample (400 discs, sample A,
     // 100 kPa; the permeability suite of docs/guide.md) 16 µm and 80 µm give the same

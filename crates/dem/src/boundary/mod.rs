@@ -22,7 +22,7 @@ pub use fixed::FixedWalls;
 pub use oedometer::{
     OEDOMETER_BOTTOM, OEDOMETER_LEFT, OEDOMETER_PLATEN, OEDOMETER_RIGHT, Oedometer, PlatenControl,
 };
-pub use ring::{Ring, RingControl, RingStrain, ServoSettings, THESIS_RING_SEGMENTS};
+pub use ring::{AntiWindup, Ring, RingControl, RingStrain, ServoSettings, THESIS_RING_SEGMENTS};
 
 use glam::DVec2;
 use poredem_geometry::Ellipse;

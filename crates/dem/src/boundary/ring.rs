@@ -30,8 +30,8 @@ use crate::{DemError, Tensor2};
 /// The proportional part is eq 3.48. The integral part is what lets mode 3 hold σ11 while
 /// the sample dilates at a steady rate: a purely proportional servo needs a standing error
 /// `ε̇_lateral / g` to move the wall at all, which at practical loading rates is tens of
-/// percent. The integral only accumulates while `|e| < 0.5` and is clamped to `±ε̇_max`
-/// (no wind-up during the approach from a loose state).
+/// percent. The integral is clamped to `±ε̇_max`, and [`AntiWindup`] says when it may
+/// accumulate.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoSettings {
@@ -41,9 +41,29 @@ pub struct ServoSettings {
     pub integral_time: f64,
     /// Cap on the servo's strain rate magnitude (1/s), > 0.
     pub max_strain_rate: f64,
+    /// When the integral may accumulate ([`ServoSettings::new`]: the error band).
+    pub anti_windup: AntiWindup,
 }
 
-/// Errors larger than this do not feed the servo's integral.
+/// When a servo's integral accumulates (its guard against wind-up).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AntiWindup {
+    /// Only while `|e| < 0.5`. Made for an approach from far away (mode 1 from a loose
+    /// state, `e ≈ 1` for a long time), where any integral gathered on the way overshoots.
+    /// Its weakness: a servo thrown out of the band (a start-up overshoot past 50 %) is
+    /// proportional only from then on, and if the rate it must follow exceeds `0.5 g` it
+    /// never returns: it holds the standing error `ε̇ / g`.
+    #[default]
+    ErrorBand,
+    /// Conditional integration: always, except while the unclamped output `g e + I`
+    /// lies at or beyond `±ε̇_max` (the integral is itself clamped to `±ε̇_max`, so that
+    /// is when the error pushes the output past the cap). A servo that must follow a
+    /// steady rate below its cap (mode 3's lateral wall) reaches zero error from any start.
+    Saturation,
+}
+
+/// Errors larger than this do not feed the integral of an [`AntiWindup::ErrorBand`] servo.
 const INTEGRAL_BAND: f64 = 0.5;
 
 impl ServoSettings {
@@ -58,6 +78,7 @@ impl ServoSettings {
             gain,
             integral_time,
             max_strain_rate,
+            anti_windup: AntiWindup::ErrorBand,
         };
         servo.validate()?;
         Ok(servo)
@@ -84,11 +105,25 @@ impl ServoSettings {
     #[inline]
     pub fn rate(&self, target: f64, current: f64, integral: &mut f64, time_step: f64) -> f64 {
         let error = (target - current) / target;
-        if error.abs() < INTEGRAL_BAND && self.integral_time.is_finite() {
+        let integrates = match self.anti_windup {
+            AntiWindup::ErrorBand => error.abs() < INTEGRAL_BAND,
+            // |I| ≤ ε̇_max, so an unclamped output beyond the cap is the error's doing.
+            AntiWindup::Saturation => (self.gain * error + *integral).abs() < self.max_strain_rate,
+        };
+        if integrates && self.integral_time.is_finite() {
             *integral = (*integral + self.gain * error * time_step / self.integral_time)
                 .clamp(-self.max_strain_rate, self.max_strain_rate);
         }
         (self.gain * error + *integral).clamp(-self.max_strain_rate, self.max_strain_rate)
+    }
+
+    /// The same servo with anti-wind-up rule `anti_windup`.
+    #[must_use]
+    pub fn with_anti_windup(self, anti_windup: AntiWindup) -> Self {
+        Self {
+            anti_windup,
+            ..self
+        }
     }
 }
 
@@ -546,5 +581,73 @@ mod tests {
         ));
         assert!(ServoSettings::new(0.0, 1.0, 1.0).is_err());
         assert!(ServoSettings::new(1.0, 0.0, 1.0).is_err());
+    }
+
+    /// A servo against a linear sample that keeps loading it, `dσ/dt = K σ_c (ε̇ + d)`:
+    /// holding σ_c needs `ε̇ = −d`. Starts at relative error `start_error` with no
+    /// integral; returns the relative error and the integral after `steps` steps of
+    /// 1e-4 s (`K g Δt = 0.1`, and the closed loop is overdamped: `ζ = 1.6`).
+    fn follow_drift(
+        anti_windup: AntiWindup,
+        drift: f64,
+        start_error: f64,
+        steps: usize,
+    ) -> (f64, f64) {
+        let (target, stiffness, time_step) = (1e5, 50.0, 1e-4);
+        let servo = ServoSettings::new(20.0, 1e-2, 4.0 * drift)
+            .unwrap()
+            .with_anti_windup(anti_windup);
+        let mut stress = target * (1.0 - start_error);
+        let mut integral = 0.0;
+        for _ in 0..steps {
+            let rate = servo.rate(target, stress, &mut integral, time_step);
+            stress += stiffness * target * (rate + drift) * time_step;
+        }
+        ((target - stress) / target, integral)
+    }
+
+    #[test]
+    fn a_band_servo_thrown_out_of_its_band_holds_the_proportional_standing_error() {
+        // d = 0.64 g: the 10,000-disc case whose σ11 stayed 60 % above σ_c.
+        let drift = 0.64 * 20.0;
+        let (error, integral) = follow_drift(AntiWindup::ErrorBand, drift, -0.6, 2000);
+        assert_eq!(integral, 0.0);
+        assert!((error + drift / 20.0).abs() < 1e-9, "error {error}");
+    }
+
+    #[test]
+    fn a_conditionally_integrating_servo_reaches_zero_error_from_the_same_start() {
+        let drift = 0.64 * 20.0;
+        let (error, integral) = follow_drift(AntiWindup::Saturation, drift, -0.6, 2000);
+        // Slowest pole 113/s: after 0.2 s the start's error has decayed by e^-22.
+        assert!(error.abs() < 1e-8, "error {error}");
+        assert!(
+            (integral + drift).abs() < 1e-6 * drift,
+            "integral {integral}"
+        );
+        // A servo that stays inside the band and below its cap integrates by both rules,
+        // to the same bits.
+        let gentle = 0.2 * 20.0;
+        let (error, integral) = follow_drift(AntiWindup::ErrorBand, gentle, -0.1, 2000);
+        assert!(error.abs() < 1e-8, "error {error}");
+        assert_eq!(
+            follow_drift(AntiWindup::Saturation, gentle, -0.1, 2000),
+            (error, integral)
+        );
+    }
+
+    #[test]
+    fn a_conditionally_integrating_servo_gathers_nothing_while_its_output_is_capped() {
+        let servo = ServoSettings::new(20.0, 1e-2, 5.0)
+            .unwrap()
+            .with_anti_windup(AntiWindup::Saturation);
+        // Far from the target (no stress yet): g e = 20 > 5, the output is capped.
+        let mut integral = 0.0;
+        assert_eq!(servo.rate(1e5, 0.0, &mut integral, 1e-4), 5.0);
+        assert_eq!(integral, 0.0);
+        // Below the cap it integrates: İ = g e / T_i.
+        let rate = servo.rate(1e5, 0.9e5, &mut integral, 1e-4);
+        assert!((integral - 20.0 * 0.1 * 1e-4 / 1e-2).abs() < 1e-15);
+        assert!((rate - (2.0 + integral)).abs() < 1e-15);
     }
 }
