@@ -265,6 +265,14 @@ pub struct LoadingConfig {
     /// Servo gain g of the stress-controlled directions [1/s·(relative error)]; (0, 1e6].
     /// 0 means "choose from the strain rate".
     pub servo_gain: f64,
+    /// The lateral wall's strain rate when shearing starts, as a fraction f of the axial
+    /// rate (-); [0, 1]. The lateral servo starts as if it had already been following
+    /// `ε̇11 = −f ε̇22`: 0 (default) starts the wall at rest, 1 at the constant-volume rate
+    /// an undrained sample follows. At rest the servo has to lag by `ε̇/g` before it moves
+    /// the wall, and the gain falls with the sample's size: at 10,000 discs and 100 kPa
+    /// σ11 overshoots σ_c by about 57 % in the first 0.25 % of strain, and f = 1 removes
+    /// that (docs/guide.md, "Reading the outputs"). Not used at constant volume.
+    pub lateral_start_rate: f64,
     /// The velocity the global damping α acts on while shearing: `"affine"` (default: the
     /// velocity relative to the ring's affine motion) or `"rest"` (the absolute velocity,
     /// as the thesis). Damping the absolute velocity makes the ring push a viscous stress
@@ -281,6 +289,7 @@ impl Default for LoadingConfig {
             physical_strain_rate: 0.01,
             inertial_number: 1e-3,
             servo_gain: 0.0,
+            lateral_start_rate: 0.0,
             damping_frame: DampingFrame::Affine,
         }
     }
@@ -541,6 +550,13 @@ impl RunConfig {
         if l.servo_gain != 0.0 {
             v.open_closed("loading.servo_gain", l.servo_gain, 0.0, 1e6, "1/s");
         }
+        v.closed(
+            "loading.lateral_start_rate",
+            l.lateral_start_rate,
+            0.0,
+            1.0,
+            "-",
+        );
         let o = &self.output;
         v.count(
             "output.rows_per_percent",

@@ -688,6 +688,15 @@ impl ShearTest {
         };
         simulation.boundary_mut().reset_strain_reference();
         simulation.boundary_mut().set_control(control)?;
+        if config.experiment != ExperimentKind::ConstantVolume
+            && config.loading.lateral_start_rate > 0.0
+        {
+            // Compression positive: a widening lateral wall has a negative rate.
+            let lateral = -config.loading.lateral_start_rate * rate;
+            simulation
+                .boundary_mut()
+                .preset_servo_integral(glam::DVec2::new(lateral, 0.0))?;
+        }
         if simulation.params().global_damping_frame != config.loading.damping_frame {
             let mut params = *simulation.params();
             params.global_damping_frame = config.loading.damping_frame;

@@ -285,6 +285,28 @@ fn the_lateral_servo_holds_the_confining_stress_with_a_gain_below_the_axial_rate
 }
 
 #[test]
+fn a_lateral_wall_started_at_the_constant_volume_rate_does_not_overshoot() {
+    // The same slow servo (g = 8/s against ε̇ = 14/s) started at ε̇11 = −ε̇22: no lag to
+    // build up first. Measured on 2026-12-24: σ11 within 11.8 % of σ_c throughout, 0.7 %
+    // above it on average over 2–4 % (started at rest, the test above: 55 % above).
+    let mut config = loose_config(ExperimentKind::Undrained);
+    config.loading.axial_strain = 0.04;
+    config.loading.servo_gain = 8.0;
+    config.loading.lateral_start_rate = 1.0;
+    let sigma = config.sample.confining_stress;
+    let rows = shear(&config, loose_sample());
+    let largest = rows
+        .iter()
+        .map(|r| ((r.lateral_stress - sigma) / sigma).abs())
+        .fold(0.0, f64::max);
+    let late = mean_between(&rows, 0.02, 0.04, |r| (r.lateral_stress - sigma) / sigma);
+    let report = format!("largest |σ11 − σ_c|/σ_c = {largest:.3}; mean over 2–4 % {late:.3}");
+    eprintln!("{report}");
+    assert!(largest < 0.2, "{report}");
+    assert!(late.abs() < 0.05, "{report}");
+}
+
+#[test]
 fn narrower_conduits_give_a_higher_peak_strength() {
     // The thesis' 16 µm is not narrow enough here: on this sample (400 discs, sample A,
     // 100 kPa; the permeability suite of docs/guide.md) 16 µm and 80 µm give the same

@@ -192,6 +192,7 @@ const FIELDS: &[(&str, &str, Kind)] = &[
             zero_means_default: true,
         },
     ),
+    ("loading", "lateral_start_rate", closed(0.0, 1.0)),
     ("output", "directory", Kind::Path),
     (
         "output",

@@ -383,6 +383,29 @@ impl Ring {
         Ok(())
     }
 
+    /// Start the servos' integral parts at `rates` (compression-positive strain rates,
+    /// 1/s; x lateral, y vertical), as if they had already been following those rates,
+    /// instead of at rest. Call it after [`Ring::set_control`], which resets them. A
+    /// servo that must follow a known rate from its first step (mode 3's lateral wall in
+    /// an undrained test: about −ε̇22) then starts without the lag that its proportional
+    /// part alone would need, `e = ε̇/g`.
+    ///
+    /// # Errors
+    /// [`DemError::InvalidParameter`] naming `servo_integral` if a rate is not finite.
+    pub fn preset_servo_integral(&mut self, rates: DVec2) -> Result<(), DemError> {
+        for value in [rates.x, rates.y] {
+            if !value.is_finite() {
+                return Err(DemError::InvalidParameter {
+                    field: "servo_integral",
+                    value,
+                    allowed: "finite",
+                });
+            }
+        }
+        self.servo_integral = rates;
+        Ok(())
+    }
+
     /// Centre `c` of the affine map (fixed).
     pub fn centre(&self) -> DVec2 {
         self.centre
