@@ -660,6 +660,39 @@ mod tests {
     }
 
     #[test]
+    fn a_preset_integral_moves_the_wall_at_the_target_without_an_error() {
+        let servo = ServoSettings::new(20.0, 1e-2, 5.0)
+            .unwrap()
+            .with_anti_windup(AntiWindup::Saturation);
+        let mut ring = Ring::thesis(DVec2::ZERO, 0.02, 0.5).unwrap();
+        let control = RingControl::Biaxial {
+            vertical_rate: 1.0,
+            lateral_stress: 1e5,
+            servo,
+        };
+        ring.set_control(control).unwrap();
+        assert!(matches!(
+            ring.preset_servo_integral(DVec2::new(f64::NAN, 0.0)),
+            Err(DemError::InvalidParameter {
+                field: "servo_integral",
+                ..
+            })
+        ));
+        ring.preset_servo_integral(DVec2::new(-1.0, 0.0)).unwrap();
+        let at_target = Tensor2 {
+            xx: 1e5,
+            ..Tensor2::ZERO
+        };
+        ring.advance(&reading(at_target), 1e-4).unwrap();
+        assert_eq!(ring.strain_rates(), DVec2::new(-1.0, 1.0));
+        // set_control with another control starts the integral at rest again.
+        ring.set_control(RingControl::Fixed).unwrap();
+        ring.set_control(control).unwrap();
+        ring.advance(&reading(at_target), 1e-4).unwrap();
+        assert_eq!(ring.strain_rates(), DVec2::new(0.0, 1.0));
+    }
+
+    #[test]
     fn a_conditionally_integrating_servo_gathers_nothing_while_its_output_is_capped() {
         let servo = ServoSettings::new(20.0, 1e-2, 5.0)
             .unwrap()
