@@ -273,6 +273,13 @@ pub struct LoadingConfig {
     /// σ11 overshoots σ_c by about 57 % in the first 0.25 % of strain, and f = 1 removes
     /// that (docs/guide.md, "Reading the outputs"). Not used at constant volume.
     pub lateral_start_rate: f64,
+    /// The walls' rise to full rate at the start of shearing, in wave-crossing times
+    /// `T_w = 2R/c` of the sample (-); [0, 100]. 0 (default) starts them at full rate;
+    /// the jump sends a stress wave through the sample, which in samples of thousands of
+    /// discs makes the first rows' q the largest of the run (docs/guide.md, "The start
+    /// of shearing"). With a ramp the axial rate rises linearly from 0, and a lateral
+    /// start rate follows it.
+    pub ramp_crossings: f64,
     /// The velocity the global damping α acts on while shearing: `"affine"` (default: the
     /// velocity relative to the ring's affine motion) or `"rest"` (the absolute velocity,
     /// as the thesis). Damping the absolute velocity makes the ring push a viscous stress
@@ -290,6 +297,7 @@ impl Default for LoadingConfig {
             inertial_number: 1e-3,
             servo_gain: 0.0,
             lateral_start_rate: 0.0,
+            ramp_crossings: 0.0,
             damping_frame: DampingFrame::Affine,
         }
     }
@@ -557,6 +565,7 @@ impl RunConfig {
             1.0,
             "-",
         );
+        v.closed("loading.ramp_crossings", l.ramp_crossings, 0.0, 100.0, "-");
         let o = &self.output;
         v.count(
             "output.rows_per_percent",

@@ -2,7 +2,9 @@
 //! constant-volume, drained), recorded as time series (SPEC §7).
 //!
 //! Owns the translation of a validated [`RunConfig`] into the crates' settings and the
-//! shearing loop: which boundary mode, when the fluid is coupled, when a row is recorded.
+//! shearing loop: which boundary mode, how the walls start (at full rate, or ramped up
+//! from rest with the lateral servo's integral following), when the fluid is coupled,
+//! when a row is recorded.
 //! Invariants: strains count from the start of shearing; each row's stresses are averages
 //! over the steps since the previous row (the boundary stress of a single step is noisy);
 //! every row's values are finite, or the run stops with a diagnosis ([`crate::guard`]).
@@ -11,6 +13,7 @@ use poredem_dem::{
     BiaxialSettings, CompactionSettings, ContactDamping, DemParameters, FloaterRemoval, Gradation,
     MoistTampingSettings, PluviationSettings, Recompaction, Ring, RingControl, SampleSpec,
     Simulation, Tensor2, generate_sample, isotropic_compaction, moist_tamping, pluviation,
+    wave_crossing_time,
 };
 use poredem_fluid::{ConduitLaw, FluidParams, SolverOptions};
 use poredem_micro::{AnalysisConfig, Analyzer, Assembly, ContactRecord, Descriptors};
@@ -648,6 +651,20 @@ pub struct ShearTest {
     next_row: f64,
     stress_sum: Tensor2,
     stress_count: u32,
+    /// The walls' rise to full rate, while it lasts (`loading.ramp_crossings`).
+    ramp: Option<StartRamp>,
+}
+
+/// A linear rise of the axial rate from rest at the start of shearing.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+struct StartRamp {
+    /// Time over which the rate rises (s).
+    duration: f64,
+    /// The axial rate after the ramp (1/s).
+    full_rate: f64,
+    /// `loading.lateral_start_rate`: the lateral servo's integral follows `−f` times the
+    /// axial rate's rise.
+    lateral_fraction: f64,
 }
 
 fn default_analyzer() -> Analyzer {
@@ -678,10 +695,17 @@ impl ShearTest {
             servo.gain = config.loading.servo_gain;
         }
         let rate = scaling.strain_rate;
+        let ramp = (config.loading.ramp_crossings > 0.0).then(|| StartRamp {
+            duration: config.loading.ramp_crossings * wave_crossing_time(&simulation),
+            full_rate: rate,
+            lateral_fraction: config.loading.lateral_start_rate,
+        });
+        // A ramp starts the walls at rest; `step` raises their rates.
+        let first_rate = if ramp.is_some() { 0.0 } else { rate };
         let control = match config.experiment {
-            ExperimentKind::ConstantVolume => RingControl::constant_volume(rate),
+            ExperimentKind::ConstantVolume => RingControl::constant_volume(first_rate),
             _ => RingControl::Biaxial {
-                vertical_rate: rate,
+                vertical_rate: first_rate,
                 lateral_stress: sigma,
                 servo,
             },
@@ -690,9 +714,10 @@ impl ShearTest {
         simulation.boundary_mut().set_control(control)?;
         if config.experiment != ExperimentKind::ConstantVolume
             && config.loading.lateral_start_rate > 0.0
+            && first_rate > 0.0
         {
             // Compression positive: a widening lateral wall has a negative rate.
-            let lateral = -config.loading.lateral_start_rate * rate;
+            let lateral = -config.loading.lateral_start_rate * first_rate;
             simulation
                 .boundary_mut()
                 .preset_servo_integral(glam::DVec2::new(lateral, 0.0))?;
@@ -737,7 +762,38 @@ impl ShearTest {
             next_row: 0.0,
             stress_sum: Tensor2::ZERO,
             stress_count: 0,
+            ramp,
         })
+    }
+
+    /// Set the walls' axial rate to `rate` (1/s) without resetting the lateral servo,
+    /// moving its integral by `−lateral_fraction` times the change.
+    fn set_axial_rate(&mut self, rate: f64, lateral_fraction: f64) -> Result<(), DriverError> {
+        let ring = self.simulation.boundary_mut();
+        let (previous, control) = match *ring.control() {
+            RingControl::Biaxial {
+                vertical_rate,
+                lateral_stress,
+                servo,
+            } => (
+                vertical_rate,
+                RingControl::Biaxial {
+                    vertical_rate: rate,
+                    lateral_stress,
+                    servo,
+                },
+            ),
+            RingControl::StrainRate { vertical_rate, .. } => {
+                (vertical_rate, RingControl::constant_volume(rate))
+            }
+            _ => return Ok(()),
+        };
+        ring.set_control(control)?;
+        if matches!(control, RingControl::Biaxial { .. }) && lateral_fraction > 0.0 {
+            let lateral = -lateral_fraction * (rate - previous);
+            ring.preset_servo_integral(ring.servo_integral() + glam::DVec2::new(lateral, 0.0))?;
+        }
+        Ok(())
     }
 
     /// Axial strain since the start of shearing.
@@ -760,6 +816,15 @@ impl ShearTest {
             self.next_row = self.row_interval;
             let stress = self.simulation.boundary_stress();
             return self.row(stress).map(Some);
+        }
+        if let Some(ramp) = self.ramp {
+            // The rate over this step: the ramp's value at the step's end.
+            let elapsed = self.simulation.time() + self.simulation.time_step() - self.start_time;
+            let fraction = (elapsed / ramp.duration).min(1.0);
+            self.set_axial_rate(fraction * ramp.full_rate, ramp.lateral_fraction)?;
+            if fraction >= 1.0 {
+                self.ramp = None;
+            }
         }
         match &mut self.coupling {
             Some(coupling) => self

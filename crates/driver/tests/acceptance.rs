@@ -307,6 +307,81 @@ fn a_lateral_wall_started_at_the_constant_volume_rate_does_not_overshoot() {
 }
 
 #[test]
+fn a_start_ramp_raises_the_axial_rate_linearly() {
+    // Over a ramp of duration T the rate is R t/T, so ε_a = 1 − exp(−R t²/(2T)) (the ring
+    // integrates log strains); afterwards the rate is R. At constant volume (no fluid, a
+    // constant time step). What the ramp is for, the stress wave that the walls' jump to
+    // full rate sends through a sample of thousands of discs, was measured at 10,000
+    // discs (docs/guide.md, "The start of shearing"); at 400 discs the first row already
+    // spans several wave-crossing times.
+    let mut config = loose_config(ExperimentKind::ConstantVolume);
+    config.loading.axial_strain = 0.01;
+    config.loading.ramp_crossings = 4.0;
+    let scaling = Scaling::of(&config);
+    let full = scaling.strain_rate;
+    let duration = 4.0 * poredem_dem::wave_crossing_time(loose_sample());
+    let ramped = shear(&config, loose_sample());
+    let mut checked = 0;
+    for row in ramped.iter().filter(|r| r.time > 0.25 * duration) {
+        let t = row.time;
+        let expected = if t <= duration {
+            1.0 - (-full * t * t / (2.0 * duration)).exp()
+        } else {
+            1.0 - (-full * (t - 0.5 * duration)).exp()
+        };
+        // The step-end rule runs ahead of the continuous ramp by R Δt t/(2T).
+        let tolerance = full * row.time_step * t / duration + 1e-12;
+        assert!(
+            (row.axial_strain - expected).abs() <= tolerance,
+            "t = {t:e} s: ε_a = {:e}, closed form {expected:e}",
+            row.axial_strain
+        );
+        checked += 1;
+    }
+    assert!(checked >= 5, "{checked} rows checked");
+}
+
+#[test]
+fn a_run_checkpointed_mid_ramp_resumes_to_the_same_rows() {
+    // The ramp and the lateral servo's integral are state: a checkpoint halfway up the
+    // ramp, undrained with the lateral start rate, continues bit for bit.
+    let mut config = loose_config(ExperimentKind::Undrained);
+    config.loading.axial_strain = 0.004;
+    config.loading.ramp_crossings = 4.0;
+    config.loading.lateral_start_rate = 1.0;
+    let halfway = 2.0 * poredem_dem::wave_crossing_time(loose_sample());
+    let mut test = ShearTest::new(&config, Scaling::of(&config), loose_sample().clone()).unwrap();
+    let mut before = Vec::new();
+    while test.simulation.time() - loose_sample().time() < halfway {
+        if let Some(row) = test.step().unwrap() {
+            before.push(row);
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("mid-ramp.ckpt");
+    poredem::checkpoint::write_checkpoint(&path, "shear", &test).unwrap();
+    let mut resumed: ShearTest = poredem::checkpoint::read_checkpoint(&path, "shear").unwrap();
+    let finish = |test: &mut ShearTest| {
+        let mut rows = Vec::new();
+        while !test.is_done() {
+            if let Some(row) = test.step().unwrap() {
+                rows.push(row);
+            }
+        }
+        rows
+    };
+    let straight = finish(&mut test);
+    let again = finish(&mut resumed);
+    assert!(
+        !before.is_empty() && straight.len() > 2,
+        "{} and {} rows",
+        before.len(),
+        straight.len()
+    );
+    assert_eq!(straight, again);
+}
+
+#[test]
 fn narrower_conduits_give_a_higher_peak_strength() {
     // The thesis' 16 µm is not narrow enough here: on this sample (400 discs, sample A,
     // 100 kPa; the permeability suite of docs/guide.md) 16 µm and 80 µm give the same

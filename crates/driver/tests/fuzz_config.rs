@@ -193,6 +193,7 @@ const FIELDS: &[(&str, &str, Kind)] = &[
         },
     ),
     ("loading", "lateral_start_rate", closed(0.0, 1.0)),
+    ("loading", "ramp_crossings", closed(0.0, 100.0)),
     ("output", "directory", Kind::Path),
     (
         "output",

@@ -233,6 +233,27 @@ impl RingControl {
         }
     }
 
+    /// What this mode servos: the lateral and the vertical stress targets with their
+    /// servo settings, `None` for a direction moved at a prescribed rate or held.
+    fn servoed(&self) -> [Option<(f64, ServoSettings)>; 2] {
+        match *self {
+            Self::Fixed | Self::StrainRate { .. } => [None, None],
+            Self::StressServo {
+                lateral_stress,
+                vertical_stress,
+                servo,
+            } => [
+                Some((lateral_stress, servo)),
+                Some((vertical_stress, servo)),
+            ],
+            Self::Biaxial {
+                lateral_stress,
+                servo,
+                ..
+            } => [Some((lateral_stress, servo)), None],
+        }
+    }
+
     /// Compression-positive strain rates `(ε̇_11, ε̇_22)` this mode asks for at total stress
     /// `stress`, advancing the servo integrals `integral` over `time_step`.
     pub fn rates(&self, stress: &Tensor2, integral: &mut DVec2, time_step: f64) -> DVec2 {
@@ -369,18 +390,25 @@ impl Ring {
     }
 
     /// Switch the control mode (takes effect at the next step). The servo integrals are
-    /// kept when the new mode servos the same stresses to the same targets, so switching
-    /// between equal settings is seamless, and reset otherwise.
+    /// kept when the new mode servos the same stresses to the same targets with the same
+    /// settings (say mode 3 with another axial rate, as a ramp sets it), so such a switch
+    /// is seamless, and reset otherwise.
     ///
     /// # Errors
     /// [`DemError::InvalidParameter`] from [`RingControl::validate`].
     pub fn set_control(&mut self, control: RingControl) -> Result<(), DemError> {
         control.validate()?;
-        if control != self.control {
+        if control.servoed() != self.control.servoed() {
             self.servo_integral = DVec2::ZERO;
         }
         self.control = control;
         Ok(())
+    }
+
+    /// The servos' integral parts (compression-positive strain rates, 1/s; x lateral,
+    /// y vertical).
+    pub fn servo_integral(&self) -> DVec2 {
+        self.servo_integral
     }
 
     /// Start the servos' integral parts at `rates` (compression-positive strain rates,
@@ -660,7 +688,7 @@ mod tests {
     }
 
     #[test]
-    fn a_preset_integral_moves_the_wall_at_the_target_without_an_error() {
+    fn a_preset_integral_moves_the_wall_at_the_target_and_survives_a_change_of_axial_rate() {
         let servo = ServoSettings::new(20.0, 1e-2, 5.0)
             .unwrap()
             .with_anti_windup(AntiWindup::Saturation);
@@ -685,7 +713,24 @@ mod tests {
         };
         ring.advance(&reading(at_target), 1e-4).unwrap();
         assert_eq!(ring.strain_rates(), DVec2::new(-1.0, 1.0));
-        // set_control with another control starts the integral at rest again.
+        // Another axial rate servos the same stress the same way: the integral stays.
+        let faster = RingControl::Biaxial {
+            vertical_rate: 2.0,
+            lateral_stress: 1e5,
+            servo,
+        };
+        ring.set_control(faster).unwrap();
+        ring.advance(&reading(at_target), 1e-4).unwrap();
+        assert_eq!(ring.strain_rates(), DVec2::new(-1.0, 2.0));
+        // Another target, or another mode in between, starts it at rest again.
+        let other_target = RingControl::Biaxial {
+            vertical_rate: 2.0,
+            lateral_stress: 2e5,
+            servo,
+        };
+        ring.set_control(other_target).unwrap();
+        assert_eq!(ring.servo_integral(), DVec2::ZERO);
+        ring.preset_servo_integral(DVec2::new(-1.0, 0.0)).unwrap();
         ring.set_control(RingControl::Fixed).unwrap();
         ring.set_control(control).unwrap();
         ring.advance(&reading(at_target), 1e-4).unwrap();
