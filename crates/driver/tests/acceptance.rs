@@ -252,6 +252,17 @@ fn sample_c_with_the_thesis_share_of_floaters_is_denser_than_a_and_hardens() {
     assert!(p_late > 0.6 * config.sample.confining_stress, "{report}");
 }
 
+/// The loose sample sheared undrained to 4 % with a lateral servo gain of 8/s, below the
+/// axial rate, its wall started at `−lateral_start_rate` times the axial rate.
+fn slow_lateral_servo(lateral_start_rate: f64) -> (RunConfig, Vec<Row>) {
+    let mut config = loose_config(ExperimentKind::Undrained);
+    config.loading.axial_strain = 0.04;
+    config.loading.servo_gain = 8.0;
+    config.loading.lateral_start_rate = lateral_start_rate;
+    let rows = shear(&config, loose_sample());
+    (config, rows)
+}
+
 #[test]
 fn the_lateral_servo_holds_the_confining_stress_with_a_gain_below_the_axial_rate() {
     // With g = 8/s against ε̇ = 14/s a proportional servo would need the wall to lag by
@@ -260,12 +271,9 @@ fn the_lateral_servo_holds_the_confining_stress_with_a_gain_below_the_axial_rate
     // 100 % above σ_c over 2–4 % (largest row 1.07 σ_c above). Integrating unless the
     // output is capped: largest 0.55 above, then 2.2 % above on average over 2–4 %
     // (6.7 % mean absolute).
-    let mut config = loose_config(ExperimentKind::Undrained);
-    config.loading.axial_strain = 0.04;
-    config.loading.servo_gain = 8.0;
+    let (config, rows) = slow_lateral_servo(0.0);
     let scaling = Scaling::of(&config);
     let sigma = config.sample.confining_stress;
-    let rows = shear(&config, loose_sample());
     let relative = |r: &Row| (r.lateral_stress - sigma) / sigma;
     let late = mean_between(&rows, 0.02, 0.04, relative);
     let late_abs = mean_between(&rows, 0.02, 0.04, |r| relative(r).abs());
@@ -289,12 +297,8 @@ fn a_lateral_wall_started_at_the_constant_volume_rate_does_not_overshoot() {
     // The same slow servo (g = 8/s against ε̇ = 14/s) started at ε̇11 = −ε̇22: no lag to
     // build up first. Measured on 2026-12-24: σ11 within 11.8 % of σ_c throughout, 0.7 %
     // above it on average over 2–4 % (started at rest, the test above: 55 % above).
-    let mut config = loose_config(ExperimentKind::Undrained);
-    config.loading.axial_strain = 0.04;
-    config.loading.servo_gain = 8.0;
-    config.loading.lateral_start_rate = 1.0;
+    let (config, rows) = slow_lateral_servo(1.0);
     let sigma = config.sample.confining_stress;
-    let rows = shear(&config, loose_sample());
     let largest = rows
         .iter()
         .map(|r| ((r.lateral_stress - sigma) / sigma).abs())

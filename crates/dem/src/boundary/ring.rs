@@ -693,11 +693,12 @@ mod tests {
             .unwrap()
             .with_anti_windup(AntiWindup::Saturation);
         let mut ring = Ring::thesis(DVec2::ZERO, 0.02, 0.5).unwrap();
-        let control = RingControl::Biaxial {
-            vertical_rate: 1.0,
-            lateral_stress: 1e5,
+        let biaxial = |vertical_rate, lateral_stress| RingControl::Biaxial {
+            vertical_rate,
+            lateral_stress,
             servo,
         };
+        let control = biaxial(1.0, 1e5);
         ring.set_control(control).unwrap();
         assert!(matches!(
             ring.preset_servo_integral(DVec2::new(f64::NAN, 0.0)),
@@ -714,21 +715,11 @@ mod tests {
         ring.advance(&reading(at_target), 1e-4).unwrap();
         assert_eq!(ring.strain_rates(), DVec2::new(-1.0, 1.0));
         // Another axial rate servos the same stress the same way: the integral stays.
-        let faster = RingControl::Biaxial {
-            vertical_rate: 2.0,
-            lateral_stress: 1e5,
-            servo,
-        };
-        ring.set_control(faster).unwrap();
+        ring.set_control(biaxial(2.0, 1e5)).unwrap();
         ring.advance(&reading(at_target), 1e-4).unwrap();
         assert_eq!(ring.strain_rates(), DVec2::new(-1.0, 2.0));
         // Another target, or another mode in between, starts it at rest again.
-        let other_target = RingControl::Biaxial {
-            vertical_rate: 2.0,
-            lateral_stress: 2e5,
-            servo,
-        };
-        ring.set_control(other_target).unwrap();
+        ring.set_control(biaxial(2.0, 2e5)).unwrap();
         assert_eq!(ring.servo_integral(), DVec2::ZERO);
         ring.preset_servo_integral(DVec2::new(-1.0, 0.0)).unwrap();
         ring.set_control(RingControl::Fixed).unwrap();
