@@ -655,6 +655,37 @@ pub struct ShearTest {
     ramp: Option<StartRamp>,
 }
 
+/// Set the ring's axial rate to `rate` (1/s), in mode 3 or at constant volume, without
+/// resetting the lateral servo; in mode 3 its integral moves by `−lateral_fraction` times
+/// the change (compression positive: a widening wall has a negative rate).
+fn set_axial_rate(ring: &mut Ring, rate: f64, lateral_fraction: f64) -> Result<(), DriverError> {
+    let (previous, control, lateral_fraction) = match *ring.control() {
+        RingControl::Biaxial {
+            vertical_rate,
+            lateral_stress,
+            servo,
+        } => (
+            vertical_rate,
+            RingControl::Biaxial {
+                vertical_rate: rate,
+                lateral_stress,
+                servo,
+            },
+            lateral_fraction,
+        ),
+        RingControl::StrainRate { vertical_rate, .. } => {
+            (vertical_rate, RingControl::constant_volume(rate), 0.0)
+        }
+        _ => return Ok(()),
+    };
+    ring.set_control(control)?;
+    if lateral_fraction > 0.0 {
+        let lateral = -lateral_fraction * (rate - previous);
+        ring.preset_servo_integral(ring.servo_integral() + glam::DVec2::new(lateral, 0.0))?;
+    }
+    Ok(())
+}
+
 /// A linear rise of the axial rate from rest at the start of shearing.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 struct StartRamp {
@@ -700,27 +731,24 @@ impl ShearTest {
             full_rate: rate,
             lateral_fraction: config.loading.lateral_start_rate,
         });
-        // A ramp starts the walls at rest; `step` raises their rates.
-        let first_rate = if ramp.is_some() { 0.0 } else { rate };
+        // The mode at rest; without a ramp it starts at full rate at once, else `step`
+        // raises the rate.
         let control = match config.experiment {
-            ExperimentKind::ConstantVolume => RingControl::constant_volume(first_rate),
+            ExperimentKind::ConstantVolume => RingControl::constant_volume(0.0),
             _ => RingControl::Biaxial {
-                vertical_rate: first_rate,
+                vertical_rate: 0.0,
                 lateral_stress: sigma,
                 servo,
             },
         };
         simulation.boundary_mut().reset_strain_reference();
         simulation.boundary_mut().set_control(control)?;
-        if config.experiment != ExperimentKind::ConstantVolume
-            && config.loading.lateral_start_rate > 0.0
-            && first_rate > 0.0
-        {
-            // Compression positive: a widening lateral wall has a negative rate.
-            let lateral = -config.loading.lateral_start_rate * first_rate;
-            simulation
-                .boundary_mut()
-                .preset_servo_integral(glam::DVec2::new(lateral, 0.0))?;
+        if ramp.is_none() {
+            set_axial_rate(
+                simulation.boundary_mut(),
+                rate,
+                config.loading.lateral_start_rate,
+            )?;
         }
         if simulation.params().global_damping_frame != config.loading.damping_frame {
             let mut params = *simulation.params();
@@ -766,36 +794,6 @@ impl ShearTest {
         })
     }
 
-    /// Set the walls' axial rate to `rate` (1/s) without resetting the lateral servo,
-    /// moving its integral by `−lateral_fraction` times the change.
-    fn set_axial_rate(&mut self, rate: f64, lateral_fraction: f64) -> Result<(), DriverError> {
-        let ring = self.simulation.boundary_mut();
-        let (previous, control) = match *ring.control() {
-            RingControl::Biaxial {
-                vertical_rate,
-                lateral_stress,
-                servo,
-            } => (
-                vertical_rate,
-                RingControl::Biaxial {
-                    vertical_rate: rate,
-                    lateral_stress,
-                    servo,
-                },
-            ),
-            RingControl::StrainRate { vertical_rate, .. } => {
-                (vertical_rate, RingControl::constant_volume(rate))
-            }
-            _ => return Ok(()),
-        };
-        ring.set_control(control)?;
-        if matches!(control, RingControl::Biaxial { .. }) && lateral_fraction > 0.0 {
-            let lateral = -lateral_fraction * (rate - previous);
-            ring.preset_servo_integral(ring.servo_integral() + glam::DVec2::new(lateral, 0.0))?;
-        }
-        Ok(())
-    }
-
     /// Axial strain since the start of shearing.
     pub fn axial_strain(&self) -> f64 {
         self.simulation.boundary().strain().vertical
@@ -821,7 +819,11 @@ impl ShearTest {
             // The rate over this step: the ramp's value at the step's end.
             let elapsed = self.simulation.time() + self.simulation.time_step() - self.start_time;
             let fraction = (elapsed / ramp.duration).min(1.0);
-            self.set_axial_rate(fraction * ramp.full_rate, ramp.lateral_fraction)?;
+            set_axial_rate(
+                self.simulation.boundary_mut(),
+                fraction * ramp.full_rate,
+                ramp.lateral_fraction,
+            )?;
             if fraction >= 1.0 {
                 self.ramp = None;
             }
