@@ -77,6 +77,11 @@ fn config_with_particles(particles: usize) -> RunConfig {
     config.sample.particles = particles;
     config.sample.tamping_cycles = env_or("POREDEM_BENCH_CYCLES", 1);
     config.loading.axial_strain = 0.5;
+    // Every block runs at the full strain rate from its first step, as the figures of
+    // docs/performance.md were measured: a start ramp would fill a block of 2,000 steps at
+    // 10,000 discs with steps at a fraction of the rate, and fewer topology changes.
+    config.loading.ramp_crossings = 0.0;
+    config.loading.lateral_start_rate = 0.0;
     config
 }
 

@@ -267,18 +267,18 @@ pub struct LoadingConfig {
     pub servo_gain: f64,
     /// The lateral wall's strain rate when shearing starts, as a fraction f of the axial
     /// rate (-); [0, 1]. The lateral servo starts as if it had already been following
-    /// `ε̇11 = −f ε̇22`: 0 (default) starts the wall at rest, 1 at the constant-volume rate
-    /// an undrained sample follows. At rest the servo has to lag by `ε̇/g` before it moves
-    /// the wall, and the gain falls with the sample's size: at 10,000 discs and 100 kPa
-    /// σ11 overshoots σ_c by about 57 % in the first 0.25 % of strain, and f = 1 removes
-    /// that (docs/guide.md, "Reading the outputs"). Not used at constant volume.
+    /// `ε̇11 = −f ε̇22`: 1 (default) starts the wall at the constant-volume rate an
+    /// undrained sample follows, 0 at rest. At rest the servo has to lag by `ε̇/g` before
+    /// it moves the wall, and the gain falls with the sample's size: at 10,000 discs and
+    /// 100 kPa σ11 overshoots σ_c by 27–57 % in the first per cent of strain
+    /// (docs/guide.md, "The start of shearing"). Not used at constant volume.
     pub lateral_start_rate: f64,
     /// The walls' rise to full rate at the start of shearing, in wave-crossing times
-    /// `T_w = 2R/c` of the sample (-); [0, 100]. 0 (default) starts them at full rate;
-    /// the jump sends a stress wave through the sample, which in samples of thousands of
-    /// discs makes the first rows' q the largest of the run (docs/guide.md, "The start
-    /// of shearing"). With a ramp the axial rate rises linearly from 0, and a lateral
-    /// start rate follows it.
+    /// `T_w = 2R/c` of the sample (-); [0, 100]. The axial rate rises linearly from 0
+    /// over this time (default 2), and a lateral start rate follows it; 0 starts the
+    /// walls at full rate at once. That jump sends a stress wave through the sample,
+    /// which in samples of thousands of discs makes the first rows' q the largest of the
+    /// run (docs/guide.md, "The start of shearing").
     pub ramp_crossings: f64,
     /// The velocity the global damping α acts on while shearing: `"affine"` (default: the
     /// velocity relative to the ring's affine motion) or `"rest"` (the absolute velocity,
@@ -296,8 +296,8 @@ impl Default for LoadingConfig {
             physical_strain_rate: 0.01,
             inertial_number: 1e-3,
             servo_gain: 0.0,
-            lateral_start_rate: 0.0,
-            ramp_crossings: 0.0,
+            lateral_start_rate: 1.0,
+            ramp_crossings: 2.0,
             damping_frame: DampingFrame::Affine,
         }
     }

@@ -10,8 +10,9 @@
 //! number I = 1e-3 (`scaling`: Skempton's B and the loading-to-drainage ratio ε̇·H²/c_v are
 //! the physical ones). The loose sample is the thesis' sample A: moist-tamped at 100 kPa
 //! with the mode-2 (alternating) recompaction after each shrink, every floater removed
-//! (e = 0.370). Measured on 2026-12-23: ū/σ_c = 0.970, q(10 %) = 0.13 q_peak; 1 µm conduits
-//! 25.8 kPa at the peak against 17.6 kPa with 80 µm; constant volume 14.8 kPa. With the
+//! (e = 0.370). Measured on 2026-12-25 (with the default start ramp and lateral start
+//! rate): ū/σ_c = 0.964, q(10 %) = 0.12 q_peak; 1 µm conduits 25.8 kPa at the peak against
+//! 17.7 kPa with 80 µm; constant volume 14.8 kPa. With the
 //! servo recompaction (the former default) the same sample only softened, to q(8 %) =
 //! 0.40 q_peak with ū/σ_c = 0.86, and the tests used sample A at 400 kPa instead. The
 //! prepared samples and the loose coupled run are shared between the tests through
@@ -223,9 +224,9 @@ fn a_dense_sample_dilates_undrained_and_keeps_hardening() {
 
 #[test]
 fn sample_c_with_the_thesis_share_of_floaters_is_denser_than_a_and_hardens() {
-    // Sample C as table 4.3 counts it: D's floaters less 9.8 %. Measured on 2026-12-24 at
-    // 400 discs: 3 of 27 floaters removed, e0 = 0.275 (sample A: 0.370), q rising from
-    // 20.0 kPa at 1 % to 38.1 kPa at 8 %, ū at most 49 kPa and falling by 8 %.
+    // Sample C as table 4.3 counts it: D's floaters less 9.8 %. Measured on 2026-12-25 at
+    // 400 discs: 3 of 27 floaters removed, e0 = 0.275 (sample A: 0.370), q over 1–2 %
+    // 21.1 kPa and over 6–8 % 37.2 kPa, ū at most 42 kPa and falling by 8 %.
     let mut config = small_config(ExperimentKind::Undrained);
     config.sample.floater_removal = FloaterRemoval::Fraction(THESIS_C_REMOVED_FRACTION);
     let (sample, prepared) = prepare(&config, &Scaling::of(&config)).unwrap();
@@ -253,12 +254,14 @@ fn sample_c_with_the_thesis_share_of_floaters_is_denser_than_a_and_hardens() {
 }
 
 /// The loose sample sheared undrained to 4 % with a lateral servo gain of 8/s, below the
-/// axial rate, its wall started at `−lateral_start_rate` times the axial rate.
+/// axial rate, its wall started at `−lateral_start_rate` times the axial rate and the
+/// axial walls at full rate (no start ramp), so that the servo alone is tested.
 fn slow_lateral_servo(lateral_start_rate: f64) -> (RunConfig, Vec<Row>) {
     let mut config = loose_config(ExperimentKind::Undrained);
     config.loading.axial_strain = 0.04;
     config.loading.servo_gain = 8.0;
     config.loading.lateral_start_rate = lateral_start_rate;
+    config.loading.ramp_crossings = 0.0;
     let rows = shear(&config, loose_sample());
     (config, rows)
 }
@@ -462,9 +465,8 @@ fn a_stiffer_pore_fluid_takes_the_coupled_test_to_the_constant_volume_limit() {
     // coupled sample contracts (Skempton's B ≈ 0.4). A smaller E for the same stiffness
     // number only makes the scaled fluid stiffer (B_f/S with S = E·t/k_n; the DEM is
     // unchanged), and the coupled curves must close on the constant-volume ones.
-    // Measured on 2026-12-24 (the same runs through `poredem suite cv-vs-coupled --scale
-    // 400,0.08 --base`): largest |Δq| 9.95, 1.54 and 0.38 kPa, largest |Δp′| 66.5, 9.1
-    // and 0.56 kPa, largest |ε_v| 1.0e-2, 9.6e-4 and 1.5e-5 for E = 80, 8 and 0.8 GPa.
+    // Measured on 2026-12-25: largest |Δq| 9.71, 1.48 and 0.36 kPa, largest |Δp′| 65.1,
+    // 9.1 and 1.18 kPa, largest |ε_v| 9.9e-3, 9.7e-4 and 1.6e-5 for E = 80, 8 and 0.8 GPa.
     let q_peak = peak_deviator(loose_constant_volume()).0;
     let mut by_modulus = Vec::new();
     for young_modulus in [8e9, 0.8e9] {
