@@ -81,7 +81,8 @@ enum Command {
         out: Option<PathBuf>,
     },
     /// Run one of the thesis' test programs: void-ratio (samples A–D, C-count), confining
-    /// (B, E, F, G), cv-vs-coupled, permeability (I–V), state-lines. Cases run in parallel.
+    /// (B, E, F, G), confining-count (the same with B by the thesis' floater count),
+    /// cv-vs-coupled, permeability (I–V), state-lines. Cases run in parallel.
     Suite {
         /// Suite name.
         name: String,
@@ -215,6 +216,9 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
             if let Some(report) = &result.state_lines {
                 print_state_lines(report);
             }
+            if let Some(report) = &result.peak_strength {
+                print_peak_strength(report);
+            }
             println!("comparison plots: {}", result.files.join(", "));
             Ok(())
         }
@@ -317,6 +321,32 @@ fn print_state_lines(report: &poredem_micro::StateLineReport) {
             poredem::suite::STATE_LINE_PRESSURE_RANGE[0] / 1e3,
             poredem::suite::STATE_LINE_PRESSURE_RANGE[1] / 1e6
         );
+    }
+}
+
+/// The peaks of a `confining` suite and the line through them, one line each (the whole
+/// report is in `peak_strength.json`).
+fn print_peak_strength(report: &poredem::suite::PeakStrengthReport) {
+    for c in &report.cases {
+        println!(
+            "{}: σ_c = {:.0} kPa, peak q = {:.1} kPa at ε_a = {:.2} %, ū_max/σ_c = {:.2}, \
+             q(end)/q_peak = {:.2}",
+            c.name,
+            c.confining_stress / 1e3,
+            c.peak_deviator_stress / 1e3,
+            100.0 * c.axial_strain_at_peak,
+            c.max_pore_pressure_ratio,
+            c.final_over_peak
+        );
+    }
+    match &report.line {
+        Some(l) => println!(
+            "peak q = {:.1} kPa {} σ_c, R² = {}",
+            l.intercept / 1e3,
+            signed(l.slope, 3),
+            l.r_squared.map_or("–".to_owned(), |r| format!("{r:.3}"))
+        ),
+        None => println!("peak q against σ_c: fewer than two confining stresses"),
     }
 }
 

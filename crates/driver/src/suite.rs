@@ -1,7 +1,10 @@
 //! The thesis' test programs as suites of runs (thesis ch. 4–6, SPEC §7).
 //!
 //! Owns the list of cases of each suite (which config fields vary), running them in
-//! parallel into `<dir>/<case>/`, and the comparison figures in `<dir>/plots/`. A suite's
+//! parallel into `<dir>/<case>/`, the comparison figures in `<dir>/plots/`, and two
+//! suites' reports: the state lines of `state-lines` ([`STATE_LINES_FILE`]) and the peak
+//! strength against confining stress of `confining` and `confining-count`
+//! ([`PEAK_STRENGTH_FILE`], thesis fig 4.22). A suite's
 //! `--scale` sets the particle count and the final strain, so that it runs in minutes at
 //! small scale or at the thesis' 10,000 particles. Cases whose preparation is the same (the
 //! `permeability` suite's five diameters, the two experiments of `cv-vs-coupled`) start
@@ -18,12 +21,16 @@ use crate::DriverError;
 use crate::config::{ExperimentKind, FloaterRemoval, Preparation, RunConfig};
 use crate::experiment::Row;
 use crate::output::plots::{Chart, Series};
-use poredem_micro::{RunSeries, ShearCondition, StateLineConfig, StateLineReport, StatePoint};
+use poredem_micro::{
+    LineFit, RunSeries, ShearCondition, StateLineConfig, StateLineReport, StatePoint,
+};
+use serde::{Deserialize, Serialize};
 
 /// The suites, by name.
-pub const SUITES: [&str; 5] = [
+pub const SUITES: [&str; 6] = [
     "void-ratio",
     "confining",
+    "confining-count",
     "cv-vs-coupled",
     "permeability",
     "state-lines",
@@ -76,6 +83,13 @@ const CONFINING_SUITE_KPA: [f64; 4] = [100.0, 200.0, 300.0, 400.0];
 /// 135/1,380 = 9.8 % of them. Its own rule (one floater per void) removes 72 % of them at
 /// 10,000 discs here, where the floaters sit one or two to a void (docs/guide.md).
 pub const THESIS_C_REMOVED_FRACTION: f64 = 0.098;
+
+/// The fraction of the floaters the `confining-count` suite's sample B removes: the
+/// thesis' table 4.3 lists 1,380 floaters in sample D and 705 in B, so B is D less
+/// 1 − 705/1,380 = 48.9 % of them. The `confining` suite's rule for B (two floaters per
+/// void) removes 715 of 778 at 10,000 discs here, which leaves its B nearly sample A
+/// (docs/guide.md).
+pub const THESIS_B_REMOVED_FRACTION: f64 = 0.489;
 
 /// The cases of suite `name`, each starting from the built-in run's config.
 ///
@@ -135,11 +149,18 @@ pub fn cases_from(
         }
         // Sample B at σ_c = 100/200/300/400 kPa (B, E, F, G; figs 4.9–4.15). As in the
         // thesis (4.3.2), E, F and G are sample B prepared at 100 kPa and consolidated.
-        "confining" => {
+        // `confining` makes B by its rule (two floaters per void), `confining-count` by
+        // the thesis' floater count.
+        "confining" | "confining-count" => {
+            let removal = if name == "confining" {
+                FloaterRemoval::TwoPerPore
+            } else {
+                FloaterRemoval::Fraction(THESIS_B_REMOVED_FRACTION)
+            };
             let stress_ratio = CONFINING_SUITE_KPA[3] / CONFINING_SUITE_KPA[0];
             for (label, kpa) in ["B", "E", "F", "G"].into_iter().zip(CONFINING_SUITE_KPA) {
                 let mut config = undrained();
-                config.sample.floater_removal = FloaterRemoval::TwoPerPore;
+                config.sample.floater_removal = removal;
                 // The grains keep their stiffness through the consolidation, so κ falls as
                 // σ_c rises. They are made stiff enough that the template's κ holds at the
                 // highest σ_c (κ = 4,000 at 100 kPa by default): with κ = 1,000 at 100 kPa
@@ -243,6 +264,115 @@ pub struct SuiteResult {
     pub files: Vec<String>,
     /// The ultimate states and state lines (suite `state-lines` only).
     pub state_lines: Option<StateLineReport>,
+    /// Each case's peak and the line of peak strength against confining stress (suites
+    /// `confining` and `confining-count` only).
+    pub peak_strength: Option<PeakStrengthReport>,
+}
+
+/// One case's peak (thesis fig 4.22 plots it against the confining stress).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CasePeak {
+    /// Case name.
+    pub name: String,
+    /// σ_c (Pa).
+    pub confining_stress: f64,
+    /// The largest deviator stress q of the run (Pa), the first row if several share it.
+    pub peak_deviator_stress: f64,
+    /// Axial strain at that row.
+    pub axial_strain_at_peak: f64,
+    /// The largest ū over σ_c.
+    pub max_pore_pressure_ratio: f64,
+    /// q at the last row over the peak q (how far the sample softened).
+    pub final_over_peak: f64,
+}
+
+/// The peaks of the cases and the least-squares line q_peak = intercept + slope·σ_c
+/// through them (intercept in Pa, slope dimensionless; the thesis' fig 4.22 has slope
+/// 0.38 and R² = 0.99).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PeakStrengthReport {
+    /// The cases with at least one row, in suite order.
+    pub cases: Vec<CasePeak>,
+    /// The line, `None` with fewer than two distinct confining stresses.
+    pub line: Option<LineFit>,
+}
+
+/// File of the peak-strength report of the `confining` suites, in the suite directory.
+pub const PEAK_STRENGTH_FILE: &str = "peak_strength.json";
+
+/// The peaks of `cases` (name, σ_c in Pa, rows; cases without rows are left out) and the
+/// line of peak q against σ_c through them.
+pub fn peak_strength_report(cases: &[(&str, f64, &[Row])]) -> PeakStrengthReport {
+    let peaks: Vec<CasePeak> = cases
+        .iter()
+        .filter_map(|&(name, confining_stress, rows)| {
+            let peak = rows.iter().reduce(|best, r| {
+                if r.deviator_stress > best.deviator_stress {
+                    r
+                } else {
+                    best
+                }
+            })?;
+            let max_pore_pressure = rows
+                .iter()
+                .map(|r| r.pore_pressure)
+                .fold(f64::NEG_INFINITY, f64::max);
+            Some(CasePeak {
+                name: name.to_owned(),
+                confining_stress,
+                peak_deviator_stress: peak.deviator_stress,
+                axial_strain_at_peak: peak.axial_strain,
+                max_pore_pressure_ratio: max_pore_pressure / confining_stress,
+                final_over_peak: rows.last()?.deviator_stress / peak.deviator_stress,
+            })
+        })
+        .collect();
+    let xs: Vec<f64> = peaks.iter().map(|p| p.confining_stress).collect();
+    let ys: Vec<f64> = peaks.iter().map(|p| p.peak_deviator_stress).collect();
+    PeakStrengthReport {
+        line: LineFit::least_squares(&xs, &ys),
+        cases: peaks,
+    }
+}
+
+/// Peak q against σ_c (kPa): the cases as points, the fitted line over their span.
+fn write_peak_strength_chart(
+    dir: &Path,
+    suite: &str,
+    report: &PeakStrengthReport,
+) -> Result<Vec<String>, DriverError> {
+    let points: Vec<(f64, f64)> = report
+        .cases
+        .iter()
+        .map(|c| (1e-3 * c.confining_stress, 1e-3 * c.peak_deviator_stress))
+        .collect();
+    let mut series = vec![Series::scatter("peak q of each case", points)];
+    if let Some(line) = &report.line {
+        let (lo, hi) = report
+            .cases
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
+                (lo.min(c.confining_stress), hi.max(c.confining_stress))
+            });
+        let label = match line.r_squared {
+            Some(r2) => format!("least squares: slope {:.3}, R² = {r2:.3}", line.slope),
+            None => format!("least squares: slope {:.3}", line.slope),
+        };
+        series.push(Series::line(
+            label,
+            [lo, hi]
+                .iter()
+                .map(|&x| (1e-3 * x, 1e-3 * line.at(x)))
+                .collect(),
+        ));
+    }
+    let chart = Chart {
+        title: format!("Peak strength against confining stress — suite {suite}"),
+        x_label: "σ_c [kPa]".into(),
+        y_label: "peak q [kPa]".into(),
+        series,
+    };
+    Ok(crate::run::write_chart(dir, "peak_strength_confining_stress", &chart)?.to_vec())
 }
 
 /// Run suite `name` at `scale` into `dir`, cases in parallel.
@@ -338,10 +468,31 @@ pub fn run_suite_from(
         files.extend(write_state_line_chart(&plot_dir, &report)?);
         state_lines = Some(report);
     }
+    let mut peak_strength = None;
+    if name == "confining" || name == "confining-count" {
+        let peaks: Vec<(&str, f64, &[Row])> = ok
+            .iter()
+            .filter_map(|&(n, rows)| {
+                let case = cases.iter().find(|c| c.name == n)?;
+                Some((n, case.config.sample.confining_stress, rows))
+            })
+            .collect();
+        let report = peak_strength_report(&peaks);
+        let path = dir.join(PEAK_STRENGTH_FILE);
+        let json = serde_json::to_vec_pretty(&report).map_err(|e| DriverError::Simulation {
+            stage: PEAK_STRENGTH_FILE,
+            message: e.to_string(),
+        })?;
+        crate::output::atomic::write_atomic(&path, &json).map_err(|e| DriverError::io(&path, e))?;
+        files.push(PEAK_STRENGTH_FILE.into());
+        files.extend(write_peak_strength_chart(&plot_dir, name, &report)?);
+        peak_strength = Some(report);
+    }
     Ok(SuiteResult {
         cases: outcomes,
         files,
         state_lines,
+        peak_strength,
     })
 }
 
@@ -674,6 +825,104 @@ mod tests {
         assert_eq!(groups("cv-vs-coupled"), vec![vec![0, 1]]);
         assert!(groups("void-ratio").is_empty());
         assert!(groups("confining").is_empty());
+        assert!(groups("confining-count").is_empty());
+    }
+
+    #[test]
+    fn confining_count_is_the_confining_suite_with_b_made_by_the_thesis_floater_count() {
+        let by_rule = cases("confining", SuiteScale::default()).unwrap();
+        let by_count = cases("confining-count", SuiteScale::default()).unwrap();
+        assert_eq!(by_rule.len(), by_count.len());
+        for (rule, count) in by_rule.iter().zip(&by_count) {
+            assert_eq!(rule.name, count.name);
+            assert_eq!(
+                rule.config.sample.floater_removal,
+                FloaterRemoval::TwoPerPore
+            );
+            assert_eq!(
+                count.config.sample.floater_removal,
+                FloaterRemoval::Fraction(THESIS_B_REMOVED_FRACTION)
+            );
+            // Every other field is the same: σ_c, the preparation stress, the grains.
+            let mut same = count.config.clone();
+            same.sample.floater_removal = FloaterRemoval::TwoPerPore;
+            assert_eq!(same, rule.config, "case {}", rule.name);
+        }
+        // 1 − 705/1,380 of the floaters, to the three digits the constant keeps.
+        assert!((THESIS_B_REMOVED_FRACTION - (1.0 - 705.0 / 1380.0)).abs() < 5e-4);
+    }
+
+    /// Rows of a test at σ_c whose q rises linearly to `peak` at `peak_strain`, then falls
+    /// linearly to `end` at 8 %, with ū rising to `u_max` at the end.
+    fn peaked(peak: f64, peak_strain: f64, end: f64, u_max: f64) -> Vec<Row> {
+        let at = |name: &str| {
+            crate::experiment::COLUMNS
+                .iter()
+                .position(|c| c.name == name)
+                .unwrap()
+        };
+        (0..=160)
+            .map(|k| {
+                let strain = 0.0005 * k as f64;
+                let q = if strain <= peak_strain {
+                    peak * strain / peak_strain
+                } else {
+                    peak + (end - peak) * (strain - peak_strain) / (0.08 - peak_strain)
+                };
+                let mut v = [0.0; 30];
+                v[at("axial_strain")] = strain;
+                v[at("q")] = q;
+                v[at("pore_pressure")] = u_max * strain / 0.08;
+                Row::from_values(&v).unwrap()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_peak_strength_line_goes_through_peaks_linear_in_the_confining_stress() {
+        // The thesis' fig 4.22 line, q_peak = 0.38 σ_c − 9 kPa, at σ_c = 100–400 kPa.
+        let stresses = [100e3, 200e3, 300e3, 400e3];
+        let runs: Vec<Vec<Row>> = stresses
+            .iter()
+            .zip([0.0075, 0.0080, 0.0100, 0.0095])
+            .map(|(&s, strain)| {
+                let peak = 0.38 * s - 9e3;
+                peaked(peak, strain, 0.1 * peak, 0.95 * s)
+            })
+            .collect();
+        let names = ["B", "E", "F", "G"];
+        let mut cases: Vec<(&str, f64, &[Row])> = names
+            .iter()
+            .zip(stresses)
+            .zip(&runs)
+            .map(|((&n, s), rows)| (n, s, rows.as_slice()))
+            .collect();
+        let report = peak_strength_report(&cases);
+        let line = report.line.unwrap();
+        assert!((line.slope - 0.38).abs() < 1e-12, "{line:?}");
+        assert!((line.intercept + 9e3).abs() < 1e-6, "{line:?}");
+        assert!(line.r_squared.unwrap() > 1.0 - 1e-12);
+        for (case, (s, strain)) in report
+            .cases
+            .iter()
+            .zip(stresses.iter().zip([0.0075, 0.0080, 0.0100, 0.0095]))
+        {
+            assert_eq!(case.confining_stress, *s);
+            assert!((case.peak_deviator_stress - (0.38 * s - 9e3)).abs() < 1e-6);
+            assert!(
+                (case.axial_strain_at_peak - strain).abs() < 1e-12,
+                "{case:?}"
+            );
+            assert!((case.final_over_peak - 0.1).abs() < 1e-12);
+            assert!((case.max_pore_pressure_ratio - 0.95).abs() < 1e-12);
+        }
+        // A case without rows is left out; one case left gives no line.
+        let empty: Vec<Row> = Vec::new();
+        cases[1].2 = &empty;
+        assert_eq!(peak_strength_report(&cases).cases.len(), 3);
+        let one = peak_strength_report(&cases[..1]);
+        assert_eq!(one.cases.len(), 1);
+        assert!(one.line.is_none());
     }
 
     #[test]

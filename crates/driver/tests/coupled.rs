@@ -403,3 +403,67 @@ fn a_suite_prepares_a_shared_sample_once_and_its_cases_match_runs_that_prepare_t
         );
     }
 }
+
+#[test]
+fn the_confining_suite_reports_each_case_peak_and_the_line_through_them() {
+    use poredem::suite::{PEAK_STRENGTH_FILE, PeakStrengthReport, SuiteScale, run_suite_from};
+    let dir = tempfile::tempdir().unwrap();
+    let mut template = RunConfig::builtin();
+    template.output.plots = false;
+    let scale = SuiteScale {
+        particles: 80,
+        axial_strain: 0.002,
+    };
+    let result = run_suite_from("confining-count", scale, &template, dir.path(), false).unwrap();
+    assert!(result.cases.iter().all(|(_, r)| r.is_ok()));
+    let text = std::fs::read_to_string(dir.path().join(PEAK_STRENGTH_FILE)).unwrap();
+    let report: PeakStrengthReport = serde_json::from_str(&text).unwrap();
+    assert_eq!(Some(&report), result.peak_strength.as_ref());
+    assert_eq!(report.cases.len(), 4);
+    // Each peak is the largest q of the case's own time series, at that row's strain.
+    for case in &report.cases {
+        let rows =
+            poredem::run::read_rows(&dir.path().join(&case.name).join("timeseries.csv")).unwrap();
+        let peak = rows
+            .iter()
+            .map(|r| r.deviator_stress)
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(case.peak_deviator_stress, peak, "case {}", case.name);
+        let row = rows.iter().find(|r| r.deviator_stress == peak).unwrap();
+        assert_eq!(case.axial_strain_at_peak, row.axial_strain);
+        let run: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(&case.name).join("run.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(
+            run["config"]["sample"]["confining_stress"].as_f64(),
+            Some(case.confining_stress)
+        );
+    }
+    // The line is the least-squares fit of those peaks: its residuals sum to zero and are
+    // orthogonal to σ_c.
+    let line = report.line.unwrap();
+    let residuals: Vec<(f64, f64)> = report
+        .cases
+        .iter()
+        .map(|c| {
+            (
+                c.confining_stress,
+                c.peak_deviator_stress - line.at(c.confining_stress),
+            )
+        })
+        .collect();
+    let scale_q = report
+        .cases
+        .iter()
+        .map(|c| c.peak_deviator_stress)
+        .fold(0.0, f64::max);
+    let sum: f64 = residuals.iter().map(|r| r.1).sum();
+    let moment: f64 = residuals.iter().map(|r| r.1 * r.0 / 400e3).sum();
+    assert!(
+        sum.abs() < 1e-9 * scale_q && moment.abs() < 1e-9 * scale_q,
+        "{residuals:?}"
+    );
+    // Higher confinement, stronger sample, as in the thesis.
+    assert!(line.slope > 0.0, "{line:?}");
+}

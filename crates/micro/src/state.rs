@@ -227,12 +227,13 @@ pub fn ultimate_state(
     })
 }
 
-/// A straight line y = intercept + slope·x with x = ln(p'/p_ref).
+/// A straight line y = intercept + slope·x fitted by least squares. The state lines take
+/// x = ln(p'/p_ref); [`LineFit::least_squares`] fits any x.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LineFit {
-    /// Value at p' = p_ref.
+    /// Value at x = 0 (for a state line, at p' = p_ref).
     pub intercept: f64,
-    /// dy/d ln p'.
+    /// dy/dx (for a state line, dy/d ln p').
     pub slope: f64,
     /// Root-mean-square residual.
     pub rms_residual: f64,
@@ -243,12 +244,19 @@ pub struct LineFit {
 }
 
 impl LineFit {
-    /// The line's value at `x` = ln(p'/p_ref).
+    /// The line's value at `x` (for a state line, x = ln(p'/p_ref)).
     pub fn at(&self, x: f64) -> f64 {
         self.intercept + self.slope * x
     }
 
-    fn fit(xs: &[f64], ys: &[f64]) -> Option<Self> {
+    /// The least-squares line through the points (`xs[i]`, `ys[i]`).
+    ///
+    /// `None` when the slices differ in length, fewer than two points have distinct x
+    /// (the design has no full column rank), or a value is not finite.
+    pub fn least_squares(xs: &[f64], ys: &[f64]) -> Option<Self> {
+        if xs.len() != ys.len() {
+            return None;
+        }
         let design: Vec<f64> = xs.iter().flat_map(|&x| [1.0, x]).collect();
         let beta = least_squares(&design, 2, ys)?;
         let (intercept, slope) = (beta[0], beta[1]);
@@ -316,8 +324,8 @@ pub fn fit_state_line(
         .collect();
     let es: Vec<f64> = usable.iter().map(|s| s.void_ratio.mean).collect();
     let gs: Vec<f64> = usable.iter().map(|s| s.coordination_number.mean).collect();
-    let void_ratio = LineFit::fit(&xs, &es).ok_or(too_few.clone())?;
-    let coordination = LineFit::fit(&xs, &gs).ok_or(too_few)?;
+    let void_ratio = LineFit::least_squares(&xs, &es).ok_or(too_few.clone())?;
+    let coordination = LineFit::least_squares(&xs, &gs).ok_or(too_few)?;
     let pressures = usable.iter().map(|s| s.mean_effective_stress.mean);
     Ok(StateLine {
         reference_pressure,

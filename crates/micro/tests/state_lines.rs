@@ -2,8 +2,8 @@
 //! lines.
 
 use poredem_micro::{
-    Exclusion, MicroError, RunSeries, ShearCondition, StateLineConfig, StatePoint, fit_state_line,
-    state_lines, ultimate_state,
+    Exclusion, LineFit, MicroError, RunSeries, ShearCondition, StateLineConfig, StatePoint,
+    fit_state_line, state_lines, ultimate_state,
 };
 
 const P_REF: f64 = 1000.0;
@@ -311,4 +311,36 @@ fn bad_runs_and_settings_are_refused() {
             "{err}"
         );
     }
+}
+
+#[test]
+fn a_least_squares_line_recovers_an_exact_line_and_its_scatter_gives_the_closed_form() {
+    // Peak strength against confining stress, in Pa: q = 0.38 σ − 9 kPa exactly.
+    let xs = [100e3, 200e3, 300e3, 400e3];
+    let exact: Vec<f64> = xs.iter().map(|&x| 0.38 * x - 9e3).collect();
+    let fit = LineFit::least_squares(&xs, &exact).expect("four distinct x");
+    assert!((fit.slope - 0.38).abs() < 1e-12, "{}", fit.slope);
+    assert!((fit.intercept + 9e3).abs() < 1e-6, "{}", fit.intercept);
+    assert!(fit.r_squared.unwrap() > 1.0 - 1e-12);
+    // Residuals +d, −d, −d, +d about that line are orthogonal to 1 and to x − x̄
+    // (= −1.5, −0.5, 0.5, 1.5 × 100 kPa: d·(−1.5 + 0.5 − 0.5 + 1.5) = 0), so the fit
+    // is unchanged and SS_res = 4 d², R² = 1 − 4 d² / Σ(y − ȳ)².
+    let d = 2e3;
+    let scattered: Vec<f64> = exact
+        .iter()
+        .zip([d, -d, -d, d])
+        .map(|(y, r)| y + r)
+        .collect();
+    let fit = LineFit::least_squares(&xs, &scattered).unwrap();
+    assert!((fit.slope - 0.38).abs() < 1e-12);
+    assert!((fit.residual_sum_of_squares - 4.0 * d * d).abs() < 1e-3);
+    let mean = scattered.iter().sum::<f64>() / 4.0;
+    let ss_tot: f64 = scattered.iter().map(|y| (y - mean).powi(2)).sum();
+    let expected_r2 = 1.0 - 4.0 * d * d / ss_tot;
+    assert!((fit.r_squared.unwrap() - expected_r2).abs() < 1e-12);
+    assert!((fit.at(250e3) - (0.38 * 250e3 - 9e3)).abs() < 1e-6);
+    // No line: one distinct x, lengths that differ, a value that is not finite.
+    assert!(LineFit::least_squares(&[1.0, 1.0], &[2.0, 3.0]).is_none());
+    assert!(LineFit::least_squares(&xs, &exact[..3]).is_none());
+    assert!(LineFit::least_squares(&[1.0, 2.0], &[f64::NAN, 3.0]).is_none());
 }
