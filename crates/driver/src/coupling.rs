@@ -766,6 +766,7 @@ fn transfer_to_fluid(
         }
     } else {
         lengths.clear();
+        lengths.reserve_exact(network.n_contacts());
         lengths.extend(network.conduits().map(|c| c.length.max(min_conduit_length)));
         fluid.update_geometry(network.pore_areas(), Some(lengths))?;
     }
@@ -781,17 +782,20 @@ fn fluid_network(
     lengths: &mut Vec<f64>,
 ) -> Result<Network, DriverError> {
     lengths.clear();
-    let conduits: Vec<Conduit> = network
-        .conduits()
-        .map(|c| {
-            let length = c.length.max(min_length);
-            lengths.push(length);
-            Conduit {
-                pores: [c.pores[0] as usize, c.pores[1] as usize],
-                length,
-            }
-        })
-        .collect();
+    lengths.reserve_exact(network.n_contacts());
+    // Every conduit crosses a contact, so the contact count bounds the conduit count. The
+    // iterator filters (its lower size bound is 0), so `collect` would grow the vector by
+    // doubling and leave up to half of it unused for as long as the fluid keeps the
+    // network: 0.4 MB on 10,000 discs.
+    let mut conduits: Vec<Conduit> = Vec::with_capacity(network.n_contacts());
+    conduits.extend(network.conduits().map(|c| {
+        let length = c.length.max(min_length);
+        lengths.push(length);
+        Conduit {
+            pores: [c.pores[0] as usize, c.pores[1] as usize],
+            length,
+        }
+    }));
     let mut fluid_network = Network::new(
         network.pore_areas().to_vec(),
         network.pore_centroids().to_vec(),
