@@ -199,11 +199,19 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
             for (case, outcome) in &result.cases {
                 match outcome {
                     Ok(rows) => {
-                        if let Some(last) = rows.last() {
+                        let summary = result.summaries.iter().find(|s| &s.name == case);
+                        if let (Some(last), Some(s)) = (rows.last(), summary) {
                             println!(
-                                "{case}: ε_a = {:.2} %, q = {:.1} kPa, p' = {:.1} kPa, ū = {:.1} kPa, e = {:.3}",
+                                "{case}: peak q = {:.1} kPa at ε_a = {:.2} %, ū_max = {:.1} kPa \
+                                 ({:.2} σ_c); at ε_a = {:.2} %: q = {:.1} kPa ({:.2} of the peak), \
+                                 p' = {:.1} kPa, ū = {:.1} kPa, e = {:.3}",
+                                s.peak_deviator_stress / 1e3,
+                                100.0 * s.axial_strain_at_peak,
+                                s.max_pore_pressure / 1e3,
+                                s.max_pore_pressure_ratio,
                                 100.0 * last.axial_strain,
                                 last.deviator_stress / 1e3,
+                                s.final_over_peak,
                                 last.mean_effective_stress / 1e3,
                                 last.pore_pressure / 1e3,
                                 last.void_ratio
@@ -324,27 +332,16 @@ fn print_state_lines(report: &poredem_micro::StateLineReport) {
     }
 }
 
-/// The peaks of a `confining` suite and the line through them, one line each (the whole
-/// report is in `peak_strength.json`).
+/// The line of peak q against σ_c of a `confining` suite (the whole report is in
+/// `peak_strength.json`).
 fn print_peak_strength(report: &poredem::suite::PeakStrengthReport) {
-    for c in &report.cases {
-        println!(
-            "{}: σ_c = {:.0} kPa, peak q = {:.1} kPa at ε_a = {:.2} %, ū_max/σ_c = {:.2}, \
-             q(end)/q_peak = {:.2}",
-            c.name,
-            c.confining_stress / 1e3,
-            c.peak_deviator_stress / 1e3,
-            100.0 * c.axial_strain_at_peak,
-            c.max_pore_pressure_ratio,
-            c.final_over_peak
-        );
-    }
     match &report.line {
         Some(l) => println!(
-            "peak q = {:.1} kPa {} σ_c, R² = {}",
+            "peak q = {:.1} kPa {} σ_c, R² = {} ({} cases)",
             l.intercept / 1e3,
             signed(l.slope, 3),
-            l.r_squared.map_or("–".to_owned(), |r| format!("{r:.3}"))
+            l.r_squared.map_or("–".to_owned(), |r| format!("{r:.3}")),
+            report.cases.len()
         ),
         None => println!("peak q against σ_c: fewer than two confining stresses"),
     }

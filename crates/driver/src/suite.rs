@@ -264,26 +264,121 @@ pub struct SuiteResult {
     pub files: Vec<String>,
     /// The ultimate states and state lines (suite `state-lines` only).
     pub state_lines: Option<StateLineReport>,
-    /// Each case's peak and the line of peak strength against confining stress (suites
-    /// `confining` and `confining-count` only).
+    /// Each case's summary (cases that failed or wrote no row are left out), in suite
+    /// order; also in [`SUMMARY_FILE`].
+    pub summaries: Vec<CaseSummary>,
+    /// The line of peak strength against confining stress through the cases' peaks
+    /// (suites `confining` and `confining-count` only).
     pub peak_strength: Option<PeakStrengthReport>,
 }
 
-/// One case's peak (thesis fig 4.22 plots it against the confining stress).
+/// One case's summary: its start, its peak and where it ended, the figures the suite
+/// tables of docs/guide.md show (the thesis' fig 4.22 plots the peak against σ_c).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct CasePeak {
+pub struct CaseSummary {
     /// Case name.
     pub name: String,
     /// σ_c (Pa).
     pub confining_stress: f64,
+    /// Void ratio of the first row (the sheared sample's e₀).
+    pub initial_void_ratio: f64,
+    /// Coordination number of the first row (γ₀).
+    pub initial_coordination: f64,
     /// The largest deviator stress q of the run (Pa), the first row if several share it.
     pub peak_deviator_stress: f64,
     /// Axial strain at that row.
     pub axial_strain_at_peak: f64,
+    /// The largest ū (Pa; 0 for a test without fluid).
+    pub max_pore_pressure: f64,
     /// The largest ū over σ_c.
     pub max_pore_pressure_ratio: f64,
+    /// Axial strain of the last row.
+    pub final_axial_strain: f64,
+    /// q at the last row (Pa).
+    pub final_deviator_stress: f64,
     /// q at the last row over the peak q (how far the sample softened).
     pub final_over_peak: f64,
+    /// p′ at the last row (Pa).
+    pub final_mean_effective_stress: f64,
+    /// e at the last row.
+    pub final_void_ratio: f64,
+}
+
+impl CaseSummary {
+    /// The summary of a case at σ_c (Pa) from its rows; `None` without rows.
+    pub fn of(name: &str, confining_stress: f64, rows: &[Row]) -> Option<Self> {
+        let (first, last) = (rows.first()?, rows.last()?);
+        let peak = rows.iter().fold(first, |best, r| {
+            if r.deviator_stress > best.deviator_stress {
+                r
+            } else {
+                best
+            }
+        });
+        let max_pore_pressure = rows
+            .iter()
+            .map(|r| r.pore_pressure)
+            .fold(f64::NEG_INFINITY, f64::max);
+        Some(Self {
+            name: name.to_owned(),
+            confining_stress,
+            initial_void_ratio: first.void_ratio,
+            initial_coordination: first.gamma,
+            peak_deviator_stress: peak.deviator_stress,
+            axial_strain_at_peak: peak.axial_strain,
+            max_pore_pressure,
+            max_pore_pressure_ratio: max_pore_pressure / confining_stress,
+            final_axial_strain: last.axial_strain,
+            final_deviator_stress: last.deviator_stress,
+            final_over_peak: last.deviator_stress / peak.deviator_stress,
+            final_mean_effective_stress: last.mean_effective_stress,
+            final_void_ratio: last.void_ratio,
+        })
+    }
+}
+
+/// File of every suite's case summaries, in the suite directory.
+pub const SUMMARY_FILE: &str = "summary.csv";
+
+/// The columns of [`SUMMARY_FILE`] after `case`, with their units.
+const SUMMARY_COLUMNS: [&str; 12] = [
+    "confining_stress [Pa]",
+    "initial_void_ratio [-]",
+    "initial_gamma [-]",
+    "peak_q [Pa]",
+    "axial_strain_at_peak [-]",
+    "max_pore_pressure [Pa]",
+    "max_pore_pressure_ratio [-]",
+    "final_axial_strain [-]",
+    "final_q [Pa]",
+    "final_over_peak_q [-]",
+    "final_p_effective [Pa]",
+    "final_void_ratio [-]",
+];
+
+/// The summaries as CSV: a header naming each column with its unit, one line per case,
+/// numbers in Rust's shortest round-trip form.
+fn summary_csv(summaries: &[CaseSummary]) -> String {
+    let mut text = format!("case,{}\n", SUMMARY_COLUMNS.join(","));
+    for c in summaries {
+        let values = [
+            c.confining_stress,
+            c.initial_void_ratio,
+            c.initial_coordination,
+            c.peak_deviator_stress,
+            c.axial_strain_at_peak,
+            c.max_pore_pressure,
+            c.max_pore_pressure_ratio,
+            c.final_axial_strain,
+            c.final_deviator_stress,
+            c.final_over_peak,
+            c.final_mean_effective_stress,
+            c.final_void_ratio,
+        ];
+        let numbers: Vec<String> = values.iter().map(|v| v.to_string()).collect();
+        text.push_str(&format!("{},{}\n", c.name, numbers.join(",")));
+    }
+    text
 }
 
 /// The peaks of the cases and the least-squares line q_peak = intercept + slope·σ_c
@@ -292,7 +387,7 @@ pub struct CasePeak {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PeakStrengthReport {
     /// The cases with at least one row, in suite order.
-    pub cases: Vec<CasePeak>,
+    pub cases: Vec<CaseSummary>,
     /// The line, `None` with fewer than two distinct confining stresses.
     pub line: Option<LineFit>,
 }
@@ -300,38 +395,13 @@ pub struct PeakStrengthReport {
 /// File of the peak-strength report of the `confining` suites, in the suite directory.
 pub const PEAK_STRENGTH_FILE: &str = "peak_strength.json";
 
-/// The peaks of `cases` (name, σ_c in Pa, rows; cases without rows are left out) and the
-/// line of peak q against σ_c through them.
-pub fn peak_strength_report(cases: &[(&str, f64, &[Row])]) -> PeakStrengthReport {
-    let peaks: Vec<CasePeak> = cases
-        .iter()
-        .filter_map(|&(name, confining_stress, rows)| {
-            let peak = rows.iter().reduce(|best, r| {
-                if r.deviator_stress > best.deviator_stress {
-                    r
-                } else {
-                    best
-                }
-            })?;
-            let max_pore_pressure = rows
-                .iter()
-                .map(|r| r.pore_pressure)
-                .fold(f64::NEG_INFINITY, f64::max);
-            Some(CasePeak {
-                name: name.to_owned(),
-                confining_stress,
-                peak_deviator_stress: peak.deviator_stress,
-                axial_strain_at_peak: peak.axial_strain,
-                max_pore_pressure_ratio: max_pore_pressure / confining_stress,
-                final_over_peak: rows.last()?.deviator_stress / peak.deviator_stress,
-            })
-        })
-        .collect();
-    let xs: Vec<f64> = peaks.iter().map(|p| p.confining_stress).collect();
-    let ys: Vec<f64> = peaks.iter().map(|p| p.peak_deviator_stress).collect();
+/// The line of peak q against σ_c through the cases' peaks.
+pub fn peak_strength_report(cases: &[CaseSummary]) -> PeakStrengthReport {
+    let xs: Vec<f64> = cases.iter().map(|p| p.confining_stress).collect();
+    let ys: Vec<f64> = cases.iter().map(|p| p.peak_deviator_stress).collect();
     PeakStrengthReport {
         line: LineFit::least_squares(&xs, &ys),
-        cases: peaks,
+        cases: cases.to_vec(),
     }
 }
 
@@ -468,16 +538,20 @@ pub fn run_suite_from(
         files.extend(write_state_line_chart(&plot_dir, &report)?);
         state_lines = Some(report);
     }
+    let summaries: Vec<CaseSummary> = ok
+        .iter()
+        .filter_map(|&(n, rows)| {
+            let case = cases.iter().find(|c| c.name == n)?;
+            CaseSummary::of(n, case.config.sample.confining_stress, rows)
+        })
+        .collect();
+    let path = dir.join(SUMMARY_FILE);
+    crate::output::atomic::write_atomic(&path, summary_csv(&summaries).as_bytes())
+        .map_err(|e| DriverError::io(&path, e))?;
+    files.push(SUMMARY_FILE.into());
     let mut peak_strength = None;
     if name == "confining" || name == "confining-count" {
-        let peaks: Vec<(&str, f64, &[Row])> = ok
-            .iter()
-            .filter_map(|&(n, rows)| {
-                let case = cases.iter().find(|c| c.name == n)?;
-                Some((n, case.config.sample.confining_stress, rows))
-            })
-            .collect();
-        let report = peak_strength_report(&peaks);
+        let report = peak_strength_report(&summaries);
         let path = dir.join(PEAK_STRENGTH_FILE);
         let json = serde_json::to_vec_pretty(&report).map_err(|e| DriverError::Simulation {
             stage: PEAK_STRENGTH_FILE,
@@ -492,6 +566,7 @@ pub fn run_suite_from(
         cases: outcomes,
         files,
         state_lines,
+        summaries,
         peak_strength,
     })
 }
@@ -891,13 +966,13 @@ mod tests {
             })
             .collect();
         let names = ["B", "E", "F", "G"];
-        let mut cases: Vec<(&str, f64, &[Row])> = names
+        let summaries: Vec<CaseSummary> = names
             .iter()
             .zip(stresses)
             .zip(&runs)
-            .map(|((&n, s), rows)| (n, s, rows.as_slice()))
+            .map(|((&n, s), rows)| CaseSummary::of(n, s, rows).unwrap())
             .collect();
-        let report = peak_strength_report(&cases);
+        let report = peak_strength_report(&summaries);
         let line = report.line.unwrap();
         assert!((line.slope - 0.38).abs() < 1e-12, "{line:?}");
         assert!((line.intercept + 9e3).abs() < 1e-6, "{line:?}");
@@ -916,13 +991,27 @@ mod tests {
             assert!((case.final_over_peak - 0.1).abs() < 1e-12);
             assert!((case.max_pore_pressure_ratio - 0.95).abs() < 1e-12);
         }
-        // A case without rows is left out; one case left gives no line.
-        let empty: Vec<Row> = Vec::new();
-        cases[1].2 = &empty;
-        assert_eq!(peak_strength_report(&cases).cases.len(), 3);
-        let one = peak_strength_report(&cases[..1]);
+        // A case without rows has no summary; one case gives no line.
+        assert!(CaseSummary::of("empty", 100e3, &[]).is_none());
+        let one = peak_strength_report(&summaries[..1]);
         assert_eq!(one.cases.len(), 1);
         assert!(one.line.is_none());
+        // The CSV: a header with units, one line per case, values that read back exactly.
+        let text = summary_csv(&summaries);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 5);
+        assert!(lines[0].starts_with("case,confining_stress [Pa],"));
+        assert_eq!(lines[0].split(',').count(), 1 + SUMMARY_COLUMNS.len());
+        let g: Vec<&str> = lines[4].split(',').collect();
+        assert_eq!(g[0], "G");
+        let peak: f64 = g[4].parse().unwrap();
+        assert_eq!(peak, summaries[3].peak_deviator_stress);
+        // Start and end: the first and the last row.
+        assert_eq!(
+            summaries[0].final_axial_strain,
+            runs[0].last().unwrap().axial_strain
+        );
+        assert_eq!(summaries[0].initial_void_ratio, runs[0][0].void_ratio);
     }
 
     #[test]

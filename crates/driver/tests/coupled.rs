@@ -406,7 +406,9 @@ fn a_suite_prepares_a_shared_sample_once_and_its_cases_match_runs_that_prepare_t
 
 #[test]
 fn the_confining_suite_reports_each_case_peak_and_the_line_through_them() {
-    use poredem::suite::{PEAK_STRENGTH_FILE, PeakStrengthReport, SuiteScale, run_suite_from};
+    use poredem::suite::{
+        PEAK_STRENGTH_FILE, PeakStrengthReport, SUMMARY_FILE, SuiteScale, run_suite_from,
+    };
     let dir = tempfile::tempdir().unwrap();
     let mut template = RunConfig::builtin();
     template.output.plots = false;
@@ -419,7 +421,10 @@ fn the_confining_suite_reports_each_case_peak_and_the_line_through_them() {
     let text = std::fs::read_to_string(dir.path().join(PEAK_STRENGTH_FILE)).unwrap();
     let report: PeakStrengthReport = serde_json::from_str(&text).unwrap();
     assert_eq!(Some(&report), result.peak_strength.as_ref());
+    assert_eq!(report.cases, result.summaries);
     assert_eq!(report.cases.len(), 4);
+    let summary = std::fs::read_to_string(dir.path().join(SUMMARY_FILE)).unwrap();
+    assert_eq!(summary.lines().count(), 5, "{summary}");
     // Each peak is the largest q of the case's own time series, at that row's strain.
     for case in &report.cases {
         let rows =
