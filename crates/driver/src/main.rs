@@ -201,10 +201,13 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
                     Ok(rows) => {
                         let summary = result.summaries.iter().find(|s| &s.name == case);
                         if let (Some(last), Some(s)) = (rows.last(), summary) {
+                            let servo = s.lateral_stress_error.map_or(String::new(), |e| {
+                                format!("; σ11 within {:.1} % of σ_c after 1 %", 100.0 * e)
+                            });
                             println!(
                                 "{case}: peak q = {:.1} kPa at ε_a = {:.2} %, ū_max = {:.1} kPa \
                                  ({:.2} σ_c); at ε_a = {:.2} %: q = {:.1} kPa ({:.2} of the peak), \
-                                 p' = {:.1} kPa, ū = {:.1} kPa, e = {:.3}",
+                                 p' = {:.1} kPa, ū = {:.1} kPa, e = {:.3}{servo}",
                                 s.peak_deviator_stress / 1e3,
                                 100.0 * s.axial_strain_at_peak,
                                 s.max_pore_pressure / 1e3,

@@ -302,10 +302,28 @@ pub struct CaseSummary {
     pub final_mean_effective_stress: f64,
     /// e at the last row.
     pub final_void_ratio: f64,
+    /// The largest |σ11 − σ_c|/σ_c after 1 % of axial strain (runs that hold σ11, with
+    /// that much strain; `RunSummary::lateral_stress_error`).
+    pub lateral_stress_error: Option<f64>,
+    /// The loading-to-drainage ratio ε̇H²/c_v, the rigid-skeleton lower bound (coupled
+    /// runs; `Hydraulics::loading_to_drainage_ratio`).
+    pub loading_to_drainage_ratio: Option<f64>,
+}
+
+/// A case's rows and its run checks, or why it has none.
+type CaseRun = Result<(Vec<Row>, RunChecks), String>;
+
+/// What a case's run summary adds to its rows.
+#[derive(Clone, Copy, Debug)]
+struct RunChecks {
+    lateral_stress_error: Option<f64>,
+    loading_to_drainage_ratio: Option<f64>,
 }
 
 impl CaseSummary {
-    /// The summary of a case at σ_c (Pa) from its rows; `None` without rows.
+    /// The summary of a case at σ_c (Pa) from its rows, without the run summary's checks
+    /// (`lateral_stress_error` and `loading_to_drainage_ratio` are `None`); `None` without
+    /// rows.
     pub fn of(name: &str, confining_stress: f64, rows: &[Row]) -> Option<Self> {
         let (first, last) = (rows.first()?, rows.last()?);
         let peak = rows.iter().fold(first, |best, r| {
@@ -333,6 +351,8 @@ impl CaseSummary {
             final_over_peak: last.deviator_stress / peak.deviator_stress,
             final_mean_effective_stress: last.mean_effective_stress,
             final_void_ratio: last.void_ratio,
+            lateral_stress_error: None,
+            loading_to_drainage_ratio: None,
         })
     }
 }
@@ -341,7 +361,7 @@ impl CaseSummary {
 pub const SUMMARY_FILE: &str = "summary.csv";
 
 /// The columns of [`SUMMARY_FILE`] after `case`, with their units.
-const SUMMARY_COLUMNS: [&str; 12] = [
+const SUMMARY_COLUMNS: [&str; 14] = [
     "confining_stress [Pa]",
     "initial_void_ratio [-]",
     "initial_gamma [-]",
@@ -354,10 +374,12 @@ const SUMMARY_COLUMNS: [&str; 12] = [
     "final_over_peak_q [-]",
     "final_p_effective [Pa]",
     "final_void_ratio [-]",
+    "lateral_stress_error [-]",
+    "loading_to_drainage_ratio [-]",
 ];
 
 /// The summaries as CSV: a header naming each column with its unit, one line per case,
-/// numbers in Rust's shortest round-trip form.
+/// numbers in Rust's shortest round-trip form, an empty field for a check a case has not.
 fn summary_csv(summaries: &[CaseSummary]) -> String {
     let mut text = format!("case,{}\n", SUMMARY_COLUMNS.join(","));
     for c in summaries {
@@ -375,7 +397,16 @@ fn summary_csv(summaries: &[CaseSummary]) -> String {
             c.final_mean_effective_stress,
             c.final_void_ratio,
         ];
-        let numbers: Vec<String> = values.iter().map(|v| v.to_string()).collect();
+        let optional = [c.lateral_stress_error, c.loading_to_drainage_ratio];
+        let numbers: Vec<String> = values
+            .iter()
+            .map(|v| v.to_string())
+            .chain(
+                optional
+                    .iter()
+                    .map(|v| v.map_or(String::new(), |v| v.to_string())),
+            )
+            .collect();
         text.push_str(&format!("{},{}\n", c.name, numbers.join(",")));
     }
     text
@@ -471,7 +502,8 @@ pub fn run_suite_from(
     crate::output::atomic::ensure_writable_dir(dir).map_err(|e| DriverError::io(dir, e))?;
     let started = std::time::Instant::now();
     let preparation_errors = share_preparations(&mut cases, dir, progress);
-    let outcomes: Vec<(String, Result<Vec<Row>, String>)> = cases
+    // Each case's rows, and from its run summary the checks its summary reports.
+    let runs: Vec<(String, CaseRun)> = cases
         .par_iter()
         .zip(&preparation_errors)
         .map(|(case, preparation_error)| {
@@ -490,11 +522,27 @@ pub fn run_suite_from(
                     Err(e) => eprintln!("case {} failed at {elapsed:.1} s: {e}", case.name),
                 }
             }
-            let result = result.map_err(|e| e.to_string()).and_then(|_| {
-                crate::run::read_rows(&case_dir.join("timeseries.csv")).map_err(|e| e.to_string())
+            let result = result.map_err(|e| e.to_string()).and_then(|summary| {
+                let checks = RunChecks {
+                    lateral_stress_error: summary.lateral_stress_error.map(|e| e.largest),
+                    loading_to_drainage_ratio: summary
+                        .hydraulics
+                        .map(|h| h.loading_to_drainage_ratio),
+                };
+                crate::run::read_rows(&case_dir.join("timeseries.csv"))
+                    .map(|rows| (rows, checks))
+                    .map_err(|e| e.to_string())
             });
             (case.name.clone(), result)
         })
+        .collect();
+    let checks: Vec<Option<RunChecks>> = runs
+        .iter()
+        .map(|(_, r)| r.as_ref().ok().map(|(_, c)| *c))
+        .collect();
+    let outcomes: Vec<(String, Result<Vec<Row>, String>)> = runs
+        .into_iter()
+        .map(|(n, r)| (n, r.map(|(rows, _)| rows)))
         .collect();
     if outcomes.iter().all(|(_, r)| r.is_err()) {
         let problems = outcomes
@@ -538,11 +586,18 @@ pub fn run_suite_from(
         files.extend(write_state_line_chart(&plot_dir, &report)?);
         state_lines = Some(report);
     }
-    let summaries: Vec<CaseSummary> = ok
+    let summaries: Vec<CaseSummary> = outcomes
         .iter()
-        .filter_map(|&(n, rows)| {
-            let case = cases.iter().find(|c| c.name == n)?;
-            CaseSummary::of(n, case.config.sample.confining_stress, rows)
+        .zip(&checks)
+        .filter_map(|((n, r), checks)| {
+            let rows = r.as_ref().ok()?;
+            let case = cases.iter().find(|c| &c.name == n)?;
+            let mut summary = CaseSummary::of(n, case.config.sample.confining_stress, rows)?;
+            if let Some(checks) = checks {
+                summary.lateral_stress_error = checks.lateral_stress_error;
+                summary.loading_to_drainage_ratio = checks.loading_to_drainage_ratio;
+            }
+            Some(summary)
         })
         .collect();
     let path = dir.join(SUMMARY_FILE);
@@ -1006,6 +1061,8 @@ mod tests {
         assert_eq!(g[0], "G");
         let peak: f64 = g[4].parse().unwrap();
         assert_eq!(peak, summaries[3].peak_deviator_stress);
+        // Rows alone carry no run checks: their fields stay empty.
+        assert_eq!(&g[13..], ["", ""]);
         // Start and end: the first and the last row.
         assert_eq!(
             summaries[0].final_axial_strain,

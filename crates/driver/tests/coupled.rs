@@ -444,6 +444,13 @@ fn the_confining_suite_reports_each_case_peak_and_the_line_through_them() {
             run["config"]["sample"]["confining_stress"].as_f64(),
             Some(case.confining_stress)
         );
+        // The run summary's checks: Π of the coupled run; no σ11 check before 1 % strain.
+        assert_eq!(
+            case.loading_to_drainage_ratio,
+            run["hydraulics"]["loading_to_drainage_ratio"].as_f64()
+        );
+        assert!(case.loading_to_drainage_ratio.unwrap() > 0.0);
+        assert_eq!(case.lateral_stress_error, None);
     }
     // The line is the least-squares fit of those peaks: its residuals sum to zero and are
     // orthogonal to σ_c.
