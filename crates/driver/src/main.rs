@@ -98,11 +98,17 @@ enum Command {
         /// the fields it varies, the particles and the strain.
         #[arg(long, value_name = "CONFIG")]
         base: Option<PathBuf>,
+        /// Continue a stopped suite in its directory: finished cases are kept, stopped
+        /// ones resume from their last checkpoint, the others run (a case whose recorded
+        /// config differs from this suite's runs afresh).
+        #[arg(long)]
+        resume: bool,
     },
     /// Continue a stopped run (killed, crashed, out of time) from its last checkpoint;
-    /// the time series comes out bit for bit as an uninterrupted run's.
+    /// the time series comes out bit for bit as an uninterrupted run's. A suite directory
+    /// (one with suite.json) continues the whole suite as `suite --resume` does.
     Resume {
-        /// The run directory.
+        /// The run or suite directory.
         dir: PathBuf,
     },
     /// Redraw the time-series figures of a run directory from its timeseries.csv.
@@ -180,6 +186,7 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
             scale,
             out,
             base,
+            resume,
         }) => {
             let scale = scale.unwrap_or_default();
             let template = match &base {
@@ -189,51 +196,30 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
             let dir = out.unwrap_or_else(|| PathBuf::from(format!("runs/suite-{name}")));
             if !cli.quiet {
                 eprintln!(
-                    "suite {name}: {} particles to {:.1} % axial strain per case, into {}",
+                    "suite {name}: {} particles to {:.1} % axial strain per case, into {}{}",
                     scale.particles,
                     100.0 * scale.axial_strain,
-                    dir.display()
+                    dir.display(),
+                    if resume { " (resuming)" } else { "" }
                 );
             }
-            let result = poredem::suite::run_suite_from(&name, scale, &template, &dir, !cli.quiet)?;
-            for (case, outcome) in &result.cases {
-                match outcome {
-                    Ok(rows) => {
-                        let summary = result.summaries.iter().find(|s| &s.name == case);
-                        if let (Some(last), Some(s)) = (rows.last(), summary) {
-                            let servo = s.lateral_stress_error.map_or(String::new(), |e| {
-                                format!("; σ11 within {:.1} % of σ_c after 1 %", 100.0 * e)
-                            });
-                            println!(
-                                "{case}: peak q = {:.1} kPa at ε_a = {:.2} %, ū_max = {:.1} kPa \
-                                 ({:.2} σ_c); at ε_a = {:.2} %: q = {:.1} kPa ({:.2} of the peak), \
-                                 p' = {:.1} kPa, ū = {:.1} kPa, e = {:.3}{servo}",
-                                s.peak_deviator_stress / 1e3,
-                                100.0 * s.axial_strain_at_peak,
-                                s.max_pore_pressure / 1e3,
-                                s.max_pore_pressure_ratio,
-                                100.0 * last.axial_strain,
-                                last.deviator_stress / 1e3,
-                                s.final_over_peak,
-                                last.mean_effective_stress / 1e3,
-                                last.pore_pressure / 1e3,
-                                last.void_ratio
-                            );
-                        }
-                    }
-                    Err(e) => println!("{case}: failed: {e}"),
-                }
-            }
-            if let Some(report) = &result.state_lines {
-                print_state_lines(report);
-            }
-            if let Some(report) = &result.peak_strength {
-                print_peak_strength(report);
-            }
-            println!("comparison plots: {}", result.files.join(", "));
+            let options = poredem::suite::SuiteOptions {
+                progress: !cli.quiet,
+                resume,
+            };
+            let result = poredem::suite::run_suite_with(&name, scale, &template, &dir, options)?;
+            print_suite(&result);
             Ok(())
         }
         Some(Command::Resume { dir }) => {
+            if dir.join(poredem::suite::SUITE_FILE).is_file() {
+                let (name, result) = poredem::suite::resume_suite(&dir, !cli.quiet)?;
+                if !cli.quiet {
+                    eprintln!("suite {name} in {}: resumed", dir.display());
+                }
+                print_suite(&result);
+                return Ok(());
+            }
             // The thread count does not change the results; take the recorded one.
             let summary = poredem::run::resume(&dir, !cli.quiet)?;
             report(&dir, &summary);
@@ -333,6 +319,45 @@ fn print_state_lines(report: &poredem_micro::StateLineReport) {
             poredem::suite::STATE_LINE_PRESSURE_RANGE[1] / 1e6
         );
     }
+}
+
+/// Each case's peak and last row, and the suite's reports, on standard output.
+fn print_suite(result: &poredem::suite::SuiteResult) {
+    for (case, outcome) in &result.cases {
+        match outcome {
+            Ok(rows) => {
+                let summary = result.summaries.iter().find(|s| &s.name == case);
+                if let (Some(last), Some(s)) = (rows.last(), summary) {
+                    let servo = s.lateral_stress_error.map_or(String::new(), |e| {
+                        format!("; σ11 within {:.1} % of σ_c after 1 %", 100.0 * e)
+                    });
+                    println!(
+                        "{case}: peak q = {:.1} kPa at ε_a = {:.2} %, ū_max = {:.1} kPa \
+                         ({:.2} σ_c); at ε_a = {:.2} %: q = {:.1} kPa ({:.2} of the peak), \
+                         p' = {:.1} kPa, ū = {:.1} kPa, e = {:.3}{servo}",
+                        s.peak_deviator_stress / 1e3,
+                        100.0 * s.axial_strain_at_peak,
+                        s.max_pore_pressure / 1e3,
+                        s.max_pore_pressure_ratio,
+                        100.0 * last.axial_strain,
+                        last.deviator_stress / 1e3,
+                        s.final_over_peak,
+                        last.mean_effective_stress / 1e3,
+                        last.pore_pressure / 1e3,
+                        last.void_ratio
+                    );
+                }
+            }
+            Err(e) => println!("{case}: failed: {e}"),
+        }
+    }
+    if let Some(report) = &result.state_lines {
+        print_state_lines(report);
+    }
+    if let Some(report) = &result.peak_strength {
+        print_peak_strength(report);
+    }
+    println!("comparison plots: {}", result.files.join(", "));
 }
 
 /// The line of peak q against σ_c of a `confining` suite (the whole report is in

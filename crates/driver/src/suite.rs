@@ -4,7 +4,9 @@
 //! parallel into `<dir>/<case>/`, the comparison figures in `<dir>/plots/`, and two
 //! suites' reports: the state lines of `state-lines` ([`STATE_LINES_FILE`]) and the peak
 //! strength against confining stress of `confining` and `confining-count`
-//! ([`PEAK_STRENGTH_FILE`], thesis fig 4.22). A suite's
+//! ([`PEAK_STRENGTH_FILE`], thesis fig 4.22), beside the record of how the suite was
+//! started ([`SUITE_FILE`]), from which a stopped suite continues ([`resume_suite`]). A
+//! suite's
 //! `--scale` sets the particle count and the final strain, so that it runs in minutes at
 //! small scale or at the thesis' 10,000 particles. Cases whose preparation is the same (the
 //! `permeability` suite's five diameters, the two experiments of `cv-vs-coupled`) start
@@ -498,10 +500,181 @@ pub fn run_suite_from(
     dir: &Path,
     progress: bool,
 ) -> Result<SuiteResult, DriverError> {
+    run_suite_with(
+        name,
+        scale,
+        template,
+        dir,
+        SuiteOptions {
+            progress,
+            resume: false,
+        },
+    )
+}
+
+/// How [`run_suite_with`] runs a suite.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SuiteOptions {
+    /// A line on standard error as each shared preparation and each case ends.
+    pub progress: bool,
+    /// Continue a stopped suite in its directory: a case (or shared preparation) whose
+    /// `run.json` records this very config and a finished run is kept as it is, one that
+    /// stopped is resumed from its last checkpoint ([`crate::run::resume`], bit for bit an
+    /// uninterrupted run's), and every other one runs afresh. Without it every case runs
+    /// afresh.
+    pub resume: bool,
+}
+
+/// File recording how a suite was run (name, scale, template), in the suite directory:
+/// what [`resume_suite`] reads.
+pub const SUITE_FILE: &str = "suite.json";
+
+/// What [`SUITE_FILE`] holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SuiteRecord {
+    /// Version of the program that started the suite.
+    pub version: String,
+    /// Suite name.
+    pub name: String,
+    /// Particles before floater removal, per case.
+    pub particles: usize,
+    /// Final axial strain, per case.
+    pub axial_strain: f64,
+    /// The config every case started from.
+    pub template: RunConfig,
+}
+
+/// Continues the suite recorded in `dir` ([`SUITE_FILE`]) with the options of
+/// [`SuiteOptions::resume`]; returns its name and result.
+///
+/// # Errors
+/// [`DriverError::Checkpoint`] naming the file when `dir` holds no readable suite
+/// record; otherwise as [`run_suite_with`].
+pub fn resume_suite(dir: &Path, progress: bool) -> Result<(String, SuiteResult), DriverError> {
+    let path = dir.join(SUITE_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| DriverError::io(&path, e))?;
+    let record: SuiteRecord = serde_json::from_str(&text).map_err(|e| DriverError::Checkpoint {
+        path: path.clone(),
+        reason: format!("not a suite record: {e}"),
+    })?;
+    let scale = SuiteScale {
+        particles: record.particles,
+        axial_strain: record.axial_strain,
+    };
+    let result = run_suite_with(
+        &record.name,
+        scale,
+        &record.template,
+        dir,
+        SuiteOptions {
+            progress,
+            resume: true,
+        },
+    )?;
+    Ok((record.name, result))
+}
+
+/// What a case directory holds for a given config.
+enum Recorded {
+    /// A finished run of that config, with its `run.json`.
+    Finished(serde_json::Value),
+    /// A run of that config that stopped before its end.
+    Stopped,
+    /// Nothing usable: no `run.json`, or one of another config.
+    Other,
+}
+
+fn recorded(dir: &Path, config: &RunConfig) -> Recorded {
+    let Ok(text) = std::fs::read_to_string(dir.join("run.json")) else {
+        return Recorded::Other;
+    };
+    let Ok(value) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return Recorded::Other;
+    };
+    match serde_json::from_value::<RunConfig>(value["config"].clone()) {
+        Ok(c) if c == *config => {
+            if value["finished"] == serde_json::Value::Bool(true) {
+                Recorded::Finished(value)
+            } else {
+                Recorded::Stopped
+            }
+        }
+        _ => Recorded::Other,
+    }
+}
+
+/// How a case's run went, for the progress line and its summary.
+struct CaseRunReport {
+    how: &'static str,
+    steps: u64,
+    shearing_seconds: f64,
+    checks: RunChecks,
+}
+
+/// Runs one case into `dir`, or with `resume` keeps or resumes what `dir` holds of it.
+fn run_case(config: &RunConfig, dir: &Path, resume: bool) -> Result<CaseRunReport, DriverError> {
+    let from_summary = |how, summary: crate::run::RunSummary| CaseRunReport {
+        how,
+        steps: summary.steps,
+        shearing_seconds: summary.shearing_seconds,
+        checks: RunChecks {
+            lateral_stress_error: summary.lateral_stress_error.map(|e| e.largest),
+            loading_to_drainage_ratio: summary.hydraulics.map(|h| h.loading_to_drainage_ratio),
+        },
+    };
+    if resume {
+        match recorded(dir, config) {
+            Recorded::Finished(value) => {
+                return Ok(CaseRunReport {
+                    how: "kept (finished before)",
+                    steps: value["steps"].as_u64().unwrap_or(0),
+                    shearing_seconds: value["shearing_seconds"].as_f64().unwrap_or(0.0),
+                    checks: RunChecks {
+                        lateral_stress_error: value["lateral_stress_error"]["largest"].as_f64(),
+                        loading_to_drainage_ratio: value["hydraulics"]["loading_to_drainage_ratio"]
+                            .as_f64(),
+                    },
+                });
+            }
+            Recorded::Stopped => {
+                return crate::run::resume(dir, false).map(|s| from_summary("resumed", s));
+            }
+            Recorded::Other => {}
+        }
+    }
+    crate::run::run(config, dir, false).map(|s| from_summary("done", s))
+}
+
+/// Like [`run_suite_from`], with the options of [`SuiteOptions`]. Writes [`SUITE_FILE`]
+/// first.
+///
+/// # Errors
+/// As [`run_suite`] and [`cases_from`].
+pub fn run_suite_with(
+    name: &str,
+    scale: SuiteScale,
+    template: &RunConfig,
+    dir: &Path,
+    options: SuiteOptions,
+) -> Result<SuiteResult, DriverError> {
+    let progress = options.progress;
     let mut cases = cases_from(name, scale, template)?;
     crate::output::atomic::ensure_writable_dir(dir).map_err(|e| DriverError::io(dir, e))?;
+    let record = SuiteRecord {
+        version: env!("CARGO_PKG_VERSION").into(),
+        name: name.into(),
+        particles: scale.particles,
+        axial_strain: scale.axial_strain,
+        template: template.clone(),
+    };
+    let path = dir.join(SUITE_FILE);
+    let json = serde_json::to_vec_pretty(&record).map_err(|e| DriverError::Simulation {
+        stage: SUITE_FILE,
+        message: e.to_string(),
+    })?;
+    crate::output::atomic::write_atomic(&path, &json).map_err(|e| DriverError::io(&path, e))?;
     let started = std::time::Instant::now();
-    let preparation_errors = share_preparations(&mut cases, dir, progress);
+    let preparation_errors = share_preparations(&mut cases, dir, options);
     // Each case's rows, and from its run summary the checks its summary reports.
     let runs: Vec<(String, CaseRun)> = cases
         .par_iter()
@@ -511,26 +684,20 @@ pub fn run_suite_from(
                 return (case.name.clone(), Err(error.clone()));
             }
             let case_dir = dir.join(&case.name);
-            let result = crate::run::run(&case.config, &case_dir, false);
+            let result = run_case(&case.config, &case_dir, options.resume);
             if progress {
                 let elapsed = started.elapsed().as_secs_f64();
                 match &result {
-                    Ok(summary) => eprintln!(
-                        "case {} done at {elapsed:.1} s ({} steps, shearing {:.1} s)",
-                        case.name, summary.steps, summary.shearing_seconds
+                    Ok(report) => eprintln!(
+                        "case {} {} at {elapsed:.1} s ({} steps, shearing {:.1} s)",
+                        case.name, report.how, report.steps, report.shearing_seconds
                     ),
                     Err(e) => eprintln!("case {} failed at {elapsed:.1} s: {e}", case.name),
                 }
             }
-            let result = result.map_err(|e| e.to_string()).and_then(|summary| {
-                let checks = RunChecks {
-                    lateral_stress_error: summary.lateral_stress_error.map(|e| e.largest),
-                    loading_to_drainage_ratio: summary
-                        .hydraulics
-                        .map(|h| h.loading_to_drainage_ratio),
-                };
+            let result = result.map_err(|e| e.to_string()).and_then(|report| {
                 crate::run::read_rows(&case_dir.join("timeseries.csv"))
-                    .map(|rows| (rows, checks))
+                    .map(|rows| (rows, report.checks))
                     .map_err(|e| e.to_string())
             });
             (case.name.clone(), result)
@@ -771,7 +938,12 @@ pub fn shared_preparations(cases: &[Case]) -> Vec<Vec<usize>> {
 /// made (`sample.file`, docs/driver.md), so its results are the same bit for bit; only the
 /// preparation's wall time is saved. Returns, per case, the error of its group's
 /// preparation (`None` where it succeeded or the case prepares its own sample).
-fn share_preparations(cases: &mut [Case], dir: &Path, progress: bool) -> Vec<Option<String>> {
+fn share_preparations(
+    cases: &mut [Case],
+    dir: &Path,
+    options: SuiteOptions,
+) -> Vec<Option<String>> {
+    let progress = options.progress;
     let groups = shared_preparations(cases);
     let prepared: Vec<Result<PathBuf, String>> = groups
         .par_iter()
@@ -783,6 +955,19 @@ fn share_preparations(cases: &mut [Case], dir: &Path, progress: bool) -> Vec<Opt
             config.output.directory = PathBuf::from(&name);
             let prepared_dir = dir.join(&name);
             let names: Vec<&str> = members.iter().map(|&i| cases[i].name.as_str()).collect();
+            let sample_file = prepared_dir.join(crate::experiment::SAMPLE_FILE);
+            if options.resume
+                && sample_file.is_file()
+                && matches!(recorded(&prepared_dir, &config), Recorded::Finished(_))
+            {
+                if progress {
+                    eprintln!(
+                        "{name} for cases {}: kept (finished before)",
+                        names.join(", ")
+                    );
+                }
+                return Ok(sample_file);
+            }
             config
                 .validate(&format!(
                     "suite preparation {name} (cases {})",

@@ -500,3 +500,128 @@ fn a_sample_prepared_at_a_lower_stress_and_consolidated_is_denser_and_carries_th
     assert_eq!(loose.void_ratio_before_consolidation, None);
     assert!((simulation.boundary_stress().mean() - target).abs() <= 0.05 * target);
 }
+
+#[test]
+fn a_suite_killed_at_a_random_moment_resumes_to_the_same_bytes_and_keeps_its_finished_cases() {
+    use poredem::suite::{SUITE_FILE, SuiteOptions, SuiteScale, resume_suite, run_suite_with};
+    // cv-vs-coupled: one shared preparation, then two cases side by side.
+    let mut template = RunConfig::builtin();
+    template.output.plots = false;
+    template.output.checkpoint_every_rows = 2;
+    let scale = SuiteScale {
+        particles: 100,
+        axial_strain: 0.01,
+    };
+    let reference = scratch("suite-reference");
+    let expected = run_suite_with(
+        "cv-vs-coupled",
+        scale,
+        &template,
+        &reference,
+        SuiteOptions::default(),
+    )
+    .unwrap();
+    assert!(expected.cases.iter().all(|(_, r)| r.is_ok()));
+    let work = scratch("suite-killed");
+    let template_path = work.join("template.toml");
+    std::fs::write(&template_path, template.to_toml()).unwrap();
+    let dir = work.join("suite");
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos();
+    let mut delay = Duration::from_micros(u64::from(nanos % 300_000));
+    let mut landed = false;
+    for _ in 0..8 {
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut child = poredem(&[
+            "suite",
+            "cv-vs-coupled",
+            "--scale",
+            "100,0.01",
+            "--base",
+            template_path.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--quiet",
+        ])
+        .spawn()
+        .unwrap();
+        // Wait for the first checkpoint of either case, then a random moment more.
+        let started = Instant::now();
+        let checkpoint = |case: &str| dir.join(case).join(CHECKPOINT_FILE).exists();
+        while !(checkpoint("coupled") || checkpoint("constant-volume")) {
+            if child.try_wait().unwrap().is_some() {
+                break;
+            }
+            assert!(started.elapsed() < Duration::from_secs(120));
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        std::thread::sleep(delay);
+        let running = child.try_wait().unwrap().is_none();
+        child.kill().unwrap();
+        child.wait().unwrap();
+        if running {
+            landed = true;
+            break;
+        }
+        delay /= 2;
+    }
+    assert!(landed, "every kill came after the suite had finished");
+    assert!(dir.join(SUITE_FILE).is_file());
+    let output = poredem(&["resume", dir.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "suite resume after a kill {delay:?} past the first checkpoint failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let bytes = |d: &Path, file: &str| std::fs::read(d.join(file)).unwrap();
+    for (case, _) in &expected.cases {
+        let series = format!("{case}/timeseries.csv");
+        assert!(
+            bytes(&reference, &series) == bytes(&dir, &series),
+            "case {case}: the resumed suite's time series differs from an uninterrupted one's \
+             (killed {delay:?} after the first checkpoint)"
+        );
+        assert!(finished(&dir.join(case)), "case {case} is not finished");
+    }
+    assert!(bytes(&reference, "summary.csv") == bytes(&dir, "summary.csv"));
+    // Resuming a finished suite keeps every case as it is.
+    let modified = |case: &str| {
+        std::fs::metadata(dir.join(case).join("timeseries.csv"))
+            .unwrap()
+            .modified()
+            .unwrap()
+    };
+    let before: Vec<_> = expected.cases.iter().map(|(c, _)| modified(c)).collect();
+    let (name, again) = resume_suite(&dir, false).unwrap();
+    assert_eq!(name, "cv-vs-coupled");
+    let after: Vec<_> = expected.cases.iter().map(|(c, _)| modified(c)).collect();
+    assert_eq!(before, after, "a finished case was run again");
+    assert_eq!(again.summaries, expected.summaries);
+    // A case whose recorded config differs from the suite's runs afresh.
+    let mut other = template.clone();
+    other.material.friction = 0.4;
+    let changed = run_suite_with(
+        "cv-vs-coupled",
+        scale,
+        &other,
+        &dir,
+        SuiteOptions {
+            progress: false,
+            resume: true,
+        },
+    )
+    .unwrap();
+    assert!(changed.cases.iter().all(|(_, r)| r.is_ok()));
+    assert_ne!(changed.summaries, expected.summaries);
+    let recorded: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("coupled/run.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        recorded["config"]["material"]["friction"].as_f64(),
+        Some(0.4)
+    );
+}
