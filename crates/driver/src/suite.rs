@@ -1079,8 +1079,9 @@ fn write_comparison(
 mod tests {
     use super::*;
 
-    /// A run whose rows settle at (p′, e, γ) over the last half of 8 % strain.
-    fn settled(p: f64, e: f64, gamma: f64) -> Vec<Row> {
+    /// 161 rows from 0 to 8 % axial strain, each with the columns `fill` gives for its
+    /// strain (the others zero).
+    fn rows_to_8_percent(fill: impl Fn(f64) -> Vec<(&'static str, f64)>) -> Vec<Row> {
         let at = |name: &str| {
             crate::experiment::COLUMNS
                 .iter()
@@ -1090,16 +1091,27 @@ mod tests {
         (0..=160)
             .map(|k| {
                 let strain = 0.0005 * k as f64;
-                let approach = (1.0 - strain / 0.04).max(0.0);
                 let mut v = [0.0; 30];
                 v[at("axial_strain")] = strain;
-                v[at("p_effective")] = p * (1.0 + approach);
-                v[at("void_ratio")] = e + 0.01 * approach;
-                v[at("q")] = 0.3 * p;
-                v[at("gamma")] = gamma;
+                for (name, value) in fill(strain) {
+                    v[at(name)] = value;
+                }
                 Row::from_values(&v).unwrap()
             })
             .collect()
+    }
+
+    /// A run whose rows settle at (p′, e, γ) over the last half of 8 % strain.
+    fn settled(p: f64, e: f64, gamma: f64) -> Vec<Row> {
+        rows_to_8_percent(|strain| {
+            let approach = (1.0 - strain / 0.04).max(0.0);
+            vec![
+                ("p_effective", p * (1.0 + approach)),
+                ("void_ratio", e + 0.01 * approach),
+                ("q", 0.3 * p),
+                ("gamma", gamma),
+            ]
+        })
     }
 
     #[test]
@@ -1170,27 +1182,14 @@ mod tests {
     /// Rows of a test at σ_c whose q rises linearly to `peak` at `peak_strain`, then falls
     /// linearly to `end` at 8 %, with ū rising to `u_max` at the end.
     fn peaked(peak: f64, peak_strain: f64, end: f64, u_max: f64) -> Vec<Row> {
-        let at = |name: &str| {
-            crate::experiment::COLUMNS
-                .iter()
-                .position(|c| c.name == name)
-                .unwrap()
-        };
-        (0..=160)
-            .map(|k| {
-                let strain = 0.0005 * k as f64;
-                let q = if strain <= peak_strain {
-                    peak * strain / peak_strain
-                } else {
-                    peak + (end - peak) * (strain - peak_strain) / (0.08 - peak_strain)
-                };
-                let mut v = [0.0; 30];
-                v[at("axial_strain")] = strain;
-                v[at("q")] = q;
-                v[at("pore_pressure")] = u_max * strain / 0.08;
-                Row::from_values(&v).unwrap()
-            })
-            .collect()
+        rows_to_8_percent(|strain| {
+            let q = if strain <= peak_strain {
+                peak * strain / peak_strain
+            } else {
+                peak + (end - peak) * (strain - peak_strain) / (0.08 - peak_strain)
+            };
+            vec![("q", q), ("pore_pressure", u_max * strain / 0.08)]
+        })
     }
 
     #[test]

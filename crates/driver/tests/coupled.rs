@@ -368,18 +368,32 @@ fn an_unwritable_run_directory_is_refused_before_any_work() {
     assert!(started.elapsed().as_secs_f64() < 0.5);
 }
 
-#[test]
-fn a_suite_prepares_a_shared_sample_once_and_its_cases_match_runs_that_prepare_their_own() {
-    use poredem::suite::{SuiteScale, cases_from, run_suite_from};
-    let dir = tempfile::tempdir().unwrap();
+/// Suite `name` at 80 particles to 0.2 % into `dir`, without plots; every case must
+/// succeed. Returns the result, the scale and the template.
+fn tiny_suite(
+    name: &str,
+    dir: &std::path::Path,
+) -> (
+    poredem::suite::SuiteResult,
+    poredem::suite::SuiteScale,
+    RunConfig,
+) {
     let mut template = RunConfig::builtin();
     template.output.plots = false;
-    let scale = SuiteScale {
+    let scale = poredem::suite::SuiteScale {
         particles: 80,
         axial_strain: 0.002,
     };
-    let result = run_suite_from("cv-vs-coupled", scale, &template, dir.path(), false).unwrap();
-    assert!(result.cases.iter().all(|(_, r)| r.is_ok()));
+    let result = poredem::suite::run_suite_from(name, scale, &template, dir, false).unwrap();
+    assert!(result.cases.iter().all(|(_, r)| r.is_ok()), "suite {name}");
+    (result, scale, template)
+}
+
+#[test]
+fn a_suite_prepares_a_shared_sample_once_and_its_cases_match_runs_that_prepare_their_own() {
+    use poredem::suite::cases_from;
+    let dir = tempfile::tempdir().unwrap();
+    let (_, scale, template) = tiny_suite("cv-vs-coupled", dir.path());
     assert!(dir.path().join("prepared-1").join("sample.bin").is_file());
     assert!(!dir.path().join("prepared-2").exists());
     for case in cases_from("cv-vs-coupled", scale, &template).unwrap() {
@@ -406,18 +420,9 @@ fn a_suite_prepares_a_shared_sample_once_and_its_cases_match_runs_that_prepare_t
 
 #[test]
 fn the_confining_suite_reports_each_case_peak_and_the_line_through_them() {
-    use poredem::suite::{
-        PEAK_STRENGTH_FILE, PeakStrengthReport, SUMMARY_FILE, SuiteScale, run_suite_from,
-    };
+    use poredem::suite::{PEAK_STRENGTH_FILE, PeakStrengthReport, SUMMARY_FILE};
     let dir = tempfile::tempdir().unwrap();
-    let mut template = RunConfig::builtin();
-    template.output.plots = false;
-    let scale = SuiteScale {
-        particles: 80,
-        axial_strain: 0.002,
-    };
-    let result = run_suite_from("confining-count", scale, &template, dir.path(), false).unwrap();
-    assert!(result.cases.iter().all(|(_, r)| r.is_ok()));
+    let (result, _, _) = tiny_suite("confining-count", dir.path());
     let text = std::fs::read_to_string(dir.path().join(PEAK_STRENGTH_FILE)).unwrap();
     let report: PeakStrengthReport = serde_json::from_str(&text).unwrap();
     assert_eq!(Some(&report), result.peak_strength.as_ref());

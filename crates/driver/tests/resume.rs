@@ -123,17 +123,22 @@ fn poredem(args: &[&str]) -> Command {
 /// Spawn `poredem run` and wait until its first checkpoint exists; `None` if the run
 /// ended before writing one.
 fn spawn_until_first_checkpoint(config_path: &Path, dir: &Path) -> Option<Child> {
-    let mut child: Child = poredem(&[
+    let args = [
         "run",
         config_path.to_str().unwrap(),
         "--out",
         dir.to_str().unwrap(),
         "--quiet",
-    ])
-    .spawn()
-    .unwrap();
+    ];
+    spawn_until_a_checkpoint(&args, &[dir.to_path_buf()])
+}
+
+/// Spawn `poredem ARGS` and wait until a checkpoint exists in one of `run_dirs`; `None` if
+/// the program ended before.
+fn spawn_until_a_checkpoint(args: &[&str], run_dirs: &[PathBuf]) -> Option<Child> {
+    let mut child: Child = poredem(args).spawn().unwrap();
     let started = Instant::now();
-    while !dir.join(CHECKPOINT_FILE).exists() {
+    while !run_dirs.iter().any(|d| d.join(CHECKPOINT_FILE).exists()) {
         if child.try_wait().unwrap().is_some() {
             return None;
         }
@@ -534,7 +539,8 @@ fn a_suite_killed_at_a_random_moment_resumes_to_the_same_bytes_and_keeps_its_fin
     let mut landed = false;
     for _ in 0..8 {
         let _ = std::fs::remove_dir_all(&dir);
-        let mut child = poredem(&[
+        // The first checkpoint of either case, then a random moment more.
+        let args = [
             "suite",
             "cv-vs-coupled",
             "--scale",
@@ -544,19 +550,12 @@ fn a_suite_killed_at_a_random_moment_resumes_to_the_same_bytes_and_keeps_its_fin
             "--out",
             dir.to_str().unwrap(),
             "--quiet",
-        ])
-        .spawn()
-        .unwrap();
-        // Wait for the first checkpoint of either case, then a random moment more.
-        let started = Instant::now();
-        let checkpoint = |case: &str| dir.join(case).join(CHECKPOINT_FILE).exists();
-        while !(checkpoint("coupled") || checkpoint("constant-volume")) {
-            if child.try_wait().unwrap().is_some() {
-                break;
-            }
-            assert!(started.elapsed() < Duration::from_secs(120));
-            std::thread::sleep(Duration::from_millis(1));
-        }
+        ];
+        let cases = [dir.join("coupled"), dir.join("constant-volume")];
+        let Some(mut child) = spawn_until_a_checkpoint(&args, &cases) else {
+            delay /= 2;
+            continue;
+        };
         std::thread::sleep(delay);
         let running = child.try_wait().unwrap().is_none();
         child.kill().unwrap();
