@@ -142,16 +142,7 @@ pub fn prepare(
     let report = if sigma == s.confining_stress {
         report
     } else {
-        // Consolidation (or unloading) of the prepared sample to σ_c under the stress
-        // servo, as the thesis makes U1–U7 from sample A. The sample is already jammed,
-        // so there is no affine approach phase.
-        let mut consolidation = CompactionSettings::for_sample(
-            &simulation,
-            s.confining_stress,
-            scaling.inertial_number,
-        )?;
-        consolidation.affine_until = 0.0;
-        isotropic_compaction(&mut simulation, &consolidation)?
+        consolidate(&mut simulation, config, scaling)?
     };
     simulation.boundary_mut().reset_strain_reference();
     let sample = PreparedSample {
@@ -165,6 +156,39 @@ pub fn prepare(
         void_ratio_before_consolidation,
     };
     Ok((simulation, sample))
+}
+
+/// Consolidation (or unloading) of a prepared sample to σ_c under the stress servo, as the
+/// thesis makes E–G from B and U1–U7 from sample A. The sample is already jammed, so there
+/// is no affine approach phase.
+fn consolidate(
+    simulation: &mut Simulation<Ring>,
+    config: &RunConfig,
+    scaling: &Scaling,
+) -> Result<poredem_dem::EquilibriumReport, DriverError> {
+    let mut consolidation = CompactionSettings::for_sample(
+        simulation,
+        config.sample.confining_stress,
+        scaling.inertial_number,
+    )?;
+    consolidation.affine_until = 0.0;
+    Ok(isotropic_compaction(simulation, &consolidation)?)
+}
+
+/// The config of the preparation a config's sample goes through before any consolidation:
+/// the same, with σ_c the preparation stress (`sample.preparation_stress` if set) and no
+/// preparation stress of its own. A sample of that config (`sample.file`) serves this one:
+/// [`prepare_or_load`] consolidates it to σ_c, which gives the very state [`prepare`]
+/// reaches (the same operations on the same state), so samples consolidated to several
+/// σ_c can share one preparation.
+pub fn preparation_config(config: &RunConfig) -> RunConfig {
+    let mut preparation = config.clone();
+    let s = &mut preparation.sample;
+    if s.preparation_stress > 0.0 {
+        s.confining_stress = s.preparation_stress;
+        s.preparation_stress = 0.0;
+    }
+    preparation
 }
 
 /// File name of the prepared sample a `prepare` run writes in its run directory.
@@ -223,6 +247,14 @@ pub fn prepare_or_load(
     let file: SampleFile<Simulation<Ring>> = crate::checkpoint::read_checkpoint(path, SAMPLE_KIND)?;
     let mut wanted = config.clone();
     wanted.sample.file = std::path::PathBuf::new();
+    // A sample prepared at this config's preparation stress, to be consolidated to σ_c
+    // here (see `preparation_config`).
+    let consolidating = config.sample.preparation_stress > 0.0
+        && config.sample.preparation_stress != config.sample.confining_stress
+        && file.config.sample == preparation_config(&wanted).sample;
+    if consolidating {
+        wanted = preparation_config(&wanted);
+    }
     let mut problems = Vec::new();
     if file.config.seed != wanted.seed {
         problems.push(format!(
@@ -258,7 +290,24 @@ pub fn prepare_or_load(
             problems,
         });
     }
-    Ok((file.simulation, file.sample))
+    if !consolidating {
+        return Ok((file.simulation, file.sample));
+    }
+    let (mut simulation, prepared) = (file.simulation, file.sample);
+    let steps_before = simulation.step_count();
+    let report = consolidate(&mut simulation, config, scaling)?;
+    simulation.boundary_mut().reset_strain_reference();
+    let sample = PreparedSample {
+        particles: simulation.particles().len(),
+        floaters_removed: prepared.floaters_removed,
+        void_ratio: report.void_ratio,
+        gamma: report.gamma,
+        floaters: report.floaters,
+        mean_stress: report.stress.mean(),
+        steps: prepared.steps + (simulation.step_count() - steps_before),
+        void_ratio_before_consolidation: Some(prepared.void_ratio),
+    };
+    Ok((simulation, sample))
 }
 
 /// Call `report(key, ours, theirs)` for every leaf key under `prefix` whose values differ.

@@ -911,9 +911,12 @@ fn write_state_line_chart(
 
 /// Cases that prepare the same sample: indices into `cases`, grouped by everything the
 /// preparation reads (the seed and the `[sample]`, `[material]`, `[loading]` and
-/// `[numerics]` tables), in the order of their first case. Only groups of two or more.
+/// `[numerics]` tables of the preparation before any consolidation,
+/// [`crate::experiment::preparation_config`]), in the order of their first case. Only
+/// groups of two or more.
 pub fn shared_preparations(cases: &[Case]) -> Vec<Vec<usize>> {
     let key = |c: &RunConfig| {
+        let c = crate::experiment::preparation_config(c);
         serde_json::to_string(&(c.seed, &c.sample, &c.material, &c.loading, &c.numerics))
             .unwrap_or_default()
     };
@@ -935,7 +938,8 @@ pub fn shared_preparations(cases: &[Case]) -> Vec<Vec<usize>> {
 /// Prepares each shared sample once, in `dir/prepared-K/` (a `prepare` run: `run.json`,
 /// `sample.bin` and the picture of the sample), and points its cases' `sample.file` at
 /// it. A case loading the file starts from the very state its own preparation would have
-/// made (`sample.file`, docs/driver.md), so its results are the same bit for bit; only the
+/// made (`sample.file`, docs/driver.md; a case with a preparation stress consolidates the
+/// shared sample to its σ_c), so its results are the same bit for bit; only the
 /// preparation's wall time is saved. Returns, per case, the error of its group's
 /// preparation (`None` where it succeeded or the case prepares its own sample).
 fn share_preparations(
@@ -949,7 +953,7 @@ fn share_preparations(
         .par_iter()
         .enumerate()
         .map(|(k, members)| {
-            let mut config = cases[members[0]].config.clone();
+            let mut config = crate::experiment::preparation_config(&cases[members[0]].config);
             config.experiment = ExperimentKind::Prepare;
             let name = format!("prepared-{}", k + 1);
             config.output.directory = PathBuf::from(&name);
@@ -1151,8 +1155,11 @@ mod tests {
         assert_eq!(groups("permeability"), vec![vec![0, 1, 2, 3, 4]]);
         assert_eq!(groups("cv-vs-coupled"), vec![vec![0, 1]]);
         assert!(groups("void-ratio").is_empty());
-        assert!(groups("confining").is_empty());
-        assert!(groups("confining-count").is_empty());
+        // B and the samples consolidated from it (E, F, G) share B's preparation; so do
+        // sample A and U1–U3 in state-lines, where the drained samples prepare their own.
+        assert_eq!(groups("confining"), vec![vec![0, 1, 2, 3]]);
+        assert_eq!(groups("confining-count"), vec![vec![0, 1, 2, 3]]);
+        assert_eq!(groups("state-lines"), vec![vec![4, 5, 6, 7]]);
     }
 
     #[test]

@@ -391,23 +391,44 @@ fn tiny_suite(
 
 #[test]
 fn a_suite_prepares_a_shared_sample_once_and_its_cases_match_runs_that_prepare_their_own() {
-    use poredem::suite::cases_from;
     let dir = tempfile::tempdir().unwrap();
-    let (_, scale, template) = tiny_suite("cv-vs-coupled", dir.path());
-    assert!(dir.path().join("prepared-1").join("sample.bin").is_file());
-    assert!(!dir.path().join("prepared-2").exists());
-    for case in cases_from("cv-vs-coupled", scale, &template).unwrap() {
+    tiny_suite("cv-vs-coupled", dir.path());
+    cases_match_their_own_preparations("cv-vs-coupled", dir.path());
+}
+
+/// Every case of suite `name` in `dir` gave the time series (and prepared-sample report)
+/// of a run that prepares its own sample, and read its sample from the one shared
+/// preparation, `prepared-1`.
+fn cases_match_their_own_preparations(name: &str, dir: &std::path::Path) {
+    use poredem::suite::cases_from;
+    let mut template = RunConfig::builtin();
+    template.output.plots = false;
+    let scale = poredem::suite::SuiteScale {
+        particles: 80,
+        axial_strain: 0.002,
+    };
+    assert!(dir.join("prepared-1").join("sample.bin").is_file());
+    assert!(!dir.join("prepared-2").exists());
+    let json = |d: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("run.json")).unwrap()).unwrap()
+    };
+    for case in cases_from(name, scale, &template).unwrap() {
         let own = tempfile::tempdir().unwrap();
         poredem::run::run(&case.config, own.path(), false).unwrap();
         let series = |d: &std::path::Path| std::fs::read(d.join("timeseries.csv")).unwrap();
+        let shared = dir.join(&case.name);
         assert!(
-            series(own.path()) == series(&dir.path().join(&case.name)),
+            series(own.path()) == series(&shared),
             "case {}: the shared sample gave other results than its own preparation",
             case.name
         );
-        let text = std::fs::read_to_string(dir.path().join(&case.name).join("run.json")).unwrap();
-        let json: serde_json::Value = serde_json::from_str(&text).unwrap();
-        let file = json["config"]["sample"]["file"]
+        assert_eq!(
+            json(own.path())["sample"],
+            json(&shared)["sample"],
+            "case {}: prepared-sample report",
+            case.name
+        );
+        let file = json(&shared)["config"]["sample"]["file"]
             .as_str()
             .unwrap()
             .to_owned();
@@ -419,10 +440,32 @@ fn a_suite_prepares_a_shared_sample_once_and_its_cases_match_runs_that_prepare_t
 }
 
 #[test]
-fn the_confining_suite_reports_each_case_peak_and_the_line_through_them() {
+fn the_confining_suite_shares_one_preparation_and_reports_each_case_peak_and_the_line_through_them()
+{
     use poredem::suite::{PEAK_STRENGTH_FILE, PeakStrengthReport, SUMMARY_FILE};
     let dir = tempfile::tempdir().unwrap();
-    let (result, _, _) = tiny_suite("confining-count", dir.path());
+    let (result, _, _) = tiny_suite("confining", dir.path());
+    // B at 100 kPa and E, F, G prepared at 100 kPa and consolidated to 200–400 kPa: one
+    // preparation, which E, F and G consolidate after loading it, with the results of
+    // their own preparations bit for bit.
+    cases_match_their_own_preparations("confining", dir.path());
+    let prepared: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("prepared-1").join("run.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        prepared["config"]["sample"]["confining_stress"].as_f64(),
+        Some(100e3)
+    );
+    let e: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("E").join("run.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        e["sample"]["void_ratio_before_consolidation"].as_f64(),
+        prepared["sample"]["void_ratio"].as_f64(),
+        "E is consolidated from the shared sample"
+    );
     let text = std::fs::read_to_string(dir.path().join(PEAK_STRENGTH_FILE)).unwrap();
     let report: PeakStrengthReport = serde_json::from_str(&text).unwrap();
     assert_eq!(Some(&report), result.peak_strength.as_ref());
