@@ -145,17 +145,35 @@ pub fn prepare(
         consolidate(&mut simulation, config, scaling)?
     };
     simulation.boundary_mut().reset_strain_reference();
-    let sample = PreparedSample {
+    let steps = simulation.step_count() - start;
+    let sample = prepared_sample(
+        &simulation,
+        &report,
+        removed,
+        steps,
+        void_ratio_before_consolidation,
+    );
+    Ok((simulation, sample))
+}
+
+/// The summary of a sample whose preparation ended with `report`.
+fn prepared_sample(
+    simulation: &Simulation<Ring>,
+    report: &poredem_dem::EquilibriumReport,
+    floaters_removed: usize,
+    steps: u64,
+    void_ratio_before_consolidation: Option<f64>,
+) -> PreparedSample {
+    PreparedSample {
         particles: simulation.particles().len(),
-        floaters_removed: removed,
+        floaters_removed,
         void_ratio: report.void_ratio,
         gamma: report.gamma,
         floaters: report.floaters,
         mean_stress: report.stress.mean(),
-        steps: simulation.step_count() - start,
+        steps,
         void_ratio_before_consolidation,
-    };
-    Ok((simulation, sample))
+    }
 }
 
 /// Consolidation (or unloading) of a prepared sample to σ_c under the stress servo, as the
@@ -297,16 +315,14 @@ pub fn prepare_or_load(
     let steps_before = simulation.step_count();
     let report = consolidate(&mut simulation, config, scaling)?;
     simulation.boundary_mut().reset_strain_reference();
-    let sample = PreparedSample {
-        particles: simulation.particles().len(),
-        floaters_removed: prepared.floaters_removed,
-        void_ratio: report.void_ratio,
-        gamma: report.gamma,
-        floaters: report.floaters,
-        mean_stress: report.stress.mean(),
-        steps: prepared.steps + (simulation.step_count() - steps_before),
-        void_ratio_before_consolidation: Some(prepared.void_ratio),
-    };
+    let steps = prepared.steps + (simulation.step_count() - steps_before);
+    let sample = prepared_sample(
+        &simulation,
+        &report,
+        prepared.floaters_removed,
+        steps,
+        Some(prepared.void_ratio),
+    );
     Ok((simulation, sample))
 }
 
