@@ -591,15 +591,27 @@ fn recorded(dir: &Path, config: &RunConfig) -> Recorded {
     let Ok(value) = serde_json::from_str::<serde_json::Value>(&text) else {
         return Recorded::Other;
     };
-    match serde_json::from_value::<RunConfig>(value["config"].clone()) {
-        Ok(c) if c == *config => {
-            if value["finished"] == serde_json::Value::Bool(true) {
-                Recorded::Finished(value)
-            } else {
-                Recorded::Stopped
-            }
-        }
-        _ => Recorded::Other,
+    let same_file = |a: &Path, b: &Path| {
+        a == b
+            || matches!(
+                (std::fs::canonicalize(a), std::fs::canonicalize(b)),
+                (Ok(a), Ok(b)) if a == b
+            )
+    };
+    let Ok(mut recorded) = serde_json::from_value::<RunConfig>(value["config"].clone()) else {
+        return Recorded::Other;
+    };
+    // The shared sample's path is spelled by the suite directory's path: another spelling
+    // of the same file is the same config.
+    if same_file(&recorded.sample.file, &config.sample.file) {
+        recorded.sample.file.clone_from(&config.sample.file);
+    }
+    if recorded != *config {
+        Recorded::Other
+    } else if value["finished"] == serde_json::Value::Bool(true) {
+        Recorded::Finished(value)
+    } else {
+        Recorded::Stopped
     }
 }
 

@@ -595,7 +595,11 @@ fn a_suite_killed_at_a_random_moment_resumes_to_the_same_bytes_and_keeps_its_fin
             .unwrap()
     };
     let before: Vec<_> = expected.cases.iter().map(|(c, _)| modified(c)).collect();
-    let (name, again) = resume_suite(&dir, false).unwrap();
+    // Under another path to its directory, too (a symbolic link: the cases' recorded
+    // sample paths are then spelled differently).
+    let link = work.join("link-to-suite");
+    std::os::unix::fs::symlink(&dir, &link).unwrap();
+    let (name, again) = resume_suite(&link, false).unwrap();
     assert_eq!(name, "cv-vs-coupled");
     let after: Vec<_> = expected.cases.iter().map(|(c, _)| modified(c)).collect();
     assert_eq!(before, after, "a finished case was run again");
