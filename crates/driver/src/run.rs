@@ -618,12 +618,22 @@ fn shear(
 }
 
 fn write_summary(dir: &Path, summary: &RunSummary) -> Result<(), DriverError> {
-    let path = dir.join("run.json");
-    let text = serde_json::to_string_pretty(summary).map_err(|e| DriverError::Simulation {
-        stage: "run.json",
+    write_json(dir, "run.json", summary)
+}
+
+/// Writes `value` as pretty-printed JSON to `dir/file`, atomically (a temporary file, then
+/// a rename).
+pub(crate) fn write_json<T: serde::Serialize>(
+    dir: &Path,
+    file: &'static str,
+    value: &T,
+) -> Result<(), DriverError> {
+    let path = dir.join(file);
+    let json = serde_json::to_vec_pretty(value).map_err(|e| DriverError::Simulation {
+        stage: file,
         message: e.to_string(),
     })?;
-    write_atomic(&path, text.as_bytes()).map_err(|e| DriverError::io(&path, e))
+    write_atomic(&path, &json).map_err(|e| DriverError::io(&path, e))
 }
 
 /// Write the failing state as a snapshot and build the divergence error.

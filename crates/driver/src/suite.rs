@@ -679,12 +679,7 @@ pub fn run_suite_with(
         axial_strain: scale.axial_strain,
         template: template.clone(),
     };
-    let path = dir.join(SUITE_FILE);
-    let json = serde_json::to_vec_pretty(&record).map_err(|e| DriverError::Simulation {
-        stage: SUITE_FILE,
-        message: e.to_string(),
-    })?;
-    crate::output::atomic::write_atomic(&path, &json).map_err(|e| DriverError::io(&path, e))?;
+    crate::run::write_json(dir, SUITE_FILE, &record)?;
     let started = std::time::Instant::now();
     let preparation_errors = share_preparations(&mut cases, dir, options);
     // Each case's rows, and from its run summary the checks its summary reports.
@@ -755,12 +750,7 @@ pub fn run_suite_with(
             })
             .collect();
         let report = state_line_report(&conditions, scale.axial_strain)?;
-        let path = dir.join(STATE_LINES_FILE);
-        let json = serde_json::to_vec_pretty(&report).map_err(|e| DriverError::Simulation {
-            stage: STATE_LINES_FILE,
-            message: e.to_string(),
-        })?;
-        crate::output::atomic::write_atomic(&path, &json).map_err(|e| DriverError::io(&path, e))?;
+        crate::run::write_json(dir, STATE_LINES_FILE, &report)?;
         files.push(STATE_LINES_FILE.into());
         files.extend(write_state_line_chart(&plot_dir, &report)?);
         state_lines = Some(report);
@@ -786,12 +776,7 @@ pub fn run_suite_with(
     let mut peak_strength = None;
     if name == "confining" || name == "confining-count" {
         let report = peak_strength_report(&summaries);
-        let path = dir.join(PEAK_STRENGTH_FILE);
-        let json = serde_json::to_vec_pretty(&report).map_err(|e| DriverError::Simulation {
-            stage: PEAK_STRENGTH_FILE,
-            message: e.to_string(),
-        })?;
-        crate::output::atomic::write_atomic(&path, &json).map_err(|e| DriverError::io(&path, e))?;
+        crate::run::write_json(dir, PEAK_STRENGTH_FILE, &report)?;
         files.push(PEAK_STRENGTH_FILE.into());
         files.extend(write_peak_strength_chart(&plot_dir, name, &report)?);
         peak_strength = Some(report);
