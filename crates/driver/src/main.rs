@@ -82,7 +82,7 @@ enum Command {
     },
     /// Run one of the thesis' test programs: void-ratio (samples A–D, C-count), confining
     /// (B, E, F, G), confining-count (the same with B by the thesis' floater count),
-    /// cv-vs-coupled, permeability (I–V), state-lines. Cases run in parallel.
+    /// cv-vs-coupled, permeability (I–V, and VI–VIII below the thesis' range), state-lines. Cases run in parallel.
     Suite {
         /// Suite name.
         name: String,
@@ -357,21 +357,56 @@ fn print_suite(result: &poredem::suite::SuiteResult) {
     if let Some(report) = &result.peak_strength {
         print_peak_strength(report);
     }
+    if let Some(report) = &result.permeability {
+        print_permeability(report);
+    }
     println!("comparison plots: {}", result.files.join(", "));
 }
 
 /// The line of peak q against σ_c of a `confining` suite (the whole report is in
 /// `peak_strength.json`).
 fn print_peak_strength(report: &poredem::suite::PeakStrengthReport) {
-    match &report.line {
-        Some(l) => println!(
-            "peak q = {:.1} kPa {} σ_c, R² = {} ({} cases)",
-            l.intercept / 1e3,
-            signed(l.slope, 3),
-            l.r_squared.map_or("–".to_owned(), |r| format!("{r:.3}")),
-            report.cases.len()
-        ),
-        None => println!("peak q against σ_c: fewer than two confining stresses"),
+    for (what, line) in [
+        ("peak q", &report.line),
+        ("early peak q", &report.early_line),
+    ] {
+        match line {
+            Some(l) => println!(
+                "{what} = {:.1} kPa {} σ_c, R² = {} ({} cases)",
+                l.intercept / 1e3,
+                signed(l.slope, 3),
+                l.r_squared.map_or("–".to_owned(), |r| format!("{r:.3}")),
+                report.cases.len()
+            ),
+            None => println!("{what} against σ_c: fewer than two confining stresses"),
+        }
+    }
+}
+
+/// Each `permeability` case's d, Π and peaks over the reference case's (the whole
+/// report is in `permeability.json`).
+fn print_permeability(report: &poredem::suite::PermeabilityReport) {
+    println!(
+        "peak q against conduit diameter (over case {}'s):",
+        report.reference
+    );
+    let ratio = |r: Option<f64>| r.map_or("–".to_owned(), |r| format!("{r:.3}"));
+    for c in &report.cases {
+        let s = &c.summary;
+        println!(
+            "  {}: d = {:.0} µm, Π = {}; peak {:.2} kPa at {:.2} % ({}), early peak {:.2} kPa \
+             at {:.2} % ({})",
+            s.name,
+            1e6 * c.conduit_diameter,
+            s.loading_to_drainage_ratio
+                .map_or("–".to_owned(), |p| format!("{p:.2e}")),
+            s.peak_deviator_stress / 1e3,
+            100.0 * s.axial_strain_at_peak,
+            ratio(c.peak_over_reference),
+            s.early_peak_deviator_stress / 1e3,
+            100.0 * s.axial_strain_at_early_peak,
+            ratio(c.early_peak_over_reference),
+        );
     }
 }
 

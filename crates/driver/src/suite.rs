@@ -1,15 +1,17 @@
 //! The thesis' test programs as suites of runs (thesis ch. 4–6, SPEC §7).
 //!
 //! Owns the list of cases of each suite (which config fields vary), running them in
-//! parallel into `<dir>/<case>/`, the comparison figures in `<dir>/plots/`, and two
-//! suites' reports: the state lines of `state-lines` ([`STATE_LINES_FILE`]) and the peak
-//! strength against confining stress of `confining` and `confining-count`
-//! ([`PEAK_STRENGTH_FILE`], thesis fig 4.22), beside the record of how the suite was
+//! parallel into `<dir>/<case>/`, the comparison figures in `<dir>/plots/`, every suite's
+//! case summaries ([`SUMMARY_FILE`]) and three suites' reports: the state lines of
+//! `state-lines` ([`STATE_LINES_FILE`]), the peak strength against confining stress of
+//! `confining` and `confining-count` ([`PEAK_STRENGTH_FILE`], thesis fig 4.22) and the
+//! peaks against conduit diameter of `permeability` ([`PERMEABILITY_FILE`], fig 5.1),
+//! beside the record of how the suite was
 //! started ([`SUITE_FILE`]), from which a stopped suite continues ([`resume_suite`]). A
 //! suite's
 //! `--scale` sets the particle count and the final strain, so that it runs in minutes at
 //! small scale or at the thesis' 10,000 particles. Cases whose preparation is the same (the
-//! `permeability` suite's five diameters, the two experiments of `cv-vs-coupled`) start
+//! `permeability` suite's eight diameters, the two experiments of `cv-vs-coupled`) start
 //! from one sample prepared once in `<dir>/prepared-K/`, which gives each the very state
 //! its own preparation would have. Invariant: every case is an ordinary run
 //! ([`crate::run::run`]) of a config that passed validation, so each case directory is
@@ -37,6 +39,29 @@ pub const SUITES: [&str; 6] = [
     "permeability",
     "state-lines",
 ];
+
+/// The `permeability` suite's cases and conduit diameters (m). I–V are the thesis'
+/// (5.2: 320, 160, 80, 32 and 16 µm; III is the diameter of its chapter 4 and of the
+/// built-in run). With the thesis' fluid and loading rate the pore flow evens the
+/// pressures out far faster than the loading builds them at all five: the loading-to-
+/// drainage ratio Π = ε̇H²/c_v stays below 1e-3, and the five give one curve
+/// (docs/guide.md). VI–VIII (4, 2 and 1 µm) take Π to about 0.1–20 at 10,000 discs and
+/// 0.005–1 at 400, where a narrower conduit gives a higher peak as the thesis' fig 5.1
+/// shows. Metres as literals: `80.0 * 1e-6` is not the f64 `80e-6` of the default
+/// config, and III must be sample A's undrained test bit for bit.
+pub const PERMEABILITY_DIAMETERS: [(&str, f64); 8] = [
+    ("I", 320e-6),
+    ("II", 160e-6),
+    ("III", 80e-6),
+    ("IV", 32e-6),
+    ("V", 16e-6),
+    ("VI", 4e-6),
+    ("VII", 2e-6),
+    ("VIII", 1e-6),
+];
+
+/// The `permeability` case the others' peaks are compared with: the thesis' 80 µm.
+pub const PERMEABILITY_REFERENCE: &str = "III";
 
 /// How big the cases of a suite are.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -194,17 +219,10 @@ pub fn cases_from(
             });
         }
         // Conduit diameters I–V = 320/160/80/32/16 µm (figs 5.1–5.7): closed undrained
-        // tests of sample A, as in the thesis (5.2).
+        // tests of sample A, as in the thesis (5.2); VI–VIII go below its range, to where
+        // the flow no longer keeps up with the loading (see PERMEABILITY_DIAMETERS).
         "permeability" => {
-            // Metres as literals: `80.0 * 1e-6` is not the f64 `80e-6` of the default
-            // config, and test III must be sample A's undrained test bit for bit.
-            for (label, diameter) in [
-                ("I", 320e-6),
-                ("II", 160e-6),
-                ("III", 80e-6),
-                ("IV", 32e-6),
-                ("V", 16e-6),
-            ] {
+            for (label, diameter) in PERMEABILITY_DIAMETERS {
                 let mut config = undrained();
                 config.fluid.conduit_diameter = diameter;
                 cases.push(Case {
@@ -272,6 +290,8 @@ pub struct SuiteResult {
     /// The line of peak strength against confining stress through the cases' peaks
     /// (suites `confining` and `confining-count` only).
     pub peak_strength: Option<PeakStrengthReport>,
+    /// The peaks against conduit diameter and Π (suite `permeability` only).
+    pub permeability: Option<PermeabilityReport>,
 }
 
 /// One case's summary: its start, its peak and where it ended, the figures the suite
@@ -290,6 +310,12 @@ pub struct CaseSummary {
     pub peak_deviator_stress: f64,
     /// Axial strain at that row.
     pub axial_strain_at_peak: f64,
+    /// The largest q over the rows up to [`EARLY_PEAK_STRAIN`] of axial strain (Pa; the
+    /// first row if none is that early). A loose sample often peaks there, dips and
+    /// hardens again to a later, larger q (docs/guide.md, "The suites at small scale").
+    pub early_peak_deviator_stress: f64,
+    /// Axial strain at that row.
+    pub axial_strain_at_early_peak: f64,
     /// The largest ū (Pa; 0 for a test without fluid).
     pub max_pore_pressure: f64,
     /// The largest ū over σ_c.
@@ -326,15 +352,22 @@ impl CaseSummary {
     /// The summary of a case at σ_c (Pa) from its rows, without the run summary's checks
     /// (`lateral_stress_error` and `loading_to_drainage_ratio` are `None`); `None` without
     /// rows.
-    pub fn of(name: &str, confining_stress: f64, rows: &[Row]) -> Option<Self> {
+    pub fn of<'a>(name: &str, confining_stress: f64, rows: &'a [Row]) -> Option<Self> {
         let (first, last) = (rows.first()?, rows.last()?);
-        let peak = rows.iter().fold(first, |best, r| {
+        let largest_q = |best: &'a Row, r: &'a Row| {
             if r.deviator_stress > best.deviator_stress {
                 r
             } else {
                 best
             }
-        });
+        };
+        let peak = rows.iter().fold(first, largest_q);
+        let early_peak = rows
+            .iter()
+            // A row is written at the first step past its strain, so the row of 1 %
+            // reads a little more (1.0002 % at 400 discs): it counts.
+            .take_while(|r| r.axial_strain <= EARLY_PEAK_STRAIN * (1.0 + 1e-3))
+            .fold(first, largest_q);
         let max_pore_pressure = rows
             .iter()
             .map(|r| r.pore_pressure)
@@ -346,6 +379,8 @@ impl CaseSummary {
             initial_coordination: first.gamma,
             peak_deviator_stress: peak.deviator_stress,
             axial_strain_at_peak: peak.axial_strain,
+            early_peak_deviator_stress: early_peak.deviator_stress,
+            axial_strain_at_early_peak: early_peak.axial_strain,
             max_pore_pressure,
             max_pore_pressure_ratio: max_pore_pressure / confining_stress,
             final_axial_strain: last.axial_strain,
@@ -359,16 +394,21 @@ impl CaseSummary {
     }
 }
 
+/// The strain up to which [`CaseSummary`] looks for the early peak: the first 1 %.
+pub const EARLY_PEAK_STRAIN: f64 = 0.01;
+
 /// File of every suite's case summaries, in the suite directory.
 pub const SUMMARY_FILE: &str = "summary.csv";
 
 /// The columns of [`SUMMARY_FILE`] after `case`, with their units.
-const SUMMARY_COLUMNS: [&str; 14] = [
+const SUMMARY_COLUMNS: [&str; 16] = [
     "confining_stress [Pa]",
     "initial_void_ratio [-]",
     "initial_gamma [-]",
     "peak_q [Pa]",
     "axial_strain_at_peak [-]",
+    "early_peak_q [Pa]",
+    "axial_strain_at_early_peak [-]",
     "max_pore_pressure [Pa]",
     "max_pore_pressure_ratio [-]",
     "final_axial_strain [-]",
@@ -391,6 +431,8 @@ fn summary_csv(summaries: &[CaseSummary]) -> String {
             c.initial_coordination,
             c.peak_deviator_stress,
             c.axial_strain_at_peak,
+            c.early_peak_deviator_stress,
+            c.axial_strain_at_early_peak,
             c.max_pore_pressure,
             c.max_pore_pressure_ratio,
             c.final_axial_strain,
@@ -423,6 +465,9 @@ pub struct PeakStrengthReport {
     pub cases: Vec<CaseSummary>,
     /// The line, `None` with fewer than two distinct confining stresses.
     pub line: Option<LineFit>,
+    /// The same line through the early peaks (the largest q of the first
+    /// [`EARLY_PEAK_STRAIN`]), for samples that dip after a first peak and harden again.
+    pub early_line: Option<LineFit>,
 }
 
 /// File of the peak-strength report of the `confining` suites, in the suite directory.
@@ -432,42 +477,59 @@ pub const PEAK_STRENGTH_FILE: &str = "peak_strength.json";
 pub fn peak_strength_report(cases: &[CaseSummary]) -> PeakStrengthReport {
     let xs: Vec<f64> = cases.iter().map(|p| p.confining_stress).collect();
     let ys: Vec<f64> = cases.iter().map(|p| p.peak_deviator_stress).collect();
+    let early: Vec<f64> = cases.iter().map(|p| p.early_peak_deviator_stress).collect();
     PeakStrengthReport {
         line: LineFit::least_squares(&xs, &ys),
+        early_line: LineFit::least_squares(&xs, &early),
         cases: cases.to_vec(),
     }
 }
 
-/// Peak q against σ_c (kPa): the cases as points, the fitted line over their span.
+/// How a chart reads a peak from a case summary.
+type PeakOf = fn(&CaseSummary) -> f64;
+
+/// The two peaks the suite charts draw: the largest q, and the largest q of the first
+/// [`EARLY_PEAK_STRAIN`].
+const PEAKS: [(&str, PeakOf); 2] = [
+    ("peak q", |c| c.peak_deviator_stress),
+    ("early peak q (first 1 %)", |c| c.early_peak_deviator_stress),
+];
+
+/// Peak q against σ_c (kPa): the cases' peaks and early peaks as points, each with its
+/// fitted line over their span.
 fn write_peak_strength_chart(
     dir: &Path,
     suite: &str,
     report: &PeakStrengthReport,
 ) -> Result<Vec<String>, DriverError> {
-    let points: Vec<(f64, f64)> = report
+    let (lo, hi) = report
         .cases
         .iter()
-        .map(|c| (1e-3 * c.confining_stress, 1e-3 * c.peak_deviator_stress))
-        .collect();
-    let mut series = vec![Series::scatter("peak q of each case", points)];
-    if let Some(line) = &report.line {
-        let (lo, hi) = report
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
+            (lo.min(c.confining_stress), hi.max(c.confining_stress))
+        });
+    let mut series = Vec::new();
+    let lines = [&report.line, &report.early_line];
+    for ((what, peak), line) in PEAKS.into_iter().zip(lines) {
+        let points = report
             .cases
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
-                (lo.min(c.confining_stress), hi.max(c.confining_stress))
-            });
-        let label = match line.r_squared {
-            Some(r2) => format!("least squares: slope {:.3}, R² = {r2:.3}", line.slope),
-            None => format!("least squares: slope {:.3}", line.slope),
-        };
-        series.push(Series::line(
-            label,
-            [lo, hi]
-                .iter()
-                .map(|&x| (1e-3 * x, 1e-3 * line.at(x)))
-                .collect(),
-        ));
+            .map(|c| (1e-3 * c.confining_stress, 1e-3 * peak(c)))
+            .collect();
+        series.push(Series::scatter(format!("{what} of each case"), points));
+        if let Some(line) = line {
+            let fit = match line.r_squared {
+                Some(r2) => format!("slope {:.3}, R² = {r2:.3}", line.slope),
+                None => format!("slope {:.3}", line.slope),
+            };
+            series.push(Series::line(
+                format!("{what}, least squares: {fit}"),
+                [lo, hi]
+                    .iter()
+                    .map(|&x| (1e-3 * x, 1e-3 * line.at(x)))
+                    .collect(),
+            ));
+        }
     }
     let chart = Chart {
         title: format!("Peak strength against confining stress — suite {suite}"),
@@ -476,6 +538,86 @@ fn write_peak_strength_chart(
         series,
     };
     Ok(crate::run::write_chart(dir, "peak_strength_confining_stress", &chart)?.to_vec())
+}
+
+/// One case of the `permeability` suite: its conduit diameter, its summary (which holds
+/// Π, the loading-to-drainage ratio) and its peaks over those of
+/// [`PERMEABILITY_REFERENCE`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PermeabilityCase {
+    /// Conduit diameter d (m).
+    pub conduit_diameter: f64,
+    /// Peak q over the reference case's (`None` without the reference case).
+    pub peak_over_reference: Option<f64>,
+    /// Early peak q (the first [`EARLY_PEAK_STRAIN`]) over the reference case's.
+    pub early_peak_over_reference: Option<f64>,
+    /// The case's summary.
+    pub summary: CaseSummary,
+}
+
+/// The peaks of the `permeability` suite against conduit diameter and Π (the thesis'
+/// fig 5.1 trend: the narrower the conduits, the higher the peak).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PermeabilityReport {
+    /// The case the ratios divide by.
+    pub reference: String,
+    /// The cases with at least one row, in suite order (widest conduits first).
+    pub cases: Vec<PermeabilityCase>,
+}
+
+/// File of the `permeability` suite's report, in the suite directory.
+pub const PERMEABILITY_FILE: &str = "permeability.json";
+
+/// The report of `cases` (diameter, summary), the ratios taken against the case named
+/// [`PERMEABILITY_REFERENCE`].
+pub fn permeability_report(cases: &[(f64, CaseSummary)]) -> PermeabilityReport {
+    let reference = cases
+        .iter()
+        .find(|(_, s)| s.name == PERMEABILITY_REFERENCE)
+        .map(|(_, s)| s);
+    let ratio = |x: f64, of: fn(&CaseSummary) -> f64| reference.map(|r| x / of(r));
+    PermeabilityReport {
+        reference: PERMEABILITY_REFERENCE.into(),
+        cases: cases
+            .iter()
+            .map(|(d, s)| PermeabilityCase {
+                conduit_diameter: *d,
+                peak_over_reference: ratio(s.peak_deviator_stress, |r| r.peak_deviator_stress),
+                early_peak_over_reference: ratio(s.early_peak_deviator_stress, |r| {
+                    r.early_peak_deviator_stress
+                }),
+                summary: s.clone(),
+            })
+            .collect(),
+    }
+}
+
+/// Peak and early peak q (kPa) against log₁₀ Π, one point per case that reports Π.
+fn write_permeability_chart(
+    dir: &Path,
+    report: &PermeabilityReport,
+) -> Result<Vec<String>, DriverError> {
+    let series = PEAKS
+        .into_iter()
+        .map(|(what, peak)| {
+            let points = report
+                .cases
+                .iter()
+                .filter_map(|c| {
+                    let pi = c.summary.loading_to_drainage_ratio?;
+                    (pi > 0.0).then(|| (pi.log10(), 1e-3 * peak(&c.summary)))
+                })
+                .collect();
+            Series::scatter(format!("{what} of each case"), points)
+        })
+        .collect();
+    let chart = Chart {
+        title: "Peak strength against the loading-to-drainage ratio — suite permeability".into(),
+        x_label: "log₁₀ Π, Π = (dε_a/dt)·H²/c_v (narrower conduits to the right)".into(),
+        y_label: "peak q [kPa]".into(),
+        series,
+    };
+    Ok(crate::run::write_chart(dir, "peak_strength_loading_to_drainage", &chart)?.to_vec())
 }
 
 /// Run suite `name` at `scale` into `dir`, cases in parallel.
@@ -781,12 +923,28 @@ pub fn run_suite_with(
         files.extend(write_peak_strength_chart(&plot_dir, name, &report)?);
         peak_strength = Some(report);
     }
+    let mut permeability = None;
+    if name == "permeability" {
+        let cases: Vec<(f64, CaseSummary)> = summaries
+            .iter()
+            .filter_map(|s| {
+                let case = cases.iter().find(|c| c.name == s.name)?;
+                Some((case.config.fluid.conduit_diameter, s.clone()))
+            })
+            .collect();
+        let report = permeability_report(&cases);
+        crate::run::write_json(dir, PERMEABILITY_FILE, &report)?;
+        files.push(PERMEABILITY_FILE.into());
+        files.extend(write_permeability_chart(&plot_dir, &report)?);
+        permeability = Some(report);
+    }
     Ok(SuiteResult {
         cases: outcomes,
         files,
         state_lines,
         summaries,
         peak_strength,
+        permeability,
     })
 }
 
@@ -1147,9 +1305,12 @@ mod tests {
     #[test]
     fn cases_that_differ_only_after_their_preparation_share_one() {
         let groups = |name| shared_preparations(&cases(name, SuiteScale::default()).unwrap());
-        // The five diameters and the two experiments of one sample A each share it; samples
+        // The eight diameters and the two experiments of one sample A each share it; samples
         // that differ in floaters or in stress prepare their own.
-        assert_eq!(groups("permeability"), vec![vec![0, 1, 2, 3, 4]]);
+        assert_eq!(
+            groups("permeability"),
+            vec![(0..PERMEABILITY_DIAMETERS.len()).collect::<Vec<_>>()]
+        );
         assert_eq!(groups("cv-vs-coupled"), vec![vec![0, 1]]);
         assert!(groups("void-ratio").is_empty());
         // B and the samples consolidated from it (E, F, G) share B's preparation; so do
@@ -1250,13 +1411,103 @@ mod tests {
         let peak: f64 = g[4].parse().unwrap();
         assert_eq!(peak, summaries[3].peak_deviator_stress);
         // Rows alone carry no run checks: their fields stay empty.
-        assert_eq!(&g[13..], ["", ""]);
+        assert_eq!(&g[15..], ["", ""]);
         // Start and end: the first and the last row.
         assert_eq!(
             summaries[0].final_axial_strain,
             runs[0].last().unwrap().axial_strain
         );
         assert_eq!(summaries[0].initial_void_ratio, runs[0][0].void_ratio);
+    }
+
+    /// Rows whose q rises to `early` at 0.5 %, dips to half of it at 1.5 % and rises
+    /// again to `late` at 4 %, then stays there; ū rises to `u_max` at the end.
+    fn twice_peaked(early: f64, late: f64, u_max: f64) -> Vec<Row> {
+        rows_to_8_percent(|strain| {
+            let q = if strain <= 0.005 {
+                early * strain / 0.005
+            } else if strain <= 0.015 {
+                early * (1.0 - 0.5 * (strain - 0.005) / 0.01)
+            } else if strain <= 0.04 {
+                0.5 * early + (late - 0.5 * early) * (strain - 0.015) / 0.025
+            } else {
+                late
+            };
+            vec![("q", q), ("pore_pressure", u_max * strain / 0.08)]
+        })
+    }
+
+    #[test]
+    fn the_early_peak_is_the_first_percent_s_and_the_permeability_report_divides_by_iii() {
+        // An early peak of 20 kPa at 0.5 %, a dip, then 25 kPa from 4 % on.
+        let rows = twice_peaked(20e3, 25e3, 90e3);
+        let s = CaseSummary::of("A", 100e3, &rows).unwrap();
+        assert!((s.early_peak_deviator_stress - 20e3).abs() < 1e-9, "{s:?}");
+        assert!((s.axial_strain_at_early_peak - 0.005).abs() < 1e-12);
+        assert!((s.peak_deviator_stress - 25e3).abs() < 1e-9);
+        assert!(
+            (s.axial_strain_at_peak - 0.04).abs() < 1e-12,
+            "the first of the ties"
+        );
+        // A sample that rises through the first 1 % has its early peak at the 1 % row,
+        // also when that row's strain reads a little more.
+        let mut rising = peaked(30e3, 0.03, 10e3, 50e3);
+        for row in &mut rising {
+            row.axial_strain *= 1.0002;
+        }
+        let s = CaseSummary::of("D", 100e3, &rising).unwrap();
+        assert!(
+            (s.axial_strain_at_early_peak - 0.010002).abs() < 1e-12,
+            "{s:?}"
+        );
+        assert!((s.early_peak_deviator_stress - 10e3).abs() < 1e-6);
+        // The confining report fits both lines: early peaks 0.2 σ_c, late ones 0.3 σ_c.
+        let summaries: Vec<CaseSummary> = [100e3, 200e3, 300e3]
+            .iter()
+            .map(|&sc| CaseSummary::of("c", sc, &twice_peaked(0.2 * sc, 0.3 * sc, sc)).unwrap())
+            .collect();
+        let report = peak_strength_report(&summaries);
+        assert!((report.line.unwrap().slope - 0.3).abs() < 1e-12);
+        assert!((report.early_line.unwrap().slope - 0.2).abs() < 1e-12);
+        // Permeability: peaks that rise as d falls, divided by case III's.
+        let cases: Vec<(f64, CaseSummary)> = PERMEABILITY_DIAMETERS
+            .iter()
+            .enumerate()
+            .map(|(k, &(name, d))| {
+                let early = 20e3 * (1.0 + 0.1 * k as f64);
+                let mut s =
+                    CaseSummary::of(name, 100e3, &twice_peaked(early, 1.2 * early, 9e4)).unwrap();
+                s.loading_to_drainage_ratio = Some(1e-9 * (80e-6 / d).powi(4));
+                (d, s)
+            })
+            .collect();
+        let report = permeability_report(&cases);
+        assert_eq!(report.reference, "III");
+        assert_eq!(report.cases.len(), PERMEABILITY_DIAMETERS.len());
+        for (k, c) in report.cases.iter().enumerate() {
+            let expected = (1.0 + 0.1 * k as f64) / 1.2;
+            assert!((c.peak_over_reference.unwrap() - expected).abs() < 1e-12);
+            assert!((c.early_peak_over_reference.unwrap() - expected).abs() < 1e-12);
+            assert_eq!(c.conduit_diameter, PERMEABILITY_DIAMETERS[k].1);
+        }
+        // Without case III there is nothing to divide by.
+        let without: Vec<(f64, CaseSummary)> = cases
+            .iter()
+            .filter(|(_, s)| s.name != "III")
+            .cloned()
+            .collect();
+        let report = permeability_report(&without);
+        assert!(report.cases.iter().all(|c| c.peak_over_reference.is_none()));
+        // The chart draws a point per case with Π, on log₁₀ Π.
+        let dir = std::env::temp_dir().join(format!("poredem-perm-chart-{}", std::process::id()));
+        let plots = dir.join("plots");
+        std::fs::create_dir_all(&plots).unwrap();
+        let files = write_permeability_chart(&plots, &permeability_report(&cases)).unwrap();
+        assert_eq!(files.len(), 2);
+        for f in &files {
+            assert!(std::fs::metadata(dir.join(f)).unwrap().len() > 0, "{f}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
@@ -1274,7 +1525,10 @@ mod tests {
             .iter()
             .map(|c| c.config.fluid.conduit_diameter)
             .collect();
-        assert_eq!(diameters, [320e-6, 160e-6, 80e-6, 32e-6, 16e-6]);
+        assert_eq!(
+            diameters,
+            [320e-6, 160e-6, 80e-6, 32e-6, 16e-6, 4e-6, 2e-6, 1e-6]
+        );
         // Test III is the default undrained test of sample A, bit for bit.
         assert_eq!(
             diameters[2].to_bits(),
