@@ -82,7 +82,8 @@ enum Command {
     },
     /// Run one of the thesis' test programs: void-ratio (samples A–D, C-count), confining
     /// (B, E, F, G), confining-count (the same with B by the thesis' floater count),
-    /// cv-vs-coupled, permeability (I–V, and VI–VIII below the thesis' range), state-lines. Cases run in parallel.
+    /// cv-vs-coupled, permeability (I–V, and VI–VIII below the thesis' range),
+    /// state-lines. Cases run in parallel.
     Suite {
         /// Suite name.
         name: String,
