@@ -1,5 +1,5 @@
 //! The coupled undrained test against the physics it must obey: exact fluid mass balance
-//! while contacts form and break, Terzaghi's effective stress principle (p = p′ + ū), the
+//! while contacts form and break (of discs and of ellipses), Terzaghi's effective stress principle (p = p′ + ū), the
 //! volume change of a closed sample equal to the fluid's compression, flow sub-cycling
 //! that does not change the result, the same bits on one thread and on two, the fluid
 //! stiffness computed beside the transfer equal to the fluid's own, and a run directory
@@ -60,6 +60,55 @@ fn undrained_shear_keeps_the_fluid_mass_exactly_while_contacts_form_and_break() 
     let last = rows.last().unwrap();
     assert!(
         last.pore_pressure > 0.02 * config.sample.confining_stress,
+        "{last:?}"
+    );
+}
+
+#[test]
+fn an_undrained_test_of_ellipses_keeps_the_fluid_mass_and_the_effective_stress_principle() {
+    // The pores of ellipses are bounded by elliptical arcs, their crossing points come from
+    // the ellipse–ellipse contact solver, and their pressure loads carry torques about the
+    // centres even from a uniform pressure's arcs: the coupled scheme must hold for them as
+    // for discs.
+    let mut config = small_config(ExperimentKind::Undrained);
+    config.sample.aspect_ratio = 1.6;
+    config.loading.axial_strain = 0.006;
+    let simulation = prepare(&config, &Scaling::of(&config)).unwrap().0;
+    assert!(
+        simulation
+            .particles()
+            .shapes()
+            .iter()
+            .all(|e| (e.a() / e.b() - 1.6).abs() < 1e-9)
+    );
+    let mut test = ShearTest::new(&config, Scaling::of(&config), simulation).unwrap();
+    let mut rows = Vec::new();
+    while !test.is_done() {
+        if let Some(row) = test.step().unwrap() {
+            rows.push(row);
+        }
+    }
+    let counts = test.coupling.as_ref().unwrap().counts();
+    // 409 topology changes with 132 splits and 139 merges when written.
+    assert!(counts.topology_changes > 100, "{counts:?}");
+    assert!(counts.churn.split + counts.churn.merged > 50, "{counts:?}");
+    for row in &rows {
+        assert!(row.fluid_balance_error < 1e-12, "{row:?}");
+    }
+    let late: Vec<&Row> = rows.iter().filter(|r| r.axial_strain > 0.2e-2).collect();
+    assert!(late.len() > 5);
+    let worst = late
+        .iter()
+        .map(|r| {
+            (r.mean_total_stress - r.mean_effective_stress - r.pore_pressure).abs()
+                / r.mean_total_stress
+        })
+        .fold(0.0, f64::max);
+    // 1.4 % when written; rows average the boundary stress over their interval.
+    assert!(worst < 0.05, "largest |p − p′ − ū|/p = {worst}");
+    let last = late.last().unwrap();
+    assert!(
+        last.pore_pressure > 0.1 * config.sample.confining_stress,
         "{last:?}"
     );
 }
