@@ -112,9 +112,12 @@ enum Command {
         /// The run or suite directory.
         dir: PathBuf,
     },
-    /// Redraw the time-series figures of a run directory from its timeseries.csv.
+    /// Redraw the time-series figures of a run directory from its timeseries.csv. On a
+    /// suite directory (one with suite.json), redraw every case's figures, the comparison
+    /// figures, summary.csv and the suite's report from what the cases wrote, running
+    /// nothing.
     Plot {
-        /// The run directory.
+        /// The run or suite directory.
         dir: PathBuf,
     },
     /// Validate a config without running it.
@@ -227,6 +230,14 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
             Ok(())
         }
         Some(Command::Plot { dir }) => {
+            if dir.join(poredem::suite::SUITE_FILE).is_file() {
+                let (name, result) = poredem::suite::plot_suite(&dir, !cli.quiet)?;
+                if !cli.quiet {
+                    eprintln!("suite {name} in {}: redrawn", dir.display());
+                }
+                print_suite(&result);
+                return Ok(());
+            }
             let files = poredem::run::plot_directory(&dir)?;
             println!("{}: {}", dir.display(), files.join(", "));
             Ok(())

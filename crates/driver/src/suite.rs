@@ -693,16 +693,7 @@ pub struct SuiteRecord {
 /// [`DriverError::Checkpoint`] naming the file when `dir` holds no readable suite
 /// record; otherwise as [`run_suite_with`].
 pub fn resume_suite(dir: &Path, progress: bool) -> Result<(String, SuiteResult), DriverError> {
-    let path = dir.join(SUITE_FILE);
-    let text = std::fs::read_to_string(&path).map_err(|e| DriverError::io(&path, e))?;
-    let record: SuiteRecord = serde_json::from_str(&text).map_err(|e| DriverError::Checkpoint {
-        path: path.clone(),
-        reason: format!("not a suite record: {e}"),
-    })?;
-    let scale = SuiteScale {
-        particles: record.particles,
-        axial_strain: record.axial_strain,
-    };
+    let (record, scale) = read_record(dir)?;
     let result = run_suite_with(
         &record.name,
         scale,
@@ -714,6 +705,44 @@ pub fn resume_suite(dir: &Path, progress: bool) -> Result<(String, SuiteResult),
         },
     )?;
     Ok((record.name, result))
+}
+
+/// Redraws a suite in `dir` (one with [`SUITE_FILE`]) from what its cases wrote, running
+/// nothing: each case's figures from its `timeseries.csv` (as
+/// [`crate::run::plot_directory`]; a stopped case's rows so far), then the comparison
+/// figures, [`SUMMARY_FILE`] and the suite's report. A case with no time series yet is
+/// reported as failed, and the others are still drawn. Returns the suite's name and what
+/// it drew.
+///
+/// # Errors
+/// [`DriverError::Io`] / [`DriverError::Checkpoint`] for a missing or unreadable
+/// [`SUITE_FILE`]; [`DriverError::InvalidConfig`] when no case has a time series.
+pub fn plot_suite(dir: &Path, progress: bool) -> Result<(String, SuiteResult), DriverError> {
+    let (record, scale) = read_record(dir)?;
+    let result = suite_in(
+        &record.name,
+        scale,
+        &record.template,
+        dir,
+        progress,
+        CaseMode::Read,
+    )?;
+    Ok((record.name, result))
+}
+
+/// The record of the suite in `dir` and its scale.
+fn read_record(dir: &Path) -> Result<(SuiteRecord, SuiteScale), DriverError> {
+    let path = dir.join(SUITE_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| DriverError::io(&path, e))?;
+    let record: SuiteRecord = serde_json::from_str(&text).map_err(|e| DriverError::Checkpoint {
+        path: path.clone(),
+        reason: format!("not a suite record: {e}"),
+    })?;
+    let scale = SuiteScale {
+        particles: record.particles,
+        axial_strain: record.axial_strain,
+    };
+    Ok((record, scale))
 }
 
 /// What a case directory holds for a given config.
@@ -765,6 +794,35 @@ struct CaseRunReport {
     checks: RunChecks,
 }
 
+/// What a case in `dir` wrote, its figures redrawn from its time series: the steps and
+/// checks its `run.json` records (none if it has none yet).
+fn read_case(dir: &Path) -> Result<CaseRunReport, DriverError> {
+    crate::run::plot_directory(dir)?;
+    let value: serde_json::Value = std::fs::read_to_string(dir.join("run.json"))
+        .ok()
+        .and_then(|text| serde_json::from_str(&text).ok())
+        .unwrap_or_default();
+    let finished = value["finished"] == serde_json::Value::Bool(true);
+    Ok(CaseRunReport {
+        how: if finished {
+            "redrawn"
+        } else {
+            "redrawn (not finished)"
+        },
+        steps: value["steps"].as_u64().unwrap_or(0),
+        shearing_seconds: value["shearing_seconds"].as_f64().unwrap_or(0.0),
+        checks: recorded_checks(&value),
+    })
+}
+
+/// The checks a case's `run.json` records.
+fn recorded_checks(value: &serde_json::Value) -> RunChecks {
+    RunChecks {
+        lateral_stress_error: value["lateral_stress_error"]["largest"].as_f64(),
+        loading_to_drainage_ratio: value["hydraulics"]["loading_to_drainage_ratio"].as_f64(),
+    }
+}
+
 /// Runs one case into `dir`, or with `resume` keeps or resumes what `dir` holds of it.
 fn run_case(config: &RunConfig, dir: &Path, resume: bool) -> Result<CaseRunReport, DriverError> {
     let from_summary = |how, summary: crate::run::RunSummary| CaseRunReport {
@@ -783,11 +841,7 @@ fn run_case(config: &RunConfig, dir: &Path, resume: bool) -> Result<CaseRunRepor
                     how: "kept (finished before)",
                     steps: value["steps"].as_u64().unwrap_or(0),
                     shearing_seconds: value["shearing_seconds"].as_f64().unwrap_or(0.0),
-                    checks: RunChecks {
-                        lateral_stress_error: value["lateral_stress_error"]["largest"].as_f64(),
-                        loading_to_drainage_ratio: value["hydraulics"]["loading_to_drainage_ratio"]
-                            .as_f64(),
-                    },
+                    checks: recorded_checks(&value),
                 });
             }
             Recorded::Stopped => {
@@ -811,19 +865,55 @@ pub fn run_suite_with(
     dir: &Path,
     options: SuiteOptions,
 ) -> Result<SuiteResult, DriverError> {
-    let progress = options.progress;
+    let mode = if options.resume {
+        CaseMode::Resume
+    } else {
+        CaseMode::Run
+    };
+    suite_in(name, scale, template, dir, options.progress, mode)
+}
+
+/// What a suite does with each of its cases.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum CaseMode {
+    /// Run it afresh.
+    Run,
+    /// Keep it if finished with the same config, resume it if stopped, else run it.
+    Resume,
+    /// Read what it wrote and redraw its figures; run nothing.
+    Read,
+}
+
+/// The suite `name` in `dir`, each case handled as `mode` says, then its comparison
+/// figures, summaries and report.
+fn suite_in(
+    name: &str,
+    scale: SuiteScale,
+    template: &RunConfig,
+    dir: &Path,
+    progress: bool,
+    mode: CaseMode,
+) -> Result<SuiteResult, DriverError> {
     let mut cases = cases_from(name, scale, template)?;
     crate::output::atomic::ensure_writable_dir(dir).map_err(|e| DriverError::io(dir, e))?;
-    let record = SuiteRecord {
-        version: env!("CARGO_PKG_VERSION").into(),
-        name: name.into(),
-        particles: scale.particles,
-        axial_strain: scale.axial_strain,
-        template: template.clone(),
-    };
-    crate::run::write_json(dir, SUITE_FILE, &record)?;
     let started = std::time::Instant::now();
-    let preparation_errors = share_preparations(&mut cases, dir, options);
+    let preparation_errors = if mode == CaseMode::Read {
+        vec![None; cases.len()]
+    } else {
+        let record = SuiteRecord {
+            version: env!("CARGO_PKG_VERSION").into(),
+            name: name.into(),
+            particles: scale.particles,
+            axial_strain: scale.axial_strain,
+            template: template.clone(),
+        };
+        crate::run::write_json(dir, SUITE_FILE, &record)?;
+        let options = SuiteOptions {
+            progress,
+            resume: mode == CaseMode::Resume,
+        };
+        share_preparations(&mut cases, dir, options)
+    };
     // Each case's rows, and from its run summary the checks its summary reports.
     let runs: Vec<(String, CaseRun)> = cases
         .par_iter()
@@ -833,7 +923,10 @@ pub fn run_suite_with(
                 return (case.name.clone(), Err(error.clone()));
             }
             let case_dir = dir.join(&case.name);
-            let result = run_case(&case.config, &case_dir, options.resume);
+            let result = match mode {
+                CaseMode::Read => read_case(&case_dir),
+                _ => run_case(&case.config, &case_dir, mode == CaseMode::Resume),
+            };
             if progress {
                 let elapsed = started.elapsed().as_secs_f64();
                 match &result {

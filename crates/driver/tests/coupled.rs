@@ -575,4 +575,48 @@ fn the_confining_suite_shares_one_preparation_and_reports_each_case_peak_and_the
     );
     // Higher confinement, stronger sample, as in the thesis.
     assert!(line.slope > 0.0, "{line:?}");
+
+    // `plot_suite` redraws all of it from what the cases wrote, running nothing: the same
+    // summary and report bytes, each case's figures, and a case without a time series
+    // reported as failed while the others are still drawn.
+    let bytes = |name: &str| std::fs::read(dir.path().join(name)).unwrap();
+    let (summary_before, report_before) = (bytes(SUMMARY_FILE), bytes(PEAK_STRENGTH_FILE));
+    let e_series = dir.path().join("E").join("timeseries.csv");
+    let e_modified = std::fs::metadata(&e_series).unwrap().modified().unwrap();
+    std::fs::remove_file(dir.path().join(SUMMARY_FILE)).unwrap();
+    std::fs::remove_file(dir.path().join(PEAK_STRENGTH_FILE)).unwrap();
+    std::fs::remove_dir_all(dir.path().join("plots")).unwrap();
+    let (name, again) = poredem::suite::plot_suite(dir.path(), false).unwrap();
+    assert_eq!(name, "confining");
+    assert_eq!(bytes(SUMMARY_FILE), summary_before);
+    assert_eq!(bytes(PEAK_STRENGTH_FILE), report_before);
+    assert_eq!(again.summaries, result.summaries);
+    assert!(
+        dir.path()
+            .join("plots")
+            .join("q_axial_strain.png")
+            .is_file()
+    );
+    assert!(
+        dir.path()
+            .join("G")
+            .join("plots")
+            .join("q_axial_strain.png")
+            .is_file()
+    );
+    assert_eq!(
+        std::fs::metadata(&e_series).unwrap().modified().unwrap(),
+        e_modified,
+        "nothing ran"
+    );
+    std::fs::remove_file(dir.path().join("F").join("timeseries.csv")).unwrap();
+    let (_, partial) = poredem::suite::plot_suite(dir.path(), false).unwrap();
+    let failed: Vec<&str> = partial
+        .cases
+        .iter()
+        .filter(|(_, r)| r.is_err())
+        .map(|(n, _)| n.as_str())
+        .collect();
+    assert_eq!(failed, ["F"]);
+    assert_eq!(partial.summaries.len(), 3);
 }
