@@ -44,6 +44,24 @@ fn shear(config: &RunConfig) -> (ShearTest, Vec<Row>) {
     (test, rows)
 }
 
+/// The largest |p − p′ − ū|/p over the rows past `from_strain` of axial strain, and those
+/// rows (more than five of them).
+fn effective_stress_gap(rows: &[Row], from_strain: f64) -> (f64, Vec<&Row>) {
+    let late: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.axial_strain > from_strain)
+        .collect();
+    assert!(late.len() > 5, "{} rows past {from_strain}", late.len());
+    let worst = late
+        .iter()
+        .map(|r| {
+            (r.mean_total_stress - r.mean_effective_stress - r.pore_pressure).abs()
+                / r.mean_total_stress
+        })
+        .fold(0.0, f64::max);
+    (worst, late)
+}
+
 #[test]
 fn undrained_shear_keeps_the_fluid_mass_exactly_while_contacts_form_and_break() {
     let config = small_config(ExperimentKind::Undrained);
@@ -95,15 +113,7 @@ fn an_undrained_test_of_ellipses_keeps_the_fluid_mass_and_the_effective_stress_p
     for row in &rows {
         assert!(row.fluid_balance_error < 1e-12, "{row:?}");
     }
-    let late: Vec<&Row> = rows.iter().filter(|r| r.axial_strain > 0.2e-2).collect();
-    assert!(late.len() > 5);
-    let worst = late
-        .iter()
-        .map(|r| {
-            (r.mean_total_stress - r.mean_effective_stress - r.pore_pressure).abs()
-                / r.mean_total_stress
-        })
-        .fold(0.0, f64::max);
+    let (worst, late) = effective_stress_gap(&rows, 0.2e-2);
     // 1.4 % when written; rows average the boundary stress over their interval.
     assert!(worst < 0.05, "largest |p − p′ − ū|/p = {worst}");
     let last = late.last().unwrap();
@@ -141,15 +151,7 @@ fn total_stress_is_effective_stress_plus_pore_pressure() {
     // from the contacts and ū the area mean of the pore pressures — three independent
     // measurements. Rows average the boundary stress over their interval, the others are
     // instantaneous, so allow a few per cent of p.
-    let late: Vec<&Row> = rows.iter().filter(|r| r.axial_strain > 0.3e-2).collect();
-    assert!(late.len() > 5);
-    let worst = late
-        .iter()
-        .map(|r| {
-            (r.mean_total_stress - r.mean_effective_stress - r.pore_pressure).abs()
-                / r.mean_total_stress
-        })
-        .fold(0.0, f64::max);
+    let (worst, late) = effective_stress_gap(&rows, 0.3e-2);
     assert!(worst < 0.05, "largest |p − p′ − ū|/p = {worst}");
     let u = late.last().unwrap().pore_pressure;
     assert!(u > 0.0);
