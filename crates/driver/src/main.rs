@@ -104,6 +104,10 @@ enum Command {
         /// config differs from this suite's runs afresh).
         #[arg(long)]
         resume: bool,
+        /// Run only these cases, comma-separated (e.g. `--cases III,VIII`); the reports
+        /// then cover them alone. A resumed or redrawn suite keeps its selection.
+        #[arg(long, value_delimiter = ',', value_name = "NAMES")]
+        cases: Vec<String>,
     },
     /// Continue a stopped run (killed, crashed, out of time) from its last checkpoint;
     /// the time series comes out bit for bit as an uninterrupted run's. A suite directory
@@ -191,6 +195,7 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
             out,
             base,
             resume,
+            cases,
         }) => {
             let scale = scale.unwrap_or_default();
             let template = match &base {
@@ -210,6 +215,7 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
             let options = poredem::suite::SuiteOptions {
                 progress: !cli.quiet,
                 resume,
+                only: cases,
             };
             let result = poredem::suite::run_suite_with(&name, scale, &template, &dir, options)?;
             print_suite(&result);

@@ -649,13 +649,13 @@ pub fn run_suite_from(
         dir,
         SuiteOptions {
             progress,
-            resume: false,
+            ..SuiteOptions::default()
         },
     )
 }
 
 /// How [`run_suite_with`] runs a suite.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct SuiteOptions {
     /// A line on standard error as each shared preparation and each case ends.
     pub progress: bool,
@@ -665,6 +665,10 @@ pub struct SuiteOptions {
     /// uninterrupted run's), and every other one runs afresh. Without it every case runs
     /// afresh.
     pub resume: bool,
+    /// Run only these cases, by name, in suite order (empty: every case). Each must be a
+    /// case of the suite. The reports then cover these cases alone (the `permeability`
+    /// ratios need case III among them).
+    pub only: Vec<String>,
 }
 
 /// File recording how a suite was run (name, scale, template), in the suite directory:
@@ -684,6 +688,9 @@ pub struct SuiteRecord {
     pub axial_strain: f64,
     /// The config every case started from.
     pub template: RunConfig,
+    /// The cases run, when only some were ([`SuiteOptions::only`]); empty: every case.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cases: Vec<String>,
 }
 
 /// Continues the suite recorded in `dir` ([`SUITE_FILE`]) with the options of
@@ -702,6 +709,7 @@ pub fn resume_suite(dir: &Path, progress: bool) -> Result<(String, SuiteResult),
         SuiteOptions {
             progress,
             resume: true,
+            only: record.cases.clone(),
         },
     )?;
     Ok((record.name, result))
@@ -726,6 +734,7 @@ pub fn plot_suite(dir: &Path, progress: bool) -> Result<(String, SuiteResult), D
         dir,
         progress,
         CaseMode::Read,
+        &record.cases,
     )?;
     Ok((record.name, result))
 }
@@ -870,7 +879,48 @@ pub fn run_suite_with(
     } else {
         CaseMode::Run
     };
-    suite_in(name, scale, template, dir, options.progress, mode)
+    suite_in(
+        name,
+        scale,
+        template,
+        dir,
+        options.progress,
+        mode,
+        &options.only,
+    )
+}
+
+/// The cases of suite `name` named in `only`, in suite order (all of them when `only` is
+/// empty).
+///
+/// # Errors
+/// [`DriverError::InvalidConfig`] naming a case the suite does not have, with the cases
+/// it has.
+fn select_cases(name: &str, cases: Vec<Case>, only: &[String]) -> Result<Vec<Case>, DriverError> {
+    if only.is_empty() {
+        return Ok(cases);
+    }
+    let unknown: Vec<String> = only
+        .iter()
+        .filter(|o| !cases.iter().any(|c| &c.name == *o))
+        .map(|o| {
+            let names: Vec<&str> = cases.iter().map(|c| c.name.as_str()).collect();
+            format!(
+                "cases: `{o}` is not a case of suite {name}; allowed: {}",
+                names.join(", ")
+            )
+        })
+        .collect();
+    if !unknown.is_empty() {
+        return Err(DriverError::InvalidConfig {
+            file: "command line".into(),
+            problems: unknown,
+        });
+    }
+    Ok(cases
+        .into_iter()
+        .filter(|c| only.contains(&c.name))
+        .collect())
 }
 
 /// What a suite does with each of its cases.
@@ -893,8 +943,9 @@ fn suite_in(
     dir: &Path,
     progress: bool,
     mode: CaseMode,
+    only: &[String],
 ) -> Result<SuiteResult, DriverError> {
-    let mut cases = cases_from(name, scale, template)?;
+    let mut cases = select_cases(name, cases_from(name, scale, template)?, only)?;
     crate::output::atomic::ensure_writable_dir(dir).map_err(|e| DriverError::io(dir, e))?;
     let started = std::time::Instant::now();
     let preparation_errors = if mode == CaseMode::Read {
@@ -906,13 +957,15 @@ fn suite_in(
             particles: scale.particles,
             axial_strain: scale.axial_strain,
             template: template.clone(),
+            cases: only.to_vec(),
         };
         crate::run::write_json(dir, SUITE_FILE, &record)?;
         let options = SuiteOptions {
             progress,
             resume: mode == CaseMode::Resume,
+            only: Vec::new(),
         };
-        share_preparations(&mut cases, dir, options)
+        share_preparations(&mut cases, dir, &options)
     };
     // Each case's rows, and from its run summary the checks its summary reports.
     let runs: Vec<(String, CaseRun)> = cases
@@ -1193,7 +1246,7 @@ pub fn shared_preparations(cases: &[Case]) -> Vec<Vec<usize>> {
 fn share_preparations(
     cases: &mut [Case],
     dir: &Path,
-    options: SuiteOptions,
+    options: &SuiteOptions,
 ) -> Vec<Option<String>> {
     let progress = options.progress;
     let groups = shared_preparations(cases);
@@ -1601,6 +1654,28 @@ mod tests {
             assert!(std::fs::metadata(dir.join(f)).unwrap().len() > 0, "{f}");
         }
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_selection_keeps_the_named_cases_in_suite_order_and_names_an_unknown_one() {
+        let all = || cases("permeability", SuiteScale::default()).unwrap();
+        let names = |cases: &[Case]| cases.iter().map(|c| c.name.clone()).collect::<Vec<_>>();
+        assert_eq!(
+            names(&select_cases("permeability", all(), &[]).unwrap()),
+            names(&all())
+        );
+        let only = ["VIII".to_owned(), "III".to_owned()];
+        let picked = select_cases("permeability", all(), &only).unwrap();
+        assert_eq!(names(&picked), ["III", "VIII"]);
+        // The picked cases are the suite's own, config and all.
+        assert_eq!(picked[1].config, all()[7].config);
+        let error = select_cases("permeability", all(), &["IX".to_owned()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains("`IX`") && error.contains("permeability") && error.contains("VIII"),
+            "{error}"
+        );
     }
 
     #[test]

@@ -441,6 +441,44 @@ fn tiny_suite(
 }
 
 #[test]
+fn a_suite_runs_only_the_cases_asked_for_and_keeps_that_choice_when_redrawn_or_resumed() {
+    use poredem::suite::{SUITE_FILE, SuiteOptions, SuiteScale, plot_suite, resume_suite};
+    let dir = tempfile::tempdir().unwrap();
+    let mut template = RunConfig::builtin();
+    template.output.plots = false;
+    let scale = SuiteScale {
+        particles: 80,
+        axial_strain: 0.002,
+    };
+    let options = SuiteOptions {
+        only: vec!["constant-volume".into()],
+        ..SuiteOptions::default()
+    };
+    let result =
+        poredem::suite::run_suite_with("cv-vs-coupled", scale, &template, dir.path(), options)
+            .unwrap();
+    let names = |r: &poredem::suite::SuiteResult| {
+        r.cases.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>()
+    };
+    assert_eq!(names(&result), ["constant-volume"]);
+    assert!(result.cases[0].1.is_ok());
+    assert!(
+        !dir.path().join("coupled").exists(),
+        "the other case did not run"
+    );
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join(SUITE_FILE)).unwrap())
+            .unwrap();
+    assert_eq!(record["cases"], serde_json::json!(["constant-volume"]));
+    let (_, redrawn) = plot_suite(dir.path(), false).unwrap();
+    assert_eq!(names(&redrawn), ["constant-volume"]);
+    assert_eq!(redrawn.summaries, result.summaries);
+    let (_, resumed) = resume_suite(dir.path(), false).unwrap();
+    assert_eq!(names(&resumed), ["constant-volume"]);
+    assert!(!dir.path().join("coupled").exists());
+}
+
+#[test]
 fn a_suite_prepares_a_shared_sample_once_and_its_cases_match_runs_that_prepare_their_own() {
     let dir = tempfile::tempdir().unwrap();
     tiny_suite("cv-vs-coupled", dir.path());

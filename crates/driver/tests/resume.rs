@@ -613,8 +613,8 @@ fn a_suite_killed_at_a_random_moment_resumes_to_the_same_bytes_and_keeps_its_fin
         &other,
         &dir,
         SuiteOptions {
-            progress: false,
             resume: true,
+            ..SuiteOptions::default()
         },
     )
     .unwrap();
