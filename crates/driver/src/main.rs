@@ -223,11 +223,8 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
         }
         Some(Command::Resume { dir }) => {
             if dir.join(poredem::suite::SUITE_FILE).is_file() {
-                let (name, result) = poredem::suite::resume_suite(&dir, !cli.quiet)?;
-                if !cli.quiet {
-                    eprintln!("suite {name} in {}: resumed", dir.display());
-                }
-                print_suite(&result);
+                let suite = poredem::suite::resume_suite(&dir, !cli.quiet)?;
+                report_suite(&dir, cli.quiet, "resumed", &suite);
                 return Ok(());
             }
             // The thread count does not change the results; take the recorded one.
@@ -237,11 +234,8 @@ fn execute(cli: Cli) -> Result<(), DriverError> {
         }
         Some(Command::Plot { dir }) => {
             if dir.join(poredem::suite::SUITE_FILE).is_file() {
-                let (name, result) = poredem::suite::plot_suite(&dir, !cli.quiet)?;
-                if !cli.quiet {
-                    eprintln!("suite {name} in {}: redrawn", dir.display());
-                }
-                print_suite(&result);
+                let suite = poredem::suite::plot_suite(&dir, !cli.quiet)?;
+                report_suite(&dir, cli.quiet, "redrawn", &suite);
                 return Ok(());
             }
             let files = poredem::run::plot_directory(&dir)?;
@@ -337,6 +331,19 @@ fn print_state_lines(report: &poredem_micro::StateLineReport) {
             poredem::suite::STATE_LINE_PRESSURE_RANGE[1] / 1e6
         );
     }
+}
+
+/// A suite directory's line (what was done to it, unless `quiet`) and its results.
+fn report_suite(
+    dir: &std::path::Path,
+    quiet: bool,
+    done: &str,
+    (name, result): &(String, poredem::suite::SuiteResult),
+) {
+    if !quiet {
+        eprintln!("suite {name} in {}: {done}", dir.display());
+    }
+    print_suite(result);
 }
 
 /// Each case's peak and last row, and the suite's reports, on standard output.

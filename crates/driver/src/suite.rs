@@ -575,17 +575,15 @@ pub fn permeability_report(cases: &[(f64, CaseSummary)]) -> PermeabilityReport {
         .iter()
         .find(|(_, s)| s.name == PERMEABILITY_REFERENCE)
         .map(|(_, s)| s);
-    let ratio = |x: f64, of: fn(&CaseSummary) -> f64| reference.map(|r| x / of(r));
+    let ratio = |s: &CaseSummary, of: PeakOf| reference.map(|r| of(s) / of(r));
     PermeabilityReport {
         reference: PERMEABILITY_REFERENCE.into(),
         cases: cases
             .iter()
             .map(|(d, s)| PermeabilityCase {
                 conduit_diameter: *d,
-                peak_over_reference: ratio(s.peak_deviator_stress, |r| r.peak_deviator_stress),
-                early_peak_over_reference: ratio(s.early_peak_deviator_stress, |r| {
-                    r.early_peak_deviator_stress
-                }),
+                peak_over_reference: ratio(s, |c| c.peak_deviator_stress),
+                early_peak_over_reference: ratio(s, |c| c.early_peak_deviator_stress),
                 summary: s.clone(),
             })
             .collect(),
@@ -812,23 +810,24 @@ fn read_case(dir: &Path) -> Result<CaseRunReport, DriverError> {
         .and_then(|text| serde_json::from_str(&text).ok())
         .unwrap_or_default();
     let finished = value["finished"] == serde_json::Value::Bool(true);
-    Ok(CaseRunReport {
-        how: if finished {
-            "redrawn"
-        } else {
-            "redrawn (not finished)"
-        },
-        steps: value["steps"].as_u64().unwrap_or(0),
-        shearing_seconds: value["shearing_seconds"].as_f64().unwrap_or(0.0),
-        checks: recorded_checks(&value),
-    })
+    let how = if finished {
+        "redrawn"
+    } else {
+        "redrawn (not finished)"
+    };
+    Ok(recorded_report(how, &value))
 }
 
-/// The checks a case's `run.json` records.
-fn recorded_checks(value: &serde_json::Value) -> RunChecks {
-    RunChecks {
-        lateral_stress_error: value["lateral_stress_error"]["largest"].as_f64(),
-        loading_to_drainage_ratio: value["hydraulics"]["loading_to_drainage_ratio"].as_f64(),
+/// The report of a case from what its `run.json` (`value`) records.
+fn recorded_report(how: &'static str, value: &serde_json::Value) -> CaseRunReport {
+    CaseRunReport {
+        how,
+        steps: value["steps"].as_u64().unwrap_or(0),
+        shearing_seconds: value["shearing_seconds"].as_f64().unwrap_or(0.0),
+        checks: RunChecks {
+            lateral_stress_error: value["lateral_stress_error"]["largest"].as_f64(),
+            loading_to_drainage_ratio: value["hydraulics"]["loading_to_drainage_ratio"].as_f64(),
+        },
     }
 }
 
@@ -846,12 +845,7 @@ fn run_case(config: &RunConfig, dir: &Path, resume: bool) -> Result<CaseRunRepor
     if resume {
         match recorded(dir, config) {
             Recorded::Finished(value) => {
-                return Ok(CaseRunReport {
-                    how: "kept (finished before)",
-                    steps: value["steps"].as_u64().unwrap_or(0),
-                    shearing_seconds: value["shearing_seconds"].as_f64().unwrap_or(0.0),
-                    checks: recorded_checks(&value),
-                });
+                return Ok(recorded_report("kept (finished before)", &value));
             }
             Recorded::Stopped => {
                 return crate::run::resume(dir, false).map(|s| from_summary("resumed", s));
@@ -900,11 +894,11 @@ fn select_cases(name: &str, cases: Vec<Case>, only: &[String]) -> Result<Vec<Cas
     if only.is_empty() {
         return Ok(cases);
     }
+    let names: Vec<&str> = cases.iter().map(|c| c.name.as_str()).collect();
     let unknown: Vec<String> = only
         .iter()
-        .filter(|o| !cases.iter().any(|c| &c.name == *o))
+        .filter(|o| !names.contains(&o.as_str()))
         .map(|o| {
-            let names: Vec<&str> = cases.iter().map(|c| c.name.as_str()).collect();
             format!(
                 "cases: `{o}` is not a case of suite {name}; allowed: {}",
                 names.join(", ")
@@ -960,12 +954,7 @@ fn suite_in(
             cases: only.to_vec(),
         };
         crate::run::write_json(dir, SUITE_FILE, &record)?;
-        let options = SuiteOptions {
-            progress,
-            resume: mode == CaseMode::Resume,
-            only: Vec::new(),
-        };
-        share_preparations(&mut cases, dir, &options)
+        share_preparations(&mut cases, dir, progress, mode == CaseMode::Resume)
     };
     // Each case's rows, and from its run summary the checks its summary reports.
     let runs: Vec<(String, CaseRun)> = cases
@@ -1246,9 +1235,9 @@ pub fn shared_preparations(cases: &[Case]) -> Vec<Vec<usize>> {
 fn share_preparations(
     cases: &mut [Case],
     dir: &Path,
-    options: &SuiteOptions,
+    progress: bool,
+    resume: bool,
 ) -> Vec<Option<String>> {
-    let progress = options.progress;
     let groups = shared_preparations(cases);
     let prepared: Vec<Result<PathBuf, String>> = groups
         .par_iter()
@@ -1261,7 +1250,7 @@ fn share_preparations(
             let prepared_dir = dir.join(&name);
             let names: Vec<&str> = members.iter().map(|&i| cases[i].name.as_str()).collect();
             let sample_file = prepared_dir.join(crate::experiment::SAMPLE_FILE);
-            if options.resume
+            if resume
                 && sample_file.is_file()
                 && matches!(recorded(&prepared_dir, &config), Recorded::Finished(_))
             {
