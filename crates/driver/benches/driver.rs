@@ -151,7 +151,7 @@ fn memory_child(sample_path: &str) {
                 "child: {steps} coupled steps, {:.3} ms/step; solve {:.3}, pores {:.3} \
                  (areas {:.3}), transfer {:.3}, loads {:.3} ms/step; {} pattern changes, {} fresh AMD \
                  orderings, {} numeric factorisations ({} split in two subtree groups), \
-                 {} PCG solves, {} PCG iterations",
+                 {} PCG solves, {} PCG iterations; at the end {} pores, {} contacts, {} conduits",
                 1e3 * seconds / steps as f64,
                 per_step(t.flow),
                 per_step(t.pores),
@@ -163,7 +163,10 @@ fn memory_child(sample_path: &str) {
                 f.numeric_factorisations(),
                 f.split_factorisations(),
                 f.pcg_solves(),
-                f.pcg_iterations()
+                f.pcg_iterations(),
+                c.network().n_pores(),
+                c.network().n_contacts(),
+                f.network().conduits().len()
             );
         }
         (built, first, status_bytes("VmRSS").unwrap_or(0))

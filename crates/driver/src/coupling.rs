@@ -61,7 +61,7 @@ use glam::DVec2;
 use poredem_dem::{Body as DemBody, Boundary, ContactPair, Simulation};
 use poredem_fluid::{
     BoundarySegment, Conduit, ExposedArc, Fluid, FluidParams, FluidStiffness, FluidStiffnessSum,
-    LoadPlan, Network, OutlineArcs, SolverOptions,
+    LoadPlan, Network, NetworkParts, OutlineArcs, SolverOptions,
 };
 use poredem_geometry::Ellipse;
 use poredem_pores::{Body, Churn, DrainedBoundary, PoreNetwork};
@@ -159,7 +159,12 @@ pub struct PoreFluidCoupling {
     bonds_in_network: Option<HashSet<ContactPair>>,
     // Scratch, reused every step.
     ring: Vec<DVec2>,
-    shapes: Vec<Ellipse>,
+    /// Always empty. The coupling once kept its own copy of the particles here; the pore
+    /// network is now filled in place ([`PoreNetwork::update_filling`]). The field keeps
+    /// the checkpoints' layout, and a checkpoint of an earlier build, which carries the
+    /// particles here, has them dropped at its first coupled step.
+    #[serde(rename = "shapes")]
+    retired_shapes: Vec<Ellipse>,
     appeared: Vec<[Body; 2]>,
     vanished: Vec<[Body; 2]>,
     /// The boundary polygon's segments in chain order (scratch, refilled every step).
@@ -178,6 +183,9 @@ pub struct PoreFluidCoupling {
     predecessors: Vec<u32>,
     #[serde(skip)]
     previous_pore: Vec<usize>,
+    /// The conduits' pore pairs, in conduit order (scratch of a topology change).
+    #[serde(skip)]
+    conduit_pairs: Vec<[u32; 2]>,
 }
 
 fn pores_body(body: DemBody) -> Body {
@@ -194,6 +202,7 @@ fn pores_pair(pair: &ContactPair) -> [Body; 2] {
 fn particle_shapes<B: Boundary>(simulation: &Simulation<B>, shapes: &mut Vec<Ellipse>) {
     let particles = simulation.particles();
     shapes.clear();
+    shapes.reserve_exact(particles.len());
     shapes.extend((0..particles.len()).map(|i| particles.shape(i)));
 }
 
@@ -281,7 +290,7 @@ impl PoreFluidCoupling {
             timers: CouplingTimers::default(),
             bonds_in_network,
             ring,
-            shapes,
+            retired_shapes: Vec::new(),
             appeared: Vec::new(),
             vanished: Vec::new(),
             boundary_chain: Vec::new(),
@@ -291,11 +300,11 @@ impl PoreFluidCoupling {
             lengths,
             predecessors: Vec::new(),
             previous_pore: Vec::new(),
+            conduit_pairs: Vec::new(),
         };
         coupling.gather_boundary(simulation);
         plan_loads(
             &coupling.network,
-            &coupling.shapes,
             &coupling.segment_centres,
             &coupling.boundary_chain,
             &mut coupling.load_plan,
@@ -318,7 +327,9 @@ impl PoreFluidCoupling {
         simulation: &mut Simulation<B>,
     ) -> Result<(), DriverError> {
         let start = Instant::now();
-        particle_shapes(simulation, &mut self.shapes);
+        if !self.retired_shapes.is_empty() {
+            self.retired_shapes = Vec::new();
+        }
         let contacts = simulation.contacts();
         self.appeared.clear();
         self.appeared
@@ -352,9 +363,12 @@ impl PoreFluidCoupling {
         }
         ring_points(simulation.boundary().walls(), &mut self.ring)?;
         let ring = &self.ring;
-        let churn = self
-            .network
-            .update(&self.shapes, ring, &self.appeared, &self.vanished)?;
+        let churn = self.network.update_filling(
+            |shapes| particle_shapes(simulation, shapes),
+            ring,
+            &self.appeared,
+            &self.vanished,
+        )?;
         self.counts.churn.accumulate(&churn);
         self.timers.pores += start.elapsed();
         self.timers.pore_areas += self.network.last_update_times().geometry;
@@ -379,6 +393,7 @@ impl PoreFluidCoupling {
             drainage,
             min_conduit_length,
             lengths,
+            conduit_pairs,
             new_content,
             predecessors,
             previous_pore,
@@ -387,7 +402,6 @@ impl PoreFluidCoupling {
             boundary_chain,
             segment_centres,
             load_plan,
-            shapes,
             ..
         } = self;
         let (transfer, plan) = rayon::join(
@@ -400,6 +414,7 @@ impl PoreFluidCoupling {
                     drainage,
                     *min_conduit_length,
                     lengths,
+                    conduit_pairs,
                     new_content,
                     predecessors,
                     previous_pore,
@@ -411,7 +426,6 @@ impl PoreFluidCoupling {
                 let start = Instant::now();
                 let result = plan_loads(
                     network,
-                    shapes,
                     segment_centres,
                     boundary_chain,
                     load_plan,
@@ -458,7 +472,7 @@ impl PoreFluidCoupling {
     /// Refills the boundary chain and the ring segments' reference points from the
     /// simulation's current state.
     fn gather_boundary<B: Boundary>(&mut self, simulation: &Simulation<B>) {
-        let n = self.shapes.len();
+        let n = self.network.particles().len();
         let walls = simulation.boundary().walls();
         self.segment_centres.clear();
         self.segment_centres
@@ -479,7 +493,7 @@ impl PoreFluidCoupling {
         &mut self,
         simulation: &mut Simulation<B>,
     ) -> Result<(), DriverError> {
-        let n = self.shapes.len();
+        let n = self.network.particles().len();
         let loads = self
             .fluid
             .planned_loads_with_arcs(&self.load_plan, &NetworkArcs::new(&self.network))?;
@@ -516,7 +530,7 @@ impl PoreFluidCoupling {
         stiffness: FluidStiffness,
     ) -> Result<(), DriverError> {
         self.stiffness = stiffness;
-        let n = self.shapes.len();
+        let n = self.network.particles().len();
         simulation
             .extra_stiffness_mut()
             .copy_from_slice(&self.stiffness.per_body[..n]);
@@ -625,12 +639,12 @@ fn ring_points(walls: &poredem_dem::WallSet, ring: &mut Vec<DVec2>) -> Result<()
 /// transfer.
 fn plan_loads(
     network: &PoreNetwork,
-    shapes: &[Ellipse],
     segment_centres: &[DVec2],
     boundary: &[BoundarySegment],
     plan: &mut LoadPlan,
     stiffness: Option<(&[DrainedBoundary], f64, f64)>,
 ) -> Result<Option<FluidStiffness>, DriverError> {
+    let shapes = network.particles();
     let n = shapes.len();
     // The network lists each body's arcs in the order of its rotation, so the plan finds
     // the gaps inside the contacts without grouping or sorting, and reads the arcs from
@@ -735,6 +749,7 @@ fn transfer_to_fluid(
     drainage: &[DrainedBoundary],
     min_conduit_length: f64,
     lengths: &mut Vec<f64>,
+    pairs: &mut Vec<[u32; 2]>,
     new_content: &mut Vec<f64>,
     predecessors: &mut Vec<u32>,
     previous_pore: &mut Vec<usize>,
@@ -742,7 +757,21 @@ fn transfer_to_fluid(
 ) -> Result<(), DriverError> {
     if topology_changed {
         network.transfer_fluid(fluid.fluid_content(), new_content)?;
-        let fluid_network = fluid_network(network, drainage, min_conduit_length, lengths)?;
+        // One walk over the network's conduits; the fluid reads these twice (to check,
+        // then to copy), and sequential pairs cost less than a second walk.
+        lengths.clear();
+        lengths.reserve_exact(network.n_contacts());
+        pairs.clear();
+        pairs.reserve_exact(network.n_contacts());
+        for c in network.conduits() {
+            lengths.push(c.length.max(min_conduit_length));
+            pairs.push(c.pores);
+        }
+        let drained = if drainage.is_empty() {
+            Vec::new()
+        } else {
+            network.drained_pores(drainage)
+        };
         // The pore groups tell which old pore each new one comes from, so the solver can
         // carry its elimination order over instead of reordering from scratch.
         network.transition().predecessors_into(predecessors);
@@ -754,12 +783,22 @@ fn transfer_to_fluid(
                 p as usize
             }
         }));
-        let change = fluid.replace_network_tracked(
-            fluid_network,
-            std::mem::take(new_content),
-            None,
-            previous_pore,
-        )?;
+        // The fluid checks the parts and copies them over its network's buffers, so the
+        // old and the new network never live at once.
+        let (lengths, pairs) = (&*lengths, &*pairs);
+        let parts = NetworkParts {
+            areas: network.pore_areas(),
+            centroids: network.pore_centroids(),
+            conduits: || {
+                pairs.iter().zip(lengths).map(|(&[a, b], &length)| Conduit {
+                    pores: [a as usize, b as usize],
+                    length,
+                })
+            },
+            drained: &drained,
+        };
+        let change =
+            fluid.refill_network_tracked(parts, std::mem::take(new_content), previous_pore)?;
         counts.topology_changes += 1;
         if change == poredem_fluid::PatternChange::Rebuilt {
             counts.pattern_rebuilds += 1;

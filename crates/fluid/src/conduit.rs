@@ -8,6 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FluidError, Result, require_positive};
+use crate::system::clear_fitted;
 
 /// Conductance of a Hagen–Poiseuille pipe (thesis eq 3.39):
 /// k = π d⁴ / (128 μ L), in m³/(Pa·s).
@@ -146,10 +147,34 @@ impl ConduitLaw {
         viscosity: f64,
         out: &mut Vec<f64>,
     ) -> Result<()> {
+        let count = lengths.len();
         require_positive("viscosity", viscosity)?;
-        self.validate(lengths.len())?;
-        out.clear();
-        out.reserve(lengths.len());
+        self.validate(count)?;
+        clear_fitted(out, count);
+        self.conductances_each(lengths, viscosity, |k| out.push(k))
+    }
+
+    /// Checks what [`ConduitLaw::conductances_into`] checks for `count` conduits of the
+    /// given lengths, without storing the conductances.
+    pub(crate) fn check_conductances(
+        &self,
+        lengths: impl Iterator<Item = f64>,
+        count: usize,
+        viscosity: f64,
+    ) -> Result<()> {
+        require_positive("viscosity", viscosity)?;
+        self.validate(count)?;
+        self.conductances_each(lengths, viscosity, |_| {})
+    }
+
+    /// The conductances of the given lengths, each checked, handed to `sink` in conduit
+    /// order (up to the first error). The law and the viscosity are checked by the caller.
+    fn conductances_each(
+        &self,
+        lengths: impl Iterator<Item = f64>,
+        viscosity: f64,
+        mut sink: impl FnMut(f64),
+    ) -> Result<()> {
         for (conduit, length) in lengths.enumerate() {
             if !(length.is_finite() && length > 0.0) {
                 return Err(FluidError::InvalidConduitLength {
@@ -166,7 +191,7 @@ impl ConduitLaw {
                     value: length,
                 });
             }
-            out.push(k);
+            sink(k);
         }
         Ok(())
     }

@@ -153,7 +153,7 @@ pub use loads::{
     PARALLEL_LOADS_MIN_ARCS, SmallestPore, fluid_stiffness, pressure_loads, pressure_loads_closed,
     pressure_loads_closed_with_boundary,
 };
-pub use network::{Conduit, Network, cluster_labels};
+pub use network::{Conduit, Network, NetworkParts, cluster_labels};
 pub use poredem_geometry::ArcLoad;
 pub use steady::{DarcyTest, Permeability, SteadyFlow, SteadySolver};
 pub use system::REORDER_FILL_RATIO;

@@ -12,6 +12,7 @@ use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FluidError, Result, require_len};
+use crate::system::clear_fitted;
 
 /// A conduit: the fluid path between two pores (the dual edge of a particle contact).
 ///
@@ -218,6 +219,73 @@ impl Network {
     }
 }
 
+/// A network given as borrowed parts, for [`crate::Fluid::refill_network_tracked`],
+/// which checks them and then writes them over the fluid's current network in place
+/// (instead of holding the old and the new network at once).
+#[derive(Clone, Copy, Debug)]
+pub struct NetworkParts<'a, C> {
+    /// Pore areas (m²), one per pore.
+    pub areas: &'a [f64],
+    /// Pore centroids (m), one per pore.
+    pub centroids: &'a [DVec2],
+    /// The conduits, in conduit order. Called twice (once to check them, once to copy
+    /// them), and must give the same conduits both times.
+    pub conduits: C,
+    /// The drained mask, one entry per pore; empty for no drained pore.
+    pub drained: &'a [bool],
+}
+
+impl<C, I> NetworkParts<'_, C>
+where
+    C: Fn() -> I,
+    I: Iterator<Item = Conduit>,
+{
+    /// Checks the parts as [`Network::new`] and [`Network::with_drained`] would; returns
+    /// the conduit count.
+    pub(crate) fn validate(&self) -> Result<usize> {
+        let n = self.areas.len();
+        require_len("centroids", n, self.centroids.len())?;
+        if !self.drained.is_empty() {
+            require_len("drained", n, self.drained.len())?;
+        }
+        validate_areas(self.areas)?;
+        validate_centroids(self.centroids)?;
+        let mut count = 0;
+        for (conduit, c) in (self.conduits)().enumerate() {
+            validate_conduit(n, conduit, &c)?;
+            count += 1;
+        }
+        Ok(count)
+    }
+}
+
+impl Network {
+    /// Overwrites the network with `parts` (checked by [`NetworkParts::validate`]),
+    /// keeping the buffers' capacity.
+    /// `n_conduits` is the count [`NetworkParts::validate`] returned.
+    pub(crate) fn refill<C, I>(&mut self, parts: &NetworkParts<'_, C>, n_conduits: usize)
+    where
+        C: Fn() -> I,
+        I: Iterator<Item = Conduit>,
+    {
+        fn copy<T: Copy>(to: &mut Vec<T>, from: &[T]) {
+            clear_fitted(to, from.len());
+            to.extend_from_slice(from);
+        }
+        let n = parts.areas.len();
+        copy(&mut self.areas, parts.areas);
+        copy(&mut self.centroids, parts.centroids);
+        clear_fitted(&mut self.conduits, n_conduits);
+        self.conduits.extend((parts.conduits)());
+        if parts.drained.is_empty() {
+            clear_fitted(&mut self.drained, n);
+            self.drained.resize(n, false);
+        } else {
+            copy(&mut self.drained, parts.drained);
+        }
+    }
+}
+
 /// The connected cluster of every pore of `n_pores` joined by the given conduit pore pairs,
 /// labelled by its smallest pore index (so a pore no conduit reaches is its own label).
 ///
@@ -264,25 +332,30 @@ fn validate_centroids(centroids: &[DVec2]) -> Result<()> {
 /// Checks conduit pore indices and lengths against a network of `n_pores` pores.
 pub(crate) fn validate_conduits(n_pores: usize, conduits: &[Conduit]) -> Result<()> {
     for (conduit, c) in conduits.iter().enumerate() {
-        let [a, b] = c.pores;
-        for pore in [a, b] {
-            if pore >= n_pores {
-                return Err(FluidError::ConduitPoreOutOfRange {
-                    conduit,
-                    pore,
-                    n_pores,
-                });
-            }
-        }
-        if a == b {
-            return Err(FluidError::SelfConduit { conduit, pore: a });
-        }
-        if !(c.length.is_finite() && c.length > 0.0) {
-            return Err(FluidError::InvalidConduitLength {
+        validate_conduit(n_pores, conduit, c)?;
+    }
+    Ok(())
+}
+
+fn validate_conduit(n_pores: usize, conduit: usize, c: &Conduit) -> Result<()> {
+    let [a, b] = c.pores;
+    for pore in [a, b] {
+        if pore >= n_pores {
+            return Err(FluidError::ConduitPoreOutOfRange {
                 conduit,
-                value: c.length,
+                pore,
+                n_pores,
             });
         }
+    }
+    if a == b {
+        return Err(FluidError::SelfConduit { conduit, pore: a });
+    }
+    if !(c.length.is_finite() && c.length > 0.0) {
+        return Err(FluidError::InvalidConduitLength {
+            conduit,
+            value: c.length,
+        });
     }
     Ok(())
 }

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use crate::conduit::ConduitLaw;
 use crate::error::{FluidError, Result, require_len, require_positive};
 use crate::network::{Conduit, Network, validate_conduits};
-use crate::system::{NONE, Pattern, SpdSystem, parallelism};
+use crate::system::{Pattern, SpdSystem, free_row, parallelism};
 
 /// A steady flow field.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -129,11 +129,14 @@ impl SteadySolver {
         let mut rhs = vec![0.0; pattern.n()];
         for (c, &k) in self.conduits.iter().zip(conductances) {
             let [a, b] = c.pores;
-            let (ra, rb) = (pattern.free_index[a], pattern.free_index[b]);
-            if ra != NONE && rb == NONE {
-                rhs[ra] += k * self.prescribed[b];
-            } else if rb != NONE && ra == NONE {
-                rhs[rb] += k * self.prescribed[a];
+            let (ra, rb) = (
+                free_row(&pattern.free_index, a),
+                free_row(&pattern.free_index, b),
+            );
+            match (ra, rb) {
+                (Some(ra), None) => rhs[ra] += k * self.prescribed[b],
+                (None, Some(rb)) => rhs[rb] += k * self.prescribed[a],
+                _ => {}
             }
         }
         self.system.factorize()?;
@@ -141,7 +144,7 @@ impl SteadySolver {
         let pattern = self.system.pattern();
         let mut pressures = self.prescribed.clone();
         for (row, &pore) in pattern.free_pores.iter().enumerate() {
-            pressures[pore] = rhs[row];
+            pressures[pore as usize] = rhs[row];
         }
         let conduit_flows = self
             .conduits

@@ -131,18 +131,33 @@ fn too_large(what: &str, count: usize, allowed: usize) -> FluidError {
 pub const REORDER_FILL_RATIO: f64 = 1.1;
 
 /// Sparsity pattern of the free-pore system and the slot map of every conduit.
+///
+/// Every index is a [`FactorIndex`] (32 bits): a pattern lives beside the one it replaces
+/// while the fluid takes a new network, and half-width indices keep that overlap small.
 #[derive(Clone, Debug)]
 pub(crate) struct Pattern {
-    /// Pore → free row, or [`NONE`] for a fixed (drained / prescribed) pore.
-    pub free_index: Vec<usize>,
+    /// Pore → free row, or [`NO_ROW`] for a fixed (drained / prescribed) pore.
+    pub free_index: Vec<FactorIndex>,
     /// Free row → pore.
-    pub free_pores: Vec<usize>,
+    pub free_pores: Vec<FactorIndex>,
     /// Upper triangle including the diagonal; rows sorted within each column.
     pub symbolic: SymbolicSparseColMat<FactorIndex>,
     /// Value slot of each free row's diagonal entry.
-    pub diag_pos: Vec<usize>,
-    /// Value slot of each conduit's off-diagonal entry, [`NONE`] unless both ends are free.
-    pub conduit_pos: Vec<usize>,
+    pub diag_pos: Vec<FactorIndex>,
+    /// Value slot of each conduit's off-diagonal entry, [`NO_ROW`] unless both ends are
+    /// free.
+    pub conduit_pos: Vec<FactorIndex>,
+}
+
+/// Marker of [`Pattern`]'s index arrays for "no free row / no off-diagonal slot". Never a
+/// valid row (rows stay below 2³¹) or slot ([`Pattern::new`] keeps slots below it).
+pub(crate) const NO_ROW: FactorIndex = FactorIndex::MAX;
+
+/// The free row of `pore` in `free_index`, if it has one.
+#[inline]
+pub(crate) fn free_row(free_index: &[FactorIndex], pore: usize) -> Option<usize> {
+    let row = free_index[pore];
+    (row != NO_ROW).then_some(row as usize)
 }
 
 impl Pattern {
@@ -151,67 +166,61 @@ impl Pattern {
     ///
     /// # Errors
     /// [`FluidError::LinearAlgebra`] if the free rows, the conduits or the stored entries exceed what
-    /// [`FactorIndex`] holds.
+    /// [`FactorIndex`] holds ([`Pattern::check_size`]).
     pub fn new(n_pores: usize, conduits: &[Conduit], fixed: &[bool]) -> Result<Self> {
+        Self::check_size(n_pores, conduits.len())?;
+        Ok(Self::build(n_pores, conduits, fixed))
+    }
+
+    /// [`Pattern::new`] for sizes that passed [`Pattern::check_size`].
+    pub fn build(n_pores: usize, conduits: &[Conduit], fixed: &[bool]) -> Self {
         debug_assert_eq!(fixed.len(), n_pores);
-        let mut free_index = vec![NONE; n_pores];
-        let mut free_pores = Vec::with_capacity(n_pores);
+        debug_assert!(Self::check_size(n_pores, conduits.len()).is_ok());
+        let mut free_index = vec![NO_ROW; n_pores];
+        let mut free_pores = Vec::with_capacity(n_pores - fixed.iter().filter(|&&f| f).count());
         for (pore, &is_fixed) in fixed.iter().enumerate() {
             if !is_fixed {
-                free_index[pore] = free_pores.len();
-                free_pores.push(pore);
+                free_index[pore] = free_pores.len() as FactorIndex;
+                free_pores.push(pore as FactorIndex);
             }
         }
         let n = free_pores.len();
-        if n > MAX_FACTOR_ROWS {
-            return Err(too_large("free rows", n, MAX_FACTOR_ROWS));
-        }
-        // The column keys below carry the conduit index in their low 32 bits.
-        if conduits.len() > MAX_FACTOR_ENTRIES {
-            return Err(too_large("conduits", conduits.len(), MAX_FACTOR_ENTRIES));
-        }
-        // Upper-triangle entry (lo, hi) lives in column hi. Each conduit's free ends are
-        // looked up once; the columns are counted, filled with (lo, conduit) keys, then
-        // sorted (by row, ties by conduit) and deduplicated (several conduits may join the
-        // same two pores), which gives every conduit its value slot on the way.
-        let ends: Vec<Option<(FactorIndex, FactorIndex)>> = conduits
-            .iter()
-            .map(|c| {
-                let (a, b) = (free_index[c.pores[0]], free_index[c.pores[1]]);
-                (a != NONE && b != NONE).then(|| (a.min(b) as FactorIndex, a.max(b) as FactorIndex))
-            })
-            .collect();
-        let mut count = vec![0usize; n + 1];
-        for &(_, hi) in ends.iter().flatten() {
-            count[hi as usize + 1] += 1;
+        // Upper-triangle entry (lo, hi) lives in column hi. The columns are counted, filled
+        // with (lo, conduit) keys, then sorted (by row, ties by conduit) and deduplicated
+        // (several conduits may join the same two pores), which gives every conduit its
+        // value slot on the way.
+        let free_ends = |c: &Conduit| {
+            let (a, b) = (free_index[c.pores[0]], free_index[c.pores[1]]);
+            (a != NO_ROW && b != NO_ROW).then(|| (a.min(b), a.max(b)))
+        };
+        let mut next = vec![0 as FactorIndex; n + 1];
+        for (_, hi) in conduits.iter().filter_map(free_ends) {
+            next[hi as usize + 1] += 1;
         }
         for j in 0..n {
-            count[j + 1] += count[j];
+            next[j + 1] += next[j];
         }
-        // At most this many stored entries (before merging parallel conduits).
-        if count[n] + n > MAX_FACTOR_ENTRIES {
-            return Err(too_large(
-                "stored entries",
-                count[n] + n,
-                MAX_FACTOR_ENTRIES,
-            ));
+        let mut keys = vec![0u64; next[n] as usize];
+        for (conduit, (lo, hi)) in conduits
+            .iter()
+            .enumerate()
+            .filter_map(|(k, c)| free_ends(c).map(|e| (k, e)))
+        {
+            let slot = &mut next[hi as usize];
+            keys[*slot as usize] = (u64::from(lo) << 32) | conduit as u64;
+            *slot += 1;
         }
-        let mut keys = vec![0u64; count[n]];
-        let mut next = count.clone();
-        for (conduit, end) in ends.iter().enumerate() {
-            if let &Some((lo, hi)) = end {
-                let col = hi as usize;
-                keys[next[col]] = (u64::from(lo) << 32) | conduit as u64;
-                next[col] += 1;
-            }
-        }
+        // `next[j]` is now where column j's keys end, and column j starts where j − 1's end.
         let mut col_ptr = Vec::with_capacity(n + 1);
         let mut row_idx = Vec::with_capacity(keys.len() + n);
         let mut diag_pos = Vec::with_capacity(n);
-        let mut conduit_pos = vec![NONE; conduits.len()];
+        let mut conduit_pos = vec![NO_ROW; conduits.len()];
         col_ptr.push(0);
-        for j in 0..n {
-            let column = &mut keys[count[j]..count[j + 1]];
+        let mut start = 0usize;
+        for (j, &end) in next[..n].iter().enumerate() {
+            let end = end as usize;
+            let column = &mut keys[start..end];
+            start = end;
             column.sort_unstable();
             let mut last = None;
             for &key in column.iter() {
@@ -220,20 +229,48 @@ impl Pattern {
                     row_idx.push(row);
                     last = Some(row);
                 }
-                conduit_pos[(key & u64::from(u32::MAX)) as usize] = row_idx.len() - 1;
+                conduit_pos[(key & u64::from(u32::MAX)) as usize] =
+                    (row_idx.len() - 1) as FactorIndex;
             }
-            diag_pos.push(row_idx.len());
+            diag_pos.push(row_idx.len() as FactorIndex);
             row_idx.push(j as FactorIndex);
             col_ptr.push(row_idx.len() as FactorIndex);
         }
+        drop(keys);
         let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
-        Ok(Self {
+        Self {
             free_index,
             free_pores,
             symbolic,
             diag_pos,
             conduit_pos,
-        })
+        }
+    }
+
+    /// Whether a pattern of `n_pores` pores and `n_conduits` conduits fits the factor's
+    /// 32-bit indices: at most 2³¹ − 1 pores (so free rows), fewer than 2³² − 1 conduits,
+    /// and fewer than 2³² − 1 stored entries (each pore's diagonal and at most one entry
+    /// per conduit), so that [`NO_ROW`] is never a row or a slot. [`Pattern::new`] can
+    /// fail for no other reason, so a caller that checked this first can build the
+    /// pattern after it has started to change its own state.
+    ///
+    /// # Errors
+    /// [`FluidError::LinearAlgebra`] naming the count that is too large.
+    pub fn check_size(n_pores: usize, n_conduits: usize) -> Result<()> {
+        if n_pores > MAX_FACTOR_ROWS {
+            return Err(too_large("free rows", n_pores, MAX_FACTOR_ROWS));
+        }
+        if n_conduits >= MAX_FACTOR_ENTRIES {
+            return Err(too_large("conduits", n_conduits, MAX_FACTOR_ENTRIES - 1));
+        }
+        if n_conduits + n_pores >= MAX_FACTOR_ENTRIES {
+            return Err(too_large(
+                "stored entries",
+                n_conduits + n_pores,
+                MAX_FACTOR_ENTRIES - 1,
+            ));
+        }
+        Ok(())
     }
 
     /// Number of free rows.
@@ -559,6 +596,17 @@ pub(crate) fn resize_fitted<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
     }
 }
 
+/// Empties `v` and gives it room for `n` entries under the policy of [`resize_fitted`], for
+/// a buffer refilled by `extend` (which would otherwise double a capacity that falls short).
+pub(crate) fn clear_fitted<T>(v: &mut Vec<T>, n: usize) {
+    v.clear();
+    if n > v.capacity() {
+        v.reserve_exact(n + n / 8);
+    } else if v.capacity() > n + n / 4 {
+        v.shrink_to(n + n / 8);
+    }
+}
+
 /// The assembled free-pore system with its cached factorisation.
 pub(crate) struct SpdSystem {
     pattern: Pattern,
@@ -697,7 +745,8 @@ impl SpdSystem {
         let same = self.pattern.same_structure(&pattern);
         if !same {
             self.factor.invalidate();
-            self.values = vec![0.0; pattern.nnz()];
+            self.values.clear();
+            resize_fitted(&mut self.values, pattern.nnz(), 0.0);
             (self.order, self.split) = match (self.order.take(), previous) {
                 (Some(order), Some(previous)) => {
                     let (order, split) =
@@ -726,19 +775,19 @@ impl SpdSystem {
         let v = &mut self.values;
         v.iter_mut().for_each(|x| *x = 0.0);
         for (row, &slot) in p.diag_pos.iter().enumerate() {
-            v[slot] = storage(row);
+            v[slot as usize] = storage(row);
         }
         for ((c, &k), &slot) in conduits.iter().zip(conductances).zip(&p.conduit_pos) {
             let ck = scale * k;
             let (a, b) = (p.free_index[c.pores[0]], p.free_index[c.pores[1]]);
-            if a != NONE {
-                v[p.diag_pos[a]] += ck;
+            if a != NO_ROW {
+                v[p.diag_pos[a as usize] as usize] += ck;
             }
-            if b != NONE {
-                v[p.diag_pos[b]] += ck;
+            if b != NO_ROW {
+                v[p.diag_pos[b as usize] as usize] += ck;
             }
-            if slot != NONE {
-                v[slot] -= ck;
+            if slot != NO_ROW {
+                v[slot as usize] -= ck;
             }
         }
         self.factor.numeric_ready = false;
@@ -1060,7 +1109,7 @@ impl SpdSystem {
             ..
         } = work;
         for (d, &slot) in inv_diag.iter_mut().zip(&self.pattern.diag_pos) {
-            *d = 1.0 / self.values[slot];
+            *d = 1.0 / self.values[slot as usize];
         }
         self.multiply(x, q);
         for i in 0..n {
@@ -1124,13 +1173,13 @@ fn carried_order(
     let key = |pore: usize| {
         let old_pore = previous.get(pore).copied().unwrap_or(NONE);
         match old.free_index.get(old_pore) {
-            Some(&row) if row != NONE => position_of_old_row[row],
+            Some(&row) if row != NO_ROW => position_of_old_row[row as usize],
             _ => n_old,
         }
     };
     let mut start = vec![0usize; n_old + 2];
     for &pore in &new.free_pores {
-        start[key(pore) + 1] += 1;
+        start[key(pore as usize) + 1] += 1;
     }
     for k in 0..=n_old {
         start[k + 1] += start[k];
@@ -1139,7 +1188,7 @@ fn carried_order(
     let split = split.map(|s| s.carried(|p| start[p.min(n_old + 1)]));
     let mut carried = vec![0usize; new.n()];
     for (row, &pore) in new.free_pores.iter().enumerate() {
-        let k = key(pore);
+        let k = key(pore as usize);
         carried[start[k]] = row;
         start[k] += 1;
     }

@@ -53,8 +53,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::conduit::ConduitLaw;
 use crate::error::{FluidError, Result, require_len, require_positive};
-use crate::network::Network;
-use crate::system::{CgWork, EliminationOrder, NONE, Pattern, SpdSystem, parallelism};
+use crate::network::{Conduit, Network, NetworkParts};
+use crate::system::{
+    CgWork, EliminationOrder, Pattern, SpdSystem, clear_fitted, free_row, parallelism,
+};
 
 /// Physical parameters of the pore fluid and the slice.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -517,8 +519,16 @@ impl Fluid {
 
     fn refresh_warm_start(&mut self) {
         if let Some(system) = &self.system {
-            let free = &system.pattern().free_pores;
-            let values: Vec<f64> = free.iter().map(|&p| self.pore_pressure(p)).collect();
+            // Refilled in place: its old buffer is the right size more often than not.
+            let mut values = std::mem::take(&mut self.work_u);
+            values.clear();
+            values.extend(
+                system
+                    .pattern()
+                    .free_pores
+                    .iter()
+                    .map(|&p| self.pore_pressure(p as usize)),
+            );
             self.work_u = values;
         }
     }
@@ -600,6 +610,51 @@ impl Fluid {
         self.replace_network_inner(network, fluid_content, conduit_law, Some(previous))
     }
 
+    /// Like [`Fluid::replace_network_tracked`], with the new network given as borrowed
+    /// parts that are checked and then copied over the current network's buffers, and
+    /// the current conduit law. Same pressures, contents and counts as
+    /// `replace_network_tracked(Network::new(..)?.with_drained(..)?, fluid_content, None,
+    /// previous)` bit for bit; the old and the new network never live at once (about
+    /// 0.5 MB of a 10,000-disc coupled run's peak).
+    ///
+    /// # Errors
+    /// As [`Network::new`] and [`Network::with_drained`] for the parts (`drained` either
+    /// empty or one entry per pore), and as [`Fluid::replace_network_tracked`]. On error
+    /// `self` is unchanged.
+    pub fn refill_network_tracked<C, I>(
+        &mut self,
+        parts: NetworkParts<'_, C>,
+        fluid_content: Vec<f64>,
+        previous: &[usize],
+    ) -> Result<PatternChange>
+    where
+        C: Fn() -> I,
+        I: Iterator<Item = Conduit>,
+    {
+        let n_conduits = parts.validate()?;
+        let n_pores = parts.areas.len();
+        require_len("previous", n_pores, previous.len())?;
+        self.check_replacement(n_pores, n_conduits, &fluid_content)?;
+        self.params.conduit_law.check_conductances(
+            (parts.conduits)().map(|c| c.length),
+            n_conduits,
+            self.params.viscosity,
+        )?;
+        Ok(self.commit_network(
+            |network, conductances, law, viscosity| {
+                network.refill(&parts, n_conduits);
+                let filled = law.conductances_into(
+                    network.conduits().iter().map(|c| c.length),
+                    viscosity,
+                    conductances,
+                );
+                debug_assert!(filled.is_ok(), "checked before the network changed");
+            },
+            fluid_content,
+            Some(previous),
+        ))
+    }
+
     fn replace_network_inner(
         &mut self,
         network: Network,
@@ -607,17 +662,50 @@ impl Fluid {
         conduit_law: Option<ConduitLaw>,
         previous: Option<&[usize]>,
     ) -> Result<PatternChange> {
-        require_len("fluid_content", network.n_pores(), fluid_content.len())?;
-        validate_fluid_content(&fluid_content)?;
+        self.check_replacement(network.n_pores(), network.n_conduits(), &fluid_content)?;
         let law = conduit_law.as_ref().unwrap_or(&self.params.conduit_law);
         let conductances = law.conductances(
             network.conduits().iter().map(|c| c.length),
             self.params.viscosity,
         )?;
-        let pattern = self.pattern_for(&network)?;
         if let Some(law) = conduit_law {
             self.params.conduit_law = law;
         }
+        Ok(self.commit_network(
+            |old, old_conductances, _, _| {
+                *old = network;
+                *old_conductances = conductances;
+            },
+            fluid_content,
+            previous,
+        ))
+    }
+
+    /// The checks of a network replacement that do not depend on how the network is
+    /// given: the contents, and the pattern's size (the only way building it can fail).
+    fn check_replacement(
+        &self,
+        n_pores: usize,
+        n_conduits: usize,
+        fluid_content: &[f64],
+    ) -> Result<()> {
+        require_len("fluid_content", n_pores, fluid_content.len())?;
+        validate_fluid_content(fluid_content)?;
+        if matches!(self.options.scheme, TimeScheme::Implicit(_)) {
+            Pattern::check_size(n_pores, n_conduits)?;
+        }
+        Ok(())
+    }
+
+    /// The infallible part of a network replacement, once everything is checked: `put`
+    /// installs the new network and its conductances (given the law and the viscosity),
+    /// then the contents, volumes, outflow and pattern follow.
+    fn commit_network(
+        &mut self,
+        put: impl FnOnce(&mut Network, &mut Vec<f64>, &ConduitLaw, f64),
+        fluid_content: Vec<f64>,
+        previous: Option<&[usize]>,
+    ) -> PatternChange {
         let drained_before = compensated_sum(
             self.fluid_content
                 .iter()
@@ -625,25 +713,37 @@ impl Fluid {
                 .filter(|(i, _)| self.network.is_drained(*i))
                 .map(|(_, &w)| w),
         );
+        // The old network goes before the new pattern is built, and the new pattern is
+        // built before the old one goes (the old one carries the elimination order over):
+        // two networks never live at once, nor two patterns beside the old network.
+        put(
+            &mut self.network,
+            &mut self.conductances,
+            &self.params.conduit_law,
+            self.params.viscosity,
+        );
         let drained_after = compensated_sum(
             fluid_content
                 .iter()
                 .enumerate()
-                .filter(|(i, _)| network.is_drained(*i))
+                .filter(|(i, _)| self.network.is_drained(*i))
                 .map(|(_, &w)| w),
         );
         self.add_outflow(drained_after - drained_before);
+        let network = &self.network;
         let t = self.params.thickness;
-        self.volumes = network.areas().iter().map(|a| a * t).collect();
+        clear_fitted(&mut self.volumes, network.n_pores());
+        self.volumes.extend(network.areas().iter().map(|a| a * t));
         self.fluid_content = fluid_content;
         for (i, w) in self.fluid_content.iter_mut().enumerate() {
             if network.is_drained(i) {
                 *w = self.volumes[i];
             }
         }
-        self.network = network;
-        self.conductances = conductances;
-        Ok(self.install_pattern(pattern, previous))
+        let implicit = matches!(self.options.scheme, TimeScheme::Implicit(_));
+        let pattern = implicit
+            .then(|| Pattern::build(network.n_pores(), network.conduits(), network.drained()));
+        self.install_pattern(pattern, previous)
     }
 
     /// Replaces the conduit law (e.g. a new diameter) and recomputes the conductances.
@@ -686,11 +786,11 @@ impl Fluid {
         let free = &system.pattern().free_pores;
         let volumes = &self.volumes;
         for (r, &p) in self.work_rhs.iter_mut().zip(free) {
-            *r = self.fluid_content[p] - volumes[p];
+            *r = self.fluid_content[p as usize] - volumes[p as usize];
         }
         let params = &self.params;
         for (s, &p) in self.work_storage.iter_mut().zip(free) {
-            *s = params.compliant_volume(volumes[p]) / bf;
+            *s = params.compliant_volume(volumes[p as usize]) / bf;
         }
         let storage = &self.work_storage;
         system.assemble(
@@ -749,10 +849,7 @@ impl Fluid {
             }
         }
         let free_index = &system.pattern().free_index;
-        let u_of = |pore: usize| {
-            let row = free_index[pore];
-            if row == NONE { 0.0 } else { self.work_u[row] }
-        };
+        let u_of = |pore: usize| free_row(free_index, pore).map_or(0.0, |row| self.work_u[row]);
         let boundary = apply_fluxes(
             &self.network,
             &self.conductances,

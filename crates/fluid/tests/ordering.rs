@@ -7,7 +7,7 @@ mod common;
 
 use common::{Rng, disordered_grid, fluid_balance, network_with, pressure_gap, rel};
 use glam::DVec2;
-use poredem_fluid::{Fluid, FluidParams, Network, SolverOptions};
+use poredem_fluid::{Conduit, Fluid, FluidParams, Network, NetworkParts, SolverOptions};
 
 /// A 24 × 24 disordered grid with diagonals (a 2D pore graph with more than four
 /// neighbours per pore, like a granular one), the bottom row drained.
@@ -306,4 +306,155 @@ fn a_resumed_fluid_with_a_carried_order_steps_bit_for_bit_like_the_original() {
         );
         assert!(pressure_gap(&original.pressures(), &reordered.pressures()) <= 1e-8);
     }
+}
+
+/// The parts of `network` as [`Fluid::refill_network_tracked`] takes them, with the
+/// conduits' pore pairs and lengths overridden by `edit` (to build bad parts).
+fn refill(
+    fluid: &mut Fluid,
+    network: &Network,
+    w: Vec<f64>,
+    previous: &[usize],
+    areas: Option<&[f64]>,
+    drained: Option<&[bool]>,
+    edit: impl Fn(usize, Conduit) -> Conduit,
+) -> poredem_fluid::Result<poredem_fluid::PatternChange> {
+    let parts = NetworkParts {
+        areas: areas.unwrap_or(network.areas()),
+        centroids: network.centroids(),
+        conduits: || {
+            network
+                .conduits()
+                .iter()
+                .enumerate()
+                .map(|(k, &c)| edit(k, c))
+        },
+        drained: drained.unwrap_or(network.drained()),
+    };
+    fluid.refill_network_tracked(parts, w, previous)
+}
+
+#[test]
+fn a_network_refilled_in_place_steps_bit_for_bit_like_a_replaced_one_and_bad_parts_change_nothing()
+{
+    let mut rng = Rng::new(11);
+    let network = start(&mut rng);
+    let mut replaced = fluid_on(network.clone());
+    let mut refilled = fluid_on(network);
+    let bits = |f: &Fluid| {
+        let mut b: Vec<u64> = f.pressures().iter().map(|u| u.to_bits()).collect();
+        b.extend(f.fluid_content().iter().map(|w| w.to_bits()));
+        b.push(f.boundary_outflow().to_bits());
+        b
+    };
+    for step in 0..40 {
+        let (next, previous, transfer) = change(replaced.network(), &mut rng);
+        let w = transfer.apply(replaced.fluid_content());
+        let a = replaced
+            .replace_network_tracked(next.clone(), w, None, &previous)
+            .unwrap();
+        let w = transfer.apply(refilled.fluid_content());
+        let b = refill(&mut refilled, &next, w, &previous, None, None, |_, c| c).unwrap();
+        assert_eq!(a, b, "step {step}");
+        assert_eq!(replaced.network(), refilled.network(), "step {step}");
+        squeeze(&mut [&mut replaced, &mut refilled], &mut rng);
+        replaced.step(DT).unwrap();
+        refilled.step(DT).unwrap();
+        assert_eq!(bits(&replaced), bits(&refilled), "step {step}");
+    }
+    assert_eq!(replaced.amd_orderings(), refilled.amd_orderings());
+    assert_eq!(
+        replaced.numeric_factorisations(),
+        refilled.numeric_factorisations()
+    );
+
+    // Each bad part is refused with the error naming it, and the fluid is as it was.
+    let (next, previous, transfer) = change(refilled.network(), &mut rng);
+    let w = transfer.apply(refilled.fluid_content());
+    let n = next.n_pores();
+    let before = serde_json::to_string(&refilled).unwrap();
+    let mut nan_area = next.areas().to_vec();
+    nan_area[n / 2] = f64::NAN;
+    let short_mask = vec![false; n - 1];
+    type Case<'a> = (
+        &'a str,
+        Option<&'a [f64]>,
+        Option<&'a [bool]>,
+        Vec<f64>,
+        &'a [usize],
+        fn(usize, Conduit) -> Conduit,
+    );
+    let cases: [Case<'_>; 6] = [
+        (
+            "NaN area",
+            Some(&nan_area),
+            None,
+            w.clone(),
+            &previous,
+            |_, c| c,
+        ),
+        (
+            "short drained mask",
+            None,
+            Some(&short_mask),
+            w.clone(),
+            &previous,
+            |_, c| c,
+        ),
+        (
+            "contents of the wrong length",
+            None,
+            None,
+            w[1..].to_vec(),
+            &previous,
+            |_, c| c,
+        ),
+        (
+            "predecessors of the wrong length",
+            None,
+            None,
+            w.clone(),
+            &previous[1..],
+            |_, c| c,
+        ),
+        (
+            "a conduit to a pore that is not there",
+            None,
+            None,
+            w.clone(),
+            &previous,
+            |k, c| {
+                if k == 3 {
+                    Conduit {
+                        pores: [c.pores[0], usize::MAX / 2],
+                        ..c
+                    }
+                } else {
+                    c
+                }
+            },
+        ),
+        (
+            "a conduit of zero length",
+            None,
+            None,
+            w.clone(),
+            &previous,
+            |k, c| {
+                if k == 7 {
+                    Conduit { length: 0.0, ..c }
+                } else {
+                    c
+                }
+            },
+        ),
+    ];
+    for (what, areas, drained, w, previous, edit) in cases {
+        let err = refill(&mut refilled, &next, w, previous, areas, drained, edit).expect_err(what);
+        let text = err.to_string();
+        eprintln!("{what}: {text}");
+        assert_eq!(serde_json::to_string(&refilled).unwrap(), before, "{what}");
+    }
+    // And the good parts are still taken afterwards.
+    refill(&mut refilled, &next, w, &previous, None, None, |_, c| c).unwrap();
 }

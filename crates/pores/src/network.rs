@@ -244,6 +244,22 @@ pub(crate) fn reserve_eighth<T>(v: &mut Vec<T>, additional: usize) {
     }
 }
 
+/// The particles of an update: borrowed from the caller, or written into the network's
+/// spare buffer ([`PoreNetwork::update_filling`]).
+enum NewPoses<'a> {
+    Given(&'a [Ellipse]),
+    Filled(Vec<Ellipse>),
+}
+
+impl NewPoses<'_> {
+    fn as_slice(&self) -> &[Ellipse] {
+        match self {
+            NewPoses::Given(particles) => particles,
+            NewPoses::Filled(particles) => particles,
+        }
+    }
+}
+
 /// Where the last [`PoreNetwork::update`] spent its wall-clock time.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct UpdateTimes {
@@ -640,6 +656,66 @@ impl PoreNetwork {
         appeared: &[[Body; 2]],
         vanished: &[[Body; 2]],
     ) -> Result<crate::Churn, PoreError> {
+        self.update_poses(NewPoses::Given(particles), ring, appeared, vanished)
+    }
+
+    /// [`PoreNetwork::update`] with the new particles written by `fill` (into an empty
+    /// vector, one [`Ellipse`] per particle in order) instead of given as a slice. The
+    /// vector is the network's own buffer of the poses before the last update, which is
+    /// needed only inside an update, so the caller keeps no copy of the particles of its
+    /// own: 40 bytes per particle less (0.37 MB on 10,000 discs). Same result, same
+    /// errors, and on an input error the network is as unchanged as after `update`'s.
+    ///
+    /// # Errors
+    /// As [`PoreNetwork::update`].
+    pub fn update_filling(
+        &mut self,
+        fill: impl FnOnce(&mut Vec<Ellipse>),
+        ring: &[DVec2],
+        appeared: &[[Body; 2]],
+        vanished: &[[Body; 2]],
+    ) -> Result<crate::Churn, PoreError> {
+        let mut filled = std::mem::take(&mut self.prev_particles);
+        filled.clear();
+        fill(&mut filled);
+        self.update_poses(NewPoses::Filled(filled), ring, appeared, vanished)
+    }
+
+    fn update_poses(
+        &mut self,
+        poses: NewPoses<'_>,
+        ring: &[DVec2],
+        appeared: &[[Body; 2]],
+        vanished: &[[Body; 2]],
+    ) -> Result<crate::Churn, PoreError> {
+        let particles = poses.as_slice();
+        let checked = self.check_update(particles, ring, appeared, vanished);
+        let particles = match (checked, poses) {
+            (Ok(()), poses) => poses,
+            (Err(e), poses) => {
+                if let NewPoses::Filled(buffer) = poses {
+                    // Only scratch until the next update: its contents do not matter.
+                    self.prev_particles = buffer;
+                }
+                return Err(e);
+            }
+        };
+        let start = std::time::Instant::now();
+        self.poisoned = true;
+        self.apply_update(particles, ring)?;
+        self.poisoned = false;
+        self.scratch.times.total += start.elapsed();
+        Ok(*self.transition.churn())
+    }
+
+    /// The input checks of an update, which leave the network unchanged.
+    fn check_update(
+        &mut self,
+        particles: &[Ellipse],
+        ring: &[DVec2],
+        appeared: &[[Body; 2]],
+        vanished: &[[Body; 2]],
+    ) -> Result<(), PoreError> {
         let start = std::time::Instant::now();
         self.scratch.times = UpdateTimes::default();
         if self.poisoned {
@@ -662,11 +738,8 @@ impl PoreNetwork {
         check_particles(particles)?;
         check_ring(ring)?;
         self.validate_changes(appeared, vanished)?;
-        self.poisoned = true;
-        self.apply_update(particles, ring)?;
-        self.poisoned = false;
         self.scratch.times.total = start.elapsed();
-        Ok(*self.transition.churn())
+        Ok(())
     }
 
     /// Where the last [`PoreNetwork::update`] spent its time: the geometry pass (crossing
@@ -740,9 +813,16 @@ impl PoreNetwork {
     }
 
     /// The update proper, after validation.
-    fn apply_update(&mut self, particles: &[Ellipse], ring: &[DVec2]) -> Result<(), PoreError> {
-        std::mem::swap(&mut self.particles, &mut self.prev_particles);
-        self.particles.copy_from_slice(particles);
+    fn apply_update(&mut self, particles: NewPoses<'_>, ring: &[DVec2]) -> Result<(), PoreError> {
+        match particles {
+            NewPoses::Given(particles) => {
+                std::mem::swap(&mut self.particles, &mut self.prev_particles);
+                self.particles.copy_from_slice(particles);
+            }
+            NewPoses::Filled(particles) => {
+                self.prev_particles = std::mem::replace(&mut self.particles, particles);
+            }
+        }
         std::mem::swap(&mut self.ring, &mut self.prev_ring);
         self.ring.copy_from_slice(ring);
         std::mem::swap(&mut self.cross, &mut self.prev_cross);

@@ -245,3 +245,78 @@ fn area_identity_holds_across_many_chunks_and_for_a_face_longer_than_a_chunk() {
         "area {area} against {expected}"
     );
 }
+
+/// The groups of the last update as comparable data: per new pore its source, and per
+/// listed group its old and new pores and the fluid weights of its new ones.
+fn transition_key(t: &Transition) -> String {
+    let sources: Vec<String> = (0..t.n_new_pores())
+        .map(|j| format!("{:?}", t.source_of(j)))
+        .collect();
+    let groups: Vec<String> = (0..t.n_listed_groups())
+        .map(|g| format!("{:?}", t.listed_group(g)))
+        .collect();
+    format!("{sources:?} {groups:?} {:?}", t.churn())
+}
+
+#[test]
+fn an_update_filling_the_networks_own_buffer_equals_an_update_from_a_slice_and_bad_poses_change_nothing()
+ {
+    for (kind, seed) in [(0u8, 21u64), (2, 22)] {
+        let mut packing = generate(&spec(kind, 100, 0.1, seed));
+        let mut given = build(&packing);
+        let mut filled = build(&packing);
+        let mut motion = common::QuasiStatic::new(seed);
+        let mut steps = 0;
+        for step in 0..150 {
+            let Some(next) = motion.next(&packing) else {
+                continue;
+            };
+            let (appeared, vanished) = common::contact_changes(&packing.contacts, &next.contacts);
+            if step % 10 == 3 {
+                // A NaN pose is refused before anything changes.
+                let err = filled
+                    .update_filling(
+                        |buffer| {
+                            buffer.extend_from_slice(&next.particles);
+                            let p = buffer[7];
+                            buffer[7] = p.with_pose(glam::DVec2::new(f64::NAN, 0.0), p.angle());
+                        },
+                        &next.ring,
+                        &appeared,
+                        &vanished,
+                    )
+                    .unwrap_err();
+                assert!(
+                    matches!(
+                        err,
+                        poredem_pores::PoreError::InvalidParticle { particle: 7, .. }
+                    ),
+                    "{err}"
+                );
+                common::assert_same_network(&filled, &given, 1.0, 0.0);
+            }
+            let a = given
+                .update(&next.particles, &next.ring, &appeared, &vanished)
+                .unwrap();
+            let b = filled
+                .update_filling(
+                    |buffer| buffer.extend_from_slice(&next.particles),
+                    &next.ring,
+                    &appeared,
+                    &vanished,
+                )
+                .unwrap();
+            assert_eq!(a, b, "step {step}");
+            assert_eq!(filled.particles(), &next.particles[..], "step {step}");
+            common::assert_same_network(&filled, &given, 1.0, 0.0);
+            assert_eq!(
+                transition_key(filled.transition()),
+                transition_key(given.transition()),
+                "step {step}"
+            );
+            packing = next;
+            steps += 1;
+        }
+        assert!(steps > 100, "{steps} steps");
+    }
+}
