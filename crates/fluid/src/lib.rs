@@ -55,6 +55,10 @@
 //!   [`Fluid::update_geometry`] and across [`Fluid::replace_network`] with an equal
 //!   pattern ([`PatternChange`] says which happened); with the default solver so is the
 //!   last numeric factor, as a preconditioner, and it is serialized with the state.
+//! - A network replacement checks everything first and then changes the state, so on
+//!   error the fluid is unchanged. [`Fluid::refill_network_tracked`] takes the new
+//!   network as borrowed [`NetworkParts`] and copies them over the old network's
+//!   buffers; the old and the new network never live at once.
 //!
 //! ## Example
 //! ```

@@ -21,7 +21,9 @@
 //! 2. every DEM step (or every N), [`PoreNetwork::update`] with the new poses and the
 //!    contacts that appeared and vanished since the last call: it re-traces only the
 //!    faces through the bodies of changed contacts, recomputes every area, and builds the
-//!    [`Transition`] by the arc rule, with work proportional to what changed;
+//!    [`Transition`] by the arc rule, with work proportional to what changed
+//!    ([`PoreNetwork::update_filling`] is the same with the poses written straight into
+//!    the network's spare buffer, so the caller keeps no copy of them);
 //! 3. [`PoreNetwork::transfer_fluid`] maps the fluid contents `w` to the new pores,
 //!    conserving `Σ w` to rounding; [`PoreNetwork::churn`] counts the step's unchanged,
 //!    reshaped, split, merged and regrouped groups.
