@@ -390,10 +390,14 @@ impl ContactSet {
     }
 
     /// An empty buffer for the next candidate list (see [`ContactSet::set_candidates`]),
-    /// with the capacity of an earlier one.
+    /// with the capacity of an earlier one, and room for the current list's length and
+    /// an eighth more: the next list is about as long, and filling it from empty (after a
+    /// checkpoint, which does not keep the spare) or past a short capacity would double
+    /// it.
     pub(crate) fn take_candidate_buffer(&mut self) -> Vec<[u32; 2]> {
         let mut buffer = std::mem::take(&mut self.spare_pairs);
         buffer.clear();
+        reserve_fitted(&mut buffer, self.pairs.len());
         buffer
     }
 

@@ -938,10 +938,15 @@ impl<B: Boundary> Simulation<B> {
                 short_walls.push(k as u32);
             }
         }
+        // Room for every body up front: pushing the walls after the particles would
+        // otherwise double the capacity (and the references', which swap with these).
+        let bodies = n + walls.segment_count();
         self.scratch_centres.clear();
+        self.scratch_centres.reserve_exact(bodies);
         self.scratch_centres
             .extend_from_slice(self.particles.centres());
         self.scratch_radii.clear();
+        self.scratch_radii.reserve_exact(bodies);
         self.scratch_radii
             .extend_from_slice(self.particles.semi_major());
         for &k in &short_walls {
@@ -949,27 +954,21 @@ impl<B: Boundary> Simulation<B> {
             self.scratch_centres.push(s.centre());
             self.scratch_radii.push(s.a());
         }
-        self.broad_phase
-            .rebuild(&self.scratch_centres, &self.scratch_radii);
         let n32 = n as u32;
-        // Into the buffer of the list before the last one: a rebuild allocates nothing.
+        // Into the buffer of the list before the last one, so a rebuild allocates nothing
+        // once the count settles; the broad phase keeps no copy of the list or of the
+        // references (this simulation has its own, `reference_centres`).
         let mut pairs = self.contacts.take_candidate_buffer();
-        let candidates = self.broad_phase.candidate_pairs();
-        crate::contacts::reserve_fitted(&mut pairs, candidates.len());
-        pairs.extend(
-            candidates
-                .iter()
-                .copied()
-                .filter(|&[i, _]| i < n32)
-                .map(|[i, j]| {
-                    if j < n32 {
-                        [i, j]
-                    } else {
-                        // Short walls keep their order, so the list stays sorted.
-                        [i, n32 + short_walls[(j - n32) as usize]]
-                    }
-                }),
-        );
+        self.broad_phase
+            .rebuild_into(&self.scratch_centres, &self.scratch_radii, &mut pairs);
+        // Wall–wall pairs go; the grid's wall numbers become the walls' own. Short walls
+        // keep their order, so the list stays sorted.
+        pairs.retain(|&[i, _]| i < n32);
+        for pair in &mut pairs {
+            if pair[1] >= n32 {
+                pair[1] = n32 + short_walls[(pair[1] - n32) as usize];
+            }
+        }
         if !self.long_walls.is_empty() {
             let skin = self.params.verlet_skin;
             let centres = self.particles.centres();

@@ -56,6 +56,7 @@ use crate::error::{FluidError, Result, require_len, require_positive};
 use crate::network::{Conduit, Network, NetworkParts};
 use crate::system::{
     CgWork, EliminationOrder, Pattern, SpdSystem, clear_fitted, free_row, parallelism,
+    resize_fitted,
 };
 
 /// Physical parameters of the pore fluid and the slice.
@@ -434,8 +435,8 @@ impl Fluid {
         };
         // Warm start from the current pressures.
         self.refresh_warm_start();
-        self.work_rhs.resize(n_free, 0.0);
-        self.work_storage.resize(n_free, 0.0);
+        resize_fitted(&mut self.work_rhs, n_free, 0.0);
+        resize_fitted(&mut self.work_storage, n_free, 0.0);
         change
     }
 
@@ -519,9 +520,10 @@ impl Fluid {
 
     fn refresh_warm_start(&mut self) {
         if let Some(system) = &self.system {
-            // Refilled in place: its old buffer is the right size more often than not.
+            // Refilled in place, with the fitted headroom (`extend` alone would double a
+            // capacity that falls short).
             let mut values = std::mem::take(&mut self.work_u);
-            values.clear();
+            clear_fitted(&mut values, system.pattern().n());
             values.extend(
                 system
                     .pattern()
@@ -813,7 +815,8 @@ impl Fluid {
                 max_iterations,
             } => {
                 let converged = system.has_factor() && {
-                    self.work_x.clone_from(&self.work_u);
+                    clear_fitted(&mut self.work_x, self.work_u.len());
+                    self.work_x.extend_from_slice(&self.work_u);
                     let outcome = system.solve_pcg(
                         &self.work_rhs,
                         &mut self.work_x,

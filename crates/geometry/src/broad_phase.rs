@@ -132,14 +132,42 @@ impl BroadPhase {
     /// If `radii` and `centres` differ in length.
     pub fn rebuild(&mut self, centres: &[DVec2], radii: &[f64]) {
         assert_eq!(centres.len(), radii.len(), "one bounding radius per body");
-        self.rebuilds += 1;
         self.reference_centres.clear();
         self.reference_centres.extend_from_slice(centres);
         self.reference_radii.clear();
         self.reference_radii.extend_from_slice(radii);
-        self.pairs.clear();
+        let mut pairs = std::mem::take(&mut self.pairs);
+        self.search(centres, radii, &mut pairs);
+        self.pairs = pairs;
+    }
+
+    /// The grid search of [`BroadPhase::rebuild`] alone, for a caller that keeps its own
+    /// references and staleness check (the DEM does): the candidate pairs go into `pairs`
+    /// (emptied first; the same list, `[i, j]` with `i < j`, sorted), and the broad phase
+    /// keeps neither them nor the references. So afterwards
+    /// [`BroadPhase::candidate_pairs`] is empty and [`BroadPhase::needs_rebuild`] is true.
+    /// Counts as a rebuild. This saves a copy of the references and of the candidate list
+    /// (about 0.4 MB on 10,000 discs).
+    ///
+    /// # Panics
+    /// If `radii` and `centres` differ in length.
+    pub fn rebuild_into(&mut self, centres: &[DVec2], radii: &[f64], pairs: &mut Vec<[u32; 2]>) {
+        assert_eq!(centres.len(), radii.len(), "one bounding radius per body");
+        // Dropped, not cleared: their buffers would stay allocated for nothing.
+        self.reference_centres = Vec::new();
+        self.reference_radii = Vec::new();
+        self.pairs = Vec::new();
+        self.search(centres, radii, pairs);
+    }
+
+    /// The candidate pairs of bodies at `centres` with bounding radii `radii` into
+    /// `pairs`, sorted, with at most a quarter of headroom left in its capacity.
+    fn search(&mut self, centres: &[DVec2], radii: &[f64], pairs: &mut Vec<[u32; 2]>) {
+        self.rebuilds += 1;
+        pairs.clear();
         let n = centres.len();
         if n < 2 {
+            trim(pairs);
             return;
         }
         let max_radius = radii.iter().copied().fold(0.0_f64, f64::max);
@@ -181,6 +209,7 @@ impl BroadPhase {
 
         // Counting sort of bodies by cell (row-major), stable in body index.
         self.cell_of_body.clear();
+        self.cell_of_body.reserve_exact(n);
         self.cell_start.clear();
         self.cell_start.resize(nx * ny + 1, 0);
         for c in centres {
@@ -213,7 +242,7 @@ impl BroadPhase {
                     let mut test = |j: u32| {
                         let reach = ri + radii[j as usize] + skin;
                         if ci.distance_squared(centres[j as usize]) < reach * reach {
-                            self.pairs.push(if i < j { [i, j] } else { [j, i] });
+                            pairs.push(if i < j { [i, j] } else { [j, i] });
                         }
                     };
                     for &j in &home_bodies[k + 1..] {
@@ -235,7 +264,17 @@ impl BroadPhase {
                 }
             }
         }
-        self.pairs.sort_unstable();
+        pairs.sort_unstable();
+        trim(pairs);
+    }
+}
+
+/// The pushes of a search double the capacity when the count passes it: keep an eighth of
+/// headroom rather than up to half the list unused until the next rebuild.
+fn trim(pairs: &mut Vec<[u32; 2]>) {
+    let len = pairs.len();
+    if pairs.capacity() > len + len / 4 {
+        pairs.shrink_to(len + len / 8);
     }
 }
 

@@ -22,6 +22,30 @@ proptest! {
     }
 
     #[test]
+    fn the_search_into_a_callers_list_gives_the_same_pairs_and_keeps_no_copy(
+        list in bodies(),
+        skin in 0.01..0.5f64,
+        stale in prop::collection::vec((0u32..50, 50u32..100), 0..2000),
+    ) {
+        let centres: Vec<DVec2> = list.iter().map(|b| DVec2::new(b.0, b.1)).collect();
+        let radii: Vec<f64> = list.iter().map(|b| b.2).collect();
+        let mut grid = BroadPhase::new(skin).unwrap();
+        grid.rebuild(&centres, &radii);
+        let expected = grid.candidate_pairs().to_vec();
+        // A caller's buffer that held an older, possibly much longer, list.
+        let mut pairs: Vec<[u32; 2]> = stale.iter().map(|&(i, j)| [i, j]).collect();
+        grid.rebuild_into(&centres, &radii, &mut pairs);
+        prop_assert_eq!(&pairs, &expected);
+        prop_assert!(pairs.capacity() <= pairs.len() + pairs.len() / 4);
+        prop_assert!(grid.candidate_pairs().is_empty());
+        prop_assert_eq!(grid.rebuilds(), 2);
+        // No references kept: the broad phase's own check asks for a rebuild.
+        if !centres.is_empty() {
+            prop_assert!(grid.needs_rebuild(&centres, &radii));
+        }
+    }
+
+    #[test]
     fn overlapping_pairs_stay_listed_until_a_rebuild_is_due(
         list in bodies(),
         moves in prop::collection::vec((-1.0..1.0f64, -1.0..1.0f64), 300),
