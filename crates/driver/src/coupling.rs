@@ -776,6 +776,11 @@ fn transfer_to_fluid(
         // carry its elimination order over instead of reordering from scratch.
         network.transition().predecessors_into(predecessors);
         previous_pore.clear();
+        // An eighth of headroom: `extend` would double a capacity that falls short.
+        let n = predecessors.len();
+        if n > previous_pore.capacity() {
+            previous_pore.reserve_exact(n + n / 8);
+        }
         previous_pore.extend(predecessors.iter().map(|&p| {
             if p == u32::MAX {
                 usize::MAX
