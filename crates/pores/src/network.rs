@@ -688,21 +688,16 @@ impl PoreNetwork {
         appeared: &[[Body; 2]],
         vanished: &[[Body; 2]],
     ) -> Result<crate::Churn, PoreError> {
-        let particles = poses.as_slice();
-        let checked = self.check_update(particles, ring, appeared, vanished);
-        let particles = match (checked, poses) {
-            (Ok(()), poses) => poses,
-            (Err(e), poses) => {
-                if let NewPoses::Filled(buffer) = poses {
-                    // Only scratch until the next update: its contents do not matter.
-                    self.prev_particles = buffer;
-                }
-                return Err(e);
+        if let Err(e) = self.check_update(poses.as_slice(), ring, appeared, vanished) {
+            if let NewPoses::Filled(buffer) = poses {
+                // Only scratch until the next update: its contents do not matter.
+                self.prev_particles = buffer;
             }
-        };
+            return Err(e);
+        }
         let start = std::time::Instant::now();
         self.poisoned = true;
-        self.apply_update(particles, ring)?;
+        self.apply_update(poses, ring)?;
         self.poisoned = false;
         self.scratch.times.total += start.elapsed();
         Ok(*self.transition.churn())
