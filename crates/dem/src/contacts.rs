@@ -96,7 +96,9 @@ pub struct ContactView {
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub(crate) struct SlotState {
     tangential_force: f64,
-    /// Unit normal of the last exact evaluation (the warm start), zero if none.
+    /// Unit normal of the last evaluation, zero if none: the warm start of the ellipse
+    /// solver, and the normal of an active contact (every kind of pair writes it when it
+    /// is in contact, so the geometry need not keep a second copy).
     normal_hint: DVec2,
     active: bool,
     sliding: bool,
@@ -114,28 +116,19 @@ impl Default for SlotState {
 }
 
 /// Per-slot geometry of an active contact, written each step it is active (reporting,
-/// boundary stress); kept apart from [`SlotState`] so the hot loop reads less.
-#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
+/// boundary stress); kept apart from [`SlotState`] so the hot loop reads less. Its
+/// normal is the state's `normal_hint`.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct SlotGeometry {
-    normal: DVec2,
     point: DVec2,
     overlap: f64,
 }
 
-impl Default for SlotGeometry {
-    fn default() -> Self {
-        Self {
-            normal: DVec2::X,
-            point: DVec2::ZERO,
-            overlap: 0.0,
-        }
-    }
-}
-
+/// Per-slot load of an active contact, kept for the second body's gather and for
+/// reporting. The first body's torque is summed as the slot is evaluated and not kept.
 #[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct SlotLoad {
     force: DVec2,
-    torque_a: f64,
     torque_b: f64,
 }
 
@@ -279,7 +272,7 @@ impl ContactSet {
         let g = &self.geometry[slot];
         ContactView {
             pair: self.pair_of(slot),
-            normal: g.normal,
+            normal: s.normal_hint,
             point: g.point,
             overlap: g.overlap,
             normal_force: self.normal_stiffness * g.overlap,
@@ -753,7 +746,7 @@ fn evaluate_block<const BONDED: bool>(
         for k in run {
             let (state, load) = (&mut states[k], &mut loads[k]);
             let was_active = state.active;
-            evaluate_slot::<BONDED>(pairs[k], n, state, &mut geometry[k], load, ctx);
+            let torque_a = evaluate_slot::<BONDED>(pairs[k], n, state, &mut geometry[k], load, ctx);
             if state.active != was_active {
                 let slot = (base + k) as u32;
                 if state.active {
@@ -763,7 +756,7 @@ fn evaluate_block<const BONDED: bool>(
                 }
             }
             sum_force -= load.force;
-            sum_torque += load.torque_a;
+            sum_torque += torque_a;
         }
         *f = sum_force;
         *t = sum_torque;
@@ -826,6 +819,7 @@ fn pair_kinematics<const BONDED: bool>(
             let dist = dist2.sqrt();
             let normal = if dist > 0.0 { d / dist } else { DVec2::X };
             let lever_a = (0.5 * (dist + p.a[i] - p.a[j])) * normal;
+            state.normal_hint = normal;
             (normal, reach - dist, lever_a, lever_a - d)
         } else {
             // Ellipses: trigonometry-free Newton from last step's normal, with the
@@ -913,8 +907,9 @@ fn pair_kinematics<const BONDED: bool>(
     }
 }
 
-/// Evaluate one slot: narrow phase, lifecycle, force law. See the module docs; `BONDED`
-/// is the bond law (no cap, no separation).
+/// Evaluate one slot: narrow phase, lifecycle, force law; returns the torque on the
+/// first body (zero out of contact). See the module docs; `BONDED` is the bond law (no
+/// cap, no separation).
 #[inline]
 fn evaluate_slot<const BONDED: bool>(
     pair: [u32; 2],
@@ -923,7 +918,7 @@ fn evaluate_slot<const BONDED: bool>(
     geometry: &mut SlotGeometry,
     load: &mut SlotLoad,
     ctx: &ForceContext<'_>,
-) {
+) -> f64 {
     let Some(k) = pair_kinematics::<BONDED>(pair, particle_count, state, ctx) else {
         if state.active {
             state.active = false;
@@ -932,7 +927,7 @@ fn evaluate_slot<const BONDED: bool>(
             geometry.overlap = 0.0;
             *load = SlotLoad::default();
         }
-        return;
+        return 0.0;
     };
     let law = &ctx.contact;
     let (kn, ks) = (law.normal_stiffness, law.tangential_stiffness());
@@ -988,19 +983,18 @@ fn evaluate_slot<const BONDED: bool>(
         sliding: !BONDED && sliding,
     };
     *geometry = SlotGeometry {
-        normal: k.normal,
         point: k.point,
         overlap: k.overlap,
     };
     *load = SlotLoad {
         force,
-        torque_a: -k.lever_a.perp_dot(force),
         torque_b: if k.wall {
             0.0
         } else {
             k.lever_b.perp_dot(force)
         },
     };
+    -k.lever_a.perp_dot(force)
 }
 
 /// Room for `n` entries in `v`: when it must grow, to `n` and an eighth more, exactly, not
@@ -1024,7 +1018,7 @@ mod tests {
             set.states[slot].tangential_force = f64::from(100 * pair[0] + pair[1]);
             set.states[slot].active = active(pair);
             set.geometry[slot].overlap = f64::from(pair[1]);
-            set.loads[slot].torque_a = f64::from(pair[0]);
+            set.loads[slot].torque_b = f64::from(pair[0]);
         }
         set
     }
@@ -1063,12 +1057,12 @@ mod tests {
                 );
                 assert!(set.states[slot].active);
                 assert_eq!(set.geometry[slot].overlap, f64::from(pair[1]));
-                assert_eq!(set.loads[slot].torque_a, f64::from(pair[0]));
+                assert_eq!(set.loads[slot].torque_b, f64::from(pair[0]));
             } else {
                 assert_eq!(set.states[slot].tangential_force, 0.0, "{pair:?}");
                 assert!(!set.states[slot].active);
                 assert_eq!(set.geometry[slot].overlap, 0.0);
-                assert_eq!(set.loads[slot].torque_a, 0.0);
+                assert_eq!(set.loads[slot].torque_b, 0.0);
             }
         }
         assert_eq!(set.active_count, 5);

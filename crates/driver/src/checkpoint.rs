@@ -31,8 +31,9 @@ const MAX_KIND_LEN: usize = 256;
 /// coupling without its copy of the exposed arcs, which the load plan now rebuilds every
 /// step, and the sample config with the moist-tamping recompaction keys; 6: the sample
 /// config's recompaction phase in wave-crossing times instead of steps; 7: the servo
-/// settings with their anti-wind-up rule).
-pub const FORMAT_VERSION: u32 = 7;
+/// settings with their anti-wind-up rule; 8: the DEM's contact slots without the
+/// geometry's copy of the normal and without the first body's torque).
+pub const FORMAT_VERSION: u32 = 8;
 
 /// Write `state` of kind `kind` to `path` atomically.
 ///
