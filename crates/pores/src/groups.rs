@@ -91,36 +91,37 @@ pub(crate) struct Arc {
     pub length: f64,
 }
 
-/// The geometry of one step, enough to turn visits into arcs.
+/// The geometry of one step, enough to turn visits into arcs (with each walk's crossing
+/// points of that step).
 #[derive(Clone, Copy)]
 pub(crate) struct StepGeometry<'a> {
     pub space: NodeSpace,
     pub particles: &'a [Ellipse],
     pub ring: &'a [DVec2],
-    pub cross: &'a [DVec2],
     pub he_to: &'a [u32],
 }
 
 impl StepGeometry<'_> {
     /// Append the exposed arcs of the visits of `walk` at bodies `at` accepts, owned by
-    /// `pore`.
+    /// `pore`; `points[k]` is the crossing point X(`walk[k]`) of this step.
     pub fn walk_arcs(
         &self,
         walk: &[u32],
+        points: &[DVec2],
         pore: u32,
         at: &impl Fn(u32) -> bool,
         out: &mut Vec<Arc>,
     ) {
         let n = walk.len();
+        debug_assert_eq!(points.len(), n);
         let n_ring = self.ring.len();
         for i in 0..n {
-            let h_in = walk[(i + n - 1) % n];
             let h_out = walk[i];
             let node = self.he_to[(h_out ^ 1) as usize];
             if !at(node) {
                 continue;
             }
-            let (entry, exit) = (self.cross[h_in as usize], self.cross[h_out as usize]);
+            let (entry, exit) = (points[(i + n - 1) % n], points[i]);
             if entry == exit {
                 continue;
             }
@@ -654,7 +655,6 @@ impl PoreNetwork {
             space: self.space,
             particles: &self.particles,
             ring: &self.ring,
-            cross: &self.cross,
             he_to: &self.he_to,
         }
     }
@@ -692,16 +692,29 @@ impl PoreNetwork {
             space: self.space,
             particles: &self.prev_particles,
             ring: &self.prev_ring,
-            cross: &self.prev_cross,
             he_to: &self.he_to,
         };
         let generation = self.scratch.generation;
         let touched = |node: u32| self.scratch.node_stamp[node as usize] == generation;
-        for &f in self.scratch.retired.iter().chain(&self.scratch.revived) {
+        // The previous step's points: a retired walk's pool entries still hold them, a
+        // revived walk's were copied before the crossing pass.
+        for &f in &self.scratch.retired {
             let pore = pair.old_pore_of_face(f);
             if pore != NONE {
                 let local = s.locals.old_pore(&pair, pore);
-                old_geometry.walk_arcs(faces.walk(f), local, &touched, &mut s.old_arcs);
+                let (walk, _, points) = faces.walk_tails_points(f);
+                old_geometry.walk_arcs(walk, points, local, &touched, &mut s.old_arcs);
+            }
+        }
+        let mut revived_points = &self.scratch.revived_points[..];
+        for &f in &self.scratch.revived {
+            let walk = faces.walk(f);
+            let points;
+            (points, revived_points) = revived_points.split_at(walk.len());
+            let pore = pair.old_pore_of_face(f);
+            if pore != NONE {
+                let local = s.locals.old_pore(&pair, pore);
+                old_geometry.walk_arcs(walk, points, local, &touched, &mut s.old_arcs);
             }
         }
         let new_geometry = self.geometry();
@@ -711,7 +724,8 @@ impl PoreNetwork {
                 continue;
             }
             let local = s.locals.new_pore(&pair, pore);
-            new_geometry.walk_arcs(faces.walk(f), local, &touched, &mut s.new_arcs);
+            let (walk, _, points) = faces.walk_tails_points(f);
+            new_geometry.walk_arcs(walk, points, local, &touched, &mut s.new_arcs);
             for &h in faces.walk(f) {
                 if touched(self.tail_node(h)) {
                     continue;
@@ -800,7 +814,8 @@ impl PoreNetwork {
                 } else {
                     locals.old_pore(pair, pore)
                 };
-                geometry.walk_arcs(faces.walk(f as u32), local, &|_| true, out);
+                let (walk, _, points) = faces.walk_tails_points(f as u32);
+                geometry.walk_arcs(walk, points, local, &|_| true, out);
             }
         }
         for &p in &self.floaters {

@@ -286,6 +286,11 @@ pub(crate) struct Scratch {
     pub created: Vec<u32>,
     /// Retired faces traced again unchanged (same slot); the arc rule still looks at them.
     pub revived: Vec<u32>,
+    /// The previous step's crossing points of the revived faces' walks, one walk after
+    /// the other in `revived` order: the crossing pass overwrites their pool entries, and
+    /// the arc rule reads them afterwards (within one update only).
+    #[serde(skip)]
+    pub revived_points: Vec<DVec2>,
     pub retrace: Vec<u32>,
     pub removed_edges: Vec<u32>,
     pub node_sweep: Vec<f64>,
@@ -380,8 +385,10 @@ pub struct PoreNetwork {
     pub(crate) he_to: Vec<u32>,
     pub(crate) he_slot: Vec<u32>,
     pub(crate) he_face: Vec<u32>,
+    /// Crossing point X(h) of every live half-edge at the current poses. The previous
+    /// step's points of the faces an update retires stay in their walks' pool entries
+    /// (`Faces::pool_point`) until the update ends, which is all the arc rule reads.
     pub(crate) cross: Vec<DVec2>,
-    pub(crate) prev_cross: Vec<DVec2>,
     pub(crate) edge_live: Vec<bool>,
     pub(crate) free_edges: Vec<u32>,
     pub(crate) rotation: Vec<Rotation>,
@@ -557,7 +564,6 @@ impl PoreNetwork {
             he_slot: Vec::new(),
             he_face: Vec::new(),
             cross: Vec::new(),
-            prev_cross: Vec::new(),
             edge_live: Vec::new(),
             free_edges: Vec::new(),
             rotation: vec![Rotation::new(); n_nodes],
@@ -628,7 +634,6 @@ impl PoreNetwork {
             v.reserve_exact(half_edges);
         }
         self.cross.reserve_exact(half_edges);
-        self.prev_cross.reserve_exact(half_edges);
     }
 
     /// Bring the network to the next step: new particle poses and ring vertices, and the
@@ -820,7 +825,6 @@ impl PoreNetwork {
         }
         std::mem::swap(&mut self.ring, &mut self.prev_ring);
         self.ring.copy_from_slice(ring);
-        std::mem::swap(&mut self.cross, &mut self.prev_cross);
         let generation = self.scratch.next_generation();
         if generation == 1 {
             // Stamps wrapped round (or the first update): clear the face stamps too.
@@ -892,6 +896,7 @@ impl PoreNetwork {
         // 4. Trace the faces through the retired half-edges again, then the geometry of
         //    every contact at the new poses (also written in walk order).
         self.retrace(generation)?;
+        self.keep_revived_points();
         let geometry = std::time::Instant::now();
         self.compute_crossings(true)?;
         // 5. Areas of every face; class changes of surviving faces become re-creations.

@@ -32,7 +32,6 @@ impl PoreNetwork {
                     self.he_slot.push(NONE);
                     self.he_face.push(NONE);
                     self.cross.push(glam::DVec2::ZERO);
-                    self.prev_cross.push(glam::DVec2::ZERO);
                     self.scratch.he_stamp.push(0);
                     self.scratch.he_old_face.push(NONE);
                 }
@@ -246,5 +245,18 @@ impl PoreNetwork {
         self.scratch.retired.retain(|&f| !faces.live[f as usize]);
         self.exterior = self.he_face[1];
         Ok(())
+    }
+
+    /// Copy the revived faces' crossing points of the previous step out of their pool
+    /// entries, which the next crossing pass overwrites (a revived face keeps its slot and
+    /// its walk's place in the pool). A retired face's entries need no copy: no live walk
+    /// points at them until the update releases the face.
+    pub(crate) fn keep_revived_points(&mut self) {
+        let mut points = std::mem::take(&mut self.scratch.revived_points);
+        points.clear();
+        for &f in &self.scratch.revived {
+            points.extend_from_slice(self.faces.walk_tails_points(f).2);
+        }
+        self.scratch.revived_points = points;
     }
 }
