@@ -32,7 +32,9 @@ const MAX_KIND_LEN: usize = 256;
 /// step, and the sample config with the moist-tamping recompaction keys; 6: the sample
 /// config's recompaction phase in wave-crossing times instead of steps; 7: the servo
 /// settings with their anti-wind-up rule; 8: the DEM's contact slots without the
-/// geometry's copy of the normal and without the first body's torque).
+/// geometry's copy of the normal and without the first body's torque, the pore network
+/// without its copies of the previous step's poses and crossing points, and the coupling
+/// without its emptied field for a copy of the particles).
 pub const FORMAT_VERSION: u32 = 8;
 
 /// Write `state` of kind `kind` to `path` atomically.

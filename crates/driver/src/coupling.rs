@@ -159,12 +159,6 @@ pub struct PoreFluidCoupling {
     bonds_in_network: Option<HashSet<ContactPair>>,
     // Scratch, reused every step.
     ring: Vec<DVec2>,
-    /// Always empty. The coupling once kept its own copy of the particles here; the pore
-    /// network is now filled in place ([`PoreNetwork::update_filling`]). The field keeps
-    /// the checkpoints' layout, and a checkpoint of an earlier build, which carries the
-    /// particles here, has them dropped at its first coupled step.
-    #[serde(rename = "shapes")]
-    retired_shapes: Vec<Ellipse>,
     appeared: Vec<[Body; 2]>,
     vanished: Vec<[Body; 2]>,
     /// The boundary polygon's segments in chain order (scratch, refilled every step).
@@ -290,7 +284,6 @@ impl PoreFluidCoupling {
             timers: CouplingTimers::default(),
             bonds_in_network,
             ring,
-            retired_shapes: Vec::new(),
             appeared: Vec::new(),
             vanished: Vec::new(),
             boundary_chain: Vec::new(),
@@ -327,9 +320,6 @@ impl PoreFluidCoupling {
         simulation: &mut Simulation<B>,
     ) -> Result<(), DriverError> {
         let start = Instant::now();
-        if !self.retired_shapes.is_empty() {
-            self.retired_shapes = Vec::new();
-        }
         let contacts = simulation.contacts();
         self.appeared.clear();
         self.appeared

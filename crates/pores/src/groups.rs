@@ -96,9 +96,33 @@ pub(crate) struct Arc {
 #[derive(Clone, Copy)]
 pub(crate) struct StepGeometry<'a> {
     pub space: NodeSpace,
-    pub particles: &'a [Ellipse],
+    pub particles: StepPoses<'a>,
     pub ring: &'a [DVec2],
     pub he_to: &'a [u32],
+}
+
+/// The particle poses of a [`StepGeometry`]: every particle's, or (for the previous step
+/// inside an update) those of the touched particles only, sorted by node, which are all
+/// the arc rule reads there.
+#[derive(Clone, Copy)]
+pub(crate) enum StepPoses<'a> {
+    All(&'a [Ellipse]),
+    Touched(&'a [(u32, Ellipse)]),
+}
+
+impl StepPoses<'_> {
+    #[inline]
+    fn get(&self, node: u32) -> &Ellipse {
+        match self {
+            StepPoses::All(particles) => &particles[node as usize],
+            StepPoses::Touched(poses) => {
+                let k = poses
+                    .binary_search_by_key(&node, |&(n, _)| n)
+                    .expect("the previous pose of every touched particle is kept");
+                &poses[k].1
+            }
+        }
+    }
 }
 
 impl StepGeometry<'_> {
@@ -141,7 +165,7 @@ impl StepGeometry<'_> {
                     });
                 }
             } else {
-                let body = &self.particles[node as usize];
+                let body = self.particles.get(node);
                 let length = clockwise_sweep(body, entry, exit);
                 if length > 0.0 {
                     out.push(Arc {
@@ -653,7 +677,7 @@ impl PoreNetwork {
     pub(crate) fn geometry(&self) -> StepGeometry<'_> {
         StepGeometry {
             space: self.space,
-            particles: &self.particles,
+            particles: StepPoses::All(&self.particles),
             ring: &self.ring,
             he_to: &self.he_to,
         }
@@ -690,7 +714,7 @@ impl PoreNetwork {
         // the old face of that half-edge, which is the arc rule there without geometry.
         let old_geometry = StepGeometry {
             space: self.space,
-            particles: &self.prev_particles,
+            particles: StepPoses::Touched(&self.scratch.touched_poses),
             ring: &self.prev_ring,
             he_to: &self.he_to,
         };

@@ -22,8 +22,8 @@
 //!    contacts that appeared and vanished since the last call: it re-traces only the
 //!    faces through the bodies of changed contacts, recomputes every area, and builds the
 //!    [`Transition`] by the arc rule, with work proportional to what changed
-//!    ([`PoreNetwork::update_filling`] is the same with the poses written straight into
-//!    the network's spare buffer, so the caller keeps no copy of them);
+//!    ([`PoreNetwork::update_filling`] is the same with the poses written straight over
+//!    the network's own, so no second copy of them exists);
 //! 3. [`PoreNetwork::transfer_fluid`] maps the fluid contents `w` to the new pores,
 //!    conserving `Σ w` to rounding; [`PoreNetwork::churn`] counts the step's unchanged,
 //!    reshaped, split, merged and regrouped groups.

@@ -244,20 +244,11 @@ pub(crate) fn reserve_eighth<T>(v: &mut Vec<T>, additional: usize) {
     }
 }
 
-/// The particles of an update: borrowed from the caller, or written into the network's
-/// spare buffer ([`PoreNetwork::update_filling`]).
+/// The particles of an update: borrowed from the caller, or already written over the
+/// network's own ([`PoreNetwork::update_filling`]).
 enum NewPoses<'a> {
     Given(&'a [Ellipse]),
-    Filled(Vec<Ellipse>),
-}
-
-impl NewPoses<'_> {
-    fn as_slice(&self) -> &[Ellipse] {
-        match self {
-            NewPoses::Given(particles) => particles,
-            NewPoses::Filled(particles) => particles,
-        }
-    }
+    InPlace,
 }
 
 /// Where the last [`PoreNetwork::update`] spent its wall-clock time.
@@ -291,6 +282,10 @@ pub(crate) struct Scratch {
     /// the arc rule reads them afterwards (within one update only).
     #[serde(skip)]
     pub revived_points: Vec<DVec2>,
+    /// The poses before this update of the particles whose rotation it changes (the
+    /// touched ones), sorted by node: all of the previous poses that the arc rule reads.
+    #[serde(skip)]
+    pub touched_poses: Vec<(u32, Ellipse)>,
     pub retrace: Vec<u32>,
     pub removed_edges: Vec<u32>,
     pub node_sweep: Vec<f64>,
@@ -379,7 +374,6 @@ pub struct PoreNetwork {
     pub(crate) space: NodeSpace,
     pub(crate) particles: Vec<Ellipse>,
     pub(crate) ring: Vec<DVec2>,
-    pub(crate) prev_particles: Vec<Ellipse>,
     pub(crate) prev_ring: Vec<DVec2>,
     // Half-edges: edge e owns half-edges 2e (lower node → higher node) and 2e + 1.
     pub(crate) he_to: Vec<u32>,
@@ -558,7 +552,6 @@ impl PoreNetwork {
             space,
             particles: particles.to_vec(),
             ring: ring.to_vec(),
-            prev_particles: particles.to_vec(),
             prev_ring: ring.to_vec(),
             he_to: Vec::new(),
             he_slot: Vec::new(),
@@ -661,15 +654,21 @@ impl PoreNetwork {
         appeared: &[[Body; 2]],
         vanished: &[[Body; 2]],
     ) -> Result<crate::Churn, PoreError> {
-        self.update_poses(NewPoses::Given(particles), ring, appeared, vanished)
+        self.check_update(Some(particles), ring, appeared, vanished)?;
+        self.keep_touched_poses();
+        self.poisoned = true;
+        self.apply_checked_update(NewPoses::Given(particles), ring)
     }
 
-    /// [`PoreNetwork::update`] with the new particles written by `fill` (into an empty
-    /// vector, one [`Ellipse`] per particle in order) instead of given as a slice. The
-    /// vector is the network's own buffer of the poses before the last update, which is
-    /// needed only inside an update, so the caller keeps no copy of the particles of its
-    /// own: 40 bytes per particle less (0.37 MB on 10,000 discs). Same result, same
-    /// errors, and on an input error the network is as unchanged as after `update`'s.
+    /// [`PoreNetwork::update`] with the new particles written by `fill` over the
+    /// network's own (into its emptied vector, one [`Ellipse`] per particle in order)
+    /// instead of given as a slice, so that neither the caller nor the network keeps a
+    /// second copy of the particles (40 bytes per particle, 0.37 MB on 10,000 discs). Same
+    /// result and same errors as `update`. The ring and the changed contacts are checked
+    /// before `fill` runs, and an error there leaves the network unchanged. A wrong count
+    /// or an invalid pose from `fill` is found after it has overwritten the old poses, so
+    /// it leaves the network unusable, as a geometric error does
+    /// ([`PoreError::NeedsRebuild`] on the next call).
     ///
     /// # Errors
     /// As [`PoreNetwork::update`].
@@ -680,38 +679,71 @@ impl PoreNetwork {
         appeared: &[[Body; 2]],
         vanished: &[[Body; 2]],
     ) -> Result<crate::Churn, PoreError> {
-        let mut filled = std::mem::take(&mut self.prev_particles);
-        filled.clear();
-        fill(&mut filled);
-        self.update_poses(NewPoses::Filled(filled), ring, appeared, vanished)
+        self.check_update(None, ring, appeared, vanished)?;
+        self.keep_touched_poses();
+        self.poisoned = true;
+        let expected = self.particles.len();
+        self.particles.clear();
+        fill(&mut self.particles);
+        if self.particles.len() != expected {
+            return Err(PoreError::SizeChanged {
+                what: "particles",
+                expected,
+                found: self.particles.len(),
+            });
+        }
+        let start = std::time::Instant::now();
+        check_particles(&self.particles)?;
+        self.scratch.times.total += start.elapsed();
+        self.apply_checked_update(NewPoses::InPlace, ring)
     }
 
-    fn update_poses(
+    /// The update after its checks, with the network marked unusable until it succeeds.
+    fn apply_checked_update(
         &mut self,
         poses: NewPoses<'_>,
         ring: &[DVec2],
-        appeared: &[[Body; 2]],
-        vanished: &[[Body; 2]],
     ) -> Result<crate::Churn, PoreError> {
-        if let Err(e) = self.check_update(poses.as_slice(), ring, appeared, vanished) {
-            if let NewPoses::Filled(buffer) = poses {
-                // Only scratch until the next update: its contents do not matter.
-                self.prev_particles = buffer;
-            }
-            return Err(e);
-        }
         let start = std::time::Instant::now();
-        self.poisoned = true;
         self.apply_update(poses, ring)?;
         self.poisoned = false;
         self.scratch.times.total += start.elapsed();
         Ok(*self.transition.churn())
     }
 
-    /// The input checks of an update, which leave the network unchanged.
+    /// The previous poses of the particles this update touches (the bodies of the
+    /// changed contacts, which `validate_changes` listed), sorted by node.
+    fn keep_touched_poses(&mut self) {
+        let mut poses = std::mem::take(&mut self.scratch.touched_poses);
+        poses.clear();
+        let space = self.space;
+        let ends = self
+            .scratch
+            .vanished_edges
+            .iter()
+            .flat_map(|&e| [self.he_to[2 * e as usize], self.he_to[2 * e as usize + 1]])
+            .chain(
+                self.scratch
+                    .appeared_pairs
+                    .iter()
+                    .flat_map(|&(u, v)| [u, v]),
+            );
+        for node in ends {
+            if !space.is_segment(node) {
+                poses.push((node, self.particles[node as usize]));
+            }
+        }
+        poses.sort_unstable_by_key(|&(node, _)| node);
+        poses.dedup_by_key(|&mut (node, _)| node);
+        self.scratch.touched_poses = poses;
+    }
+
+    /// The input checks of an update, which leave the network unchanged: the new poses
+    /// when given (`None` for [`PoreNetwork::update_filling`], which checks them after its
+    /// `fill`), the ring and the changed contacts.
     fn check_update(
         &mut self,
-        particles: &[Ellipse],
+        particles: Option<&[Ellipse]>,
         ring: &[DVec2],
         appeared: &[[Body; 2]],
         vanished: &[[Body; 2]],
@@ -721,7 +753,9 @@ impl PoreNetwork {
         if self.poisoned {
             return Err(PoreError::NeedsRebuild);
         }
-        if particles.len() != self.particles.len() {
+        if let Some(particles) = particles
+            && particles.len() != self.particles.len()
+        {
             return Err(PoreError::SizeChanged {
                 what: "particles",
                 expected: self.particles.len(),
@@ -735,7 +769,9 @@ impl PoreNetwork {
                 found: ring.len(),
             });
         }
-        check_particles(particles)?;
+        if let Some(particles) = particles {
+            check_particles(particles)?;
+        }
         check_ring(ring)?;
         self.validate_changes(appeared, vanished)?;
         self.scratch.times.total = start.elapsed();
@@ -814,14 +850,8 @@ impl PoreNetwork {
 
     /// The update proper, after validation.
     fn apply_update(&mut self, particles: NewPoses<'_>, ring: &[DVec2]) -> Result<(), PoreError> {
-        match particles {
-            NewPoses::Given(particles) => {
-                std::mem::swap(&mut self.particles, &mut self.prev_particles);
-                self.particles.copy_from_slice(particles);
-            }
-            NewPoses::Filled(particles) => {
-                self.prev_particles = std::mem::replace(&mut self.particles, particles);
-            }
+        if let NewPoses::Given(particles) = particles {
+            self.particles.copy_from_slice(particles);
         }
         std::mem::swap(&mut self.ring, &mut self.prev_ring);
         self.ring.copy_from_slice(ring);

@@ -259,8 +259,7 @@ fn transition_key(t: &Transition) -> String {
 }
 
 #[test]
-fn an_update_filling_the_networks_own_buffer_equals_an_update_from_a_slice_and_bad_poses_change_nothing()
- {
+fn an_update_filling_the_networks_own_poses_equals_an_update_from_a_slice_and_refuses_bad_input() {
     for (kind, seed) in [(0u8, 21u64), (2, 22)] {
         let mut packing = generate(&spec(kind, 100, 0.1, seed));
         let mut given = build(&packing);
@@ -273,8 +272,31 @@ fn an_update_filling_the_networks_own_buffer_equals_an_update_from_a_slice_and_b
             };
             let (appeared, vanished) = common::contact_changes(&packing.contacts, &next.contacts);
             if step % 10 == 3 {
-                // A NaN pose is refused before anything changes.
+                // A bad ring is refused before `fill` runs, with nothing changed.
+                let short_ring = &next.ring[..next.ring.len() - 1];
                 let err = filled
+                    .update_filling(
+                        |_| panic!("fill runs only after the ring and contacts are checked"),
+                        short_ring,
+                        &appeared,
+                        &vanished,
+                    )
+                    .unwrap_err();
+                assert!(
+                    matches!(
+                        err,
+                        poredem_pores::PoreError::SizeChanged {
+                            what: "ring vertices",
+                            ..
+                        }
+                    ),
+                    "{err}"
+                );
+                common::assert_same_network(&filled, &given, 1.0, 0.0);
+                // A NaN pose from `fill` is refused by name; the old poses are gone, so
+                // the network then asks to be rebuilt.
+                let mut spoiled = filled.clone();
+                let err = spoiled
                     .update_filling(
                         |buffer| {
                             buffer.extend_from_slice(&next.particles);
@@ -293,7 +315,18 @@ fn an_update_filling_the_networks_own_buffer_equals_an_update_from_a_slice_and_b
                     ),
                     "{err}"
                 );
-                common::assert_same_network(&filled, &given, 1.0, 0.0);
+                let err = spoiled
+                    .update_filling(
+                        |buffer| buffer.extend_from_slice(&next.particles),
+                        &next.ring,
+                        &appeared,
+                        &vanished,
+                    )
+                    .unwrap_err();
+                assert!(
+                    matches!(err, poredem_pores::PoreError::NeedsRebuild),
+                    "{err}"
+                );
             }
             let a = given
                 .update(&next.particles, &next.ring, &appeared, &vanished)
