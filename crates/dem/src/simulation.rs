@@ -233,10 +233,6 @@ pub struct Simulation<B: Boundary> {
     /// Wall-clock timings: not part of the physical state, restarted on deserialisation.
     #[serde(skip)]
     timers: StageTimers,
-    #[serde(skip)]
-    scratch_centres: Vec<DVec2>,
-    #[serde(skip)]
-    scratch_radii: Vec<f64>,
     /// Support forms of the particles (ellipse solver input), kept current by the
     /// integrator and rebuilt when particles were touched from outside.
     forms: Vec<SupportForm>,
@@ -298,8 +294,6 @@ impl<B: Boundary> Simulation<B> {
             time: 0.0,
             steps: 0,
             timers: StageTimers::default(),
-            scratch_centres: Vec::new(),
-            scratch_radii: Vec::new(),
             forms: Vec::new(),
             axes: Vec::new(),
         };
@@ -938,21 +932,23 @@ impl<B: Boundary> Simulation<B> {
                 short_walls.push(k as u32);
             }
         }
-        // Room for every body up front: pushing the walls after the particles would
-        // otherwise double the capacity (and the references', which swap with these).
+        // The search's input goes into the reference arrays, which hold the last
+        // rebuild's positions until now and this one's after it: no second copy. Room
+        // for every body up front: pushing the walls after the particles would otherwise
+        // double the capacity.
         let bodies = n + walls.segment_count();
-        self.scratch_centres.clear();
-        self.scratch_centres.reserve_exact(bodies);
-        self.scratch_centres
+        self.reference_centres.clear();
+        self.reference_centres.reserve_exact(bodies);
+        self.reference_centres
             .extend_from_slice(self.particles.centres());
-        self.scratch_radii.clear();
-        self.scratch_radii.reserve_exact(bodies);
-        self.scratch_radii
+        self.reference_radii.clear();
+        self.reference_radii.reserve_exact(bodies);
+        self.reference_radii
             .extend_from_slice(self.particles.semi_major());
         for &k in &short_walls {
             let s = walls.shape(k as usize);
-            self.scratch_centres.push(s.centre());
-            self.scratch_radii.push(s.a());
+            self.reference_centres.push(s.centre());
+            self.reference_radii.push(s.a());
         }
         let n32 = n as u32;
         // Into the buffer of the list before the last one, so a rebuild allocates nothing
@@ -960,7 +956,7 @@ impl<B: Boundary> Simulation<B> {
         // references (this simulation has its own, `reference_centres`).
         let mut pairs = self.contacts.take_candidate_buffer();
         self.broad_phase
-            .rebuild_into(&self.scratch_centres, &self.scratch_radii, &mut pairs);
+            .rebuild_into(&self.reference_centres, &self.reference_radii, &mut pairs);
         // Wall–wall pairs go; the grid's wall numbers become the walls' own. Short walls
         // keep their order, so the list stays sorted.
         pairs.retain(|&[i, _]| i < n32);
@@ -990,14 +986,12 @@ impl<B: Boundary> Simulation<B> {
         self.contacts.set_candidates(pairs);
         // References for the staleness check: every body, long walls included (their
         // end points are checked as well).
-        self.scratch_centres.truncate(n);
-        self.scratch_radii.truncate(n);
+        self.reference_centres.truncate(n);
+        self.reference_radii.truncate(n);
         for s in walls.shapes() {
-            self.scratch_centres.push(s.centre());
-            self.scratch_radii.push(s.a());
+            self.reference_centres.push(s.centre());
+            self.reference_radii.push(s.a());
         }
-        std::mem::swap(&mut self.reference_centres, &mut self.scratch_centres);
-        std::mem::swap(&mut self.reference_radii, &mut self.scratch_radii);
         self.rebuild_pending = false;
     }
 
