@@ -328,9 +328,10 @@ struct Factor {
     split: Option<Split>,
     /// Work vectors of the up-looking factorisation.
     uplooking: UpLookingWork,
-    /// The assembled values the numeric factor was computed from; empty before the first
-    /// numeric factorisation of this analysis.
-    source: Vec<f64>,
+    /// Whether a numeric factorisation of this analysis succeeded. The values it was
+    /// computed from stay in `permuted_values` (only a factorisation refills them), so
+    /// no copy of them is kept ([`SpdSystem::factor_source`] gathers them back).
+    factorised: bool,
     /// Whether `source` equals the current assembled values (the factor is exact, not
     /// stale).
     numeric_ready: bool,
@@ -356,7 +357,7 @@ impl Default for Factor {
             workspace_req: StackReq::EMPTY,
             split: None,
             uplooking: UpLookingWork::default(),
-            source: Vec::new(),
+            factorised: false,
             numeric_ready: false,
         }
     }
@@ -365,13 +366,13 @@ impl Default for Factor {
 impl Factor {
     /// Whether a numeric factorisation of the current analysis exists (exact or stale).
     fn has_numeric(&self) -> bool {
-        self.analysed && !self.source.is_empty()
+        self.analysed && self.factorised
     }
 
     /// Forgets the analysis and the numeric factor; the buffers stay for the next one.
     fn invalidate(&mut self) {
         self.analysed = false;
-        self.source.clear();
+        self.factorised = false;
         self.numeric_ready = false;
     }
 
@@ -844,7 +845,7 @@ impl SpdSystem {
         self.numeric_count += 1;
         self.split_count += usize::from(self.factor.split.is_some());
         let f = &mut self.factor;
-        f.source.clear();
+        f.factorised = false;
         if let Err(e) = result {
             // A failed factorisation leaves no usable factor behind.
             f.numeric_ready = false;
@@ -854,7 +855,7 @@ impl SpdSystem {
                 }
             });
         }
-        f.source.extend_from_slice(&self.values);
+        f.factorised = true;
         f.numeric_ready = true;
         Ok(())
     }
@@ -868,10 +869,35 @@ impl SpdSystem {
     /// The assembled values the current numeric factor was computed from, or `None`
     /// without one: with the pattern and the elimination order, what determines the
     /// factor (see [`SpdSystem::restore_factor`]).
-    pub fn factor_source(&self) -> Option<&[f64]> {
-        self.factor
-            .has_numeric()
-            .then_some(self.factor.source.as_slice())
+    ///
+    /// They are gathered from the permuted matrix the factorisation read (each stored
+    /// entry of A's upper triangle is one entry of P A Pᵀ's), so they are the assembled
+    /// values of that moment bit for bit; a checkpoint is the only caller.
+    pub fn factor_source(&self) -> Option<Vec<f64>> {
+        let f = &self.factor;
+        if !f.has_numeric() {
+            return None;
+        }
+        let (col_ptr, row_idx) = (
+            self.pattern.symbolic.col_ptr(),
+            self.pattern.symbolic.row_idx(),
+        );
+        let mut source = Vec::with_capacity(row_idx.len());
+        for (column, range) in col_ptr.windows(2).enumerate() {
+            let q = f.perm_inv[column] as usize;
+            for &row in &row_idx[range[0] as usize..range[1] as usize] {
+                let p = f.perm_inv[row as usize] as usize;
+                let (lo, hi) = (p.min(q), p.max(q));
+                let start = f.permuted_col_ptr[hi] as usize;
+                let end = f.permuted_col_ptr[hi + 1] as usize;
+                let at = f.permuted_row_idx[start..end]
+                    .iter()
+                    .position(|&r| r as usize == lo)
+                    .expect("every stored entry of A is one of P A Pᵀ");
+                source.push(f.permuted_values[start + at]);
+            }
+        }
+        Some(source)
     }
 
     /// Recomputes the numeric factor from `source`, values saved by
@@ -1328,6 +1354,33 @@ mod tests {
             assert_eq!(from_reused, from_fresh, "{nx} x {ny} lattice");
             assert_solves(&fresh, &from_fresh);
         }
+    }
+
+    #[test]
+    fn the_factor_source_is_the_values_of_the_last_factorisation_and_restores_its_factor() {
+        let (n, conduits, k) = lattice(7, 6);
+        let pattern = || Pattern::new(n, &conduits, &vec![false; n]).unwrap();
+        let mut system = SpdSystem::new(pattern(), Par::Seq);
+        assert!(system.factor_source().is_none());
+        solve(&mut system, n, &conduits, &k);
+        let factorised = system.values.clone();
+        assert_eq!(system.factor_source().unwrap(), factorised);
+        // New values without a factorisation: the factor, and its source, stay stale.
+        system.assemble(|row| 0.25 + (row % 3) as f64, &conduits, &k, 0.7);
+        assert_ne!(system.values, factorised);
+        let source = system.factor_source().unwrap();
+        assert_eq!(
+            source.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            factorised.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+        // A fresh system restored from it holds the same factor bit for bit.
+        let mut restored = SpdSystem::new(pattern(), Par::Seq);
+        restored
+            .restore_elimination_order(system.elimination_order())
+            .unwrap();
+        restored.restore_factor(&source).unwrap();
+        assert_eq!(restored.factor.l_values, system.factor.l_values);
+        assert_eq!(restored.factor_source().unwrap(), source);
     }
 
     #[test]

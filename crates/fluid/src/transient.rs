@@ -1136,7 +1136,7 @@ struct FluidStateRef<'a> {
     elimination_order: EliminationOrder,
     /// The assembled values the current numeric factor was computed from, for the
     /// stale-factor solver (the factor is a function of them, the pattern and the order).
-    factor_source: Option<&'a [f64]>,
+    factor_source: Option<Vec<f64>>,
 }
 
 #[derive(Deserialize)]
