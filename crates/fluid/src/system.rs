@@ -394,6 +394,20 @@ impl Factor {
         }
     }
 
+    /// Drops the buffers that the analysis after a fresh ordering refills from empty
+    /// anyway (L's row indices and values, the permuted matrix): the ordering's workspace
+    /// then takes their place instead of coming on top of them, which was the heap's peak
+    /// of a coupled run (docs/performance.md). Only called without an analysis, so no
+    /// factor, stale or exact, is lost.
+    fn release_for_ordering(&mut self) {
+        debug_assert!(!self.analysed);
+        self.open_structure();
+        self.l_row_idx = Vec::new();
+        self.l_values = Vec::new();
+        self.permuted_row_idx = Vec::new();
+        self.permuted_values = Vec::new();
+    }
+
     /// Moves L's pointers and row indices into `l_structure` (after a successful numeric
     /// factorisation), checking them once.
     fn close_structure(&mut self) {
@@ -817,6 +831,7 @@ impl SpdSystem {
                 Some(())
             });
             if carried.is_none() {
+                self.factor.release_for_ordering();
                 let mut order = self.amd_order()?;
                 let l_nnz_allowed = self.factor.analyse(matrix, &order, None, f64::INFINITY);
                 if l_nnz_allowed.is_none() {
