@@ -363,6 +363,8 @@ impl Scratch {
 /// node's rotation each step, in node order, and a pointer per node made that a cache
 /// miss per node. Serialized as a sequence, like the `Vec` it replaced.
 pub(crate) type Rotation = smallvec::SmallVec<[u32; 6]>;
+// Six inline entries and the length in one 32-byte slot (smallvec's `union` feature).
+const _: () = assert!(std::mem::size_of::<Rotation>() == 32);
 
 /// The pore network of one step of a 2D packing inside a ring of segments.
 ///
