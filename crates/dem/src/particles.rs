@@ -23,8 +23,6 @@ pub struct ParticleSet {
     b: Vec<f64>,
     mass: Vec<f64>,
     inertia: Vec<f64>,
-    inverse_mass: Vec<f64>,
-    inverse_inertia: Vec<f64>,
     velocity: Vec<DVec2>,
     angular_velocity: Vec<f64>,
     friction: Vec<f64>,
@@ -93,8 +91,6 @@ impl ParticleSet {
         self.b.push(shape.b());
         self.mass.push(mass);
         self.inertia.push(inertia);
-        self.inverse_mass.push(1.0 / mass);
-        self.inverse_inertia.push(1.0 / inertia);
         self.velocity.push(DVec2::ZERO);
         self.angular_velocity.push(0.0);
         self.friction.push(friction);
@@ -234,8 +230,6 @@ impl ParticleSet {
             self.b[i] *= factor;
             self.mass[i] *= f2;
             self.inertia[i] *= f2 * f2;
-            self.inverse_mass[i] = 1.0 / self.mass[i];
-            self.inverse_inertia[i] = 1.0 / self.inertia[i];
         }
         Ok(())
     }
@@ -281,8 +275,6 @@ impl ParticleSet {
                 self.b[next] = self.b[old];
                 self.mass[next] = self.mass[old];
                 self.inertia[next] = self.inertia[old];
-                self.inverse_mass[next] = self.inverse_mass[old];
-                self.inverse_inertia[next] = self.inverse_inertia[old];
                 self.velocity[next] = self.velocity[old];
                 self.angular_velocity[next] = self.angular_velocity[old];
                 self.friction[next] = self.friction[old];
@@ -297,8 +289,6 @@ impl ParticleSet {
         self.b.truncate(next);
         self.mass.truncate(next);
         self.inertia.truncate(next);
-        self.inverse_mass.truncate(next);
-        self.inverse_inertia.truncate(next);
         self.velocity.truncate(next);
         self.angular_velocity.truncate(next);
         self.friction.truncate(next);
@@ -321,7 +311,8 @@ impl ParticleSet {
     }
 
     /// Mutable views for the integrator: (centre, angle, velocity, angular velocity) and
-    /// the reciprocal masses and inertias.
+    /// the masses and inertias (the integrator divides by them as it goes: no array of
+    /// reciprocals is kept, and `1/m` computed there has the bits a stored one had).
     #[allow(clippy::type_complexity)]
     #[inline]
     pub(crate) fn integrator_view(
@@ -341,8 +332,8 @@ impl ParticleSet {
             &mut self.angle,
             &mut self.velocity,
             &mut self.angular_velocity,
-            &self.inverse_mass,
-            &self.inverse_inertia,
+            &self.mass,
+            &self.inertia,
             &self.a,
             &self.b,
         )

@@ -1093,7 +1093,7 @@ impl<B: Boundary> Simulation<B> {
         let forms = &mut self.forms;
         let axes = &mut self.axes;
         let resync = self.steps.is_multiple_of(AXIS_RESYNC_STEPS);
-        let (centre, angle, velocity, omega, inverse_mass, inverse_inertia, a, b) =
+        let (centre, angle, velocity, omega, mass, inertia, a, b) =
             self.particles.integrator_view();
         let gather = walls_beside.is_some().then_some(&self.contacts);
         let external = (self.external.particles_used && gather.is_some())
@@ -1136,14 +1136,14 @@ impl<B: Boundary> Simulation<B> {
                         }
                         let (force, torque) = (*force, *torque);
                         // Eqs 3.31–3.32 as corrected in SPEC §3.
-                        let impulse = force * (dt * inverse_mass[i]);
+                        let impulse = force * (dt * (1.0 / mass[i]));
                         *v = match &affine {
                             Some(field) => {
                                 (*v * keep + impulse + field.at(*x) * affine_pull) * scale
                             }
                             None => (*v * keep + impulse) * scale,
                         };
-                        *w = (*w * keep_w + torque * (dt * inverse_inertia[i])) * scale_w;
+                        *w = (*w * keep_w + torque * (dt * (1.0 / inertia[i]))) * scale_w;
                         *x += *v * dt;
                         *theta += *w * dt;
                         if a[i] != b[i] {
