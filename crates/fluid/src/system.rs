@@ -474,6 +474,7 @@ impl Factor {
             &mut self.uplooking,
         )
         .map_err(|e| LltError::NonPositivePivot { index: e.index });
+        self.uplooking.release_partials();
         if result.is_ok() {
             self.close_structure();
         }

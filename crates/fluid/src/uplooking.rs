@@ -199,6 +199,15 @@ struct TopPartials {
     exit_start: Vec<usize>,
 }
 
+impl UpLookingWork {
+    /// Frees the two groups' partial sums of the top (a dense triangle each), which only
+    /// a split factorisation reads: held between factorisations they would sit on top of
+    /// the next step's peak (a new sparsity pattern built beside the old one).
+    pub fn release_partials(&mut self) {
+        self.partials = Default::default();
+    }
+}
+
 impl TopPartials {
     /// Ready for a top of `t` rows: sums zeroed.
     fn reset(&mut self, t: usize) {
