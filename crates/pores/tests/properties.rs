@@ -258,6 +258,19 @@ fn transition_key(t: &Transition) -> String {
     format!("{sources:?} {groups:?} {:?}", t.churn())
 }
 
+/// The error of an `update_filling` that must fail.
+fn refused(
+    network: &mut poredem_pores::PoreNetwork,
+    fill: impl FnOnce(&mut Vec<poredem_geometry::Ellipse>),
+    ring: &[glam::DVec2],
+    appeared: &[[poredem_pores::Body; 2]],
+    vanished: &[[poredem_pores::Body; 2]],
+) -> poredem_pores::PoreError {
+    network
+        .update_filling(fill, ring, appeared, vanished)
+        .unwrap_err()
+}
+
 #[test]
 fn an_update_filling_the_networks_own_poses_equals_an_update_from_a_slice_and_refuses_bad_input() {
     for (kind, seed) in [(0u8, 21u64), (2, 22)] {
@@ -274,14 +287,13 @@ fn an_update_filling_the_networks_own_poses_equals_an_update_from_a_slice_and_re
             if step % 10 == 3 {
                 // A bad ring is refused before `fill` runs, with nothing changed.
                 let short_ring = &next.ring[..next.ring.len() - 1];
-                let err = filled
-                    .update_filling(
-                        |_| panic!("fill runs only after the ring and contacts are checked"),
-                        short_ring,
-                        &appeared,
-                        &vanished,
-                    )
-                    .unwrap_err();
+                let err = refused(
+                    &mut filled,
+                    |_| panic!("fill runs only after the ring and contacts are checked"),
+                    short_ring,
+                    &appeared,
+                    &vanished,
+                );
                 assert!(
                     matches!(
                         err,
@@ -296,18 +308,12 @@ fn an_update_filling_the_networks_own_poses_equals_an_update_from_a_slice_and_re
                 // A NaN pose from `fill` is refused by name; the old poses are gone, so
                 // the network then asks to be rebuilt.
                 let mut spoiled = filled.clone();
-                let err = spoiled
-                    .update_filling(
-                        |buffer| {
-                            buffer.extend_from_slice(&next.particles);
-                            let p = buffer[7];
-                            buffer[7] = p.with_pose(glam::DVec2::new(f64::NAN, 0.0), p.angle());
-                        },
-                        &next.ring,
-                        &appeared,
-                        &vanished,
-                    )
-                    .unwrap_err();
+                let nan_pose = |buffer: &mut Vec<poredem_geometry::Ellipse>| {
+                    buffer.extend_from_slice(&next.particles);
+                    let p = buffer[7];
+                    buffer[7] = p.with_pose(glam::DVec2::new(f64::NAN, 0.0), p.angle());
+                };
+                let err = refused(&mut spoiled, nan_pose, &next.ring, &appeared, &vanished);
                 assert!(
                     matches!(
                         err,
@@ -315,14 +321,10 @@ fn an_update_filling_the_networks_own_poses_equals_an_update_from_a_slice_and_re
                     ),
                     "{err}"
                 );
-                let err = spoiled
-                    .update_filling(
-                        |buffer| buffer.extend_from_slice(&next.particles),
-                        &next.ring,
-                        &appeared,
-                        &vanished,
-                    )
-                    .unwrap_err();
+                let good = |buffer: &mut Vec<poredem_geometry::Ellipse>| {
+                    buffer.extend_from_slice(&next.particles)
+                };
+                let err = refused(&mut spoiled, good, &next.ring, &appeared, &vanished);
                 assert!(
                     matches!(err, poredem_pores::PoreError::NeedsRebuild),
                     "{err}"
