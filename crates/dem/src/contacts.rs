@@ -42,6 +42,7 @@
 //! has no extra branch per contact.
 
 use glam::DVec2;
+use poredem_geometry::capacity::grow_capacity_to;
 use poredem_geometry::{Ellipse, SupportForm, contact, segment_contact, warm_contact};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -356,11 +357,11 @@ impl ContactSet {
         // Then, from the back, each kept slot moves right to its new position (the kept
         // pairs are a subsequence of the new ones) and the new pairs get fresh slots.
         let n = pairs.len();
-        reserve_fitted(&mut self.states, n);
+        grow_capacity_to(&mut self.states, n);
         self.states.resize(n, SlotState::default());
-        reserve_fitted(&mut self.geometry, n);
+        grow_capacity_to(&mut self.geometry, n);
         self.geometry.resize(n, SlotGeometry::default());
-        reserve_fitted(&mut self.loads, n);
+        grow_capacity_to(&mut self.loads, n);
         self.loads.resize(n, SlotLoad::default());
         let mut remaining = kept;
         for k in (0..n).rev() {
@@ -390,7 +391,7 @@ impl ContactSet {
     pub(crate) fn take_candidate_buffer(&mut self) -> Vec<[u32; 2]> {
         let mut buffer = std::mem::take(&mut self.spare_pairs);
         buffer.clear();
-        reserve_fitted(&mut buffer, self.pairs.len());
+        grow_capacity_to(&mut buffer, self.pairs.len());
         buffer
     }
 
@@ -995,14 +996,6 @@ fn evaluate_slot<const BONDED: bool>(
         },
     };
     -k.lever_a.perp_dot(force)
-}
-
-/// Room for `n` entries in `v`: when it must grow, to `n` and an eighth more, exactly, not
-/// by doubling (the candidate count moves by a few per rebuild).
-pub(crate) fn reserve_fitted<T>(v: &mut Vec<T>, n: usize) {
-    if n > v.capacity() {
-        v.reserve_exact(n + n / 8 - v.len());
-    }
 }
 
 #[cfg(test)]

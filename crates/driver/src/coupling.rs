@@ -767,10 +767,7 @@ fn transfer_to_fluid(
         network.transition().predecessors_into(predecessors);
         previous_pore.clear();
         // An eighth of headroom: `extend` would double a capacity that falls short.
-        let n = predecessors.len();
-        if n > previous_pore.capacity() {
-            previous_pore.reserve_exact(n + n / 8);
-        }
+        poredem_geometry::capacity::grow_capacity_to(previous_pore, predecessors.len());
         previous_pore.extend(predecessors.iter().map(|&p| {
             if p == u32::MAX {
                 usize::MAX

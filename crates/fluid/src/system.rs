@@ -87,6 +87,7 @@ use faer::sparse::linalg::triangular_solve::{
 use faer::sparse::utils::{permute_self_adjoint_scratch, permute_self_adjoint_to_unsorted};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
+use poredem_geometry::capacity::{fit_capacity_to, grow_capacity_to};
 
 use crate::error::{FluidError, Result};
 use crate::network::Conduit;
@@ -332,8 +333,8 @@ struct Factor {
     /// computed from stay in `permuted_values` (only a factorisation refills them), so
     /// no copy of them is kept ([`SpdSystem::factor_source`] gathers them back).
     factorised: bool,
-    /// Whether `source` equals the current assembled values (the factor is exact, not
-    /// stale).
+    /// Whether the values the factor was computed from equal the current assembled values
+    /// (the factor is exact, not stale).
     numeric_ready: bool,
 }
 
@@ -603,24 +604,17 @@ impl Factor {
 /// for the whole run (about 1.5 MB of L alone on 10,000 discs), and a factor that shrank
 /// a lot would keep its old size.
 pub(crate) fn resize_fitted<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
-    if n > v.capacity() {
-        v.reserve_exact(n + n / 8 - v.len());
-    }
+    grow_capacity_to(v, n);
     v.resize(n, fill);
-    if v.capacity() > n + n / 4 {
-        v.shrink_to(n + n / 8);
-    }
+    fit_capacity_to(v, n);
 }
 
 /// Empties `v` and gives it room for `n` entries under the policy of [`resize_fitted`], for
 /// a buffer refilled by `extend` (which would otherwise double a capacity that falls short).
 pub(crate) fn clear_fitted<T>(v: &mut Vec<T>, n: usize) {
     v.clear();
-    if n > v.capacity() {
-        v.reserve_exact(n + n / 8);
-    } else if v.capacity() > n + n / 4 {
-        v.shrink_to(n + n / 8);
-    }
+    grow_capacity_to(v, n);
+    fit_capacity_to(v, n);
 }
 
 /// The assembled free-pore system with its cached factorisation.

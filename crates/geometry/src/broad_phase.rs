@@ -272,10 +272,7 @@ impl BroadPhase {
 /// The pushes of a search double the capacity when the count passes it: keep an eighth of
 /// headroom rather than up to half the list unused until the next rebuild.
 fn trim(pairs: &mut Vec<[u32; 2]>) {
-    let len = pairs.len();
-    if pairs.capacity() > len + len / 4 {
-        pairs.shrink_to(len + len / 8);
-    }
+    crate::capacity::fit_capacity_to(pairs, pairs.len());
 }
 
 /// All pairs with `|c_i − c_j| < r_i + r_j + skin` by brute force, `O(N²)`: the reference

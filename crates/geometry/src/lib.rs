@@ -50,6 +50,7 @@
 
 mod angle;
 mod broad_phase;
+pub mod capacity;
 mod contact;
 mod crossings;
 mod disc_disc;

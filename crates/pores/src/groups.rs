@@ -750,7 +750,7 @@ impl PoreNetwork {
             let local = s.locals.new_pore(&pair, pore);
             let (walk, _, points) = faces.walk_tails_points(f);
             new_geometry.walk_arcs(walk, points, local, &touched, &mut s.new_arcs);
-            for &h in faces.walk(f) {
+            for &h in walk {
                 if touched(self.tail_node(h)) {
                     continue;
                 }

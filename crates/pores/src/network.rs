@@ -233,15 +233,11 @@ impl Faces {
     }
 }
 
-/// Make room for `additional` more entries of `v`. When the capacity must grow, it grows
-/// to the new length and an eighth more rather than doubling (`Vec`'s own policy): the
-/// network's arrays grow by a few entries at a time once built, and doubling would leave
-/// up to half of them unused for the whole run.
+/// Make room for `additional` more entries of `v` under the workspace's capacity policy
+/// (`poredem_geometry::capacity`): the network's arrays grow by a few entries at a time
+/// once built, and `Vec`'s doubling would leave up to half of them unused for the run.
 pub(crate) fn reserve_eighth<T>(v: &mut Vec<T>, additional: usize) {
-    let needed = v.len() + additional;
-    if needed > v.capacity() {
-        v.reserve_exact(needed + needed / 8 - v.len());
-    }
+    poredem_geometry::capacity::grow_capacity_to(v, v.len() + additional);
 }
 
 /// The particles of an update: borrowed from the caller, or already written over the
