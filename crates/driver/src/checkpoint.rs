@@ -34,8 +34,9 @@ const MAX_KIND_LEN: usize = 256;
 /// settings with their anti-wind-up rule; 8: the DEM's contact slots without the
 /// geometry's copy of the normal and without the first body's torque, the pore network
 /// without its copies of the previous step's poses and crossing points, and the coupling
-/// without its emptied field for a copy of the particles).
-pub const FORMAT_VERSION: u32 = 8;
+/// without its emptied field for a copy of the particles; 9: the pore network without its
+/// per-half-edge copy of the crossing points, which its face pool holds).
+pub const FORMAT_VERSION: u32 = 9;
 
 /// Write `state` of kind `kind` to `path` atomically.
 ///

@@ -46,9 +46,9 @@ pub(crate) struct NearbyCandidate {
 impl PoreNetwork {
     /// Winding number of face `f`'s walk polygon about `point`.
     pub(crate) fn winding_number(&self, f: u32, point: DVec2) -> i32 {
-        let walk = self.faces.walk(f);
+        let (_, tails, points) = self.faces.walk_tails_points(f);
         let mut winding = 0;
-        let mut previous = self.cross[walk[walk.len() - 1] as usize];
+        let mut previous = points[points.len() - 1];
         let mut step = |p: DVec2, q: DVec2| {
             let is_left = (q - p).perp_dot(point - p);
             if p.y <= point.y {
@@ -59,9 +59,7 @@ impl PoreNetwork {
                 winding -= 1;
             }
         };
-        for &h in walk {
-            let node = self.tail_node(h);
-            let x = self.cross[h as usize];
+        for (&node, &x) in tails.iter().zip(points) {
             if !self.space.is_segment(node) {
                 let c = self.particles[node as usize].centre();
                 step(previous, c);
@@ -112,10 +110,9 @@ impl PoreNetwork {
     /// stamped with the update's generation (the poses do not change within an update).
     fn compute_bbox(&mut self, f: u32) {
         let (mut lo, mut hi) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
-        for &h in self.faces.walk(f) {
-            let node = self.tail_node(h);
+        let (_, tails, points) = self.faces.walk_tails_points(f);
+        for (&node, &x) in tails.iter().zip(points) {
             if self.space.is_segment(node) {
-                let x = self.cross[h as usize];
                 lo = lo.min(x);
                 hi = hi.max(x);
             } else {
@@ -173,7 +170,7 @@ impl PoreNetwork {
             let h_out = walk[i];
             let node = self.tail_node(h_out);
             let body = &self.particles[node as usize];
-            let (entry, exit) = (self.cross[h_in as usize], self.cross[h_out as usize]);
+            let (entry, exit) = (self.crossing(h_in), self.crossing(h_out));
             let sweep = clockwise_sweep(body, entry, exit);
             if sweep > best.3 {
                 best = (node, entry, exit, sweep);

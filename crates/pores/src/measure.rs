@@ -288,6 +288,11 @@ pub const PARALLEL_AREA_MIN_VISITS: usize = 8_192;
 /// thread that gets its core for longer takes the pieces the other has not started.
 const PIECES_PER_THREAD: usize = 4;
 
+/// Edges whose crossing points one block of the parallel crossing pass computes before
+/// writing them to the face pool: the block's buffer (64 KiB of points) stays small,
+/// where one for every edge would be as large as the pool's points themselves.
+pub(crate) const CROSSING_BLOCK_EDGES: usize = 2048;
+
 /// `atan(c / q)` for `q > 0` and `|c| ≤ q` (the half-angle arguments above), in one
 /// division: the classic odd minimax polynomial of fdlibm on `|t| ≤ 7/16`, and
 /// `atan(a/q) = π/4 + atan((a − q)/(a + q))` above, with π/4 split in two parts. Within
@@ -373,84 +378,90 @@ impl PoreNetwork {
         (self.ring[k as usize], self.ring[(k as usize + 1) % n])
     }
 
-    /// Crossing points X(h) of every live half-edge at the current poses, into `cross`
-    /// and, when the faces are traced (`in_walk_order`), into the face pool's points.
-    /// With two or more pool threads and at least [`PARALLEL_AREA_MIN_VISITS`] half-edge
-    /// slots, contiguous runs of edges go to the caller's rayon pool; each edge's points
-    /// come from its own bodies alone, so they are bitwise those of the sequential pass,
-    /// and the error reported is the first in edge order, as there.
-    pub(crate) fn compute_crossings(&mut self, in_walk_order: bool) -> Result<(), PoreError> {
+    /// Crossing points X(h) of every live half-edge at the current poses, into the face
+    /// pool's entry of each (`Faces::pool_point` at `Faces::he_pos`), so the faces must be
+    /// traced. The entries of the faces an update retires are not written: they keep the
+    /// previous step's points for the arc rule. With two or more pool threads and at least
+    /// [`PARALLEL_AREA_MIN_VISITS`] half-edge slots, blocks of [`CROSSING_BLOCK_EDGES`]
+    /// edges are computed in contiguous runs on the caller's rayon pool and then written
+    /// to the pool in edge order; each edge's points come from its own bodies alone, so
+    /// they are bitwise those of the sequential pass, and the error reported is the first
+    /// in edge order, as there.
+    pub(crate) fn compute_crossings(&mut self) -> Result<(), PoreError> {
         let n_edges = self.edge_live.len();
-        debug_assert_eq!(self.cross.len(), 2 * n_edges);
         let threads = rayon::current_num_threads();
         if threads > 1 && 2 * n_edges >= PARALLEL_AREA_MIN_VISITS {
-            let mut cross = std::mem::take(&mut self.cross);
-            let edges_per_piece = n_edges.div_ceil(threads * PIECES_PER_THREAD);
+            let mut block = std::mem::take(&mut self.scratch.crossing_block);
+            block.resize(2 * CROSSING_BLOCK_EDGES, DVec2::ZERO);
+            let result = self.compute_crossings_in_blocks(&mut block, threads);
+            self.scratch.crossing_block = block;
+            result
+        } else {
+            for e in 0..n_edges {
+                if self.edge_live[e] {
+                    let points = self.edge_crossings(e)?;
+                    self.store_crossings(e, points);
+                }
+            }
+            Ok(())
+        }
+    }
+
+    /// The parallel crossing pass of [`Self::compute_crossings`], a block of edges at a
+    /// time through `block` (room for the points of [`CROSSING_BLOCK_EDGES`] edges).
+    fn compute_crossings_in_blocks(
+        &mut self,
+        block: &mut [DVec2],
+        threads: usize,
+    ) -> Result<(), PoreError> {
+        let n_edges = self.edge_live.len();
+        let edges_per_piece = CROSSING_BLOCK_EDGES.div_ceil(threads * PIECES_PER_THREAD);
+        for first in (0..n_edges).step_by(CROSSING_BLOCK_EDGES) {
+            let points = &mut block[..2 * (n_edges - first).min(CROSSING_BLOCK_EDGES)];
             let this = &*self;
-            let outcomes: Vec<Result<(), PoreError>> = cross
+            let outcomes: Vec<Result<(), PoreError>> = points
                 .par_chunks_mut(2 * edges_per_piece)
                 .enumerate()
                 .with_max_len(1)
                 .map(|(piece, points)| {
-                    let first = piece * edges_per_piece;
+                    let piece_first = first + piece * edges_per_piece;
                     for (k, pair) in points.chunks_exact_mut(2).enumerate() {
-                        if this.edge_live[first + k] {
-                            [pair[0], pair[1]] = this.edge_crossings(first + k)?;
+                        if this.edge_live[piece_first + k] {
+                            [pair[0], pair[1]] = this.edge_crossings(piece_first + k)?;
                         }
                     }
                     Ok(())
                 })
                 .collect();
-            self.cross = cross;
             outcomes.into_iter().collect::<Result<(), PoreError>>()?;
-        } else {
-            for e in 0..n_edges {
-                if self.edge_live[e] {
-                    self.compute_edge_crossings(e)?;
-                }
-            }
-        }
-        if in_walk_order {
-            let faces = &mut self.faces;
-            for (h, &point) in self.cross.iter().enumerate() {
-                if self.edge_live[h / 2] {
-                    faces.pool_point[faces.he_pos[h] as usize] = point;
+            for (k, pair) in points.chunks_exact(2).enumerate() {
+                if self.edge_live[first + k] {
+                    self.store_crossings(first + k, [pair[0], pair[1]]);
                 }
             }
         }
         Ok(())
     }
 
-    /// Crossing points of the contacts of one node (before its rotation is sorted).
-    pub(crate) fn compute_node_crossings(&mut self, node: u32) -> Result<(), PoreError> {
-        for i in 0..self.rotation[node as usize].len() {
-            let e = (self.rotation[node as usize][i] / 2) as usize;
-            self.compute_edge_crossings(e)?;
-        }
-        Ok(())
-    }
-
-    /// Copy every crossing point into walk order (after a full trace).
-    pub(crate) fn scatter_crossings(&mut self) {
-        for h in 0..self.cross.len() {
-            if self.edge_live[h / 2] {
-                let position = self.faces.he_pos[h] as usize;
-                self.faces.pool_point[position] = self.cross[h];
-            }
-        }
-    }
-
-    /// Crossing points of live edge `e`, into `cross`.
+    /// Write the crossing points of live edge `e` into its half-edges' pool entries.
     #[inline]
-    fn compute_edge_crossings(&mut self, e: usize) -> Result<(), PoreError> {
-        [self.cross[2 * e], self.cross[2 * e + 1]] = self.edge_crossings(e)?;
-        Ok(())
+    fn store_crossings(&mut self, e: usize, points: [DVec2; 2]) {
+        let faces = &mut self.faces;
+        faces.pool_point[faces.he_pos[2 * e] as usize] = points[0];
+        faces.pool_point[faces.he_pos[2 * e + 1] as usize] = points[1];
+    }
+
+    /// The crossing point X(h) of live half-edge `h` at the current poses, once the
+    /// step's crossing pass has run: its entry in the face pool.
+    #[inline]
+    pub(crate) fn crossing(&self, h: u32) -> DVec2 {
+        self.faces.pool_point[self.faces.he_pos[h as usize] as usize]
     }
 
     /// Crossing points X(2e) and X(2e + 1) of live edge `e` (reads the poses, the ring
-    /// and the rotations, never `cross`).
+    /// and which edges exist, never the stored points).
     #[inline]
-    fn edge_crossings(&self, e: usize) -> Result<[DVec2; 2], PoreError> {
+    pub(crate) fn edge_crossings(&self, e: usize) -> Result<[DVec2; 2], PoreError> {
         let space = self.space;
         let (u, v) = (self.he_to[2 * e + 1], self.he_to[2 * e]);
         if space.is_segment(u) {
@@ -831,8 +842,9 @@ impl PoreNetwork {
         }
         let walk = self.faces.walk(f);
         let all_same = walk_area == 0.0 && {
-            let origin = self.cross[walk[walk.len() - 1] as usize];
-            walk.iter().all(|&h| self.cross[h as usize] == origin)
+            let points = self.faces.walk_tails_points(f).2;
+            let origin = points[points.len() - 1];
+            points.iter().all(|&x| x == origin)
         };
         let first_particle_area = if walk_area < 0.0 {
             walk.iter()
@@ -861,8 +873,7 @@ impl PoreNetwork {
         for i in 0..deg {
             let h_out = rotation[i];
             let h_in = rotation[(i + 1) % deg] ^ 1;
-            let sweep =
-                clockwise_sweep(body, self.cross[h_in as usize], self.cross[h_out as usize]);
+            let sweep = clockwise_sweep(body, self.crossing(h_in), self.crossing(h_out));
             if sweep > best.1 {
                 best = (i, sweep);
             }
@@ -899,6 +910,12 @@ impl PoreNetwork {
             let walk = self.faces.walk(f as u32).to_vec();
             let g = self.faces.allocate(&walk, &self.he_to);
             let gi = g as usize;
+            // The crossing pass has written this step's points into the survivor's
+            // entries: the new slot's entries take them.
+            let source = self.faces.offset[f] as usize;
+            self.faces
+                .pool_point
+                .copy_within(source..source + walk.len(), self.faces.offset[gi] as usize);
             self.faces.created_in[gi] = generation;
             self.faces.class[gi] = class;
             self.faces.geometric_class[gi] = class;

@@ -288,6 +288,9 @@ pub(crate) struct Scratch {
     /// Per-visit buffers of the area pass.
     #[serde(skip)]
     pub area: crate::measure::AreaScratch,
+    /// One block of the parallel crossing pass (`PoreNetwork::compute_crossings`).
+    #[serde(skip)]
+    pub crossing_block: Vec<DVec2>,
     pub vanished_edges: Vec<u32>,
     pub appeared_pairs: Vec<(u32, u32)>,
     /// Floaters whose host changed or that started/stopped floating:
@@ -377,10 +380,6 @@ pub struct PoreNetwork {
     pub(crate) he_to: Vec<u32>,
     pub(crate) he_slot: Vec<u32>,
     pub(crate) he_face: Vec<u32>,
-    /// Crossing point X(h) of every live half-edge at the current poses. The previous
-    /// step's points of the faces an update retires stay in their walks' pool entries
-    /// (`Faces::pool_point`) until the update ends, which is all the arc rule reads.
-    pub(crate) cross: Vec<DVec2>,
     pub(crate) edge_live: Vec<bool>,
     pub(crate) free_edges: Vec<u32>,
     pub(crate) rotation: Vec<Rotation>,
@@ -554,7 +553,6 @@ impl PoreNetwork {
             he_to: Vec::new(),
             he_slot: Vec::new(),
             he_face: Vec::new(),
-            cross: Vec::new(),
             edge_live: Vec::new(),
             free_edges: Vec::new(),
             rotation: vec![Rotation::new(); n_nodes],
@@ -583,13 +581,12 @@ impl PoreNetwork {
         for &(u, v) in &pairs {
             net.add_edge(u, v);
         }
-        net.compute_crossings(false)?;
         for node in 0..n_nodes as u32 {
-            net.sort_rotation(node);
+            net.sort_rotation(node)?;
         }
         net.trace_all()?;
         net.faces.trim();
-        net.scatter_crossings();
+        net.compute_crossings()?;
         net.measure_all_faces()?;
         for f in 0..net.faces.n_slots() as u32 {
             if net.faces.live[f as usize] {
@@ -624,7 +621,6 @@ impl PoreNetwork {
         ] {
             v.reserve_exact(half_edges);
         }
-        self.cross.reserve_exact(half_edges);
     }
 
     /// Bring the network to the next step: new particle poses and ring vertices, and the
@@ -915,10 +911,10 @@ impl PoreNetwork {
         }
         // 3. The changed rotations, from the new geometry of the contacts there.
         for &node in &touched {
-            self.compute_node_crossings(node)?;
-        }
-        for &node in &touched {
-            self.sort_rotation(node);
+            if let Err(error) = self.sort_rotation(node) {
+                self.scratch.touched = touched;
+                return Err(error);
+            }
         }
         self.scratch.touched = touched;
         // 4. Trace the faces through the retired half-edges again, then the geometry of
@@ -926,7 +922,7 @@ impl PoreNetwork {
         self.retrace(generation)?;
         self.keep_revived_points();
         let geometry = std::time::Instant::now();
-        self.compute_crossings(true)?;
+        self.compute_crossings()?;
         // 5. Areas of every face; class changes of surviving faces become re-creations.
         self.measure_all_faces()?;
         self.scratch.times.geometry = geometry.elapsed();

@@ -31,7 +31,6 @@ impl PoreNetwork {
                     self.he_to.push(NONE);
                     self.he_slot.push(NONE);
                     self.he_face.push(NONE);
-                    self.cross.push(glam::DVec2::ZERO);
                     self.scratch.he_stamp.push(0);
                     self.scratch.he_old_face.push(NONE);
                 }
@@ -95,8 +94,9 @@ impl PoreNetwork {
         rotation[if slot == 0 { deg - 1 } else { slot - 1 }]
     }
 
-    /// Rotation key of half-edge `h` about its tail node (see the module docs).
-    fn rotation_key(&self, node: u32, h: u32) -> f64 {
+    /// Rotation key of half-edge `h` about its tail node (see the module docs), from the
+    /// crossing points `x_out` = X(h) and `x_in` = X(twin of h) at the current poses.
+    fn rotation_key(&self, node: u32, h: u32, x_out: glam::DVec2, x_in: glam::DVec2) -> f64 {
         let space = self.space;
         let to = self.he_to[h as usize];
         if space.is_segment(node) {
@@ -111,12 +111,12 @@ impl PoreNetwork {
                 };
             }
             let (p0, p1) = self.segment_ends(k);
-            let middle = 0.5 * (self.cross[h as usize] + self.cross[(h ^ 1) as usize]);
+            let middle = 0.5 * (x_out + x_in);
             return -(middle - p0).dot(p1 - p0);
         }
         let body = &self.particles[node as usize];
-        let t_in = body.anomaly_of(self.cross[(h ^ 1) as usize]);
-        let t_out = body.anomaly_of(self.cross[h as usize]);
+        let t_in = body.anomaly_of(x_in);
+        let t_out = body.anomaly_of(x_out);
         let span = (t_out - t_in).rem_euclid(TAU);
         let mut key = t_in + 0.5 * span;
         if key > PI {
@@ -126,12 +126,30 @@ impl PoreNetwork {
     }
 
     /// Sort `node`'s rotation counter-clockwise by the current geometry and renumber the
-    /// slots.
-    pub(crate) fn sort_rotation(&mut self, node: u32) {
+    /// slots. The crossing points of the node's contacts are computed here, not read
+    /// from the face pool: the faces through a node whose rotation changes are traced
+    /// again only after it is sorted.
+    ///
+    /// # Errors
+    /// The crossing errors of [`PoreNetwork::edge_crossings`], for the first of the node's
+    /// contacts in rotation order that has one; the rotation is then unchanged.
+    pub(crate) fn sort_rotation(&mut self, node: u32) -> Result<(), PoreError> {
         let mut keys = std::mem::take(&mut self.scratch.sort_keys);
         keys.clear();
         for &h in &self.rotation[node as usize] {
-            keys.push((self.rotation_key(node, h), self.he_to[h as usize], h));
+            let points = match self.edge_crossings((h / 2) as usize) {
+                Ok(points) => points,
+                Err(error) => {
+                    self.scratch.sort_keys = keys;
+                    return Err(error);
+                }
+            };
+            let (x_out, x_in) = (points[(h & 1) as usize], points[((h & 1) ^ 1) as usize]);
+            keys.push((
+                self.rotation_key(node, h, x_out, x_in),
+                self.he_to[h as usize],
+                h,
+            ));
         }
         keys.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let rotation = &mut self.rotation[node as usize];
@@ -140,6 +158,7 @@ impl PoreNetwork {
             self.he_slot[h as usize] = slot as u32;
         }
         self.scratch.sort_keys = keys;
+        Ok(())
     }
 
     /// Walk the face of `start` into `scratch.walk`, bounded by the number of half-edges.

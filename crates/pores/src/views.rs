@@ -124,11 +124,12 @@ impl<'a> FaceView<'a> {
     /// The crossing points X(h) of the walk, in order (the pore-side polygon vertices
     /// other than the particle centres).
     pub fn crossing_points(&self) -> impl ExactSizeIterator<Item = DVec2> + 'a {
-        let net = self.net;
-        net.faces
-            .walk(self.face)
+        self.net
+            .faces
+            .walk_tails_points(self.face)
+            .2
             .iter()
-            .map(move |&h| net.cross[h as usize])
+            .copied()
     }
 }
 
@@ -523,10 +524,7 @@ impl PoreNetwork {
         ) {
             return None;
         }
-        let (start, end) = (
-            self.cross[leaving as usize],
-            self.cross[(successor ^ 1) as usize],
-        );
+        let (start, end) = (self.crossing(leaving), self.crossing(successor ^ 1));
         if start == end {
             return None;
         }

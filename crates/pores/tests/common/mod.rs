@@ -160,6 +160,17 @@ pub struct PoreKey {
     pub floaters: Vec<u32>,
 }
 
+/// The crossing point of each half-edge of a walk, by its bodies, as bits.
+fn crossing_point_bits(face: poredem_pores::FaceView<'_>) -> BTreeMap<(Body, Body), [u64; 2]> {
+    face.boundary()
+        .map(|h| (h.from, h.to))
+        .zip(
+            face.crossing_points()
+                .map(|x| [x.x.to_bits(), x.y.to_bits()]),
+        )
+        .collect()
+}
+
 fn walk_key(face: poredem_pores::FaceView<'_>) -> Vec<(Body, Body)> {
     let mut key: Vec<(Body, Body)> = face.boundary().map(|h| (h.from, h.to)).collect();
     key.sort_unstable();
@@ -228,9 +239,19 @@ pub fn assert_same_network(a: &PoreNetwork, b: &PoreNetwork, scale: f64, toleran
         );
         let (cx, cy) = (a.pore_centroids()[ja], b.pore_centroids()[jb]);
         assert!(cx.distance(cy) <= 1e-9 * scale, "centroids {cx} vs {cy}");
+        // Each crossing point comes from its two bodies alone, so an update and a
+        // rebuild of the same state give it bit for bit.
+        assert_eq!(
+            crossing_point_bits(a.pore(ja).boundary()),
+            crossing_point_bits(b.pore(jb).boundary()),
+            "crossing points differ for {key:?}"
+        );
     }
-    let nulls = |net: &PoreNetwork| -> BTreeSet<Vec<(Body, Body)>> {
-        net.null_faces().map(walk_key).collect()
+    type NullKey = (Vec<(Body, Body)>, BTreeMap<(Body, Body), [u64; 2]>);
+    let nulls = |net: &PoreNetwork| -> BTreeSet<NullKey> {
+        net.null_faces()
+            .map(|f| (walk_key(f), crossing_point_bits(f)))
+            .collect()
     };
     assert_eq!(nulls(a), nulls(b), "null faces differ");
 }
