@@ -117,12 +117,11 @@ fn sweeps_from_terms(cross: &[f64], dot: &[f64], norm: &[f64], sweep: &mut [f64]
 }
 
 /// Per-visit and per-face buffers of the area pass (pure scratch, refilled by every pass):
-/// the node and the sweep of each visit of every live face in slot order (for the
-/// triple-overlap check that follows the pass); per face slot whether its walk visits a
-/// segment. The sweep terms live only in each piece's [`ChunkTerms`].
+/// the sweep of each visit of every live face in slot order (for the triple-overlap
+/// check that follows the pass, which takes each visit's node from the walk pool); per
+/// face slot whether its walk visits a segment. The sweep terms live only in each piece's [`ChunkTerms`].
 #[derive(Clone, Debug, Default)]
 pub(crate) struct AreaScratch {
-    node: Vec<u32>,
     sweep: Vec<f64>,
     has_segment: Vec<bool>,
 }
@@ -138,7 +137,6 @@ impl AreaScratch {
                 v.resize(n, fill);
             }
         }
-        grow(&mut self.node, n, 0);
         grow(&mut self.sweep, n, 0.0);
         grow(&mut self.has_segment, n_slots, false);
     }
@@ -147,7 +145,6 @@ impl AreaScratch {
     /// flags.
     fn visits_and_flags(&mut self) -> (Visits<'_>, &mut [bool]) {
         let visits = Visits {
-            node: &mut self.node,
             sweep: &mut self.sweep,
         };
         (visits, &mut self.has_segment)
@@ -156,22 +153,14 @@ impl AreaScratch {
 
 /// A contiguous run of the per-visit buffers of [`AreaScratch`], indexed from 0.
 struct Visits<'a> {
-    node: &'a mut [u32],
     sweep: &'a mut [f64],
 }
 
 impl<'a> Visits<'a> {
     /// The first `k` visits and the rest.
     fn split_at(self, k: usize) -> (Visits<'a>, Visits<'a>) {
-        let (node, node_rest) = self.node.split_at_mut(k);
         let (sweep, sweep_rest) = self.sweep.split_at_mut(k);
-        (
-            Visits { node, sweep },
-            Visits {
-                node: node_rest,
-                sweep: sweep_rest,
-            },
-        )
+        (Visits { sweep }, Visits { sweep: sweep_rest })
     }
 }
 
@@ -180,14 +169,13 @@ impl<'a> Visits<'a> {
 /// (and in cache) instead of spanning every visit of the network.
 const CHUNK_VISITS: usize = 1024;
 
-/// The sweep terms, sector weight `ab/2`, node and sweep of the visits of one chunk of
+/// The sweep terms, sector weight `ab/2` and sweep of the visits of one chunk of
 /// consecutive live faces, indexed from the chunk's first visit.
 struct ChunkTerms {
     cross: Vec<f64>,
     dot: Vec<f64>,
     norm: Vec<f64>,
     half_ab: Vec<f64>,
-    node: Vec<u32>,
     sweep: Vec<f64>,
 }
 
@@ -199,7 +187,6 @@ impl ChunkTerms {
             dot: zeros(),
             norm: zeros(),
             half_ab: zeros(),
-            node: vec![0; CHUNK_VISITS],
             sweep: zeros(),
         }
     }
@@ -216,23 +203,15 @@ impl ChunkTerms {
             ] {
                 v.resize(n, 0.0);
             }
-            self.node.resize(n, 0);
         }
     }
 
     #[inline(always)]
-    fn set_visit(
-        &mut self,
-        k: usize,
-        node: u32,
-        (cross, dot, norm): (f64, f64, f64),
-        half_ab: f64,
-    ) {
+    fn set_visit(&mut self, k: usize, (cross, dot, norm): (f64, f64, f64), half_ab: f64) {
         self.cross[k] = cross;
         self.dot[k] = dot;
         self.norm[k] = norm;
         self.half_ab[k] = half_ab;
-        self.node[k] = node;
     }
 }
 
@@ -561,7 +540,7 @@ impl PoreNetwork {
                 if !is_exterior {
                     self.check_segment_visit(walk, i, node, entry, exit)?;
                 }
-                visits.set_visit(first_visit + i, node, (0.0, 1.0, 1.0), 0.0);
+                visits.set_visit(first_visit + i, (0.0, 1.0, 1.0), 0.0);
             } else {
                 let body = &self.particles[node as usize];
                 let cl = body.centre() - origin;
@@ -577,7 +556,7 @@ impl PoreNetwork {
                 } else {
                     (0.0, 1.0, 1.0)
                 };
-                visits.set_visit(first_visit + i, node, terms, 0.5 * body.a() * body.b());
+                visits.set_visit(first_visit + i, terms, 0.5 * body.a() * body.b());
             }
             previous = x;
             entry = exit;
@@ -715,8 +694,15 @@ impl PoreNetwork {
         let mut node_sweep = std::mem::take(&mut self.scratch.node_sweep);
         node_sweep.clear();
         node_sweep.resize(self.space.n_nodes(), 0.0);
-        for (&node, &sweep) in scratch.node[..n_visits].iter().zip(&scratch.sweep) {
-            node_sweep[node as usize] += sweep;
+        // The visits of the live faces in slot order, their nodes from the walk pool.
+        let mut sweeps = scratch.sweep[..n_visits].iter();
+        for f in 0..n_slots {
+            if self.faces.live[f] {
+                let (_, tails, _) = self.faces.walk_tails_points(f as u32);
+                for (&node, &sweep) in tails.iter().zip(sweeps.by_ref()) {
+                    node_sweep[node as usize] += sweep;
+                }
+            }
         }
         let mut result = Ok(());
         for node in 0..self.space.n_particles {
@@ -729,8 +715,8 @@ impl PoreNetwork {
         result
     }
 
-    /// The area pass over the live faces among `slots` (one piece): their visits' nodes
-    /// and sweeps fill `visits` from its start, their results go to `results` (indexed
+    /// The area pass over the live faces among `slots` (one piece): their visits' sweeps
+    /// fill `visits` from its start, their results go to `results` (indexed
     /// from `slots.start`). The faces are measured a chunk of about [`CHUNK_VISITS`]
     /// visits at a time, each chunk in three passes: polygon sums and sweep terms face by
     /// face, every sweep angle in one branch-free loop, then each face's sectors and class.
@@ -789,8 +775,8 @@ impl PoreNetwork {
     }
 
     /// The sweeps of a chunk's `n` visits, then the sectors, walk area and class of its
-    /// live faces among `slots` (results indexed from `first_slot`); the visits' nodes and
-    /// sweeps are copied to `visits` from `first_visit`.
+    /// live faces among `slots` (results indexed from `first_slot`); the visits' sweeps are
+    /// copied to `visits` from `first_visit`.
     #[allow(clippy::too_many_arguments)]
     fn finish_chunk(
         &self,
@@ -828,7 +814,6 @@ impl PoreNetwork {
             results.geometric_class[i] =
                 self.class_of_walk(f as u32, walk_area, results.has_segment[i]);
         }
-        visits.node[first_visit..first_visit + n].copy_from_slice(&chunk.node[..n]);
         visits.sweep[first_visit..first_visit + n].copy_from_slice(&chunk.sweep[..n]);
     }
 
