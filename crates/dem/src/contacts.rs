@@ -93,28 +93,26 @@ pub struct ContactView {
     pub sliding: bool,
 }
 
-/// Per-slot state read and written every step: the contact's history and status.
-#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
+/// Per-slot state read and written every step: the contact's history.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct SlotState {
     tangential_force: f64,
     /// Unit normal of the last evaluation, zero if none: the warm start of the ellipse
     /// solver, and the normal of an active contact (every kind of pair writes it when it
     /// is in contact, so the geometry need not keep a second copy).
     normal_hint: DVec2,
+}
+
+/// Per-slot status, in an array of its own: two flags beside [`SlotState`]'s three
+/// numbers would pad it from 24 bytes to 32.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub(crate) struct SlotFlags {
     active: bool,
     sliding: bool,
 }
 
-impl Default for SlotState {
-    fn default() -> Self {
-        Self {
-            tangential_force: 0.0,
-            normal_hint: DVec2::ZERO,
-            active: false,
-            sliding: false,
-        }
-    }
-}
+const _: () = assert!(std::mem::size_of::<SlotState>() == 24);
+const _: () = assert!(std::mem::size_of::<SlotFlags>() == 2);
 
 /// Per-slot geometry of an active contact, written each step it is active (reporting,
 /// boundary stress); kept apart from [`SlotState`] so the hot loop reads less. Its
@@ -157,6 +155,7 @@ pub struct ContactSet {
     wall_count: usize,
     pairs: Vec<[u32; 2]>,
     states: Vec<SlotState>,
+    flags: Vec<SlotFlags>,
     geometry: Vec<SlotGeometry>,
     loads: Vec<SlotLoad>,
     normal_stiffness: f64,
@@ -211,13 +210,14 @@ impl ContactSet {
     /// Cut the slot list to the active contacts and make each a permanent bond. Returns
     /// the number of bonds.
     pub(crate) fn bond(&mut self) -> usize {
-        let keep: Vec<bool> = self.states.iter().map(|s| s.active).collect();
+        let keep: Vec<bool> = self.flags.iter().map(|f| f.active).collect();
         retain_by(&mut self.pairs, &keep);
         retain_by(&mut self.states, &keep);
+        retain_by(&mut self.flags, &keep);
         retain_by(&mut self.geometry, &keep);
         retain_by(&mut self.loads, &keep);
-        for state in &mut self.states {
-            state.sliding = false;
+        for flags in &mut self.flags {
+            flags.sliding = false;
         }
         self.active_count = self.pairs.len();
         self.bonded = true;
@@ -279,14 +279,14 @@ impl ContactSet {
             normal_force: self.normal_stiffness * g.overlap,
             tangential_force: s.tangential_force,
             force: self.loads[slot].force,
-            sliding: s.sliding,
+            sliding: self.flags[slot].sliding,
         }
     }
 
     /// Active contacts in slot order (sorted by pair).
     pub fn iter(&self) -> impl Iterator<Item = ContactView> + '_ {
         (0..self.pairs.len())
-            .filter(|&s| self.states[s].active)
+            .filter(|&s| self.flags[s].active)
             .map(|s| self.view(s))
     }
 
@@ -301,7 +301,7 @@ impl ContactSet {
             if i < j { [i, j] } else { [j, i] }
         };
         let slot = self.pairs.binary_search(&key).ok()?;
-        self.states[slot].active.then(|| self.view(slot))
+        self.flags[slot].active.then(|| self.view(slot))
     }
 
     /// Number of active contacts of each particle with other particles and with walls:
@@ -309,7 +309,7 @@ impl ContactSet {
     pub fn contact_counts(&self) -> Vec<(u32, u32)> {
         let mut counts = vec![(0u32, 0u32); self.particle_count];
         for (slot, &[i, j]) in self.pairs.iter().enumerate() {
-            if !self.states[slot].active {
+            if !self.flags[slot].active {
                 continue;
             }
             if (j as usize) < self.particle_count {
@@ -340,6 +340,7 @@ impl ContactSet {
             if next < pairs.len() && pairs[next] == pair {
                 self.pairs[kept] = pair;
                 self.states[kept] = self.states[old];
+                self.flags[kept] = self.flags[old];
                 self.geometry[kept] = self.geometry[old];
                 self.loads[kept] = self.loads[old];
                 kept += 1;
@@ -348,8 +349,8 @@ impl ContactSet {
                 // An active contact can only be dropped if its bodies are beyond the reach
                 // of the broad phase, which the skin rules out; were it to happen, it is
                 // still reported.
-                debug_assert!(!self.states[old].active, "active contact dropped");
-                if self.states[old].active {
+                debug_assert!(!self.flags[old].active, "active contact dropped");
+                if self.flags[old].active {
                     self.vanished.push(self.pair_of(old));
                 }
             }
@@ -359,6 +360,8 @@ impl ContactSet {
         let n = pairs.len();
         grow_capacity_to(&mut self.states, n);
         self.states.resize(n, SlotState::default());
+        grow_capacity_to(&mut self.flags, n);
+        self.flags.resize(n, SlotFlags::default());
         grow_capacity_to(&mut self.geometry, n);
         self.geometry.resize(n, SlotGeometry::default());
         grow_capacity_to(&mut self.loads, n);
@@ -368,10 +371,12 @@ impl ContactSet {
             if remaining > 0 && self.pairs[remaining - 1] == pairs[k] {
                 remaining -= 1;
                 self.states[k] = self.states[remaining];
+                self.flags[k] = self.flags[remaining];
                 self.geometry[k] = self.geometry[remaining];
                 self.loads[k] = self.loads[remaining];
             } else {
                 self.states[k] = SlotState::default();
+                self.flags[k] = SlotFlags::default();
                 self.geometry[k] = SlotGeometry::default();
                 self.loads[k] = SlotLoad::default();
             }
@@ -379,7 +384,7 @@ impl ContactSet {
         debug_assert_eq!(remaining, 0);
         // The old pair list becomes the buffer the next rebuild fills.
         self.spare_pairs = std::mem::replace(&mut self.pairs, pairs);
-        self.active_count = self.states.iter().filter(|s| s.active).count();
+        self.active_count = self.flags.iter().filter(|f| f.active).count();
         self.rebuild_adjacency();
     }
 
@@ -415,12 +420,14 @@ impl ContactSet {
         };
         let mut pairs = Vec::with_capacity(self.pairs.len());
         let mut states = Vec::with_capacity(self.pairs.len());
+        let mut flags = Vec::with_capacity(self.pairs.len());
         let mut geometry = Vec::with_capacity(self.pairs.len());
         let mut loads = Vec::with_capacity(self.pairs.len());
         for (slot, &[i, j]) in self.pairs.iter().enumerate() {
             if let (Some(i), Some(j)) = (map(i), map(j)) {
                 pairs.push([i, j]);
                 states.push(self.states[slot]);
+                flags.push(self.flags[slot]);
                 geometry.push(self.geometry[slot]);
                 loads.push(self.loads[slot]);
             }
@@ -428,18 +435,19 @@ impl ContactSet {
         self.particle_count = new_particle_count;
         self.pairs = pairs;
         self.states = states;
+        self.flags = flags;
         self.geometry = geometry;
         self.loads = loads;
         self.appeared.clear();
         self.vanished.clear();
-        self.active_count = self.states.iter().filter(|s| s.active).count();
+        self.active_count = self.flags.iter().filter(|f| f.active).count();
         self.rebuild_adjacency();
     }
 
     /// Forget every contact (history included), e.g. after particle sizes jumped.
     pub(crate) fn clear_history(&mut self) {
-        for (slot, state) in self.states.iter_mut().enumerate() {
-            if state.active {
+        for (slot, flags) in self.flags.iter_mut().enumerate() {
+            if flags.active {
                 let [i, j] = self.pairs[slot];
                 self.vanished.push(ContactPair {
                     a: Body::Particle(i as usize),
@@ -450,8 +458,9 @@ impl ContactSet {
                     },
                 });
             }
-            *state = SlotState::default();
+            *flags = SlotFlags::default();
         }
+        self.states.fill(SlotState::default());
         self.loads.fill(SlotLoad::default());
         self.active_count = 0;
         self.bonded = false;
@@ -516,8 +525,9 @@ impl ContactSet {
         }
         bounds.push(n);
         let mut pieces = Vec::with_capacity(blocks);
-        let (mut states, mut geometry, mut loads, mut pairs) = (
+        let (mut states, mut flags, mut geometry, mut loads, mut pairs) = (
             &mut self.states[..],
+            &mut self.flags[..],
             &mut self.geometry[..],
             &mut self.loads[..],
             &self.pairs[..],
@@ -531,32 +541,36 @@ impl ContactSet {
             let (force, torque) = (f, t);
             let count = (first_start[p1] - first_start[p0]) as usize;
             let (s, s_rest) = std::mem::take(&mut states).split_at_mut(count);
+            let (b, b_rest) = std::mem::take(&mut flags).split_at_mut(count);
             let (g, g_rest) = std::mem::take(&mut geometry).split_at_mut(count);
             let (l, l_rest) = std::mem::take(&mut loads).split_at_mut(count);
             let (q, q_rest) = pairs.split_at(count);
-            (states, geometry, loads, pairs) = (s_rest, g_rest, l_rest, q_rest);
-            pieces.push((p0, force, torque, s, g, l, q));
+            (states, flags, geometry, loads, pairs) = (s_rest, b_rest, g_rest, l_rest, q_rest);
+            pieces.push((p0, force, torque, s, b, g, l, q));
         }
         let bonded = self.bonded;
         let events: Vec<(Vec<u32>, Vec<u32>)> = pieces
             .into_par_iter()
             .with_max_len(1)
-            .map(|(p0, force, torque, states, geometry, loads, pairs)| {
-                let block = Block {
-                    first_body: p0,
-                    force,
-                    torque,
-                    states,
-                    geometry,
-                    loads,
-                    pairs,
-                };
-                if bonded {
-                    evaluate_block::<true>(block, first_start, n, ctx)
-                } else {
-                    evaluate_block::<false>(block, first_start, n, ctx)
-                }
-            })
+            .map(
+                |(p0, force, torque, states, flags, geometry, loads, pairs)| {
+                    let block = Block {
+                        first_body: p0,
+                        force,
+                        torque,
+                        states,
+                        flags,
+                        geometry,
+                        loads,
+                        pairs,
+                    };
+                    if bonded {
+                        evaluate_block::<true>(block, first_start, n, ctx)
+                    } else {
+                        evaluate_block::<false>(block, first_start, n, ctx)
+                    }
+                },
+            )
             .collect();
         let mut active = self.active_count as isize;
         for (appeared, vanished) in &events {
@@ -624,7 +638,7 @@ impl ContactSet {
             let mut sum = DVec2::ZERO;
             for &slot in slots {
                 let slot = slot as usize;
-                if self.states[slot].active {
+                if self.flags[slot].active {
                     let load = self.loads[slot].force;
                     sum += load;
                     moment += Tensor2::outer(load, self.geometry[slot].point - origin);
@@ -641,7 +655,7 @@ impl ContactSet {
     pub(crate) fn contact_moment(&self, centres: &[DVec2]) -> Tensor2 {
         let mut moment = Tensor2::ZERO;
         for (slot, &[i, j]) in self.pairs.iter().enumerate() {
-            if !self.states[slot].active {
+            if !self.flags[slot].active {
                 continue;
             }
             let force = self.loads[slot].force;
@@ -661,8 +675,9 @@ impl ContactSet {
         self.states
             .iter()
             .zip(&self.geometry)
-            .filter(|(s, _)| s.active)
-            .map(|(s, g)| {
+            .zip(&self.flags)
+            .filter(|(_, f)| f.active)
+            .map(|((s, g), _)| {
                 let shear = if ks > 0.0 {
                     s.tangential_force * s.tangential_force / (2.0 * ks)
                 } else {
@@ -679,10 +694,10 @@ impl ContactSet {
             return 0.0;
         }
         let sum: f64 = self
-            .states
+            .flags
             .iter()
             .zip(&self.loads)
-            .filter(|(s, _)| s.active)
+            .filter(|(f, _)| f.active)
             .map(|(_, l)| l.force.length())
             .sum();
         sum / self.active_count as f64
@@ -713,6 +728,7 @@ struct Block<'s> {
     force: &'s mut [DVec2],
     torque: &'s mut [f64],
     states: &'s mut [SlotState],
+    flags: &'s mut [SlotFlags],
     geometry: &'s mut [SlotGeometry],
     loads: &'s mut [SlotLoad],
     pairs: &'s [[u32; 2]],
@@ -732,6 +748,7 @@ fn evaluate_block<const BONDED: bool>(
         force,
         torque,
         states,
+        flags,
         geometry,
         loads,
         pairs,
@@ -745,12 +762,19 @@ fn evaluate_block<const BONDED: bool>(
         let mut sum_force = DVec2::ZERO;
         let mut sum_torque = 0.0;
         for k in run {
-            let (state, load) = (&mut states[k], &mut loads[k]);
-            let was_active = state.active;
-            let torque_a = evaluate_slot::<BONDED>(pairs[k], n, state, &mut geometry[k], load, ctx);
-            if state.active != was_active {
+            let (status, load) = (&mut flags[k], &mut loads[k]);
+            let was_active = status.active;
+            let torque_a = evaluate_slot::<BONDED>(
+                pairs[k],
+                n,
+                (&mut states[k], &mut *status),
+                &mut geometry[k],
+                load,
+                ctx,
+            );
+            if status.active != was_active {
                 let slot = (base + k) as u32;
-                if state.active {
+                if status.active {
                     appeared.push(slot);
                 } else {
                     vanished.push(slot);
@@ -915,15 +939,14 @@ fn pair_kinematics<const BONDED: bool>(
 fn evaluate_slot<const BONDED: bool>(
     pair: [u32; 2],
     particle_count: usize,
-    state: &mut SlotState,
+    (state, flags): (&mut SlotState, &mut SlotFlags),
     geometry: &mut SlotGeometry,
     load: &mut SlotLoad,
     ctx: &ForceContext<'_>,
 ) -> f64 {
     let Some(k) = pair_kinematics::<BONDED>(pair, particle_count, state, ctx) else {
-        if state.active {
-            state.active = false;
-            state.sliding = false;
+        if flags.active {
+            *flags = SlotFlags::default();
             state.tangential_force = 0.0;
             geometry.overlap = 0.0;
             *load = SlotLoad::default();
@@ -938,7 +961,7 @@ fn evaluate_slot<const BONDED: bool>(
     let tangential_velocity = relative.dot(tangent);
 
     let normal_force = kn * k.overlap;
-    let previous = if state.active {
+    let previous = if flags.active {
         state.tangential_force
     } else {
         0.0
@@ -977,9 +1000,8 @@ fn evaluate_slot<const BONDED: bool>(
     };
     let force = (normal_force + damping_n) * k.normal + (tangential_force + damping_s) * tangent;
 
-    *state = SlotState {
-        tangential_force,
-        normal_hint: state.normal_hint,
+    state.tangential_force = tangential_force;
+    *flags = SlotFlags {
         active: true,
         sliding: !BONDED && sliding,
     };
@@ -1009,7 +1031,7 @@ mod tests {
         set.set_candidates(pairs.to_vec());
         for (slot, &pair) in pairs.iter().enumerate() {
             set.states[slot].tangential_force = f64::from(100 * pair[0] + pair[1]);
-            set.states[slot].active = active(pair);
+            set.flags[slot].active = active(pair);
             set.geometry[slot].overlap = f64::from(pair[1]);
             set.loads[slot].torque_b = f64::from(pair[0]);
         }
@@ -1039,6 +1061,7 @@ mod tests {
         set.set_candidates(new.to_vec());
         assert_eq!(set.pairs, new);
         assert_eq!(set.states.len(), new.len());
+        assert_eq!(set.flags.len(), new.len());
         assert_eq!(set.geometry.len(), new.len());
         assert_eq!(set.loads.len(), new.len());
         for (slot, pair) in new.iter().enumerate() {
@@ -1048,12 +1071,12 @@ mod tests {
                     f64::from(100 * pair[0] + pair[1]),
                     "{pair:?}"
                 );
-                assert!(set.states[slot].active);
+                assert!(set.flags[slot].active);
                 assert_eq!(set.geometry[slot].overlap, f64::from(pair[1]));
                 assert_eq!(set.loads[slot].torque_b, f64::from(pair[0]));
             } else {
                 assert_eq!(set.states[slot].tangential_force, 0.0, "{pair:?}");
-                assert!(!set.states[slot].active);
+                assert!(!set.flags[slot].active);
                 assert_eq!(set.geometry[slot].overlap, 0.0);
                 assert_eq!(set.loads[slot].torque_b, 0.0);
             }
@@ -1061,7 +1084,7 @@ mod tests {
         assert_eq!(set.active_count, 5);
         assert!(set.vanished.is_empty());
         // A shorter list: the arrays shrink with it and keep the survivors.
-        set.states.iter_mut().for_each(|s| s.active = false);
+        set.flags.iter_mut().for_each(|f| f.active = false);
         set.set_candidates(vec![[2, 3], [9, 10]]);
         assert_eq!(set.pairs, [[2, 3], [9, 10]]);
         assert_eq!(set.states[0].tangential_force, 203.0);

@@ -35,8 +35,9 @@ const MAX_KIND_LEN: usize = 256;
 /// geometry's copy of the normal and without the first body's torque, the pore network
 /// without its copies of the previous step's poses and crossing points, and the coupling
 /// without its emptied field for a copy of the particles; 9: the pore network without its
-/// per-half-edge copy of the crossing points, which its face pool holds).
-pub const FORMAT_VERSION: u32 = 9;
+/// per-half-edge copy of the crossing points, which its face pool holds; 10: the DEM's
+/// contact slots with their two flags in an array of their own).
+pub const FORMAT_VERSION: u32 = 10;
 
 /// Write `state` of kind `kind` to `path` atomically.
 ///
