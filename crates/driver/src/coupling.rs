@@ -60,8 +60,8 @@ use std::time::{Duration, Instant};
 use glam::DVec2;
 use poredem_dem::{Body as DemBody, Boundary, ContactPair, Simulation};
 use poredem_fluid::{
-    BoundarySegment, Conduit, ExposedArc, Fluid, FluidParams, FluidStiffness, FluidStiffnessSum,
-    LoadPlan, Network, NetworkParts, OutlineArcs, SolverOptions,
+    ArcLoad, BoundarySegment, Conduit, ExposedArc, Fluid, FluidParams, FluidStiffness,
+    FluidStiffnessSum, LoadPlan, Network, NetworkParts, OutlineArcs, SolverOptions,
 };
 use poredem_geometry::Ellipse;
 use poredem_pores::{Body, Churn, DrainedBoundary, PoreNetwork};
@@ -170,6 +170,9 @@ pub struct PoreFluidCoupling {
     /// rebuilt every step from the pore network.
     #[serde(skip)]
     load_plan: LoadPlan,
+    /// The pressure loads of every body (scratch, refilled every step).
+    #[serde(skip)]
+    loads: Vec<ArcLoad>,
     new_content: Vec<f64>,
     lengths: Vec<f64>,
     /// For each new pore, an old pore it descends from (scratch of a topology change).
@@ -289,6 +292,7 @@ impl PoreFluidCoupling {
             boundary_chain: Vec::new(),
             segment_centres: Vec::new(),
             load_plan: LoadPlan::default(),
+            loads: Vec::new(),
             new_content: Vec::new(),
             lengths,
             predecessors: Vec::new(),
@@ -484,10 +488,12 @@ impl PoreFluidCoupling {
         simulation: &mut Simulation<B>,
     ) -> Result<(), DriverError> {
         let n = self.network.particles().len();
-        let loads = self
-            .fluid
-            .planned_loads_with_arcs(&self.load_plan, &NetworkArcs::new(&self.network))?;
-        let (particles, walls) = loads.split_at(n);
+        self.fluid.planned_loads_with_arcs_into(
+            &self.load_plan,
+            &NetworkArcs::new(&self.network),
+            &mut self.loads,
+        )?;
+        let (particles, walls) = self.loads.split_at(n);
         for (f, l) in simulation.external_forces_mut().iter_mut().zip(particles) {
             *f = l.force;
         }

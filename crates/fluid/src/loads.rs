@@ -693,19 +693,37 @@ impl LoadPlan {
         pressures: &[f64],
         thickness: f64,
     ) -> Result<Vec<ArcLoad>> {
+        let mut loads = Vec::new();
+        self.loads_with_arcs_into(arcs, pressures, thickness, &mut loads)?;
+        Ok(loads)
+    }
+
+    /// [`LoadPlan::loads_with_arcs`] into `loads` (cleared, then one entry per body), so a
+    /// caller that sums every step reuses one buffer: on 9,353 discs the loads are
+    /// 228 KB, which glibc maps afresh for every step once its mmap threshold is fixed
+    /// (`poredem::allocator`). Same bits.
+    ///
+    /// # Errors
+    /// As [`LoadPlan::loads_with_arcs`]; `loads` then holds no meaningful values.
+    pub fn loads_with_arcs_into<S: OutlineArcs + ?Sized>(
+        &self,
+        arcs: &S,
+        pressures: &[f64],
+        thickness: f64,
+        loads: &mut Vec<ArcLoad>,
+    ) -> Result<()> {
         require_positive("thickness", thickness)?;
         require_len("pressures", self.n_pores, pressures.len())?;
         validate_pressures(pressures)?;
-        let mut loads = vec![ArcLoad::default(); self.reference_points.len()];
+        loads.clear();
+        loads.resize(self.reference_points.len(), ArcLoad::default());
         match self.layout {
-            PlanLayout::Any => self.sum_any(pressures, thickness, &mut loads),
-            PlanLayout::Outline => {
-                self.sum_outline(&self.arcs[..], pressures, thickness, &mut loads)?
-            }
-            PlanLayout::Sourced => self.sum_outline(arcs, pressures, thickness, &mut loads)?,
+            PlanLayout::Any => self.sum_any(pressures, thickness, loads),
+            PlanLayout::Outline => self.sum_outline(&self.arcs[..], pressures, thickness, loads)?,
+            PlanLayout::Sourced => self.sum_outline(arcs, pressures, thickness, loads)?,
         }
-        self.add_boundary_stretches(pressures, thickness, &mut loads);
-        Ok(loads)
+        self.add_boundary_stretches(pressures, thickness, loads);
+        Ok(())
     }
 
     /// [`fluid_stiffness`] of the plan's arcs, read from `arcs` for a plan built from that
@@ -1513,6 +1531,20 @@ impl Fluid {
         arcs: &S,
     ) -> Result<Vec<ArcLoad>> {
         plan.loads_with_arcs(arcs, &self.pressures(), self.params().thickness)
+    }
+
+    /// [`Fluid::planned_loads_with_arcs`] into a caller's buffer; see
+    /// [`LoadPlan::loads_with_arcs_into`].
+    ///
+    /// # Errors
+    /// As [`LoadPlan::loads_with_arcs`].
+    pub fn planned_loads_with_arcs_into<S: OutlineArcs + ?Sized>(
+        &self,
+        plan: &LoadPlan,
+        arcs: &S,
+        loads: &mut Vec<ArcLoad>,
+    ) -> Result<()> {
+        plan.loads_with_arcs_into(arcs, &self.pressures(), self.params().thickness, loads)
     }
 
     /// [`Fluid::fluid_stiffness`] on the arcs of `plan`, read from `arcs` for a plan built

@@ -929,6 +929,14 @@ fn a_plan_reading_its_arcs_from_their_owner_gives_the_copying_plans_loads_and_st
         bits(&sourced.loads_with_arcs(&owner, &pressures, T).unwrap()),
         bits(&copying.loads(&pressures, T).unwrap())
     );
+    // Into a reused buffer, longer than needed and holding other values: cleared and
+    // refilled, the same bits.
+    let mut buffer = vec![ArcLoad::default(); 11];
+    buffer[0].force = DVec2::new(1.0, 2.0);
+    sourced
+        .loads_with_arcs_into(&owner, &pressures, T, &mut buffer)
+        .unwrap();
+    assert_eq!(bits(&buffer), bits(&copying.loads(&pressures, T).unwrap()));
 }
 
 #[test]
