@@ -596,6 +596,8 @@ fn scaling_series(sizes: &str) {
 }
 
 fn main() {
+    // As the program does (`poredem::allocator`): the resident set follows the live heap.
+    poredem::allocator::map_large_allocations();
     // `cargo bench` passes `--bench`; nothing else is accepted.
     if let Ok(sample_path) = std::env::var(MEMORY_SAMPLE_VAR) {
         memory_child(&sample_path);

@@ -5,6 +5,7 @@
 
 #![warn(missing_docs)]
 
+pub mod allocator;
 pub mod checkpoint;
 pub mod config;
 pub mod coupling;

@@ -138,6 +138,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    poredem::allocator::map_large_allocations();
     let cli = Cli::parse();
     match execute(cli) {
         Ok(()) => ExitCode::SUCCESS,
