@@ -36,8 +36,9 @@ const MAX_KIND_LEN: usize = 256;
 /// without its copies of the previous step's poses and crossing points, and the coupling
 /// without its emptied field for a copy of the particles; 9: the pore network without its
 /// per-half-edge copy of the crossing points, which its face pool holds; 10: the DEM's
-/// contact slots with their two flags in an array of their own).
-pub const FORMAT_VERSION: u32 = 10;
+/// contact slots with their two flags in an array of their own; 11: the pore network's
+/// group scratch without its merge tally).
+pub const FORMAT_VERSION: u32 = 11;
 
 /// Write `state` of kind `kind` to `path` atomically.
 ///

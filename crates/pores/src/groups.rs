@@ -321,9 +321,10 @@ pub(crate) trait StepPair {
     fn new_neighbours(&self, j: u32, out: &mut Vec<u32>);
     /// Whether the 1–1 group (old `i`, new `j`) has the same boundary walk.
     fn same_walk(&self, i: u32, j: u32) -> bool;
-    /// Centroid of old pore `i` (no-neighbour fallback).
+    /// Centroid of old pore `i` (where an empty group merges: the tie-break, and the
+    /// fallback without neighbours).
     fn old_centroid(&self, i: u32) -> DVec2;
-    /// Centroid of new pore `j` (no-neighbour fallback).
+    /// Centroid of new pore `j` (as [`StepPair::old_centroid`]).
     fn new_centroid(&self, j: u32) -> DVec2;
     /// The new index of old pore `i` when it is kept unchanged (same face), else `None`.
     fn kept_new_of_old(&self, i: u32) -> Option<u32>;
@@ -342,7 +343,10 @@ pub(crate) struct GroupScratch {
     old_count: Vec<u32>,
     new_count: Vec<u32>,
     neighbours: Vec<u32>,
-    tally: Vec<(u32, u32, u32)>,
+    /// Neighbour groups of the group being merged: (root, times met, least squared
+    /// centroid distance, least pore index). Cleared before each use, not checkpointed.
+    #[serde(skip)]
+    tally: Vec<(u32, u32, f64, u32)>,
     empties: Vec<(u32, u32)>,
     order: Vec<(u32, u32)>,
     old_buffer: Vec<u32>,
@@ -404,35 +408,43 @@ pub(crate) fn finish_groups(
             }
             let (is_new, index) = s.locals.members[x];
             s.neighbours.clear();
-            if is_new {
+            let centroid = if is_new {
                 pair.new_neighbours(index, &mut s.neighbours);
+                pair.new_centroid(index)
             } else {
                 pair.old_neighbours(index, &mut s.neighbours);
-            }
+                pair.old_centroid(index)
+            };
             for k in 0..s.neighbours.len() {
                 let other = s.neighbours[k];
-                let local = if closed {
-                    s.locals.old_pore(pair, other)
+                let (local, other_centroid) = if closed {
+                    (s.locals.old_pore(pair, other), pair.old_centroid(other))
                 } else {
-                    s.locals.new_pore(pair, other)
+                    (s.locals.new_pore(pair, other), pair.new_centroid(other))
                 };
                 let other_root = s.locals.uf.find(local);
                 if other_root == r {
                     continue;
                 }
+                let distance = centroid.distance_squared(other_centroid);
                 match s.tally.iter_mut().find(|t| t.0 == other_root) {
                     Some(t) => {
                         t.1 += 1;
-                        t.2 = t.2.min(other);
+                        t.2 = t.2.min(distance);
+                        t.3 = t.3.min(other);
                     }
-                    None => s.tally.push((other_root, 1, other)),
+                    None => s.tally.push((other_root, 1, distance, other)),
                 }
             }
         }
+        // The neighbour group met most often; among those, the one with the pore nearest
+        // (centroid to centroid) to the group's own. Pore numbers decide only an exact
+        // tie of both: an incremental update and a rebuild number the pores differently,
+        // and a tie of counts is common (a corner pocket opening between two pores).
         let chosen = s
             .tally
             .iter()
-            .max_by(|a, b| a.1.cmp(&b.1).then(b.2.cmp(&a.2)))
+            .max_by(|a, b| a.1.cmp(&b.1).then(b.2.total_cmp(&a.2)).then(b.3.cmp(&a.3)))
             .map(|t| t.0);
         let target = match chosen {
             Some(t) => t,

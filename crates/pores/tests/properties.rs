@@ -171,6 +171,16 @@ fn incremental_run(kind: u8, n: usize, remove: f64, seed: u64, steps: usize) -> 
     total
 }
 
+/// A corner pocket opens between two pores at step 236 of this run (a new pore with no
+/// old one, merged into a neighbour group). Both neighbours meet it once; the merge used
+/// to break that tie by pore number, which an update and a rebuild assign differently,
+/// so the two chose different neighbours. It now takes the nearer pore (centroids).
+#[test]
+fn incremental_groups_equal_the_rebuilds_when_a_pocket_opens_between_two_pores() {
+    let churn = incremental_run(2, 100, 0.0, 111, 240);
+    assert!(churn.opened_merged_away >= 1, "{churn:?}");
+}
+
 /// The same check on 24 more runs (about a minute); opt-in:
 /// `cargo test -p poredem-pores --release --test properties -- --ignored`
 /// (`SEED_BASE=n` picks another set of seeds).
