@@ -546,31 +546,28 @@ impl ContactSet {
             let (l, l_rest) = std::mem::take(&mut loads).split_at_mut(count);
             let (q, q_rest) = pairs.split_at(count);
             (states, flags, geometry, loads, pairs) = (s_rest, b_rest, g_rest, l_rest, q_rest);
-            pieces.push((p0, force, torque, s, b, g, l, q));
+            pieces.push(Block {
+                first_body: p0,
+                force,
+                torque,
+                states: s,
+                flags: b,
+                geometry: g,
+                loads: l,
+                pairs: q,
+            });
         }
         let bonded = self.bonded;
         let events: Vec<(Vec<u32>, Vec<u32>)> = pieces
             .into_par_iter()
             .with_max_len(1)
-            .map(
-                |(p0, force, torque, states, flags, geometry, loads, pairs)| {
-                    let block = Block {
-                        first_body: p0,
-                        force,
-                        torque,
-                        states,
-                        flags,
-                        geometry,
-                        loads,
-                        pairs,
-                    };
-                    if bonded {
-                        evaluate_block::<true>(block, first_start, n, ctx)
-                    } else {
-                        evaluate_block::<false>(block, first_start, n, ctx)
-                    }
-                },
-            )
+            .map(|block| {
+                if bonded {
+                    evaluate_block::<true>(block, first_start, n, ctx)
+                } else {
+                    evaluate_block::<false>(block, first_start, n, ctx)
+                }
+            })
             .collect();
         let mut active = self.active_count as isize;
         for (appeared, vanished) in &events {
