@@ -15,13 +15,15 @@
 //! Fixing the threshold at its initial 128 KiB turns the dynamic rule off: every array
 //! above it is a mapping, grown in place by `mremap` and returned when freed, so the
 //! resident set follows the live heap (docs/performance.md, "Memory held between steps").
-//! Fixing it also fixes the *trim threshold*, the free space at the top of an arena that
-//! glibc keeps rather than returning. Left at its 128 KiB default, the top was returned and
-//! faulted back in at every step (68,200 page faults in 1,000 coupled steps against 4,800
-//! with glibc's defaults); at [`TRIM_THRESHOLD_BYTES`] it is kept, as the dynamic rule
-//! would have kept it (35,800 faults). The one temporary above 128 KiB that every step
-//! made, the pressure loads, now goes into a kept buffer (11,000 faults, 0.07 s of system
-//! time in 1,000 steps).
+//! Setting the threshold also stops glibc's dynamic rule for the *trim threshold* (the
+//! free space at the top of an arena kept rather than returned), which stays at its
+//! default 128 KiB. With the threshold fixed, a temporary above 128 KiB is mapped afresh
+//! each time: the pressure loads that every step built (228 KB) cost 68,200 page faults in
+//! 1,000 coupled steps (4,800 with glibc's defaults) and made the step 11–17 % slower, so
+//! they now go into a kept buffer (11,000 faults, 0.07 s of system time). Raising the trim
+//! threshold to 32 MiB as well (`GLIBC_TUNABLES`) halved the faults over 2,000 steps
+//! (22,000 → 10,400, 0.10 → 0.04 s of system time) but raised the peak by about 0.3 MB,
+//! so it is left at the default.
 //!
 //! Invariant: called once, at the start of `main`, before the work starts. On other
 //! platforms (or C libraries) nothing is done.
@@ -29,15 +31,8 @@
 /// The mmap threshold this module sets: glibc's own initial value, made fixed.
 pub const MMAP_THRESHOLD_BYTES: usize = 128 * 1024;
 
-/// The trim threshold this module sets: free space at the top of an arena up to this
-/// size is kept for the next step rather than returned. The dynamic rule sets it to twice
-/// the mmap threshold, which reaches 7.5 MiB on the benchmark's run (a 3.7 MiB sample
-/// read and freed) and can reach 64 MiB; 32 MiB keeps its behaviour for the arena.
-pub const TRIM_THRESHOLD_BYTES: usize = 32 * 1024 * 1024;
-
-/// Fix glibc's mmap threshold at [`MMAP_THRESHOLD_BYTES`] and its trim threshold at
-/// [`TRIM_THRESHOLD_BYTES`] (see the module docs). Returns whether the C library took both
-/// settings (`false` on platforms without glibc). Results
+/// Fix glibc's mmap threshold at [`MMAP_THRESHOLD_BYTES`] (see the module docs). Returns
+/// whether the C library took the setting (`false` on platforms without glibc). Results
 /// do not depend on it: only where the allocator places memory.
 pub fn map_large_allocations() -> bool {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
